@@ -1,4 +1,5 @@
-"""Timing of `spacepeg.contact.contact`, the call a simulator makes at every integration step.
+"""Timing of `spacepeg.contact.contact`, the call a simulator makes at every integration step,
+and of its compiled twin `spacepeg._contact_kernel.contact_load` (the frozen integrator's).
 
 Run: PYTHONPATH=src python benchmarks/bench_contact.py
 """
@@ -10,8 +11,10 @@ import timeit
 from functools import partial
 
 import numpy as np
+from numba import njit
 
-from spacepeg.contact import Environment, contact
+from spacepeg._contact_kernel import contact_load, contact_load_compiled, pack
+from spacepeg.contact import Environment, _contact_load, contact
 
 ENV = Environment.default()
 S = ENV.hole.surface_z
@@ -56,6 +59,42 @@ def main() -> None:
         kinds = call().kinds
         t = min(timeit.repeat(call, number=5000, repeat=7)) / 5000
         print(f"  {name:42s} {t * 1e6:7.1f} us  {len(kinds):2d} points {set(kinds) or ''}")
+    compiled(cases, v, w)
+
+
+@njit(cache=True)
+def _sweep(consts, rim, edge, R, p, v, w, n, step):
+    """n calls of contact_load from compiled code, the tip moving by `step` [m] per call."""
+    wrench, q = np.zeros(6), p.copy()
+    points = 0
+    for i in range(n):
+        q[0] = p[0] + i * step[0]
+        q[1] = p[1] + i * step[1]
+        q[2] = p[2] + i * step[2]
+        count, _, _ = contact_load(consts, rim, edge, R, q, v, w, wrench)
+        points += count
+    return points
+
+
+def compiled(cases: dict, v: np.ndarray, w: np.ndarray, n: int = 100_000) -> None:
+    """us per call of the kernel from an njit loop and via its wrapper, next to numpy's."""
+    consts, rim, edge = pack(ENV)
+    step = np.array([1e-12, -1e-12, -1e-13])  # 0.1 um over the sweep: the contacts persist
+    print(f"contact_load (numba) from an njit loop of {n} calls over a slowly moving pose, best of"
+          " 5; the Python wrapper and numpy `_contact_load`, best of 7 x 5000")  # fmt: skip
+    for name, (rot, pos) in cases.items():
+        R, p = np.ascontiguousarray(rot, dtype=float), np.array(pos, dtype=float)
+        _sweep(consts, rim, edge, R, p, v, w, 10, step)  # compiled (or loaded from the cache)
+        t_njit = min(timeit.repeat(lambda R=R, p=p: _sweep(consts, rim, edge, R, p, v, w, n, step),
+                                   number=1, repeat=5)) / n  # fmt: skip
+        points = _sweep(consts, rim, edge, R, p, v, w, n, step) / n
+        wrap = partial(contact_load_compiled, ENV, R, p, v, w)
+        ref = partial(_contact_load, ENV, R, p, v, w)
+        t_wrap, t_ref = (min(timeit.repeat(f, number=5000, repeat=7)) / 5000 for f in (wrap, ref))
+        print(
+            f"  {name:42s} njit {t_njit * 1e6:6.3f} us  wrapper {t_wrap * 1e6:5.2f} us  numpy"
+            f" {t_ref * 1e6:5.1f} us  ({points:.1f} points)"
+        )
 
 
 if __name__ == "__main__":

@@ -20,6 +20,11 @@ def critical_damping(Mx: np.ndarray, Km: np.ndarray) -> np.ndarray:
     return 2 * half @ (U @ np.diag(np.sqrt(np.maximum(lam, 0))) @ U.T) @ half
 
 
+def right_pinv(J: np.ndarray) -> np.ndarray:
+    """J^+ = J^T (J J^T)^-1 of a full-row-rank J (the fixture stays away from singularities)."""
+    return np.linalg.solve(J @ J.T, J).T
+
+
 class FixtureImpedance:
     def __init__(self, arm, Km, k_null=50.0, d_null=5.0):
         self.arm, self.Km, self.k_null, self.d_null = arm, Km, k_null, d_null
@@ -33,12 +38,12 @@ class FixtureImpedance:
         for _ in range(2):
             e = pose_error(arm.tool_pose(self.q_ref), ref.pose)
             Jr = arm.jacobian(self.q_ref)
-            Jp = np.linalg.pinv(Jr)
+            Jp = right_pinv(Jr)
             null = np.eye(arm.n) - Jp @ Jr
             self.q_ref = self.q_ref + Jp @ e + null @ (0.2 * (self.q0 - self.q_ref))
         ops = arm.operational_space(obs.q, obs.v)
         J = ops.jacobian
-        Jp = np.linalg.pinv(J)
+        Jp = right_pinv(J)
         P = np.eye(arm.n) - Jp @ J
         K = J.T @ self.Km @ J + self.k_null * P
         D = J.T @ critical_damping(ops.inertia, self.Km) @ J + self.d_null * P

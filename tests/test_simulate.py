@@ -254,3 +254,54 @@ def test_supervisor_presses_only_after_contact_and_releases_in_the_hole(plant):
     assert found.force[2] == pytest.approx(sc.force)
     released = sup.update(t_found + sc.release_time, sunk, np.zeros(3))
     assert released.force[2] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_frozen_integrator_matches_full_pinocchio_sub_steps(plant, fixture, reference_run):
+    """Holding M, b, J over each 1 ms step (the default) reproduces the integrator that calls
+    Pinocchio at every sub-step: same phases, tool path to a micrometre, same peaks."""
+    assert Scenario.__dataclass_fields__["integrator"].default == "frozen"
+    full = simulate_assembly(plant, fixture(), _scenario((0.004, 0.002), integrator="full"))
+    fast = reference_run
+    assert full.hole_found_time == fast.hole_found_time
+    np.testing.assert_array_equal(full.phase, fast.phase)
+    # the sub-step count follows the contact stiffness: it may differ by one at a threshold
+    assert np.mean(full.substeps == fast.substeps) > 0.95
+    assert full.substeps.mean() == pytest.approx(fast.substeps.mean(), rel=0.01)
+    assert np.abs(full.tool_position - fast.tool_position).max() < 1e-6
+    f_full, f_fast = (np.linalg.norm(x.contact_wrench[:, :3], axis=1) for x in (full, fast))
+    assert f_fast.max() == pytest.approx(f_full.max(), rel=1e-3)
+    after = full.phase == "insertion"
+    assert f_fast[after].max() == pytest.approx(f_full[after].max(), rel=5e-3)
+    b_full, b_fast = (np.linalg.norm(x.base_wrench[:, :3], axis=1) for x in (full, fast))
+    assert b_fast.max() == pytest.approx(b_full.max(), rel=1e-3)
+
+
+def test_compiled_sub_step_helpers(rng):
+    """The compiled rotation update is Pinocchio's exp3; the compiled sub-step count is the
+    Python one; the compiled sensor transform is R^T w clipped per channel."""
+    from spacepeg._integrator import _rotation, sense, substeps
+    from spacepeg.simulate import _substeps
+
+    for scale in (1e-9, 1e-5, 1e-2, 1.0):
+        r = rng.normal(size=3) * scale
+        R0 = pin.exp3(rng.normal(size=3))
+        out = np.zeros((3, 3))
+        _rotation(r[0], r[1], r[2], R0, out)
+        np.testing.assert_allclose(out, pin.exp3(r) @ R0, rtol=0, atol=1e-15)
+    s = _scenario((0.0, 0.0))
+    for k in (0.0, -1.0, 1e3, 3.3e7, 1e12, np.inf, np.nan):
+        assert substeps(k, 5.0, s.measure_dt, s.substep_factor, s.max_substeps) == _substeps(
+            k, 5.0, s
+        )
+    R = pin.exp3(rng.normal(size=3))
+    w = rng.normal(0.0, 80.0, 6)
+    limits = np.array([100.0] * 3 + [10.0] * 3)
+    total = np.ones(6)
+    sense(R, w, limits, total)
+    local = np.concatenate([R.T @ w[:3], R.T @ w[3:]])
+    np.testing.assert_allclose(total, 1.0 + np.clip(local, -limits, limits), atol=1e-12)
+
+
+def test_unknown_integrator_is_refused():
+    with pytest.raises(ConfigurationError, match="integrator"):
+        _scenario((0.0, 0.0), integrator="rk4")

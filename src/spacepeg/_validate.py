@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import ConfigurationError
@@ -13,7 +15,8 @@ def as_vector(value: object, name: str, size: int | None = None) -> np.ndarray:
     if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
         want = f"shape ({size},)" if size is not None else "a 1-D vector"
         raise ConfigurationError(f"{name} has shape {arr.shape}; expected {want}")
-    if not np.all(np.isfinite(arr)):
+    # one dot product is finite iff every entry is, unless squares overflow: then look closer
+    if not math.isfinite(arr @ arr) and not np.all(np.isfinite(arr)):
         raise ConfigurationError(f"{name} = {arr} contains NaN or inf; expected finite values")
     return arr
 

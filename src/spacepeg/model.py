@@ -285,8 +285,8 @@ class Arm:
     def tool_pose(self, q) -> pin.SE3:
         """World placement of the tool frame at joint angles q [rad]."""
         q = self.check_q(q)
-        pin.framesForwardKinematics(self.model, self.data, q)
-        return self.data.oMf[self.tool_id].copy()
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, self.tool_id).copy()
 
     def frame_pose(self, q, frame: str) -> pin.SE3:
         """World placement of any named frame at q."""
@@ -337,10 +337,14 @@ class Arm:
     def operational_space(self, q, v) -> OperationalSpace:
         """M_x, C_x of Eq. (3) in the tool frame at (q [rad], v [rad/s])."""
         q, v = self.check_q(q), as_vector(v, "v", self.n)
-        J = self.jacobian(q)
-        Jdot = self.jacobian_derivative(q, v)
-        M = self.mass_matrix(q)
-        C = self.coriolis_matrix(q, v)
+        model, data, local = self.model, self.data, pin.LOCAL
+        J = pin.computeFrameJacobian(model, data, q, self.tool_id, local).copy()
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        pin.updateFramePlacement(model, data, self.tool_id)
+        Jdot = pin.getFrameJacobianTimeVariation(model, data, self.tool_id, local).copy()
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        C = pin.computeCoriolisMatrix(model, data, q, v).copy()
         Minv_JT = np.linalg.solve(M, J.T)
         Mx = np.linalg.inv(J @ Minv_JT)
         Mx = 0.5 * (Mx + Mx.T)

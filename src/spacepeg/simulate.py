@@ -15,7 +15,12 @@
   factor changes the peak contact force of a reference run by less than 2 %.
 * Integration: semi-implicit Euler with the servo's stiffness and damping taken implicitly,
   (M + h D + h^2 K) v+ = M v + h (tau_ff + K (q_ref - q) + D v_ref + J^T w_c - b(q, v)), which
-  is stable for the stiff joint impedances a 100 Hz controller hands to the drives.
+  is stable for the stiff joint impedances a 100 Hz controller hands to the drives. The
+  default "frozen" integrator evaluates Pinocchio (M, b, the tool Jacobian and placement)
+  once per 1 ms step and takes the contact sub-steps compiled, with those held and the tool
+  pose linearised about the step's start (`spacepeg._integrator`: the arm moves micrometres
+  in a millisecond); ``Scenario(integrator="full")`` re-evaluates Pinocchio at every
+  sub-step, and `tests/test_simulate.py` shows the two agree.
 * A `Supervisor` runs the task: "approach" (straight down from the start pose to the nominal
   plate surface), "settle" (a guarded move down at `guard_speed` until the sensor feels the
   plate, then F_d ramps to 30 N; a peg over the hole goes on into it), "search" (spiral in
@@ -36,6 +41,8 @@ import numpy as np
 import pinocchio as pin
 
 from . import paper
+from ._contact_kernel import pack
+from ._integrator import frozen_step, sense
 from ._validate import as_vector, positive_scalar
 from .contact import Environment, _contact_load
 from .errors import ConfigurationError, SimulationDiverged
@@ -44,6 +51,7 @@ from .servo import Controller, JointCommand, Observation, Reference
 from .trajectory import approach_plan, insertion_plan, spiral_search
 
 __all__ = [
+    "INTEGRATORS",
     "PHASES",
     "Scenario",
     "SimulationLog",
@@ -53,6 +61,7 @@ __all__ = [
 ]
 
 PHASES = ("approach", "settle", "search", "insertion", "done")
+INTEGRATORS = ("frozen", "full")
 
 
 def perturbed_arm(arm: Arm, error: float = paper.MODEL_ERROR, seed: int = 0) -> Arm:
@@ -101,6 +110,9 @@ class Scenario:
         substep_factor: omega_c h bound for contact sub-steps [-].
         max_substeps: upper bound of sub-steps per measurement step.
         energy_limit: kinetic energy that counts as a blow-up [J].
+        integrator: "frozen" (default) holds M, b and the tool Jacobian over each 1 ms step
+            and takes its contact sub-steps compiled (`spacepeg._integrator`); "full"
+            re-evaluates Pinocchio at every sub-step: the reference the tests compare with.
     """
 
     q0: np.ndarray
@@ -121,6 +133,7 @@ class Scenario:
     substep_factor: float = 0.075
     max_substeps: int = 256
     energy_limit: float = 50.0
+    integrator: str = "frozen"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "q0", as_vector(self.q0, "q0"))
@@ -146,6 +159,10 @@ class Scenario:
             raise ConfigurationError(
                 f"control_dt {self.control_dt} s must be a whole multiple of measure_dt "
                 f"{self.measure_dt} s"
+            )
+        if self.integrator not in INTEGRATORS:
+            raise ConfigurationError(
+                f"integrator = {self.integrator!r}; expected one of {INTEGRATORS}"
             )
         if self.force < 0 or not np.isfinite(self.force):
             raise ConfigurationError(f"scenario force {self.force} N must be finite and >= 0")
@@ -301,30 +318,28 @@ class SimulationLog:
 class _BaseWrench:
     """`Arm.base_wrench` without input checks, for the simulator's hot loop.
 
-    Needs ``data.oMi`` current for q (``forwardKinematics``); `tool` is the tool origin in the
-    world [m] as a list. Same convention.
+    Newton-Euler on the whole arm (gravity off): the base's wrench on the arm plus the tool
+    wrench equals the rate of the arm's momentum, so the arm's wrench ON the base, about the
+    world origin, is f_tool - dh_O/dt with dh_O/dt = [dp/dt; dk_G/dt + c x dp/dt] from
+    Pinocchio's centroidal momentum rate (about the centre of mass c). `wrench` is world
+    axes about the tool origin `tool` [m] (a list); same convention as `Arm.base_wrench`.
     """
 
     def __init__(self, arm: Arm, data: pin.Data) -> None:
         self.model, self.data = arm.model, data
-        self.joint = arm.model.frames[arm.tool_id].parentJoint
-        self.roots = [j for j in range(1, arm.model.njoints) if arm.model.parents[j] == 0]
-        self.fext = pin.StdVec_Force()  # passed to rnea as is: a list is converted per call
-        for _ in range(arm.model.njoints):
-            self.fext.append(pin.Force.Zero())
+        self.rate = pin.computeCentroidalMomentumTimeVariation
 
     def __call__(self, q, v, a, wrench, tool) -> np.ndarray:
-        px, py, pz = tool
+        lx, ly, lz, ax, ay, az = self.rate(self.model, self.data, q, v, a).vector.tolist()
+        cx, cy, cz = self.data.com[0].tolist()
         fx, fy, fz, tx, ty, tz = wrench.tolist()
-        moment = np.array([tx + (py * fz - pz * fy), ty + (pz * fx - px * fz),
-                           tz + (px * fy - py * fx)])  # fmt: skip
-        data = self.data
-        self.fext[self.joint] = data.oMi[self.joint].actInv(pin.Force(wrench[:3], moment))
-        pin.rnea(self.model, data, q, v, a, self.fext)
-        total = pin.Force.Zero()
-        for j in self.roots:
-            total += data.liMi[j].act(data.f[j])
-        return -total.vector
+        px, py, pz = tool
+        return np.array([
+            fx - lx, fy - ly, fz - lz,
+            tx + (py * fz - pz * fy) - ax - (cy * lz - cz * ly),
+            ty + (pz * fx - px * fz) - ay - (cz * lx - cx * lz),
+            tz + (px * fy - py * fx) - az - (cx * ly - cy * lx),
+        ])  # fmt: skip
 
 
 def _substeps(k_contact: float, mass: float, s: Scenario) -> int:
@@ -404,8 +419,9 @@ def simulate_assembly(
     wrench_world = np.zeros(6)
     sensor_sum = np.zeros(6)
     limits = np.array([s.sensor_range] * 3 + [s.sensor_torque_range] * 3)
-    neg_limits = -limits
     k_contact = 0.0
+    frozen = s.integrator == "frozen"
+    consts, rim, edge = pack(env) if frozen else (None, None, None)
     # the hot loop's callables, bound once
     fk, place = pin.forwardKinematics, pin.updateFramePlacement
     frame_velocity, frame_jacobian = pin.getFrameVelocity, pin.computeFrameJacobian
@@ -436,47 +452,62 @@ def simulate_assembly(
         # sub-steps resolve is taken again from its start with enough of them
         n_sub = _substeps(k_contact, peg_mass, s)
         q_start, v_start = q, v  # never modified in place: each update makes new arrays
-        while True:
-            q, v = q_start, v_start
-            h = s.measure_dt / n_sub
-            hD, h2K = h * D, (h * h) * K
-            w_sum = np.zeros(6)
-            k_max, touched = 0.0, False
-            for i in range(n_sub):
-                fk(model, data, q, v)
-                tool = place(model, data, tool_id)
-                vel = frame_velocity(model, data, tool_id, world)
-                w, k_contact, c_friction = _contact_load(
-                    env, tool.rotation, tool.translation, vel.linear, vel.angular
-                )
-                # the regularised friction is a stiff viscous element, rate c/m: resolve it
-                # like a spring of the same rate, k = c^2 / m
-                k_contact = max(k_contact, c_friction * c_friction / peg_mass)
-                if k_contact > k_max:
-                    k_max = k_contact
-                M = crba(model, data, q)
-                if symmetrise:
-                    M[lower] = M.T[lower]
-                b = nle(model, data, q, v)
-                elapsed = t + i * h - t_cmd
-                tau = servo_const + Kv * elapsed - K @ q - b
-                if w is not None:  # in contact
-                    w_sum += w
-                    touched = True
-                    J = frame_jacobian(model, data, q, tool_id, world)
-                    tau = tau + J.T @ w
-                A = M + hD
-                A += h2K
-                v = solve(A, M @ v + h * tau)
-                q = q + h * v
-            needed = _substeps(k_max, peg_mass, s)
-            if needed <= n_sub or n_sub >= s.max_substeps:
-                break
-            n_sub = needed
-        wrench_world = w_sum / n_sub
+        if frozen:
+            J = frame_jacobian(model, data, q, tool_id, world)
+            M = crba(model, data, q)
+            if symmetrise:
+                M[lower] = M.T[lower]
+            b = nle(model, data, q, v)
+            q, v = np.empty(n), np.empty(n)
+            n_sub, touched, k_contact, energy = frozen_step(
+                q_start, v_start, M, b, J, tool_pose.translation, tool_pose.rotation, K, D,
+                servo_const, Kv, t - t_cmd, s.measure_dt, n_sub, s.substep_factor,
+                s.max_substeps, peg_mass, consts, rim, edge, q, v, wrench_world,
+            )  # fmt: skip
+        else:
+            while True:
+                q, v = q_start, v_start
+                h = s.measure_dt / n_sub
+                hD, h2K = h * D, (h * h) * K
+                w_sum = np.zeros(6)
+                k_max, touched = 0.0, False
+                for i in range(n_sub):
+                    fk(model, data, q, v)
+                    tool = place(model, data, tool_id)
+                    vel = frame_velocity(model, data, tool_id, world)
+                    w, k_contact, c_friction = _contact_load(
+                        env, tool.rotation, tool.translation, vel.linear, vel.angular
+                    )
+                    # the regularised friction is a stiff viscous element, rate c/m: resolve it
+                    # like a spring of the same rate, k = c^2 / m
+                    k_contact = max(k_contact, c_friction * c_friction / peg_mass)
+                    if k_contact > k_max:
+                        k_max = k_contact
+                    M = crba(model, data, q)
+                    if symmetrise:
+                        M[lower] = M.T[lower]
+                    b = nle(model, data, q, v)
+                    elapsed = t + i * h - t_cmd
+                    tau = servo_const + Kv * elapsed - K @ q - b
+                    if w is not None:  # in contact
+                        w_sum += w
+                        touched = True
+                        J = frame_jacobian(model, data, q, tool_id, world)
+                        tau = tau + J.T @ w
+                    A = M + hD
+                    A += h2K
+                    v = solve(A, M @ v + h * tau)
+                    q = q + h * v
+                needed = _substeps(k_max, peg_mass, s)
+                if needed <= n_sub or n_sub >= s.max_substeps:
+                    break
+                n_sub = needed
+            wrench_world = w_sum / n_sub
+            energy = 0.5 * v @ (M @ v)
+            if not (np.isfinite(q).all() and np.isfinite(v).all()):
+                energy = math.nan
         accel = (v - v_start) / s.measure_dt
-        energy = 0.5 * v @ (M @ v)
-        if not (np.isfinite(q).all() and np.isfinite(v).all() and energy < s.energy_limit):
+        if not energy < s.energy_limit:  # NaN too
             raise SimulationDiverged(
                 f"kinetic energy {energy:.3g} J (limit {s.energy_limit} J) or non-finite state",
                 time=t,
@@ -491,8 +522,7 @@ def simulate_assembly(
         log_pd[k] = plan_position
         if touched:  # else the wrench is +0 (as the log's zeros): nothing adds to the sensor
             log_w[k] = wrench_world
-            local = np.concatenate([R.T @ wrench_world[:3], R.T @ wrench_world[3:]])
-            sensor_sum += np.minimum(np.maximum(local, neg_limits), limits)
+            sense(R, wrench_world, limits, sensor_sum)
         log_b[k] = base(q, v, accel, wrench_world, p.tolist())
         log_phase[k] = supervisor.phase
         log_sub[k] = n_sub

@@ -1,0 +1,288 @@
+"""Compiled twin of `contact._contact_load` for the simulator's sub-step loop (numba).
+
+`contact_load` evaluates the same contact model as `spacepeg.contact` (its module docstring):
+rim spheres against the eroded hole profile, entry-edge spheres against the peg's side,
+Hunt-Crossley normal forces max(0, K delta^1.5 (1 + 1.5 alpha delta_dot)), regularised Coulomb
+friction and the wrench about the tool origin. It follows `_rim`, `_edge`, `_points` and
+`_load` branch for branch, one sphere at a time in scalar loops without temporary arrays (rim
+points, then edge points, in the order of `contact`); only the rounding differs (summation
+order, no BLAS, x^-0.25 as 1 / sqrt(sqrt(x))). It is `@njit(cache=True)` without fastmath and
+with numpy's error model (a float division by zero gives inf / nan like numpy, never an
+exception), so other compiled code (`_integrator.frozen_step`) calls it without Python overhead;
+`contact_load_compiled` is its Python wrapper with `_contact_load`'s return convention.
+
+The scalar bounds of `_points` (the peg's lowest point, the rim circle's reach, the edge
+circle's distance from the axis) only skip work: here they carry a margin of `_MARGIN` so that
+rounding in a bound can never drop a point the full evaluation would find; the plate-square,
+below-plate and axial filters are applied to every sphere.
+
+Inputs are unchecked by design (no typed errors inside the kernel). Units: SI (m, s, N, N m);
+consts as laid out by the index constants below. `tests/test_contact_kernel.py` checks the
+kernel against `contact.contact` and `contact._contact_load`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .contact import Environment
+
+__all__ = ["N_CONSTS", "contact_load", "contact_load_compiled", "pack"]
+
+# --- layout of `consts` (every scalar the kernel reads) ---------------------------------------
+CX, CY = 0, 1
+"""Hole axis (world x, y) [m]."""
+SURFACE_Z = 2
+"""Plate top z [m]."""
+BOTTOM = 3
+"""Plate bottom z, surface_z - thickness [m]."""
+HALF = 4
+"""Plate half-size about the hole axis [m]."""
+HOLE_RADIUS = 5
+"""Bore radius a [m]."""
+RB, ZC, UB, L2 = 6, 7, 8, 9
+"""Eroded profile: bore line r = rb, entry-edge arc centre z = zc, chamfer run ub, l2 = 2 ub [m]."""
+REACH = 10
+"""rho + r_e: contact distance of a rim sphere from the eroded profile [m]."""
+RHO, RE = 11, 12
+"""Peg's tip fillet radius rho and the hole's edge radius r_e [m]."""
+INV_RHO, INV_RE = 13, 14
+"""1 / rho, 1 / r_e [1/m]."""
+CK = 15
+"""(4/3) E* [Pa]."""
+SIDE = 16
+"""peg radius + r_e: contact distance of an edge sphere centre from the peg axis [m]."""
+PEG_RADIUS, PEG_LENGTH = 17, 18
+"""Peg radius and tip-to-flange length [m]."""
+K_EDGE = 19
+"""Hertz constant of an edge sphere on the peg side [N/m^1.5]."""
+HC = 20
+"""1.5 alpha, the Hunt-Crossley damping factor [s/m]."""
+MU = 21
+"""Coulomb coefficient [-]."""
+V_EPS2 = 22
+"""Squared friction regularisation speed [m^2/s^2]."""
+V_EPS = 23
+"""Friction regularisation speed [m/s] (friction damping mu sum(F_n) / v_eps)."""
+N_CONSTS = 24
+"""Length of `consts`."""
+
+_S2 = math.sqrt(2.0)
+_INV_S2 = 1.0 / _S2  # the chamfer face's normal components, as contact._FACE_NR / _FACE_NZ
+_MARGIN = 1e-9
+"""Slack of the scalar skip bounds [m], far above their rounding (~1e-16 m)."""
+
+
+def _pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    c, k, peg, hole = env._c, env._c.k, env.peg, env.hole
+    consts = np.empty(N_CONSTS)
+    consts[CX], consts[CY] = c.cx, c.cy
+    consts[SURFACE_Z], consts[BOTTOM], consts[HALF] = hole.surface_z, c.bottom, hole.plate_half_size
+    consts[HOLE_RADIUS] = hole.radius
+    consts[RB], consts[ZC], consts[UB], consts[L2] = c.rb, c.zc, c.ub, c.l2
+    consts[REACH], consts[RHO], consts[RE] = k.reach, k.rho, k.re
+    consts[INV_RHO], consts[INV_RE], consts[CK], consts[SIDE] = k.inv_rho, k.inv_re, k.ck, k.side
+    consts[PEG_RADIUS], consts[PEG_LENGTH] = peg.radius, peg.length
+    consts[K_EDGE] = c.k_edge[0]
+    consts[HC], consts[MU], consts[V_EPS2] = k.hc, k.mu, k.v_eps2
+    consts[V_EPS] = env.friction_velocity
+    rim, edge = np.array(c.rim, dtype=float, order="C"), np.array(c.edge, dtype=float, order="C")
+    for a in (consts, rim, edge):
+        a.flags.writeable = False
+    return consts, rim, edge
+
+
+_PACKS: dict[int, tuple[Environment, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+_PACKS_MAX = 32
+
+
+def pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel's inputs of an Environment: (consts, rim, edge), read-only arrays.
+
+    consts: (N_CONSTS,) float64, indexed by this module's constants (CX, ..., V_EPS). rim:
+    (n_rim, 3) rim sphere centres in the tool frame [m] (env._c.rim). edge: (n_edge, 3) entry
+    edge sphere centres in the world [m] (env._c.edge).
+
+    Cached per Environment object: a few recent ones, keyed by id and held alive so that the
+    id cannot be reused while its entry exists.
+    """
+    hit = _PACKS.get(id(env))
+    if hit is not None and hit[0] is env:
+        return hit[1]
+    packed = _pack(env)
+    if len(_PACKS) >= _PACKS_MAX:
+        del _PACKS[next(iter(_PACKS))]  # the oldest entry
+    _PACKS[id(env)] = (env, packed)
+    return packed
+
+
+@njit(cache=True, error_model="numpy")
+def contact_load(consts, rim, edge, R, p, v, w, wrench_out):
+    """Contact wrench, stiffness and friction damping of a tool pose and twist, nothing checked.
+
+    Args:
+        consts, rim, edge: `pack(env)`.
+        R: (3, 3) tool orientation in world; p: (3,) tool origin (tip centre) [m].
+        v: (3,) velocity of the tool origin [m/s]; w: (3,) angular velocity [rad/s]; world axes.
+        wrench_out: (6,) written: [force N; torque N m about p] on the peg, world axes; zeros
+            without a contact point.
+
+    Returns:
+        (number of contact points, stiffness sum(1.5 F_n / max(delta, 1e-12)) [N/m],
+        friction damping mu sum(F_n) / v_eps [N s/m]), as `contact._contact_load`.
+    """
+    for i in range(6):
+        wrench_out[i] = 0.0
+    cx, cy = consts[CX], consts[CY]
+    rho, re, reach = consts[RHO], consts[RE], consts[REACH]
+    peg_r, peg_len = consts[PEG_RADIUS], consts[PEG_LENGTH]
+    zx, zy, zz = R[0, 2], R[1, 2], R[2, 2]
+    px, py, pz = p[0], p[1], p[2]
+    sin_tilt = math.sqrt(max(0.0, 1.0 - zz * zz))
+    # the sharp-edged cylinder's lowest point bounds the peg from below
+    low = pz + min(0.0, -peg_len * zz) - peg_r * sin_tilt
+    if low >= consts[SURFACE_Z] + _MARGIN:
+        return 0, 0.0, 0.0
+    vx, vy, vz, wx, wy, wz = v[0], v[1], v[2], w[0], w[1], w[2]
+    hc, mu, v_eps2 = consts[HC], consts[MU], consts[V_EPS2]
+    count = 0
+    fx = fy = fz = 0.0
+    mxy = mxz = myx = myz = mzx = mzy = 0.0  # m_ij = sum arm_i force_j
+    stiffness = fn_sum = 0.0
+    # rim: centres within (radius - rho) of the tip circle's centre; all inside the bore?
+    reach_r = math.hypot(px - rho * zx - cx, py - rho * zy - cy) + peg_r - rho
+    if reach_r > consts[HOLE_RADIUS] - rho - _MARGIN:
+        rb, zc, ub, l2 = consts[RB], consts[ZC], consts[UB], consts[L2]
+        half, bottom = consts[HALF], consts[BOTTOM]
+        inv_rho, inv_re, ck = consts[INV_RHO], consts[INV_RE], consts[CK]
+        r00, r01, r02 = R[0, 0], R[0, 1], R[0, 2]
+        r10, r11, r12 = R[1, 0], R[1, 1], R[1, 2]
+        r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
+        ox, oy, oz = px - cx, py - cy, pz - 0.0  # p - ctr
+        for i in range(rim.shape[0]):
+            a0, a1, a2 = rim[i, 0], rim[i, 1], rim[i, 2]
+            # sphere centre; x, y relative to the hole axis
+            x = a0 * r00 + a1 * r01 + a2 * r02 + ox
+            y = a0 * r10 + a1 * r11 + a2 * r12 + oy
+            z = a0 * r20 + a1 * r21 + a2 * r22 + oz
+            r = math.hypot(x, y)
+            u, s = r - rb, z - zc
+            # closest point of the eroded profile (contact._rim)
+            t2 = u + s
+            h = min(max(t2, 0.0), l2) * 0.5
+            nr, nz = min(u, ub) - h, max(s, 0.0) - h
+            dist = math.hypot(nr, nz)
+            ins = nr > nz
+            if not (dist < reach or ins):
+                continue
+            if ins:  # more than rho + r_e deep: push out along the nearest face
+                g0, g1, g2 = s - ub, -u, (s - u) / _S2
+                if g1 > g0 and g1 >= g2:  # argmax: the first of equal maxima
+                    nr, nz, dist = -1.0, 0.0, g1
+                elif g2 > g0 and g2 > g1:
+                    nr, nz, dist = -_INV_S2, _INV_S2, g2
+                else:
+                    nr, nz, dist = 0.0, 1.0, g0
+                v2 = vertex = False
+            else:
+                nr, nz = nr / dist, nz / dist
+                bore, top = s <= 0.0, u >= ub
+                v2 = t2 <= 0.0 and not bore  # on the entry-edge arc
+                vertex = v2 or (t2 >= l2 and not top)
+            q = nr / r
+            nx, ny = x * q, y * q  # radial part; z is nz
+            # the entry-edge arc beyond the fillet belongs to "edge-side"
+            if v2 and nx * zx + ny * zy + nz * zz > 0.0:
+                continue
+            # the plate is a square of half-size `half`; nothing below the plate
+            if not (abs(x) <= half and abs(y) <= half) or not z > bottom:
+                continue
+            depth = reach - dist
+            lever = rho - 0.5 * depth
+            kmer = (inv_re if vertex else 0.0) + inv_rho
+            # K = ck x^-0.25 as ck / sqrt(sqrt(x)): within 2 ulp of pow, a third of its time
+            stiff = ck / math.sqrt(math.sqrt(kmer * (nr / (r - lever * nr) + inv_rho)))
+            # contact point, relative to the tool origin
+            ax = ((x + cx) - lever * nx) - px
+            ay = ((y + cy) - lever * ny) - py
+            az = ((z + 0.0) - lever * nz) - pz
+            # Hunt-Crossley normal force and regularised Coulomb friction (contact._load)
+            ux = vx + (az * wy - ay * wz)  # v + w x arm
+            uy = vy + (ax * wz - az * wx)
+            uz = vz + (ay * wx - ax * wy)
+            vn = ux * nx + uy * ny + uz * nz  # minus the penetration rate
+            sx, sy, sz = ux - vn * nx, uy - vn * ny, uz - vn * nz
+            fn = max(stiff * depth * math.sqrt(depth) * (1.0 - hc * vn), 0.0)
+            drag = mu * fn / math.sqrt(sx * sx + sy * sy + sz * sz + v_eps2)
+            gx, gy, gz = fn * nx - drag * sx, fn * ny - drag * sy, fn * nz - drag * sz
+            fx, fy, fz = fx + gx, fy + gy, fz + gz
+            mxy, mxz = mxy + ax * gy, mxz + ax * gz
+            myx, myz = myx + ay * gx, myz + ay * gz
+            mzx, mzy = mzx + az * gx, mzy + az * gy
+            stiffness += 1.5 * fn / max(depth, 1e-12)
+            fn_sum += fn
+            count += 1
+    zc, side = consts[ZC], consts[SIDE]
+    if low < zc + re + _MARGIN:  # the peg reaches down to the entry edge
+        # distance of the edge circle's centre (cx, cy, zc) from the peg axis: e0; every edge
+        # point lies at least rb |zz| - e0 from the axis (contact._points)
+        za0 = (cx - px) * zx + (cy - py) * zy + (zc - pz) * zz
+        ex, ey, ez = px + za0 * zx - cx, py + za0 * zy - cy, pz + za0 * zz - zc
+        e0 = math.sqrt(ex * ex + ey * ey + ez * ez)
+        if consts[RB] * abs(zz) - e0 < side + _MARGIN:
+            k_edge = consts[K_EDGE]
+            for j in range(edge.shape[0]):
+                ex, ey, ez = edge[j, 0], edge[j, 1], edge[j, 2]
+                qx, qy, qz = ex - px, ey - py, ez - pz
+                za = qx * zx + qy * zy + qz * zz
+                d = math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
+                depth = side - d
+                # the peg's cylindrical side spans -length <= z_tool <= -rho
+                if not (depth > 0.0 and za <= -rho and za >= -peg_len):
+                    continue
+                nx, ny, nz = (za * zx - qx) / d, (za * zy - qy) / d, (za * zz - qz) / d
+                lever = re - 0.5 * depth
+                ax = (ex + lever * nx) - px
+                ay = (ey + lever * ny) - py
+                az = (ez + lever * nz) - pz
+                ux = vx + (az * wy - ay * wz)
+                uy = vy + (ax * wz - az * wx)
+                uz = vz + (ay * wx - ax * wy)
+                vn = ux * nx + uy * ny + uz * nz
+                sx, sy, sz = ux - vn * nx, uy - vn * ny, uz - vn * nz
+                fn = max(k_edge * depth * math.sqrt(depth) * (1.0 - hc * vn), 0.0)
+                drag = mu * fn / math.sqrt(sx * sx + sy * sy + sz * sz + v_eps2)
+                gx, gy, gz = fn * nx - drag * sx, fn * ny - drag * sy, fn * nz - drag * sz
+                fx, fy, fz = fx + gx, fy + gy, fz + gz
+                mxy, mxz = mxy + ax * gy, mxz + ax * gz
+                myx, myz = myx + ay * gx, myz + ay * gz
+                mzx, mzy = mzx + az * gx, mzy + az * gy
+                stiffness += 1.5 * fn / max(depth, 1e-12)
+                fn_sum += fn
+                count += 1
+    if count == 0:
+        return 0, 0.0, 0.0
+    wrench_out[0], wrench_out[1], wrench_out[2] = fx, fy, fz
+    wrench_out[3], wrench_out[4], wrench_out[5] = myz - mzy, mzx - mxz, mxy - myx
+    return count, stiffness, mu * fn_sum / consts[V_EPS]
+
+
+def contact_load_compiled(env: Environment, R, p, v, w):
+    """`contact._contact_load` through the compiled kernel: (wrench, stiffness, damping).
+
+    R (3, 3), p, v, w (3,) float64 arrays as in `contact.contact` (unchecked; R is made
+    C-contiguous if it is not). Returns the
+    (6,) wrench [N, N m], the stiffness [N/m] and the friction damping [N s/m]; without a
+    contact point (None, 0.0, 0.0).
+    """
+    consts, rim, edge = pack(env)
+    if not R.flags.c_contiguous:  # e.g. Pinocchio's rotations: one compiled layout only
+        R = np.ascontiguousarray(R)
+    wrench = np.empty(6)
+    count, stiffness, damping = contact_load(consts, rim, edge, R, p, v, w, wrench)
+    if count == 0:
+        return None, 0.0, 0.0
+    return wrench, stiffness, damping
