@@ -1,6 +1,7 @@
 """A plain Cartesian impedance controller used as a test fixture for the simulator.
 
-It realises K_m (6x6, tool frame) and a critically damping B_x through the drive servo
+It realises K_m (6x6, tool frame) and a critically damping B_x (from M_x at the start
+posture) through the drive servo
 (K_q = J^T K_m J, D_q = J^T B_x J, plus a null-space posture term) and presses with F_d by
 feedforward, tau_ff = J^T F_d. It is deliberately simpler than `spacepeg.control`.
 """
@@ -32,21 +33,23 @@ class FixtureImpedance:
     def reset(self, q0):
         self.q0 = np.array(q0, float)
         self.q_ref = self.q0.copy()
+        # the tool moves a few centimetres: B_x from M_x at the start posture serves the run
+        inertia = self.arm.operational_space(self.q0, np.zeros(self.arm.n)).inertia
+        self.Bx = critical_damping(inertia, self.Km)
 
     def __call__(self, obs):
         arm, ref = self.arm, obs.reference
-        for _ in range(2):
+        for _ in range(1):  # one Newton step: the reference moves < 1 mm per control period
             e = pose_error(arm.tool_pose(self.q_ref), ref.pose)
             Jr = arm.jacobian(self.q_ref)
             Jp = right_pinv(Jr)
             null = np.eye(arm.n) - Jp @ Jr
             self.q_ref = self.q_ref + Jp @ e + null @ (0.2 * (self.q0 - self.q_ref))
-        ops = arm.operational_space(obs.q, obs.v)
-        J = ops.jacobian
+        J = arm.jacobian(obs.q)
         Jp = right_pinv(J)
         P = np.eye(arm.n) - Jp @ J
         K = J.T @ self.Km @ J + self.k_null * P
-        D = J.T @ critical_damping(ops.inertia, self.Km) @ J + self.d_null * P
+        D = J.T @ self.Bx @ J + self.d_null * P
         tau = J.T @ ref.force
         return JointCommand(
             tau,

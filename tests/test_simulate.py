@@ -280,7 +280,6 @@ def test_compiled_sub_step_helpers(rng):
     """The compiled rotation update is Pinocchio's exp3; the compiled sub-step count is the
     Python one; the compiled sensor transform is R^T w clipped per channel."""
     from spacepeg._integrator import _rotation, sense, substeps
-    from spacepeg.simulate import _substeps
 
     for scale in (1e-9, 1e-5, 1e-2, 1.0):
         r = rng.normal(size=3) * scale
@@ -289,10 +288,13 @@ def test_compiled_sub_step_helpers(rng):
         _rotation(r[0], r[1], r[2], R0, out)
         np.testing.assert_allclose(out, pin.exp3(r) @ R0, rtol=0, atol=1e-15)
     s = _scenario((0.0, 0.0))
-    for k in (0.0, -1.0, 1e3, 3.3e7, 1e12, np.inf, np.nan):
-        assert substeps(k, 5.0, s.measure_dt, s.substep_factor, s.max_substeps) == _substeps(
-            k, 5.0, s
-        )
+    dt, factor, cap = s.measure_dt, s.substep_factor, s.max_substeps
+    for k, expected in ((0.0, 1), (-1.0, 1), (np.nan, 1), (np.inf, cap), (1e12, cap)):
+        assert substeps(k, 5.0, dt, factor, cap) == expected
+    for k in (1e3, 3.3e7, 1e9):  # omega h <= factor with the fewest sub-steps
+        n = substeps(k, 5.0, dt, factor, cap)
+        omega = np.sqrt(k / 5.0)
+        assert omega * dt / n <= factor < omega * dt / max(n - 1, 1e-9) or n == 1
     R = pin.exp3(rng.normal(size=3))
     w = rng.normal(0.0, 80.0, 6)
     limits = np.array([100.0] * 3 + [10.0] * 3)
@@ -305,3 +307,19 @@ def test_compiled_sub_step_helpers(rng):
 def test_unknown_integrator_is_refused():
     with pytest.raises(ConfigurationError, match="integrator"):
         _scenario((0.0, 0.0), integrator="rk4")
+
+
+def test_compiled_implicit_maps_are_the_inverse(rng, plant):
+    """G = A^-1 M and H = h A^-1 of A = M + h D + h^2 K, as numpy's solve gives them."""
+    from spacepeg._integrator import _implicit_maps
+
+    for _ in range(20):
+        M = plant.mass_matrix(paper.Q_INI1 + rng.normal(0.0, 0.3, 7))
+        X, Y = rng.normal(size=(2, 7, 7))
+        K, D = X @ X.T * 1e4, Y @ Y.T * 1e2
+        h = rng.uniform(1e-6, 1e-3)
+        L, G, H = (np.empty((7, 7)) for _ in range(3))
+        _implicit_maps(M, D, K, h, L, G, H)
+        A = M + h * D + h * h * K
+        np.testing.assert_allclose(G, np.linalg.solve(A, M), rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(H, h * np.linalg.inv(A), rtol=1e-10, atol=1e-12 * h)

@@ -83,6 +83,39 @@ def _matvec(A, x, out):
 
 
 @njit(cache=True)
+def _implicit_maps(M, D, K, h, L, G, H):
+    """G = A^-1 M and H = h A^-1 for the SPD A = M + h D + h^2 K (Cholesky, A = L L^T).
+
+    L, G, H: (n, n) work and output arrays.
+    """
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(i + 1):
+            acc = M[i, j] + h * D[i, j] + (h * h) * K[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = math.sqrt(acc) if i == j else acc / L[j, j]
+    y, x = np.empty(n), np.empty(n)
+    for c in range(n):  # column c of A^-1 M (right-hand side M e_c), then of A^-1 (e_c)
+        for rhs in range(2):
+            for i in range(n):  # L y = b
+                acc = M[i, c] if rhs == 0 else (1.0 if i == c else 0.0)
+                for k in range(i):
+                    acc -= L[i, k] * y[k]
+                y[i] = acc / L[i, i]
+            for i in range(n - 1, -1, -1):  # L^T x = y
+                acc = y[i]
+                for k in range(i + 1, n):
+                    acc -= L[k, i] * x[k]
+                x[i] = acc / L[i, i]
+            for i in range(n):
+                if rhs == 0:
+                    G[i, c] = x[i]
+                else:
+                    H[i, c] = h * x[i]
+
+
+@njit(cache=True)
 def frozen_step(
     q0, v0, M, b, J, p0, R0, K, D, tau_c, Kv, elapsed, dt, n_sub, factor, max_substeps,
     mass, consts, rim, edge, q_out, v_out, wrench_out,
@@ -109,14 +142,13 @@ def frozen_step(
     """
     n = q0.size
     w = np.zeros(6)
+    L, G, H = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
     q, v, tau, Gv, Ht = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     R = np.zeros((3, 3))
     p, lin, ang, rot = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
     while True:
         h = dt / n_sub
-        A_inv = np.linalg.inv(M + h * D + (h * h) * K)
-        G = A_inv @ M
-        H = h * A_inv
+        _implicit_maps(M, D, K, h, L, G, H)
         q[:] = q0
         v[:] = v0
         for i in range(6):

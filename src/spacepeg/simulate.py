@@ -42,7 +42,7 @@ import pinocchio as pin
 
 from . import paper
 from ._contact_kernel import pack
-from ._integrator import frozen_step, sense
+from ._integrator import frozen_step, sense, substeps
 from ._validate import as_vector, positive_scalar
 from .contact import Environment, _contact_load
 from .errors import ConfigurationError, SimulationDiverged
@@ -342,20 +342,6 @@ class _BaseWrench:
         ])  # fmt: skip
 
 
-def _substeps(k_contact: float, mass: float, s: Scenario) -> int:
-    """Sub-steps per measurement step so that omega_c h <= s.substep_factor.
-
-    omega_c = sqrt(k_contact / mass), with k_contact the larger of the normal contact
-    stiffness and the friction's equivalent c^2 / mass.
-    """
-    if k_contact <= 0.0:
-        return 1
-    x = math.sqrt(k_contact / mass) * s.measure_dt / s.substep_factor
-    if not x < s.max_substeps:  # inf (math.ceil would raise) or NaN (max(1, nan) is 1)
-        return 1 if x != x else int(s.max_substeps)
-    return int(min(s.max_substeps, max(1, math.ceil(x))))
-
-
 try:  # np.linalg.solve's own kernel, without its per-call checks: same LAPACK call, same bits
     from numpy.linalg import _umath_linalg
 
@@ -420,6 +406,8 @@ def simulate_assembly(
     sensor_sum = np.zeros(6)
     limits = np.array([s.sensor_range] * 3 + [s.sensor_torque_range] * 3)
     k_contact = 0.0
+    dt, factor, max_sub = s.measure_dt, s.substep_factor, s.max_substeps
+    energy_limit = s.energy_limit
     frozen = s.integrator == "frozen"
     consts, rim, edge = pack(env) if frozen else (None, None, None)
     # the hot loop's callables, bound once
@@ -435,7 +423,7 @@ def simulate_assembly(
         bar = tqdm(total=steps, desc="simulate", unit="ms", leave=False)
     last = steps
     for k in range(steps):
-        t = k * s.measure_dt
+        t = k * dt
         if k % per_control == 0:
             # data.oMf[tool_id] is current for q: set at the start, then after every step
             sensor = sensor_sum / per_control
@@ -450,7 +438,7 @@ def simulate_assembly(
             Kv = K @ cmd.v_ref
         # sub-steps from the stiffest contact met; a step that meets a stiffer contact than its
         # sub-steps resolve is taken again from its start with enough of them
-        n_sub = _substeps(k_contact, peg_mass, s)
+        n_sub = substeps(k_contact, peg_mass, dt, factor, max_sub)
         q_start, v_start = q, v  # never modified in place: each update makes new arrays
         if frozen:
             J = frame_jacobian(model, data, q, tool_id, world)
@@ -461,13 +449,13 @@ def simulate_assembly(
             q, v = np.empty(n), np.empty(n)
             n_sub, touched, k_contact, energy = frozen_step(
                 q_start, v_start, M, b, J, tool_pose.translation, tool_pose.rotation, K, D,
-                servo_const, Kv, t - t_cmd, s.measure_dt, n_sub, s.substep_factor,
-                s.max_substeps, peg_mass, consts, rim, edge, q, v, wrench_world,
+                servo_const, Kv, t - t_cmd, dt, n_sub, factor, max_sub, peg_mass,
+                consts, rim, edge, q, v, wrench_world,
             )  # fmt: skip
         else:
             while True:
                 q, v = q_start, v_start
-                h = s.measure_dt / n_sub
+                h = dt / n_sub
                 hD, h2K = h * D, (h * h) * K
                 w_sum = np.zeros(6)
                 k_max, touched = 0.0, False
@@ -498,16 +486,16 @@ def simulate_assembly(
                     A += h2K
                     v = solve(A, M @ v + h * tau)
                     q = q + h * v
-                needed = _substeps(k_max, peg_mass, s)
-                if needed <= n_sub or n_sub >= s.max_substeps:
+                needed = substeps(k_max, peg_mass, dt, factor, max_sub)
+                if needed <= n_sub or n_sub >= max_sub:
                     break
                 n_sub = needed
             wrench_world = w_sum / n_sub
             energy = 0.5 * v @ (M @ v)
             if not (np.isfinite(q).all() and np.isfinite(v).all()):
                 energy = math.nan
-        accel = (v - v_start) / s.measure_dt
-        if not energy < s.energy_limit:  # NaN too
+        accel = (v - v_start) / dt
+        if not energy < energy_limit:  # NaN too
             raise SimulationDiverged(
                 f"kinetic energy {energy:.3g} J (limit {s.energy_limit} J) or non-finite state",
                 time=t,

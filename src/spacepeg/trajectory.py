@@ -19,6 +19,7 @@ force build-up to 30 N on contact and for detecting the hole).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -203,6 +204,14 @@ class _SampledPlan:
         Returns:
             (p, v, a), each (3,) for scalar t or (M, 3).
         """
+        if isinstance(t, float | int) and math.isfinite(t):  # the simulator's scalar path
+            times, x = self.t, float(t)
+            k = min(max(int(times.searchsorted(x, side="right")) - 1, 0), len(times) - 2)
+            w = min(max((x - times[k]) / (times[k + 1] - times[k]), 0.0), 1.0)
+            out = (1.0 - w) * self._stack[k] + w * self._stack[k + 1]  # type: ignore[attr-defined]
+            if x < 0.0 or x > times[-1]:
+                out[3:] = 0.0
+            return out[:3], out[3:6], out[6:]
         tq = np.asarray(t, dtype=float)
         if not np.all(np.isfinite(tq)):
             raise ConfigurationError(f"t = {t!r} contains NaN or inf; expected finite times")
