@@ -1,5 +1,5 @@
 """Timing of `spacepeg.contact.contact`, the call a simulator makes at every integration step,
-and of its compiled twin `spacepeg._contact_kernel.contact_load` (the frozen integrator's).
+and of its compiled twin `spacepeg._kernels.contact_load` (the frozen integrator's).
 
 Run: PYTHONPATH=src python benchmarks/bench_contact.py
 """
@@ -13,7 +13,7 @@ from functools import partial
 import numpy as np
 from numba import njit
 
-from spacepeg._contact_kernel import contact_load, contact_load_compiled, pack
+from spacepeg._kernels import contact_load, contact_load_compiled, pack
 from spacepeg.contact import Environment, _contact_load, contact
 
 ENV = Environment.default()

@@ -279,7 +279,7 @@ def test_frozen_integrator_matches_full_pinocchio_sub_steps(plant, fixture, refe
 def test_compiled_sub_step_helpers(rng):
     """The compiled rotation update is Pinocchio's exp3; the compiled sub-step count is the
     Python one; the compiled sensor transform is R^T w clipped per channel."""
-    from spacepeg._integrator import _rotation, sense, substeps
+    from spacepeg._kernels import _rotation, sense, substeps
 
     for scale in (1e-9, 1e-5, 1e-2, 1.0):
         r = rng.normal(size=3) * scale
@@ -311,7 +311,7 @@ def test_unknown_integrator_is_refused():
 
 def test_compiled_implicit_maps_are_the_inverse(rng, plant):
     """G = A^-1 M and H = h A^-1 of A = M + h D + h^2 K, as numpy's solve gives them."""
-    from spacepeg._integrator import _implicit_maps
+    from spacepeg._kernels import _implicit_maps
 
     for _ in range(20):
         M = plant.mass_matrix(paper.Q_INI1 + rng.normal(0.0, 0.3, 7))

@@ -18,7 +18,7 @@
   is stable for the stiff joint impedances a 100 Hz controller hands to the drives. The
   default "frozen" integrator evaluates Pinocchio (M, b, the tool Jacobian and placement)
   once per 1 ms step and takes the contact sub-steps compiled, with those held and the tool
-  pose linearised about the step's start (`spacepeg._integrator`: the arm moves micrometres
+  pose linearised about the step's start (`spacepeg._kernels`: the arm moves micrometres
   in a millisecond); ``Scenario(integrator="full")`` re-evaluates Pinocchio at every
   sub-step, and `tests/test_simulate.py` shows the two agree.
 * A `Supervisor` runs the task: "approach" (straight down from the start pose to the nominal
@@ -41,8 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import paper
-from ._contact_kernel import pack
-from ._integrator import frozen_step, sense, substeps
+from ._kernels import frozen_step, pack, sense, substeps
 from ._validate import as_vector, positive_scalar
 from .contact import Environment, _contact_load
 from .errors import ConfigurationError, SimulationDiverged
@@ -111,7 +110,7 @@ class Scenario:
         max_substeps: upper bound of sub-steps per measurement step.
         energy_limit: kinetic energy that counts as a blow-up [J].
         integrator: "frozen" (default) holds M, b and the tool Jacobian over each 1 ms step
-            and takes its contact sub-steps compiled (`spacepeg._integrator`); "full"
+            and takes its contact sub-steps compiled (`spacepeg._kernels`); "full"
             re-evaluates Pinocchio at every sub-step: the reference the tests compare with.
     """
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from spacepeg._contact_kernel import N_CONSTS, contact_load, contact_load_compiled, pack
+from spacepeg._kernels import N_CONSTS, contact_load, contact_load_compiled, pack
 from spacepeg.contact import (
     KINDS,
     Environment,
