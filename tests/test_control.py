@@ -454,10 +454,44 @@ def test_critic_is_reproducible_from_its_seed():
 
 
 def test_one_update_reduces_the_residual_of_its_sample():
-    critic = ZeroSumCritic(CriticParams(input_weight_range=1.0), seed=5)
-    sample = (0.008, 2.0, -5.0, 0.9)
-    before = critic.update(*sample)
-    assert abs(critic.hamiltonian(*sample)) < abs(before)
+    for r in (0.15, 1.0):
+        critic = ZeroSumCritic(CriticParams(input_weight_range=r), seed=5)
+        sample = (0.008, 2.0, -5.0, 0.9)
+        before = critic.update(*sample)
+        assert abs(critic.hji_residual(*sample)) < abs(before)
+
+
+@pytest.mark.parametrize("seed", [0, 7])
+def test_hji_residual_is_eq_40_at_the_saddle_policies(seed):
+    """H* = Phi(s, u*, d*) + L' (f + u*_n + d*_n) with the drift f identified from the data,
+    and Eq. (40) with the measured (u, d) exceeds it by B (u - u*)^2 - gamma^2 (d - d*)^2:
+    the part no critic can train away."""
+    critic = ZeroSumCritic(seed=seed)
+    p = critic.params
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        s, u, d, s_dot = rng.normal(0, 0.005), rng.normal(0, 3), rng.normal(0, 8), rng.normal()
+        x = critic.normalise(s, u, d)
+        drift = critic.normalised_rate(s_dot) - x[1] - x[2]
+        slope = critic.gradient(s, u, d)
+        u_star, d_star = -0.5 / p.B * slope, slope / (2 * p.gamma**2)
+        saddle = p.A * x[0] ** 2 + p.B * u_star**2 - p.gamma**2 * d_star**2
+        saddle += slope * (drift + u_star + d_star)
+        h_star = critic.hji_residual(s, u, d, s_dot)
+        assert h_star == pytest.approx(saddle, rel=1e-9, abs=1e-12)
+        gap = p.B * (x[1] - u_star) ** 2 - p.gamma**2 * (x[2] - d_star) ** 2
+        assert critic.hamiltonian(s, u, d, s_dot) - h_star == pytest.approx(gap, abs=1e-9)
+
+
+def test_projection_keeps_the_weights_in_their_bound():
+    critic = ZeroSumCritic(CriticParams(weight_bound=10.0, input_weight_range=1.0), seed=1)
+    for x in _game_stream(critic, n=300):
+        critic.update(x[0] * 50, x[1] * 50, x[2] * 50, x[3] * 50)  # large inputs: big steps
+    trajectory = np.array(critic.weight_trajectory)
+    assert np.abs(trajectory).max() <= 10.0
+    assert np.isclose(np.abs(trajectory).max(), 10.0)  # the bound was active
+    with pytest.raises(ConfigurationError, match="weight_bound"):
+        CriticParams(weight_range=10.0, weight_bound=5.0)
 
 
 def _game_stream(critic: ZeroSumCritic, n: int = 1000, a: float = 1.4, period: int = 20):
@@ -479,12 +513,17 @@ def _game_stream(critic: ZeroSumCritic, n: int = 1000, a: float = 1.4, period: i
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_critic_residual_falls_on_a_synthetic_stream(seed):
-    critic = ZeroSumCritic(CriticParams(input_weight_range=1.0), seed=seed)
-    initial = np.linalg.norm(critic.weights)
-    residual = np.abs([critic.update(*x) for x in _game_stream(critic)])
-    assert residual[-100:].mean() < 0.95 * residual[:100].mean()
-    assert max(critic.weight_history) < 2 * initial + 10.0
+@pytest.mark.parametrize("input_range", [0.15, 1.0])
+def test_critic_residual_falls_on_a_synthetic_stream(seed, input_range):
+    """On a persistently exciting stream of the LQ game, 1000 updates on the paper's schedule
+    cut the mean E_c over the stream (19-76 % with the default input weights, 74-92 % with
+    input weights in [-1, 1]); the weights stay in their bound."""
+    critic = ZeroSumCritic(CriticParams(input_weight_range=input_range), seed=seed)
+    for x in _game_stream(critic):
+        critic.update(*x)
+    error = critic.stream_error()
+    assert error[-1] < 0.85 * error[0]
+    assert np.abs(np.array(critic.weight_trajectory)).max() <= critic.params.weight_bound
 
 
 def test_critic_plot_writes_a_png(tmp_path):
@@ -499,7 +538,7 @@ def test_critic_step_uses_the_backward_difference():
     critic = ZeroSumCritic(seed=6)
     u0 = critic.step(0.004, 2.0, 0.0)
     assert critic.updates == 0
-    expected = critic.hamiltonian(0.006, u0, 1.0, (0.006 - 0.004) / 0.01)
+    expected = critic.hji_residual(0.006, u0, 1.0, (0.006 - 0.004) / 0.01)
     u1 = critic.step(0.006, 1.0, 0.01)
     assert critic.residual_history == [pytest.approx(expected)]
     assert u1 == pytest.approx(critic.optimal_control(0.006, u0, 1.0))
@@ -576,7 +615,7 @@ def test_bad_critic_argument_raises(paper_arm, stiffness):
 
 def test_stream_error_is_the_batch_criterion_under_each_weight_vector():
     """stream_error()[k] is mean 1/2 H^2 over the recorded samples with the weights after k
-    updates; index 0 uses the initial weights, the last the final ones."""
+    updates (H* of `hji_residual`); index 0 uses the initial weights, the last the final ones."""
     from spacepeg.critic import ZeroSumCritic
 
     critic = ZeroSumCritic(seed=3)
@@ -585,8 +624,8 @@ def test_stream_error_is_the_batch_criterion_under_each_weight_vector():
         critic.step(0.004 * np.sin(0.3 * k), 5.0 * rng.normal(), 0.01 * (k + 1))
     err = critic.stream_error()
     assert err.shape == (critic.updates + 1,)
-    final = np.mean([0.5 * critic.hamiltonian(*x) ** 2 for x in critic.samples])
+    final = np.mean([0.5 * critic.hji_residual(*x) ** 2 for x in critic.samples])
     assert err[-1] == pytest.approx(final, rel=1e-12)
     critic.weights = critic.weight_trajectory[0]
-    first = np.mean([0.5 * critic.hamiltonian(*x) ** 2 for x in critic.samples])
+    first = np.mean([0.5 * critic.hji_residual(*x) ** 2 for x in critic.samples])
     assert err[0] == pytest.approx(first, rel=1e-12)

@@ -119,3 +119,15 @@ def test_table3_sudden_reduction_is_undefined_without_an_overshoot():
     rows = table3([_fake(1, -3.0, 20.0), _fake(2, -5.0, 10.0)]).rows
     assert rows["2"]["reduction_sudden"] is None
     assert rows["2"]["reduction_base"] == pytest.approx(0.5)
+
+
+def test_critic_residual_falls_in_the_closed_loop_and_its_weights_stay_bounded(results):
+    """Experiment 3's critic, trained online on the run: the mean E_c = 1/2 H*^2 over its
+    recorded stream is lower under the final weights than under the initial ones, and no
+    weight leaves the projection's box."""
+    critic = results[3].critic
+    error = critic.stream_error()
+    assert critic.updates == len(critic.samples) > 300
+    assert error[-1] < 0.99 * error[0], (error[0], error[-1])
+    bound = critic.params.weight_bound
+    assert np.abs(np.array(critic.weight_trajectory)).max() <= bound

@@ -4,9 +4,10 @@ The contact disturbance d_e is the maximising player and the compensation u the 
 player of ``min_u max_d integral Phi dt``, ``Phi = s A s + u B u - gamma^2 d^2`` (Eq. 29), for
 the sliding dynamics ``s_dot = f(s) + u + d_e`` (the form for which Eq. 35 holds). The critic
 ``L_hat(s, u, d) = w_c^T sigma(W x + b)`` (Eq. 39) approximates the value; its output weights
-w_c are trained online by normalised gradient descent on ``E_c = 1/2 H_hat^2`` (Eqs. 40-42), and
-its gradient along s gives ``u* = -1/2 B^-1 dL/ds`` (Eq. 43) and ``d_e* = dL/ds / (2 gamma^2)``
-(Eq. 35).
+w_c are trained online by normalised gradient descent on ``E_c = 1/2 H*^2`` (Eqs. 40-42), with
+H* the Hamiltonian of Eq. (40) at the saddle policies (the HJI residual, `hji_residual`), and
+kept in a box by projection; its gradient along s gives ``u* = -1/2 B^-1 dL/ds`` (Eq. 43) and
+``d_e* = dL/ds / (2 gamma^2)`` (Eq. 35).
 
 Everything is scalar, along the task direction (tool z): s = s_z, u = the previous compensation,
 d_e = F_e,z - F_d,z, in the normalised variables of `CriticParams` (where A = B = 1, the paper's
@@ -60,6 +61,11 @@ class CriticParams:
         gamma: disturbance attenuation level gamma of Eq. (29) [-] (paper: 1.1).
         A: state weight A of Eq. (29) [-] (paper: 1).
         B: control weight B of Eq. (29) [-] (paper: 1).
+        weight_bound: the trained weights are kept in [-b, b] (a projection after every update;
+            b >= weight_range): bounded weights by construction, and with them the loop-gain
+            bound of `input_weight_range` (docs/controllers.md) holds for the trained critic too.
+        nlms_epsilon: regularisation of the normalised step, ``phi / (epsilon + phi^T phi)``;
+            1e-8 is |phi|^2 at the nominal inputs (|phi| ~ 1e-4), below which steps shrink.
         learning_rate: alpha_c at the first update (paper: 0.3).
         learning_rate_step: decrement of alpha_c per update (paper: 0.001).
         learning_rate_min: floor of alpha_c (paper: 0.005).
@@ -77,6 +83,8 @@ class CriticParams:
 
     hidden: int = 6
     weight_range: float = 10.0
+    weight_bound: float = 10.0
+    nlms_epsilon: float = 1e-8
     input_weight_range: float = 0.15
     bias_range: float = 1.0
     gamma: float = 1.1
@@ -100,6 +108,8 @@ class CriticParams:
                 f"weight_range = {self.weight_range!r} must be a finite number >= 0"
             )
         for name in (
+            "weight_bound",
+            "nlms_epsilon",
             "input_weight_range",
             "bias_range",
             "gamma",
@@ -112,6 +122,11 @@ class CriticParams:
             "task_mass",
         ):
             positive_scalar(getattr(self, name), name)
+        if self.weight_range > self.weight_bound:
+            raise ConfigurationError(
+                f"weight_range = {self.weight_range} exceeds weight_bound = {self.weight_bound};"
+                " expected the initial draw inside the bound"
+            )
         if not np.isfinite(self.learning_rate_step) or self.learning_rate_step < 0:
             raise ConfigurationError(
                 f"learning_rate_step = {self.learning_rate_step!r} must be a finite number >= 0"
@@ -258,6 +273,30 @@ class ZeroSumCritic:
         """H_hat = Phi + dL_hat/ds * s_dot, Eq. (40), in normalised units; s_dot [m/s^2]."""
         return self.utility(s, u, d) + self.gradient(s, u, d) * self.normalised_rate(s_dot)
 
+    def _hji(self, s: float, u: float, d: float, s_dot: float, w: np.ndarray):
+        """(H*, dH*/dw) of `hji_residual` for the weights w."""
+        p = self.params
+        kappa = 1.0 / p.B - 1.0 / p.gamma**2
+        g = self.feature_gradient(s, u, d)
+        x = self.normalise(s, u, d)
+        drift = self.normalised_rate(s_dot) - x[1] - x[2]
+        slope = float(w @ g)
+        H = p.A * x[0] ** 2 + slope * drift - 0.25 * kappa * slope * slope
+        return H, g * (drift - 0.5 * kappa * slope)
+
+    def hji_residual(self, s: float, u: float, d: float, s_dot: float) -> float:
+        """H* = A s_n^2 + L' f - 1/4 (1/B - 1/gamma^2) L'^2: Eq. (40) at the saddle (u*, d*).
+
+        f = ds_n/dt_n - u_n - d_n is the drift identified from the measured sliding rate, with
+        u the compensation applied over the interval and d the measured disturbance; L' =
+        dL_hat/ds_n. Substituting u* and d* of Eqs. (43) and (35) into Eq. (40) gives the HJI
+        equation, which the exact value function satisfies (H* = 0) at every s. Eq. (40) with
+        the measured (u, d) instead (`hamiltonian`) differs from H* by ``B (u_n - u*_n)^2 -
+        gamma^2 (d_n - d*_n)^2``: not zero along data for any critic, so it cannot be trained
+        away (docs/controllers.md). The critic is trained on H*.
+        """
+        return self._hji(s, u, d, s_dot, self.weights)[0]
+
     def optimal_control(self, s: float, u: float, d: float) -> float:
         """u* = -1/2 B^-1 dL_hat/ds, Eq. (43), returned in newtons (force_scale * u*_n)."""
         return -0.5 / self.params.B * self.gradient(s, u, d) * self.params.force_scale
@@ -269,22 +308,24 @@ class ZeroSumCritic:
 
     # ---------------------------------------------------------------- training
     def update(self, s: float, u: float, d: float, s_dot: float) -> float:
-        """One step of Eq. (42) on E_c = 1/2 H_hat^2 (Eq. 41; H* = 0 at the saddle point).
+        """One step of Eq. (42) on E_c = 1/2 H*^2 (Eq. 41; H* = 0 at the saddle point).
 
         The paper's ``w_dot = w - alpha dE/dw`` is read as the discrete step ``w <- w - alpha
-        dE/dw``, with the gradient normalised as in Vamvoudakis & Lewis (Automatica 46, 2010):
-        ``w <- w - alpha H phi / (1 + phi^T phi)^2``, ``phi = dH/dw = (d sigma/ds_n) ds_n/dt_n``.
-        A step is then at most ``alpha |H| / (1 + |phi|^2)^(3/2)`` long, so a burst of large
-        inputs cannot throw the weights away. After `max_updates` updates the weights are
-        frozen and nothing more is recorded.
+        dE/dw`` with the gradient normalised (normalised least mean squares): ``w <- P(w -
+        alpha H* phi / (epsilon + phi^T phi))``, ``phi = dH*/dw``, P the projection onto
+        [-weight_bound, weight_bound]^hidden. A step removes the fraction alpha of its sample's
+        residual whatever the scale of phi (tiny here: the input weights are small for the
+        loop's sake), and the projection keeps the weights bounded. After `max_updates`
+        updates the weights are frozen and nothing more is recorded.
 
         Returns:
-            H_hat before the update.
+            H* before the update (`hji_residual`).
         """
-        H = self.hamiltonian(s, u, d, s_dot)
-        if self.updates < self.params.max_updates:
-            phi = self.feature_gradient(s, u, d) * self.normalised_rate(s_dot)
-            self.weights = self.weights - self.learning_rate * H * phi / (1.0 + phi @ phi) ** 2
+        H, phi = self._hji(s, u, d, s_dot, self.weights)
+        p = self.params
+        if self.updates < p.max_updates:
+            step = self.learning_rate * H / (p.nlms_epsilon + phi @ phi) * phi
+            self.weights = np.clip(self.weights - step, -p.weight_bound, p.weight_bound)
             self.updates += 1
             self.residual_history.append(H)
             self.weight_history.append(float(np.linalg.norm(self.weights)))
@@ -317,7 +358,7 @@ class ZeroSumCritic:
         return self._u
 
     def stream_error(self) -> np.ndarray:
-        """Mean E_c = 1/2 H_hat^2 over every training sample, under the weights after each update.
+        """Mean E_c = 1/2 H*^2 over every training sample, under the weights after each update.
 
         The instantaneous residual of `residual_history` follows the run's events; this is the
         criterion the updates descend, evaluated on the whole recorded stream, so it shows what
@@ -325,26 +366,43 @@ class ZeroSumCritic:
         """
         if not self.samples:
             return np.array([np.nan])
-        phi = np.array([self.feature_gradient(s, u, d) * self.normalised_rate(sd)
-                        for s, u, d, sd in self.samples])  # fmt: skip
-        utility = np.array([self.utility(s, u, d) for s, u, d, _ in self.samples])
+        terms = [
+            self._hji(s, u, d, sd, np.zeros_like(self.weights)) for s, u, d, sd in self.samples
+        ]
+        # H* is quadratic in w: H* = a + b.w - k (g.w)^2, with a, b, g per sample
+        p = self.params
+        kappa = 1.0 / p.B - 1.0 / p.gamma**2
+        a = np.array([h for h, _ in terms])
+        b = np.array([db for _, db in terms])
+        g = np.array([self.feature_gradient(s, u, d) for s, u, d, _ in self.samples])
         W = np.array(self.weight_trajectory)
-        return 0.5 * np.mean((utility[None, :] + W @ phi.T) ** 2, axis=1)
+        slope = W @ g.T
+        H = a[None, :] + W @ b.T - 0.25 * kappa * slope**2
+        return 0.5 * np.mean(H**2, axis=1)
 
     # ---------------------------------------------------------------- output
     def plot(self, path: str | Path) -> Path:
-        """Save |H_hat| and |w_c| over the training updates to `path` (matplotlib, Agg)."""
+        """Save the training record to `path` (matplotlib, Agg): the mean E_c over the recorded
+        stream under the weights of each update (`stream_error`), |H*| per update and |w_c|."""
         from ._io import atomic_savefig, new_figure
 
-        fig = new_figure((6.4, 5.2))
-        ax1, ax2 = fig.subplots(2, 1, sharex=True)
+        fig = new_figure((6.4, 7.0))
+        ax0, ax1, ax2 = fig.subplots(3, 1, sharex=True)
         n = np.arange(1, len(self.residual_history) + 1)
+        error = self.stream_error()
+        ax0.plot(np.arange(len(error)), error, lw=1.0)
+        if len(error) > 1:
+            fall = 100.0 * (1.0 - error[-1] / error[0])
+            ax0.set_title(f"Zero-sum critic: mean E_c over the run's stream falls {fall:.1f} %")
+        ax0.set_ylabel("mean 1/2 H*^2")
         ax1.semilogy(n, np.abs(self.residual_history) + 1e-300, lw=0.8)
-        ax1.set_ylabel("|H_hat| (Eq. 40)")
-        ax1.set_title("Zero-sum critic: HJI residual and weights over training")
-        ax2.plot(n, self.weight_history, lw=0.8)
+        ax1.set_ylabel("|H*| of each sample")
+        ax2.plot(n, self.weight_history, lw=0.8, label="|w_c|")
+        bound = self.params.weight_bound * np.sqrt(self.params.hidden)
+        ax2.axhline(bound, color="k", lw=0.6, ls="--", label="bound of the projection")
         ax2.set_ylabel("|w_c|")
         ax2.set_xlabel("update")
-        for ax in (ax1, ax2):
+        ax2.legend(loc="lower right", fontsize=8)
+        for ax in (ax0, ax1, ax2):
             ax.grid(True, alpha=0.3)
         return atomic_savefig(fig, path)
