@@ -83,6 +83,7 @@ _LAZY = {
     "SlidingModeParams": "control",
     "CriticParams": "critic",
     "ZeroSumCritic": "critic",
+    "INTEGRATORS": "simulate",
     "PHASES": "simulate",
     "Scenario": "simulate",
     "SimulationLog": "simulate",
