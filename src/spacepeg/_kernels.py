@@ -157,6 +157,32 @@ def pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return packed
 
 
+@njit(cache=True, inline="always")
+def _add_point(acc, stiff, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy, wz, hc, mu, v_eps2):
+    """Add one point's Hunt-Crossley normal force and regularised Coulomb friction (as
+    contact._load) to acc = [force (3); m_xy, m_xz, m_yx, m_yz, m_zx, m_zy; stiffness; sum F_n],
+    m_ij = sum arm_i force_j. n: the unit normal; a: the point's arm from the tool origin."""
+    ux = vx + (az * wy - ay * wz)  # v + w x arm
+    uy = vy + (ax * wz - az * wx)
+    uz = vz + (ay * wx - ax * wy)
+    vn = ux * nx + uy * ny + uz * nz  # minus the penetration rate
+    sx, sy, sz = ux - vn * nx, uy - vn * ny, uz - vn * nz
+    fn = max(stiff * depth * math.sqrt(depth) * (1.0 - hc * vn), 0.0)
+    drag = mu * fn / math.sqrt(sx * sx + sy * sy + sz * sz + v_eps2)
+    gx, gy, gz = fn * nx - drag * sx, fn * ny - drag * sy, fn * nz - drag * sz
+    acc[0] += gx
+    acc[1] += gy
+    acc[2] += gz
+    acc[3] += ax * gy
+    acc[4] += ax * gz
+    acc[5] += ay * gx
+    acc[6] += ay * gz
+    acc[7] += az * gx
+    acc[8] += az * gy
+    acc[9] += 1.5 * fn / max(depth, 1e-12)
+    acc[10] += fn
+
+
 @njit(cache=True, error_model="numpy")
 def contact_load(consts, rim, edge, R, p, v, w, wrench_out):
     """Contact wrench, stiffness and friction damping of a tool pose and twist, nothing checked.
@@ -187,9 +213,7 @@ def contact_load(consts, rim, edge, R, p, v, w, wrench_out):
     vx, vy, vz, wx, wy, wz = v[0], v[1], v[2], w[0], w[1], w[2]
     hc, mu, v_eps2 = consts[HC], consts[MU], consts[V_EPS2]
     count = 0
-    fx = fy = fz = 0.0
-    mxy = mxz = myx = myz = mzx = mzy = 0.0  # m_ij = sum arm_i force_j
-    stiffness = fn_sum = 0.0
+    acc = np.zeros(11)  # force (3), m_ij = sum arm_i force_j (6), stiffness, sum F_n
     # rim: centres within (radius - rho) of the tip circle's centre; all inside the bore?
     reach_r = math.hypot(px - rho * zx - cx, py - rho * zy - cy) + peg_r - rho
     if reach_r > consts[HOLE_RADIUS] - rho - _MARGIN:
@@ -261,21 +285,8 @@ def contact_load(consts, rim, edge, R, p, v, w, wrench_out):
             ax = ((x + cx) - lever * nx) - px
             ay = ((y + cy) - lever * ny) - py
             az = ((z + 0.0) - lever * nz) - pz
-            # Hunt-Crossley normal force and regularised Coulomb friction (contact._load)
-            ux = vx + (az * wy - ay * wz)  # v + w x arm
-            uy = vy + (ax * wz - az * wx)
-            uz = vz + (ay * wx - ax * wy)
-            vn = ux * nx + uy * ny + uz * nz  # minus the penetration rate
-            sx, sy, sz = ux - vn * nx, uy - vn * ny, uz - vn * nz
-            fn = max(stiff * depth * math.sqrt(depth) * (1.0 - hc * vn), 0.0)
-            drag = mu * fn / math.sqrt(sx * sx + sy * sy + sz * sz + v_eps2)
-            gx, gy, gz = fn * nx - drag * sx, fn * ny - drag * sy, fn * nz - drag * sz
-            fx, fy, fz = fx + gx, fy + gy, fz + gz
-            mxy, mxz = mxy + ax * gy, mxz + ax * gz
-            myx, myz = myx + ay * gx, myz + ay * gz
-            mzx, mzy = mzx + az * gx, mzy + az * gy
-            stiffness += 1.5 * fn / max(depth, 1e-12)
-            fn_sum += fn
+            _add_point(acc, stiff, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy, wz, hc, mu,
+                       v_eps2)  # fmt: skip
             count += 1
     zc, side = consts[ZC], consts[SIDE]
     if low < zc + re + _MARGIN:  # the peg reaches down to the entry edge
@@ -300,26 +311,15 @@ def contact_load(consts, rim, edge, R, p, v, w, wrench_out):
                 ax = (ex + lever * nx) - px
                 ay = (ey + lever * ny) - py
                 az = (ez + lever * nz) - pz
-                ux = vx + (az * wy - ay * wz)
-                uy = vy + (ax * wz - az * wx)
-                uz = vz + (ay * wx - ax * wy)
-                vn = ux * nx + uy * ny + uz * nz
-                sx, sy, sz = ux - vn * nx, uy - vn * ny, uz - vn * nz
-                fn = max(k_edge * depth * math.sqrt(depth) * (1.0 - hc * vn), 0.0)
-                drag = mu * fn / math.sqrt(sx * sx + sy * sy + sz * sz + v_eps2)
-                gx, gy, gz = fn * nx - drag * sx, fn * ny - drag * sy, fn * nz - drag * sz
-                fx, fy, fz = fx + gx, fy + gy, fz + gz
-                mxy, mxz = mxy + ax * gy, mxz + ax * gz
-                myx, myz = myx + ay * gx, myz + ay * gz
-                mzx, mzy = mzx + az * gx, mzy + az * gy
-                stiffness += 1.5 * fn / max(depth, 1e-12)
-                fn_sum += fn
+                _add_point(acc, k_edge, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy, wz, hc,
+                           mu, v_eps2)  # fmt: skip
                 count += 1
     if count == 0:
         return 0, 0.0, 0.0
-    wrench_out[0], wrench_out[1], wrench_out[2] = fx, fy, fz
-    wrench_out[3], wrench_out[4], wrench_out[5] = myz - mzy, mzx - mxz, mxy - myx
-    return count, stiffness, mu * fn_sum / consts[V_EPS]
+    wrench_out[0], wrench_out[1], wrench_out[2] = acc[0], acc[1], acc[2]
+    # torque = sum arm x force: (m_yz - m_zy, m_zx - m_xz, m_xy - m_yx)
+    wrench_out[3], wrench_out[4], wrench_out[5] = acc[6] - acc[8], acc[7] - acc[4], acc[3] - acc[5]
+    return count, acc[9], mu * acc[10] / consts[V_EPS]
 
 
 def contact_load_compiled(env: Environment, R, p, v, w):
