@@ -273,16 +273,22 @@ class ZeroSumCritic:
         """H_hat = Phi + dL_hat/ds * s_dot, Eq. (40), in normalised units; s_dot [m/s^2]."""
         return self.utility(s, u, d) + self.gradient(s, u, d) * self.normalised_rate(s_dot)
 
-    def _hji(self, s: float, u: float, d: float, s_dot: float, w: np.ndarray):
-        """(H*, dH*/dw) of `hji_residual` for the weights w."""
-        p = self.params
-        kappa = 1.0 / p.B - 1.0 / p.gamma**2
-        g = self.feature_gradient(s, u, d)
+    def _hji_terms(self, s: float, u: float, d: float, s_dot: float):
+        """(A s_n^2, drift f, d sigma / d s_n) of a sample: H* = a + L' f - kappa/4 L'^2."""
         x = self.normalise(s, u, d)
         drift = self.normalised_rate(s_dot) - x[1] - x[2]
-        slope = float(w @ g)
-        H = p.A * x[0] ** 2 + slope * drift - 0.25 * kappa * slope * slope
-        return H, g * (drift - 0.5 * kappa * slope)
+        return self.params.A * x[0] ** 2, drift, self.feature_gradient(s, u, d)
+
+    @property
+    def _kappa(self) -> float:
+        """1/B - 1/gamma^2, the weight of L'^2 in the HJI residual."""
+        return 1.0 / self.params.B - 1.0 / self.params.gamma**2
+
+    def _hji(self, s: float, u: float, d: float, s_dot: float, w: np.ndarray):
+        """(H*, dH*/dw) of `hji_residual` for the weights w."""
+        a, drift, g = self._hji_terms(s, u, d, s_dot)
+        slope, kappa = float(w @ g), self._kappa
+        return a + slope * drift - 0.25 * kappa * slope * slope, g * (drift - 0.5 * kappa * slope)
 
     def hji_residual(self, s: float, u: float, d: float, s_dot: float) -> float:
         """H* = A s_n^2 + L' f - 1/4 (1/B - 1/gamma^2) L'^2: Eq. (40) at the saddle (u*, d*).
@@ -366,18 +372,12 @@ class ZeroSumCritic:
         """
         if not self.samples:
             return np.array([np.nan])
-        terms = [
-            self._hji(s, u, d, sd, np.zeros_like(self.weights)) for s, u, d, sd in self.samples
-        ]
-        # H* is quadratic in w: H* = a + b.w - k (g.w)^2, with a, b, g per sample
-        p = self.params
-        kappa = 1.0 / p.B - 1.0 / p.gamma**2
-        a = np.array([h for h, _ in terms])
-        b = np.array([db for _, db in terms])
-        g = np.array([self.feature_gradient(s, u, d) for s, u, d, _ in self.samples])
-        W = np.array(self.weight_trajectory)
-        slope = W @ g.T
-        H = a[None, :] + W @ b.T - 0.25 * kappa * slope**2
+        terms = [self._hji_terms(*x) for x in self.samples]
+        a = np.array([t[0] for t in terms])
+        drift = np.array([t[1] for t in terms])
+        g = np.array([t[2] for t in terms])
+        slope = np.array(self.weight_trajectory) @ g.T  # L' of every sample under every w
+        H = a + slope * drift - 0.25 * self._kappa * slope**2
         return 0.5 * np.mean(H**2, axis=1)
 
     # ---------------------------------------------------------------- output

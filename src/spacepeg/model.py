@@ -306,17 +306,12 @@ class Arm:
             frame: "local" (tool frame), "world" (spatial, at the world origin) or
                 "local_world_aligned" (tool origin, world axes).
         """
-        ref = self._frame(frame)
-        q = self.check_q(q)
-        return pin.computeFrameJacobian(self.model, self.data, q, self.tool_id, ref).copy()
+        return self._jacobian(self.check_q(q), self._frame(frame))
 
     def jacobian_derivative(self, q, v, frame: str = "local") -> np.ndarray:
         """Time derivative of `jacobian(q, frame)` along joint velocity v [rad/s], shape (6, n)."""
         ref = self._frame(frame)
-        q, v = self.check_q(q), as_vector(v, "v", self.n)
-        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, v)
-        pin.updateFramePlacements(self.model, self.data)
-        return pin.getFrameJacobianTimeVariation(self.model, self.data, self.tool_id, ref).copy()
+        return self._jacobian_derivative(self.check_q(q), as_vector(v, "v", self.n), ref)
 
     def tool_velocity(self, q, v, frame: str = "local") -> np.ndarray:
         """Tool twist [m/s; rad/s] in the given frame, shape (6,)."""
@@ -325,26 +320,33 @@ class Arm:
     # ---------------------------------------------------------------- dynamics
     def mass_matrix(self, q) -> np.ndarray:
         """Joint-space inertia M(q), shape (n, n)."""
-        q = self.check_q(q)
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        return self._mass_matrix(self.check_q(q))
 
     def coriolis_matrix(self, q, v) -> np.ndarray:
         """Coriolis matrix C(q, v) with C v the velocity torques and M_dot - 2C skew, (n, n)."""
         q, v = self.check_q(q), as_vector(v, "v", self.n)
         return pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
 
+    # the public methods' bodies without input checks, for callers that checked already
+    def _jacobian(self, q: np.ndarray, ref: pin.ReferenceFrame) -> np.ndarray:
+        return pin.computeFrameJacobian(self.model, self.data, q, self.tool_id, ref).copy()
+
+    def _jacobian_derivative(self, q: np.ndarray, v: np.ndarray, ref) -> np.ndarray:
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, v)
+        pin.updateFramePlacement(self.model, self.data, self.tool_id)
+        return pin.getFrameJacobianTimeVariation(self.model, self.data, self.tool_id, ref).copy()
+
+    def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
     def operational_space(self, q, v) -> OperationalSpace:
         """M_x, C_x of Eq. (3) in the tool frame at (q [rad], v [rad/s])."""
         q, v = self.check_q(q), as_vector(v, "v", self.n)
-        model, data, local = self.model, self.data, pin.LOCAL
-        J = pin.computeFrameJacobian(model, data, q, self.tool_id, local).copy()
-        pin.computeJointJacobiansTimeVariation(model, data, q, v)
-        pin.updateFramePlacement(model, data, self.tool_id)
-        Jdot = pin.getFrameJacobianTimeVariation(model, data, self.tool_id, local).copy()
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        C = pin.computeCoriolisMatrix(model, data, q, v).copy()
+        J = self._jacobian(q, pin.LOCAL)
+        Jdot = self._jacobian_derivative(q, v, pin.LOCAL)
+        M = self._mass_matrix(q)
+        C = pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
         Minv_JT = np.linalg.solve(M, J.T)
         Mx = np.linalg.inv(J @ Minv_JT)
         Mx = 0.5 * (Mx + Mx.T)

@@ -349,6 +349,58 @@ except (ImportError, AttributeError):  # pragma: no cover - other numpy layouts
     _solve = np.linalg.solve
 
 
+def _full_step(arm, data, env, q0, v0, K, D, tau_c, Kv, elapsed, dt, n_sub, factor, max_sub,
+               symmetrise):  # fmt: skip
+    """`_kernels.frozen_step` with Pinocchio and the numpy contact model at every sub-step.
+
+    The reference integrator (``Scenario(integrator="full")``): same scheme, same sub-step
+    rule, nothing held over the step. Returns (q, v, mean contact wrench, sub-steps, touched,
+    the last sub-step's contact rate k [N/m], kinetic energy [J], NaN if not finite).
+    """
+    model, tool_id, world = arm.model, arm.tool_id, pin.LOCAL_WORLD_ALIGNED
+    lower = np.tril_indices(arm.n, -1)
+    peg_mass = paper.PEG_MASS
+    while True:
+        q, v = q0, v0
+        h = dt / n_sub
+        hD, h2K = h * D, (h * h) * K
+        w_sum = np.zeros(6)
+        k_max, touched = 0.0, False
+        for i in range(n_sub):
+            pin.forwardKinematics(model, data, q, v)
+            tool = pin.updateFramePlacement(model, data, tool_id)
+            vel = pin.getFrameVelocity(model, data, tool_id, world)
+            w, k_contact, c_friction = _contact_load(
+                env, tool.rotation, tool.translation, vel.linear, vel.angular
+            )
+            # the regularised friction is a stiff viscous element, rate c/m: resolve it like a
+            # spring of the same rate, k = c^2 / m
+            k_contact = max(k_contact, c_friction * c_friction / peg_mass)
+            k_max = max(k_max, k_contact)
+            M = pin.crba(model, data, q)
+            if symmetrise:
+                M[lower] = M.T[lower]
+            b = pin.nonLinearEffects(model, data, q, v)
+            tau = tau_c + Kv * (elapsed + i * h) - K @ q - b
+            if w is not None:  # in contact
+                w_sum += w
+                touched = True
+                J = pin.computeFrameJacobian(model, data, q, tool_id, world)
+                tau = tau + J.T @ w
+            A = M + hD
+            A += h2K
+            v = _solve(A, M @ v + h * tau)
+            q = q + h * v
+        needed = substeps(k_max, peg_mass, dt, factor, max_sub)
+        if needed <= n_sub or n_sub >= max_sub:
+            break
+        n_sub = needed
+    energy = 0.5 * v @ (M @ v)
+    if not (np.isfinite(q).all() and np.isfinite(v).all()):
+        energy = math.nan
+    return q, v, w_sum / n_sub, n_sub, touched, k_contact, energy
+
+
 def simulate_assembly(
     arm: Arm,
     controller: Controller,
@@ -411,10 +463,8 @@ def simulate_assembly(
     consts, rim, edge = pack(env) if frozen else (None, None, None)
     # the hot loop's callables, bound once
     fk, place = pin.forwardKinematics, pin.updateFramePlacement
-    frame_velocity, frame_jacobian = pin.getFrameVelocity, pin.computeFrameJacobian
-    crba, nle = pin.crba, pin.nonLinearEffects
+    frame_jacobian, crba, nle = pin.computeFrameJacobian, pin.crba, pin.nonLinearEffects
     world = pin.LOCAL_WORLD_ALIGNED
-    solve = _solve
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -452,47 +502,10 @@ def simulate_assembly(
                 consts, rim, edge, q, v, wrench_world,
             )  # fmt: skip
         else:
-            while True:
-                q, v = q_start, v_start
-                h = dt / n_sub
-                hD, h2K = h * D, (h * h) * K
-                w_sum = np.zeros(6)
-                k_max, touched = 0.0, False
-                for i in range(n_sub):
-                    fk(model, data, q, v)
-                    tool = place(model, data, tool_id)
-                    vel = frame_velocity(model, data, tool_id, world)
-                    w, k_contact, c_friction = _contact_load(
-                        env, tool.rotation, tool.translation, vel.linear, vel.angular
-                    )
-                    # the regularised friction is a stiff viscous element, rate c/m: resolve it
-                    # like a spring of the same rate, k = c^2 / m
-                    k_contact = max(k_contact, c_friction * c_friction / peg_mass)
-                    if k_contact > k_max:
-                        k_max = k_contact
-                    M = crba(model, data, q)
-                    if symmetrise:
-                        M[lower] = M.T[lower]
-                    b = nle(model, data, q, v)
-                    elapsed = t + i * h - t_cmd
-                    tau = servo_const + Kv * elapsed - K @ q - b
-                    if w is not None:  # in contact
-                        w_sum += w
-                        touched = True
-                        J = frame_jacobian(model, data, q, tool_id, world)
-                        tau = tau + J.T @ w
-                    A = M + hD
-                    A += h2K
-                    v = solve(A, M @ v + h * tau)
-                    q = q + h * v
-                needed = substeps(k_max, peg_mass, dt, factor, max_sub)
-                if needed <= n_sub or n_sub >= max_sub:
-                    break
-                n_sub = needed
-            wrench_world = w_sum / n_sub
-            energy = 0.5 * v @ (M @ v)
-            if not (np.isfinite(q).all() and np.isfinite(v).all()):
-                energy = math.nan
+            q, v, wrench_world, n_sub, touched, k_contact, energy = _full_step(
+                arm, data, env, q_start, v_start, K, D, servo_const, Kv, t - t_cmd, dt, n_sub,
+                factor, max_sub, symmetrise,
+            )  # fmt: skip
         accel = (v - v_start) / dt
         if not energy < energy_limit:  # NaN too
             raise SimulationDiverged(
