@@ -382,6 +382,12 @@ def test_plans_share_the_sampling_interface(path, spiral):
         np.testing.assert_array_equal(v, 0.0)
         ps, vs, acc = plan.sample(np.array([0.0, 0.5, 1.0]))
         assert ps.shape == vs.shape == acc.shape == (3, 3)
+        # the scalar fast path gives the vector path's values, bit for bit, in and outside
+        times = np.concatenate([[-0.5, 0.0], np.linspace(0.0, plan.duration, 97), [1e3]])
+        batch = plan.sample(times)
+        for i, t in enumerate(times):
+            for one, many in zip(plan.sample(float(t)), batch, strict=True):
+                np.testing.assert_array_equal(one, many[i])
     with pytest.raises(ConfigurationError):
         path.sample(np.nan)
 
