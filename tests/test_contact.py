@@ -6,9 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from geometry_oracle import overlaps
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+import spacepeg.contact as contact_module
 from spacepeg.contact import (
     ALUMINIUM_6061,
     KINDS,
@@ -371,12 +373,27 @@ def test_rim_contacts_match_brute_force_distance_to_the_rounded_profile(rng):
         near = d2.argmin(axis=1)
         gap = _segment_distance(rz, prof, near) - RHO
         found = set()
+        tip = pos - RHO * rot[:, 2]  # centre of the rim spheres' circle
+        step = 2 * np.pi / ENV.n_rim
         for j in [j for j, kind in enumerate(st.kinds) if kind != "edge-side"]:
             centre = st.points[j] + (RHO - st.depths[j] / 2) * st.normals[j]
             i = int(np.argmin(np.linalg.norm(centres - centre, axis=1)))
-            assert np.linalg.norm(centres[i] - centre) < 1e-12  # a real rim sphere
-            assert st.depths[j] == pytest.approx(-gap[i], abs=1e-9)
-            found.add(i)
+            if np.linalg.norm(centres[i] - centre) < 1e-12:  # a fixed rim sphere
+                assert st.depths[j] == pytest.approx(-gap[i], abs=1e-9)
+                found.add(i)
+                continue
+            # a sphere moved along the circle to its maximum of depth (contact's refinement)
+            local = rot.T @ (centre - tip)
+            assert abs(local[2]) < 1e-12 and math.hypot(*local[:2]) == pytest.approx(
+                ENV.peg.radius - RHO, abs=1e-12
+            )
+            q = np.array([[math.hypot(*centre[:2]), centre[2]]])
+            moved_gap = _segment_distance(q, prof, ((prof - q) ** 2).sum(1).argmin()[None])[0]
+            assert st.depths[j] == pytest.approx(RHO - moved_gap, abs=1e-9)
+            k = math.floor((math.atan2(local[1], local[0]) % (2 * np.pi)) / step)
+            bracket = {k % ENV.n_rim, (k + 1) % ENV.n_rim}
+            assert st.depths[j] > max(-gap[b] for b in bracket) - 1e-9  # deeper than both
+            found |= bracket
         for i in set(np.flatnonzero(gap < -2e-9)) - found:
             # only spheres on the entry-edge arc whose normal points up the peg are handed over
             r_hat = np.array([*(centres[i, :2] / rz[i, 0]), 0.0])
@@ -488,3 +505,77 @@ def test_invalid_values_raise(build):
 def test_invalid_contact_inputs_raise(args):
     with pytest.raises(ConfigurationError, match=r"rotation|position|velocity"):
         contact(ENV, *args)
+
+
+# --- independent geometric oracle: no blind spots ----------------------------------------------
+
+
+def _oracle_poses(rng, n_uniform: int, n_near: int):
+    """Tilts <= 3 deg, tip depths 0-20 mm, tip offsets up to 4 mm (bore and chamfer): n_uniform
+    uniform poses, then n_near poses whose offset is scaled toward the axis (bisection on the
+    oracle's coarse overlap) until they barely touch: overlaps of 0-30 um, the onset of contact
+    where gaps between spheres would show."""
+    n = n_uniform + n_near
+    lean, beta = rng.uniform(0, 2 * np.pi, n), rng.uniform(0, math.radians(3.0), n)
+    spin = rng.uniform(0, 2 * np.pi, n)
+    rots = np.array([rz_(a) @ tilted(b) @ rz_(c) for a, b, c in zip(lean, beta, spin, strict=True)])
+    ang, off = rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 4e-3, n)
+    pos = np.column_stack([off * np.cos(ang), off * np.sin(ang), S - rng.uniform(0, 0.02, n)])
+    near = slice(n_uniform, n)
+    target = rng.uniform(0.0, 30e-6, n_near)
+    lo, hi = np.zeros(n_near), np.ones(n_near)
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        trial = pos[near].copy()
+        trial[:, :2] *= mid[:, None]
+        over = overlaps(ENV, rots[near], trial, refine=0) > target
+        hi, lo = np.where(over, mid, hi), np.where(over, lo, mid)
+    pos[near, :2] *= hi[:, None]
+    return rots, pos
+
+
+def rz_(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _blind_spots(rots, pos):
+    """(overlap [m], the model's deepest point [m] or -1, its total normal force [N]) per pose."""
+    depth, force = [], []
+    for R, p in zip(rots, pos, strict=True):
+        st = contact(ENV, R, p, np.zeros(3), np.zeros(3))
+        depth.append(st.depths.max() if st.in_contact else -1.0)
+        force.append(st.normal_force_total)
+    return overlaps(ENV, rots, pos), np.array(depth), np.array(force)
+
+
+def _assert_no_blind_spot(over, depth, force):
+    # no overlap of more than 1 um without a contact force
+    blind = (over > 1e-6) & (force == 0.0)
+    assert not blind.any(), (over[blind].max(), np.flatnonzero(blind)[:5])
+    # where the solids barely overlap the two depth measures agree to second order: the model's
+    # deepest point is never more than 1 um shallower than the true overlap
+    shallow = (over > 0.0) & (over < 50e-6)
+    assert np.all(depth[shallow] > over[shallow] - 1e-6), (over - depth)[shallow].max()
+    return int(shallow.sum())
+
+
+def test_no_blind_spot_at_the_onset_of_contact(monkeypatch):
+    rots, pos = _oracle_poses(np.random.default_rng(31), 0, 400)
+    over, depth, force = _blind_spots(rots, pos)
+    assert _assert_no_blind_spot(over, depth, force) > 200
+    # the oracle sees the gaps the refinement closes: fixed spheres alone miss micrometres
+    monkeypatch.setattr(contact_module, "REFINE_GAIN", math.inf)
+    _, depth0, force0 = _blind_spots(rots, pos)
+    shallow = (over > 0.0) & (over < 50e-6)
+    assert (over - depth0)[shallow].max() > 5e-6
+    assert np.count_nonzero((over > 1e-6) & (force0 == 0.0)) >= 1
+
+
+@pytest.mark.slow
+def test_no_blind_spot_over_ten_thousand_poses():
+    rots, pos = _oracle_poses(np.random.default_rng(32), 6000, 4000)
+    assert len(pos) >= 10_000
+    over, depth, force = _blind_spots(rots, pos)
+    assert _assert_no_blind_spot(over, depth, force) > 2000
+    assert np.count_nonzero(over > 50e-6) > 4000  # deep overlaps: always a contact force

@@ -309,3 +309,27 @@ def test_kernel_is_deterministic_and_callable_from_compiled_code():
         # the compiled caller sees what a Python caller sees
         last = contact_load_compiled(env, R, runs[0][3], v, w)[0]
         assert runs[0][2].tobytes() == last.tobytes()
+
+
+def test_kernel_matches_reference_where_spheres_are_refined():
+    """Tilted pegs on the chamfer, the plate and the entry edge: spheres moved to their circle's
+    maximum of depth (contact's refinement), rim and edge, agree with the reference."""
+    env = ENVS["centred"]
+    rng = np.random.default_rng(5)
+    poses = Poses(env, rng)
+    moved = Counter()
+    for i in range(300):
+        R, p = (poses.near_hole, poses.on_entry_edge, poses.on_plate)[i % 3]()
+        v, w = poses.twist()
+        kinds, _ = _check(env, R, p, v, w)
+        st = contact(env, R, p, v, w)
+        fixed_rim = rim_centres(env, R, p)
+        for k, point, n, d in zip(kinds, st.points, st.normals, st.depths, strict=True):
+            if k == "edge-side":
+                centre = point - (env.hole.edge_radius - d / 2) * n
+                gap = np.linalg.norm(env._c.edge - centre, axis=1).min()
+            else:
+                centre = point + (env.peg.edge_radius - d / 2) * n
+                gap = np.linalg.norm(fixed_rim - centre, axis=1).min()
+            moved[k == "edge-side"] += bool(gap > 1e-9)
+    assert moved[False] >= 20 and moved[True] >= 5, moved

@@ -8,7 +8,8 @@ a compiled caller in another file would keep running a stale copy of an edited k
 A compiled twin of `contact._contact_load` for the simulator's sub-step loop.
 
 `contact_load` evaluates the same contact model as `spacepeg.contact` (its module docstring):
-rim spheres against the eroded hole profile, entry-edge spheres against the peg's side,
+rim spheres against the eroded hole profile, entry-edge spheres against the peg's side (each
+moved to its circle's maximum of depth where it is a discrete maximum: `contact`'s refinement),
 Hunt-Crossley normal forces max(0, K delta^1.5 (1 + 1.5 alpha delta_dot)), regularised Coulomb
 friction and the wrench about the tool origin. It follows `_rim`, `_edge`, `_points` and
 `_load` branch for branch, one sphere at a time in scalar loops without temporary arrays (rim
@@ -58,7 +59,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contact import Environment
+from .contact import _INV_PHI, REFINE_GAIN, REFINE_STEPS, Environment
 
 __all__ = [
     "N_CONSTS",
@@ -105,7 +106,9 @@ V_EPS2 = 22
 """Squared friction regularisation speed [m^2/s^2]."""
 V_EPS = 23
 """Friction regularisation speed [m/s] (friction damping mu sum(F_n) / v_eps)."""
-N_CONSTS = 24
+RIM_RADIUS = 24
+"""Radius of the rim spheres' centre circle, peg radius - rho [m]."""
+N_CONSTS = 25
 """Length of `consts`."""
 
 _S2 = math.sqrt(2.0)
@@ -127,6 +130,7 @@ def _pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     consts[K_EDGE] = c.k_edge[0]
     consts[HC], consts[MU], consts[V_EPS2] = k.hc, k.mu, k.v_eps2
     consts[V_EPS] = env.friction_velocity
+    consts[RIM_RADIUS] = c.rim_radius
     rim, edge = np.array(c.rim, dtype=float, order="C"), np.array(c.edge, dtype=float, order="C")
     for a in (consts, rim, edge):
         a.flags.writeable = False
@@ -183,6 +187,94 @@ def _add_point(acc, stiff, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy, wz
     acc[10] += fn
 
 
+@njit(cache=True, inline="always")
+def _profile_depth(consts, r, z):
+    """Depth rho + r_e - dist of a rim sphere centre (r, z) from the eroded profile, as
+    contact._profile_depth (inside: rho + r_e plus the depth below the nearest face)."""
+    rb, zc, ub, l2, reach = consts[RB], consts[ZC], consts[UB], consts[L2], consts[REACH]
+    u, s = r - rb, z - zc
+    h = min(max(u + s, 0.0), l2) * 0.5
+    nr, nz = min(u, ub) - h, max(s, 0.0) - h
+    if nr > nz:
+        return reach + max(s - ub, -u, (s - u) / _S2)
+    return reach - math.sqrt(nr * nr + nz * nz)
+
+
+@njit(cache=True)
+def _rim_depth_at(consts, R, px, py, pz, phi):
+    """Depth of the rim sphere at angle phi [rad] of the tip circle (contact._rim_depth_at)."""
+    rc, rho = consts[RIM_RADIUS], consts[RHO]
+    a0, a1, a2 = rc * math.cos(phi), rc * math.sin(phi), -rho
+    x = a0 * R[0, 0] + a1 * R[0, 1] + a2 * R[0, 2] + (px - consts[CX])
+    y = a0 * R[1, 0] + a1 * R[1, 1] + a2 * R[1, 2] + (py - consts[CY])
+    z = a0 * R[2, 0] + a1 * R[2, 1] + a2 * R[2, 2] + pz
+    return _profile_depth(consts, math.sqrt(x * x + y * y), z)
+
+
+@njit(cache=True)
+def _edge_depth_at(consts, px, py, pz, zx, zy, zz, psi):
+    """Depth of the entry-edge sphere at angle psi [rad] against the peg side, -1 beyond the
+    side's axial span (contact._edge_depth_at)."""
+    qx = consts[CX] + consts[RB] * math.cos(psi) - px
+    qy = consts[CY] + consts[RB] * math.sin(psi) - py
+    qz = consts[ZC] - pz
+    za = qx * zx + qy * zy + qz * zz
+    if not (-consts[PEG_LENGTH] <= za <= -consts[RHO]):
+        return -1.0
+    return consts[SIDE] - math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
+
+
+@njit(cache=True)
+def _golden(consts, R, px, py, pz, x0, f0, half, is_rim):
+    """contact._golden over the rim (is_rim) or the edge depth: the best (x, f(x))."""
+    zx, zy, zz = R[0, 2], R[1, 2], R[2, 2]
+    a, b = x0 - half, x0 + half
+    x1, x2 = b - _INV_PHI * (b - a), a + _INV_PHI * (b - a)
+    if is_rim:
+        f1, f2 = _rim_depth_at(consts, R, px, py, pz, x1), _rim_depth_at(consts, R, px, py, pz, x2)
+    else:
+        f1 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x1)
+        f2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
+    bx, bf = x0, f0
+    for _ in range(REFINE_STEPS):
+        if f1 > bf:
+            bx, bf = x1, f1
+        if f2 > bf:
+            bx, bf = x2, f2
+        if f1 < f2:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + _INV_PHI * (b - a)
+            if is_rim:
+                f2 = _rim_depth_at(consts, R, px, py, pz, x2)
+            else:
+                f2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
+        else:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - _INV_PHI * (b - a)
+            if is_rim:
+                f1 = _rim_depth_at(consts, R, px, py, pz, x1)
+            else:
+                f1 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x1)
+    if f1 > bf:
+        bx, bf = x1, f1
+    if f2 > bf:
+        bx, bf = x2, f2
+    return bx, bf
+
+
+@njit(cache=True, inline="always")
+def _candidate(f, j):
+    """contact._candidates' test of sphere j of the cyclic depths f."""
+    n = f.shape[0]
+    fm, f0, fp = f[j - 1 if j > 0 else n - 1], f[j], f[j + 1 if j + 1 < n else 0]
+    if not (f0 >= fm and f0 > fp):
+        return False
+    c2 = fm - 2.0 * f0 + fp
+    b = 0.5 * (fp - fm)
+    gain = -b * b / (2.0 * c2)
+    return gain >= REFINE_GAIN and f0 + 2.0 * gain > 0.0
+
+
 @njit(cache=True, error_model="numpy")
 def contact_load(consts, rim, edge, R, p, v, w, wrench_out):
     """Contact wrench, stiffness and friction damping of a tool pose and twist, nothing checked.
@@ -225,12 +317,29 @@ def contact_load(consts, rim, edge, R, p, v, w, wrench_out):
         r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
         ox, oy, oz = px - cx, py - cy, pz - 0.0  # p - ctr
         stiff_top = ck / math.sqrt(math.sqrt(inv_rho * (0.0 + inv_rho)))
-        for i in range(rim.shape[0]):
+        n_rim = rim.shape[0]
+        cen = np.empty((n_rim, 3))  # sphere centres; x, y relative to the hole axis
+        f = np.empty(n_rim)
+        for i in range(n_rim):
             a0, a1, a2 = rim[i, 0], rim[i, 1], rim[i, 2]
-            # sphere centre; x, y relative to the hole axis
             x = a0 * r00 + a1 * r01 + a2 * r02 + ox
             y = a0 * r10 + a1 * r11 + a2 * r12 + oy
             z = a0 * r20 + a1 * r21 + a2 * r22 + oz
+            cen[i, 0], cen[i, 1], cen[i, 2] = x, y, z
+            f[i] = _profile_depth(consts, math.sqrt(x * x + y * y), z)
+        # spheres at a discrete maximum of depth move to their circle's maximum (contact._rim)
+        step = 2.0 * math.pi / n_rim
+        rc = consts[RIM_RADIUS]
+        for i in range(n_rim):
+            if _candidate(f, i):
+                phi, best = _golden(consts, R, px, py, pz, i * step, f[i], step, True)
+                if best - f[i] >= REFINE_GAIN:
+                    a0, a1, a2 = rc * math.cos(phi), rc * math.sin(phi), -rho
+                    cen[i, 0] = a0 * r00 + a1 * r01 + a2 * r02 + ox
+                    cen[i, 1] = a0 * r10 + a1 * r11 + a2 * r12 + oy
+                    cen[i, 2] = a0 * r20 + a1 * r21 + a2 * r22 + oz
+        for i in range(n_rim):
+            x, y, z = cen[i, 0], cen[i, 1], cen[i, 2]
             r = math.sqrt(x * x + y * y)
             u, s = r - rb, z - zc
             # closest point of the eroded profile (contact._rim)
@@ -297,8 +406,27 @@ def contact_load(consts, rim, edge, R, p, v, w, wrench_out):
         e0 = math.sqrt(ex * ex + ey * ey + ez * ez)
         if consts[RB] * abs(zz) - e0 < side + _MARGIN:
             k_edge = consts[K_EDGE]
-            for j in range(edge.shape[0]):
+            n_edge = edge.shape[0]
+            pts = np.empty((n_edge, 3))
+            f = np.empty(n_edge)
+            for j in range(n_edge):
                 ex, ey, ez = edge[j, 0], edge[j, 1], edge[j, 2]
+                pts[j, 0], pts[j, 1], pts[j, 2] = ex, ey, ez
+                qx, qy, qz = ex - px, ey - py, ez - pz
+                za = qx * zx + qy * zy + qz * zz
+                d = math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
+                f[j] = side - d if za <= -rho and za >= -peg_len else -1.0
+            # spheres at a discrete maximum of depth move to the circle's maximum (contact._edge)
+            step = 2.0 * math.pi / n_edge
+            for j in range(n_edge):
+                if _candidate(f, j):
+                    psi, best = _golden(consts, R, px, py, pz, j * step, f[j], step, False)
+                    if best - f[j] >= REFINE_GAIN:
+                        pts[j, 0] = cx + consts[RB] * math.cos(psi)
+                        pts[j, 1] = cy + consts[RB] * math.sin(psi)
+                        pts[j, 2] = zc
+            for j in range(n_edge):
+                ex, ey, ez = pts[j, 0], pts[j, 1], pts[j, 2]
                 qx, qy, qz = ex - px, ey - py, ez - pz
                 za = qx * zx + qy * zy + qz * zz
                 d = math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))

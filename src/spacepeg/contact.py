@@ -26,6 +26,20 @@ Contacts, each a Hertz sphere-on-surface point contact F = K delta^1.5, K = (4/3
   same arc hands over to "edge-side" exactly where the arc leaves the fillet: its contact is
   dropped once the normal points up the peg (n . z_tool > 0), so nothing is counted twice.
 
+Refinement (no blind spots between spheres): the penetration of a sphere, as a function of its
+angle on its circle (rim spheres on the tip circle, edge spheres on the entry-edge circle),
+has its maxima between the fixed spheres in general, up to ~18 um above the nearest sphere's
+on the chamfer with 24 rim spheres. Every sphere that is a discrete local maximum of that
+function (strictly above its next neighbour, at least its previous one) and whose parabola
+through its neighbours predicts a gain of at least `REFINE_GAIN` (1 nm) to a positive depth is
+moved, within +-1 sphere spacing, to the maximum found by `REFINE_STEPS` golden-section steps,
+when that is at least REFINE_GAIN deeper. The moved sphere keeps its kind rules and filters.
+A flat peg (equal depths) is left as it is; where the maximum crosses the midpoint between two
+spheres, the moved sphere hands over to its neighbour (equal depths, mirrored positions).
+tests/test_contact.py checks the model against an independent geometric oracle: no pose whose
+solids overlap by more than 1 um without a contact force, and no contact depth more than 1 um
+below the solids' true overlap.
+
 R_eff: a sphere of radius rho on a surface of principal normal curvatures k1, k2 (concave < 0)
 has relative curvatures 1/rho + k1 and 1/rho + k2; the elliptical Hertz contact is replaced by
 the circular one of Johnson's equivalent radius R_eff = ((1/rho + k1)(1/rho + k2))^(-1/2), exact
@@ -58,6 +72,8 @@ from .errors import ConfigurationError
 __all__ = [
     "ALUMINIUM_6061",
     "KINDS",
+    "REFINE_GAIN",
+    "REFINE_STEPS",
     "STEEL",
     "ContactState",
     "Environment",
@@ -75,6 +91,11 @@ __all__ = [
 
 KINDS = ("rim-plane", "rim-chamfer", "rim-bore", "edge-side")
 """Contact kinds; a point's kind code indexes this tuple."""
+REFINE_GAIN = 1e-9
+"""Least depth gain [m] for which a sphere is moved to the maximum of its circle's penetration."""
+REFINE_STEPS = 16
+"""Golden-section steps of that refinement: bracket 2 spacings x 0.618^16 (~3e-4 rad)."""
+_INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
 _S2 = math.sqrt(2.0)
 _EMPTY3, _EMPTY, _ZERO6 = np.zeros((0, 3)), np.zeros(0), np.zeros(6)
 for _a in (_EMPTY3, _EMPTY, _ZERO6):
@@ -230,7 +251,7 @@ class _Cache:
     """Constants of `contact`, derived once per Environment."""
 
     __slots__ = ("alpha", "bottom", "ck", "code_edge", "ctr", "cx", "cy", "edge", "k", "k_edge")
-    __slots__ += ("l2", "rb", "rim", "ub", "v_eps2", "zc")
+    __slots__ += ("l2", "rb", "rim", "rim_radius", "ub", "v_eps2", "zc")
 
 
 class _Constants:
@@ -294,6 +315,7 @@ class Environment:
         c.ck = 4.0 / 3.0 * effective_modulus(peg.material, hole.material)
         k_edge = c.ck * ((1.0 / re) * (1.0 / re + 1.0 / peg.radius)) ** -0.25
         c.k_edge, c.code_edge = np.full(self.n_edge, k_edge), np.full(self.n_edge, 3, np.int8)
+        c.rim_radius = peg.radius - rho
         th = 2.0 * np.pi * np.arange(self.n_rim) / self.n_rim
         c.rim = np.column_stack([(peg.radius - rho) * np.cos(th), (peg.radius - rho) * np.sin(th),
                                  np.full(self.n_rim, -rho)])  # fmt: skip
@@ -473,6 +495,105 @@ def _inputs(rotation, position, linear_velocity, angular_velocity):
     return R, p, v, w  # finite entries whose sum overflowed
 
 
+def _golden(f, x0: float, f0: float, half: float) -> tuple[float, float]:
+    """Maximum of f on [x0 - half, x0 + half] by REFINE_STEPS golden-section steps.
+
+    Returns the best evaluated (x, f(x)), (x0, f0) included. The kernel's twin
+    (`_kernels._golden_rim` / `_golden_edge`) takes the same steps in the same order.
+    """
+    a, b = x0 - half, x0 + half
+    x1, x2 = b - _INV_PHI * (b - a), a + _INV_PHI * (b - a)
+    f1, f2 = f(x1), f(x2)
+    bx, bf = x0, f0
+    for _ in range(REFINE_STEPS):
+        if f1 > bf:
+            bx, bf = x1, f1
+        if f2 > bf:
+            bx, bf = x2, f2
+        if f1 < f2:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + _INV_PHI * (b - a)
+            f2 = f(x2)
+        else:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - _INV_PHI * (b - a)
+            f1 = f(x1)
+    if f1 > bf:
+        bx, bf = x1, f1
+    if f2 > bf:
+        bx, bf = x2, f2
+    return bx, bf
+
+
+def _candidates(f: np.ndarray) -> list[int]:
+    """Discrete local maxima of the cyclic depths f worth refining (module docstring)."""
+    fm, fp = np.roll(f, 1), np.roll(f, -1)
+    c2 = fm - 2.0 * f + fp
+    cand = (f >= fm) & (f > fp)
+    out = []
+    for j in cand.nonzero()[0].tolist():
+        b = 0.5 * (fp[j] - fm[j])
+        gain = -b * b / (2.0 * c2[j])  # c2 < 0 at a strict local maximum
+        if gain >= REFINE_GAIN and f[j] + 2.0 * gain > 0.0:
+            out.append(j)
+    return out
+
+
+def _rim_depth_at(c: _Cache, R, p, phi: float) -> float:
+    """Depth [m] of the rim sphere at angle phi [rad] of the tip circle (scalar, as `_rim`)."""
+    rc, rho = c.rim_radius, float(c.k.rho)
+    a0, a1, a2 = rc * math.cos(phi), rc * math.sin(phi), -rho
+    x = a0 * R[0][0] + a1 * R[0][1] + a2 * R[0][2] + (p[0] - c.cx)
+    y = a0 * R[1][0] + a1 * R[1][1] + a2 * R[1][2] + (p[1] - c.cy)
+    z = a0 * R[2][0] + a1 * R[2][1] + a2 * R[2][2] + p[2]
+    return _profile_depth(c, math.sqrt(x * x + y * y), z)
+
+
+def _profile_depth(c: _Cache, r: float, z: float) -> float:
+    """Depth rho + r_e - dist of a sphere centre (r, z) from the eroded profile (scalar)."""
+    reach = float(c.k.reach)
+    u, s = r - c.rb, z - c.zc
+    h = min(max(u + s, 0.0), c.l2) * 0.5
+    nr, nz = min(u, c.ub) - h, max(s, 0.0) - h
+    if nr > nz:  # inside: the nearest face
+        return reach + max(s - c.ub, -u, (s - u) / _S2)
+    return reach - math.sqrt(nr * nr + nz * nz)
+
+
+def _refine_rim(c: _Cache, R, p, rel: np.ndarray, u, s, dist, ins) -> bool:
+    """Move rim sphere centres `rel` (in place) to their circle's local maxima of depth."""
+    f = c.k.reach - dist
+    if np.count_nonzero(ins):
+        g = np.maximum(np.maximum(s - c.ub, -u), (s - u) / _S2)
+        f = np.where(ins, c.k.reach + g, f)
+    todo = _candidates(f)
+    if not todo:
+        return False
+    Rl, pl = R.tolist(), p.tolist()
+    step = 2.0 * math.pi / len(f)
+    moved = False
+    for j in todo:
+        phi, best = _golden(lambda x: _rim_depth_at(c, Rl, pl, x), j * step, float(f[j]), step)
+        if best - f[j] >= REFINE_GAIN:
+            rc, rho = c.rim_radius, float(c.k.rho)
+            local = np.array([rc * math.cos(phi), rc * math.sin(phi), -rho])
+            rel[j] = np.dot(R, local) + (p - c.ctr)
+            moved = True
+    return moved
+
+
+def _edge_depth_at(c: _Cache, p, zt, axial: bool, psi: float) -> float:
+    """Depth [m] of the entry-edge sphere at angle psi [rad] against the peg side (scalar)."""
+    k = c.k
+    qx = c.cx + c.rb * math.cos(psi) - p[0]
+    qy = c.cy + c.rb * math.sin(psi) - p[1]
+    qz = c.zc - p[2]
+    za = qx * zt[0] + qy * zt[1] + qz * zt[2]
+    if axial and not (float(k.neg_length) <= za <= float(k.neg_rho)):
+        return -1.0
+    return float(k.side) - math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
+
+
 def _rim(c: _Cache, R, p, zt, far, low):
     """Rim spheres against the eroded hole profile -> (points, normals, depths, K, bore, top).
 
@@ -490,6 +611,13 @@ def _rim(c: _Cache, R, p, zt, far, low):
     h = np.minimum(np.maximum(t2, k.zero), k.l2) * k.half
     nr, nz = np.minimum(u, k.ub) - h, np.maximum(s, k.zero) - h
     dist = np.hypot(nr, nz)
+    if _refine_rim(c, R, p, rel, u, s, dist, nr > nz):  # some centres moved: their geometry anew
+        r = np.hypot(rel[:, 0], rel[:, 1])
+        u, s = r - k.rb, rel[:, 2] - k.zc
+        t2 = u + s
+        h = np.minimum(np.maximum(t2, k.zero), k.l2) * k.half
+        nr, nz = np.minimum(u, k.ub) - h, np.maximum(s, k.zero) - h
+        dist = np.hypot(nr, nz)
     # nr <= 0 <= nz for every centre outside the profile and nr > nz for every one inside
     j = ((dist < k.reach) | (nr > nz)).nonzero()[0]
     if not j.size:
@@ -532,19 +660,37 @@ def _rim(c: _Cache, R, p, zt, far, low):
 def _edge(c: _Cache, p, zt, axial):
     """Entry-edge spheres against the peg side -> (points, normals, depths, K)."""
     k = c.k
-    wv = c.edge - p
+    edge = c.edge
+    wv = edge - p
     za = np.dot(wv, zt)
     d = np.sqrt(np.maximum(_einsum("ij,ij->i", wv, wv) - za * za, k.tiny))
     depth = k.side - d
+    ok = (za <= k.neg_rho) & (za >= k.neg_length) if axial else None
+    todo = _candidates(depth if ok is None else np.where(ok, depth, -1.0))
+    if todo:  # move edge spheres to their circle's local maxima of depth
+        step, pl, zl = 2.0 * math.pi / len(depth), p.tolist(), zt.tolist()
+        for i in todo:
+            psi, best = _golden(lambda x: _edge_depth_at(c, pl, zl, axial, x), i * step,
+                                float(depth[i]), step)  # fmt: skip
+            if best - depth[i] >= REFINE_GAIN:
+                if edge is c.edge:
+                    edge = edge.copy()
+                edge[i] = (c.cx + c.rb * math.cos(psi), c.cy + c.rb * math.sin(psi), c.zc)
+        if edge is not c.edge:
+            wv = edge - p
+            za = np.dot(wv, zt)
+            d = np.sqrt(np.maximum(_einsum("ij,ij->i", wv, wv) - za * za, k.tiny))
+            depth = k.side - d
+            ok = (za <= k.neg_rho) & (za >= k.neg_length) if axial else None
     hit = depth > k.zero
-    if axial:  # some edge points may lie beyond the peg's cylindrical side
-        hit &= (za <= k.neg_rho) & (za >= k.neg_length)
+    if ok is not None:  # some edge points may lie beyond the peg's cylindrical side
+        hit &= ok
     j = hit.nonzero()[0]
     if not j.size:
         return None
     depth, d, za = depth[j], d[j], za[j]
     n = (za[:, None] * zt - wv.take(j, 0)) / d[:, None]
-    pts = c.edge.take(j, 0) + (k.re - k.half * depth)[:, None] * n
+    pts = edge.take(j, 0) + (k.re - k.half * depth)[:, None] * n
     return pts, n, depth, c.k_edge[: j.size]
 
 
