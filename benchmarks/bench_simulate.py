@@ -23,7 +23,8 @@ from spacepeg import paper
 from spacepeg.contact import Environment
 from spacepeg.experiments import run_experiment
 from spacepeg.model import Arm
-from spacepeg.simulate import Scenario, perturbed_arm, simulate_assembly
+from spacepeg.plant import FixedBasePlant, perturbed_arm
+from spacepeg.simulate import simulate_assembly
 from spacepeg.stiffness import compliance
 
 
@@ -33,11 +34,11 @@ def _fixture_run(offset, t_end: float = 10.0) -> tuple[float, float, float]:
         perturbed_arm(arm), compliance(arm, paper.Q_INI1, 5000.0).stiffness
     )
     env = Environment.default(center=paper.X_DST_POSITION[:2] + np.asarray(offset))
-    scenario = Scenario(q0=paper.Q_INI1, environment=env, t_end=t_end)
+    plant = FixedBasePlant(arm, env, paper.Q_INI1)
     start = time.perf_counter()
-    log = simulate_assembly(arm, controller, scenario)
+    log = simulate_assembly(plant, controller, t_end=t_end)
     wall = time.perf_counter() - start
-    return log.t[-1] + scenario.measure_dt, wall, float(log.substeps.mean())
+    return log.t[-1] + log.t[1], wall, float(log.substeps.mean())
 
 
 def main() -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -11,11 +13,15 @@ from spacepeg import paper
 from spacepeg.contact import Environment, contact
 from spacepeg.errors import ConfigurationError, SimulationDiverged
 from spacepeg.model import Arm
+from spacepeg.plant import FixedBasePlant, perturbed_arm
+from spacepeg.sensor import ForceSensor
 from spacepeg.servo import JointCommand
-from spacepeg.simulate import PHASES, Scenario, perturbed_arm, simulate_assembly
+from spacepeg.simulate import simulate_assembly
 from spacepeg.stiffness import compliance
+from spacepeg.task import PHASES, TaskSettings
 
 NOMINAL = paper.X_DST_POSITION[:2]
+PLANT_DEFAULTS = inspect.signature(FixedBasePlant).parameters
 
 
 @pytest.fixture(scope="module")
@@ -29,15 +35,22 @@ def fixture(plant):
     return lambda: FixtureImpedance(perturbed_arm(plant, seed=0), Km)
 
 
-def _scenario(offset, **kw):
+_PLANT_KEYS = ("integrator", "substep_factor", "max_substeps", "energy_limit")
+
+
+def _run(arm, controller, offset, t_end=paper.PLANNING_TIME, **kw):
+    """One run of `controller` on `arm` with the hole at NOMINAL + offset [m]; `kw` sets the
+    plant's integration settings and the task's."""
     env = Environment.default(center=NOMINAL + np.asarray(offset, float))
-    return Scenario(q0=paper.Q_INI1, environment=env, **kw)
+    plant_kw = {k: kw.pop(k) for k in _PLANT_KEYS if k in kw}
+    plant = FixedBasePlant(arm, env, paper.Q_INI1, **plant_kw)
+    return simulate_assembly(plant, controller, TaskSettings(**kw), ForceSensor(), t_end)
 
 
 @pytest.fixture(scope="module")
 def reference_run(plant, fixture):
     """Hole 4.5 mm off the nominal position: approach, settle, search, insertion, done."""
-    return simulate_assembly(plant, fixture(), _scenario((0.004, 0.002)))
+    return _run(plant, fixture(), (0.004, 0.002))
 
 
 def test_phases_in_order_and_inserted(reference_run):
@@ -54,8 +67,7 @@ def test_phases_in_order_and_inserted(reference_run):
 
 def test_fixture_holds_30N_in_steady_state(plant, fixture):
     # hole far outside the spiral: the peg rests on the plate; a long settle shows the hold
-    sc = _scenario((0.03, 0.0), settle_time=2.0, t_end=5.0)
-    log = simulate_assembly(plant, fixture(), sc)
+    log = _run(plant, fixture(), (0.03, 0.0), settle_time=2.0, t_end=5.0)
     settle = log.t[log.phase == "settle"]
     steady = (log.phase == "settle") & (log.t > settle[-1] - 0.8)
     fz = log.contact_wrench[steady, 2]
@@ -64,11 +76,9 @@ def test_fixture_holds_30N_in_steady_state(plant, fixture):
 
 def test_halving_the_step_changes_the_peak_by_less_than_2_percent(plant, fixture):
     peaks = []
-    default = Scenario.__dataclass_fields__["substep_factor"].default
+    default = PLANT_DEFAULTS["substep_factor"].default
     for factor in (default, default / 2):
-        log = simulate_assembly(
-            plant, fixture(), _scenario((0.004, 0.002), substep_factor=factor, t_end=4.0)
-        )
+        log = _run(plant, fixture(), (0.004, 0.002), substep_factor=factor, t_end=4.0)
         peaks.append(np.linalg.norm(log.contact_wrench[:, :3], axis=1).max())
         assert log.substeps.max() > 1  # contact did need sub-steps
     assert peaks[0] > 10.0
@@ -77,7 +87,7 @@ def test_halving_the_step_changes_the_peak_by_less_than_2_percent(plant, fixture
 
 def test_centred_peg_falls_in_without_landing(plant, fixture):
     """Hole where the plan expects it: the peg drops into the bore, never resting on the plate."""
-    log = simulate_assembly(plant, fixture(), _scenario((0.0, 0.0)))
+    log = _run(plant, fixture(), (0.0, 0.0))
     assert log.inserted
     surface = log.environment.hole.surface_z
     # first search sample: the tip is already below the chamfer's bottom, the hole found at once
@@ -90,7 +100,7 @@ def test_centred_peg_falls_in_without_landing(plant, fixture):
 def test_offset_beyond_capture_lands_on_plate(plant, fixture):
     env = Environment.default(center=NOMINAL + np.array([0.006, 0.0]))
     assert 0.006 > env.hole.capture_range
-    log = simulate_assembly(plant, fixture(), _scenario((0.006, 0.0), t_end=3.0))
+    log = _run(plant, fixture(), (0.006, 0.0), t_end=3.0)
     first = np.argmax(np.linalg.norm(log.contact_wrench[:, :3], axis=1) > 0)
     state = contact(
         env, log.tool_rotation[first], log.tool_position[first], np.zeros(3), np.zeros(3)
@@ -99,14 +109,14 @@ def test_offset_beyond_capture_lands_on_plate(plant, fixture):
 
 
 def test_search_runs_out_cleanly(plant, fixture):
-    log = simulate_assembly(plant, fixture(), _scenario((0.0, 0.011)))
+    log = _run(plant, fixture(), (0.0, 0.011))
     assert log.search_exhausted and not log.inserted and log.hole_found_time is None
     assert "insertion" not in set(log.phase)
 
 
 def test_deterministic(plant, fixture):
-    a = simulate_assembly(plant, fixture(), _scenario((0.004, 0.002), t_end=3.2))
-    b = simulate_assembly(plant, fixture(), _scenario((0.004, 0.002), t_end=3.2))
+    a = _run(plant, fixture(), (0.004, 0.002), t_end=3.2)
+    b = _run(plant, fixture(), (0.004, 0.002), t_end=3.2)
     np.testing.assert_array_equal(a.q, b.q)
     np.testing.assert_array_equal(a.contact_wrench, b.contact_wrench)
 
@@ -154,7 +164,7 @@ class _Wild:
 
 def test_divergence_raises_with_time_and_state(plant):
     with pytest.raises(SimulationDiverged, match="diverged at t") as info:
-        simulate_assembly(plant, _Wild(), _scenario((0.0, 0.0), t_end=3.0))
+        _run(plant, _Wild(), (0.0, 0.0), t_end=3.0)
     assert info.value.time > 0 and "q" in info.value.state
 
 
@@ -166,12 +176,27 @@ def test_divergence_raises_with_time_and_state(plant):
         ({"q0": np.full(7, np.nan)}, "NaN"),
         ({"nominal_xy": np.array([np.nan, 0.0])}, "NaN"),
         ({"force": -5.0}, "force"),
+        ({"substep_factor": 0.0}, "substep_factor"),
+        ({"max_substeps": 0}, "max_substeps"),
+        ({"energy_limit": np.inf}, "energy_limit"),
+        ({"environment": "plate"}, "Environment"),
+        ({"force_range": -1.0}, "force_range"),
     ],
 )
-def test_invalid_scenarios(change, match):
-    base = dict(q0=paper.Q_INI1, environment=Environment.default(center=NOMINAL))
+def test_invalid_settings(plant, change, match):
+    """Bad task, plant, sensor or loop settings raise before the run starts."""
+    t_end = change.pop("t_end", 1.0)
+    plant_kw = {k: change.pop(k) for k in (*_PLANT_KEYS, "q0", "environment") if k in change}
+    sensor_kw = {k: change.pop(k) for k in ("force_range",) if k in change}
     with pytest.raises(ConfigurationError, match=match):
-        Scenario(**{**base, **change})
+        arm_plant = FixedBasePlant(
+            plant,
+            plant_kw.pop("environment", Environment.default(center=NOMINAL)),
+            plant_kw.pop("q0", paper.Q_INI1),
+            **plant_kw,
+        )
+        simulate_assembly(arm_plant, _Wild(), TaskSettings(**change), ForceSensor(**sensor_kw),
+                          t_end)  # fmt: skip
 
 
 # --- the hot loop's fast paths ---------------------------------------------------------------
@@ -202,7 +227,7 @@ def test_simulator_contact_path_is_contact_bit_for_bit(reference_run, rng):
 
 
 def test_simulator_solve_is_numpy_solve(rng):
-    from spacepeg.simulate import _solve
+    from spacepeg.plant import _solve
 
     for _ in range(200):
         a = rng.normal(size=(7, 7))
@@ -215,11 +240,9 @@ def test_halving_the_step_changes_the_peak_after_the_hole_is_found_by_less_than_
     plant, fixture
 ):
     peaks = []
-    default = Scenario.__dataclass_fields__["substep_factor"].default
+    default = PLANT_DEFAULTS["substep_factor"].default
     for factor in (default, default / 2):
-        log = simulate_assembly(
-            plant, fixture(), _scenario((0.004, 0.002), substep_factor=factor, t_end=4.0)
-        )
+        log = _run(plant, fixture(), (0.004, 0.002), substep_factor=factor, t_end=4.0)
         assert log.hole_found_time is not None
         after = log.t >= log.hole_found_time
         peaks.append(np.linalg.norm(log.contact_wrench[after, :3], axis=1).max())
@@ -228,12 +251,13 @@ def test_halving_the_step_changes_the_peak_after_the_hole_is_found_by_less_than_
 
 def test_supervisor_presses_only_after_contact_and_releases_in_the_hole(plant):
     """Guarded move: F_d waits for the sensor to feel the plate; found: F_d is released."""
-    from spacepeg.simulate import Supervisor
+    from spacepeg.task import Supervisor
 
-    sc = _scenario((0.03, 0.0))
+    sc = TaskSettings()
+    hole = Environment.default(center=NOMINAL + np.array([0.03, 0.0])).hole
     start = plant.tool_pose(paper.Q_INI1)
-    sup = Supervisor(sc, start)
-    surface = sc.environment.hole.surface_z
+    sup = Supervisor(sc, hole, start)
+    surface = hole.surface_z
     lowered = pin.SE3(start.rotation, np.array([*start.translation[:2], surface]))
     free = np.zeros(3)
     t_end = sup.approach.duration + 0.02
@@ -259,8 +283,8 @@ def test_supervisor_presses_only_after_contact_and_releases_in_the_hole(plant):
 def test_frozen_integrator_matches_full_pinocchio_sub_steps(plant, fixture, reference_run):
     """Holding M, b, J over each 1 ms step (the default) reproduces the integrator that calls
     Pinocchio at every sub-step: same phases, tool path to a micrometre, same peaks."""
-    assert Scenario.__dataclass_fields__["integrator"].default == "frozen"
-    full = simulate_assembly(plant, fixture(), _scenario((0.004, 0.002), integrator="full"))
+    assert PLANT_DEFAULTS["integrator"].default == "frozen"
+    full = _run(plant, fixture(), (0.004, 0.002), integrator="full")
     fast = reference_run
     assert full.hole_found_time == fast.hole_found_time
     np.testing.assert_array_equal(full.phase, fast.phase)
@@ -287,8 +311,8 @@ def test_compiled_sub_step_helpers(rng):
         out = np.zeros((3, 3))
         _rotation(r[0], r[1], r[2], R0, out)
         np.testing.assert_allclose(out, pin.exp3(r) @ R0, rtol=0, atol=1e-15)
-    s = _scenario((0.0, 0.0))
-    dt, factor, cap = s.measure_dt, s.substep_factor, s.max_substeps
+    dt, factor = ForceSensor().dt, PLANT_DEFAULTS["substep_factor"].default
+    cap = PLANT_DEFAULTS["max_substeps"].default
     for k, expected in ((0.0, 1), (-1.0, 1), (np.nan, 1), (np.inf, cap), (1e12, cap)):
         assert substeps(k, 5.0, dt, factor, cap) == expected
     for k in (1e3, 3.3e7, 1e9):  # omega h <= factor with the fewest sub-steps
@@ -305,8 +329,9 @@ def test_compiled_sub_step_helpers(rng):
 
 
 def test_unknown_integrator_is_refused():
+    env = Environment.default(center=NOMINAL)
     with pytest.raises(ConfigurationError, match="integrator"):
-        _scenario((0.0, 0.0), integrator="rk4")
+        FixedBasePlant(Arm.paper(), env, paper.Q_INI1, integrator="rk4")
 
 
 def test_compiled_implicit_maps_are_the_inverse(rng, plant):

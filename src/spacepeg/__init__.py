@@ -3,8 +3,9 @@
 The paper's pipeline, one module each: `paper` (its data) -> `dh` (DH table -> URDF) ->
 `model` (`Arm`, Pinocchio kinematics and dynamics) -> `stiffness` (Eqs. 4-19) -> `optimize`
 (Eqs. 20-24) -> `trajectory` and `contact` (Section 5 set-up) -> `control` (Eqs. 25-44) ->
-`simulate` (the closed loop) -> `experiments` (Table 3) -> `viz` and `cli`; beyond the
-paper, `campaign` (robustness runs) and `floating` (a free-floating spacecraft base).
+`task`, `sensor`, `plant` and `simulate` (the closed loop) -> `experiments` (Table 3) -> `viz`
+and `cli`; beyond the paper, `campaign` (robustness runs) and `floating` (a free-floating
+spacecraft base).
 """
 
 from __future__ import annotations
@@ -83,12 +84,16 @@ _LAZY = {
     "SlidingModeParams": "control",
     "CriticParams": "critic",
     "ZeroSumCritic": "critic",
-    "INTEGRATORS": "simulate",
-    "PHASES": "simulate",
-    "Scenario": "simulate",
+    "INTEGRATORS": "plant",
+    "FixedBasePlant": "plant",
+    "Plant": "plant",
+    "PlantState": "plant",
+    "perturbed_arm": "plant",
+    "ForceSensor": "sensor",
+    "PHASES": "task",
+    "Supervisor": "task",
+    "TaskSettings": "task",
     "SimulationLog": "simulate",
-    "Supervisor": "simulate",
-    "perturbed_arm": "simulate",
     "simulate_assembly": "simulate",
     "EXPERIMENTS": "experiments",
     "ExperimentMetrics": "experiments",

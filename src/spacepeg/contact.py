@@ -140,12 +140,17 @@ ALUMINIUM_6061 = Material(69e9, 0.33)
 
 @dataclass(frozen=True)
 class PegGeometry:
-    """Cylindrical peg: radius, tip-to-flange length and tip-edge fillet radius [m]."""
+    """Cylindrical peg: radius, tip-to-flange length and tip-edge fillet radius [m].
+
+    `mass` [kg] (the paper's 5 kg) does not enter the contact law; the plant's contact
+    sub-steps resolve omega_c = sqrt(k_contact / mass) with it.
+    """
 
     radius: float = 0.020
     length: float = 0.092
     edge_radius: float = 1.0e-3
     material: Material = STEEL
+    mass: float = 5.0
 
     def __post_init__(self) -> None:
         r, length = positive_scalar(self.radius, "radius"), positive_scalar(self.length, "length")
@@ -156,6 +161,7 @@ class PegGeometry:
             )
         _material(self.material, "material")
         _set(self, radius=r, length=length, edge_radius=rho)
+        _set(self, mass=positive_scalar(self.mass, "mass"))
 
 
 @dataclass(frozen=True)

@@ -30,8 +30,11 @@ from .critic import ZeroSumCritic
 from .errors import ConfigurationError
 from .model import Arm
 from .optimize import StiffnessOptimum, optimize_stiffness
-from .simulate import Scenario, SimulationLog, perturbed_arm, simulate_assembly
+from .plant import FixedBasePlant, perturbed_arm
+from .sensor import ForceSensor
+from .simulate import SimulationLog, simulate_assembly
 from .stiffness import compliance
+from .task import TaskSettings
 
 __all__ = [
     "EXPERIMENTS",
@@ -215,7 +218,10 @@ def run_experiment(
         critic = ZeroSumCritic(seed=seed) if compensation else None
         controller = SlidingModeImpedanceController(model, stiffness, critic=critic)
     env = Environment.default(center=paper.X_DST_POSITION[:2] + offset)
-    log = simulate_assembly(arm, controller, Scenario(q0=q0, environment=env), progress=progress)
+    plant = FixedBasePlant(arm, env, q0)
+    log = simulate_assembly(
+        plant, controller, TaskSettings(), ForceSensor(), paper.PLANNING_TIME, progress=progress
+    )
     return ExperimentResult(
         n=n,
         t=log.t,

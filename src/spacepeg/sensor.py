@@ -1,0 +1,64 @@
+"""The wrist force sensor of the closed loop: saturating channels, averaged over a period.
+
+The sensor samples at the measurement rate (Section 5.1: 1000 Hz) and saturates per channel
+at its range (Section 5.2: 100 N; 10 N m for the torques, a Gamma-class 6-axis sensor). The
+controller receives the mean of the samples over the last control period: the anti-aliasing
+a multi-rate loop needs, since a Hertz impact lasts less than a millisecond and a single
+sample of it, fed back through k_pf for 10 ms, would throw the peg off the plate again.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import paper
+from ._kernels import sense
+from ._validate import positive_scalar
+
+__all__ = ["ForceSensor"]
+
+
+class ForceSensor:
+    """A 6-axis force sensor in the tool frame: clips each sample, averages between reads.
+
+    Args:
+        force_range: saturation of each force channel [N].
+        torque_range: saturation of each torque channel [N m].
+        rate: sample rate [Hz]; the loop samples once per plant step of 1 / rate.
+    """
+
+    def __init__(
+        self,
+        force_range: float = paper.SENSOR_RANGE,
+        torque_range: float = 10.0,
+        rate: float = paper.MEASUREMENT_RATE,
+    ) -> None:
+        self.force_range = positive_scalar(force_range, "sensor force_range")
+        self.torque_range = positive_scalar(torque_range, "sensor torque_range")
+        self.rate = positive_scalar(rate, "sensor rate")
+        self.limits = np.array([self.force_range] * 3 + [self.torque_range] * 3)
+        self.reset()
+
+    @property
+    def dt(self) -> float:
+        """The sample period 1 / rate [s]."""
+        return 1.0 / self.rate
+
+    def reset(self) -> None:
+        """Forget every sample."""
+        self._sum = np.zeros(6)
+        self._count = 0
+
+    def sample(self, rotation: np.ndarray, wrench: np.ndarray | None) -> None:
+        """Take one sample of `wrench` (environment on tool, world axes, about the tool
+        origin [N; N m], (6,); None: no contact) seen in the tool axes `rotation` (3, 3)."""
+        if wrench is not None:  # nothing adds to the sum without contact
+            sense(rotation, wrench, self.limits, self._sum)
+        self._count += 1
+
+    def read(self) -> np.ndarray:
+        """The mean of the samples since the last read, tool frame [N; N m], (6,) (zeros
+        before the first sample); starts the next averaging period."""
+        mean = self._sum / self._count if self._count else self._sum
+        self.reset()
+        return mean

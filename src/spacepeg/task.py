@@ -1,0 +1,193 @@
+"""The assembly task of Section 5.2: its phases, and the plan they hand to the controller.
+
+A `Supervisor` turns measurements (time, tool pose, sensed force) into the controller's
+`Reference`; nothing else. Its phases:
+
+* "approach": straight down from the start pose to the nominal plate surface;
+* "settle": a guarded move down at `TaskSettings.guard_speed` until the sensor feels the
+  plate, then F_d ramps to 30 N; a peg over the hole goes on into it;
+* "search": a spiral in the plate plane around the nominal hole position;
+* "insertion": the hole is found when the tip is `found_depth` below the surface: F_d is
+  released over `release_time` and the tip moves straight down to the insertion depth, its
+  lateral reference following the measured tip (`lateral_follow`);
+* "done".
+
+`TaskSettings` holds every threshold and duration of the phases, and the control period at
+which the supervisor runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from . import paper
+from ._validate import as_vector, positive_scalar
+from .contact import HoleGeometry
+from .errors import ConfigurationError
+from .servo import Reference
+from .trajectory import approach_plan, insertion_plan, spiral_search
+
+__all__ = ["PHASES", "Supervisor", "TaskSettings"]
+
+PHASES = ("approach", "settle", "search", "insertion", "done")
+
+
+@dataclass(frozen=True)
+class TaskSettings:
+    """The phases' thresholds and durations (defaults: docs/paper-deviations.md).
+
+    Attributes:
+        nominal_xy: where the plan believes the hole is (the paper's x_dst) [m], shape (2,).
+        control_dt: the period of the supervisor and the controller [s] (Section 5.1: 100 Hz).
+        force: desired pressing force F_d along the tool z-axis [N].
+        settle_time: duration of the "settle" phase after first contact, F_d ramping up over
+            its first 60 % [s].
+        guard_speed: speed of the guarded move down when the approach ends without contact:
+            F_d is applied only once the sensor feels the plate [m/s].
+        release_time: once the hole is found, the press F_d is released over this time and
+            the insertion is a straight position-controlled line [s].
+        found_depth: the hole counts as found when the tip is this far below the surface [m].
+        contact_threshold: sensor force that counts as first contact [N].
+        lateral_follow: time constant with which the insertion's lateral reference follows
+            the measured tip, so that the bore, not the servo, centres the peg [s].
+    """
+
+    nominal_xy: np.ndarray = field(default_factory=lambda: paper.X_DST_POSITION[:2].copy())
+    control_dt: float = 1.0 / paper.CONTROL_RATE
+    force: float = float(paper.FORCE_DESIRED[2])
+    settle_time: float = 0.5
+    guard_speed: float = 0.005
+    release_time: float = 0.2
+    found_depth: float = 1.0e-3
+    contact_threshold: float = 2.0
+    lateral_follow: float = 0.05
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "nominal_xy", as_vector(self.nominal_xy, "nominal_xy", 2))
+        for name in (
+            "control_dt",
+            "settle_time",
+            "guard_speed",
+            "release_time",
+            "found_depth",
+            "contact_threshold",
+            "lateral_follow",
+        ):
+            object.__setattr__(self, name, positive_scalar(getattr(self, name), f"task {name}"))
+        if self.force < 0 or not np.isfinite(self.force):
+            raise ConfigurationError(f"task force {self.force} N must be finite and >= 0")
+
+
+class Supervisor:
+    """The task's phase logic and plan: turns measurements into the controller's `Reference`.
+
+    The orientation reference is the start pose's; positions come from `spacepeg.trajectory`.
+
+    Args:
+        settings: the `TaskSettings`.
+        hole: the plate's hole (its surface height and insertion depth; the plan's idea of
+            the hole's position is `settings.nominal_xy`).
+        start: the tool placement at the start.
+    """
+
+    def __init__(self, settings: TaskSettings, hole: HoleGeometry, start: pin.SE3) -> None:
+        self.s = settings
+        self.rotation = start.rotation.copy()
+        self.surface_z = hole.surface_z
+        self.depth = hole.insertion_depth
+        self.phase = "approach"
+        self.t_phase = 0.0
+        self.approach = approach_plan(start.translation, self.surface_z)
+        self.hold = start.translation.copy()
+        self.plan = self.approach
+        self.hole_found_time: float | None = None
+        self.inserted = False
+        self.search_exhausted = False
+        self.lateral = np.zeros(2)
+        self.t_done = np.inf
+        self.t_touch: float | None = None
+        self.force_at_found = 0.0
+
+    def _enter(self, phase: str, t: float) -> None:
+        self.phase, self.t_phase = phase, t
+
+    def update(self, t: float, tool: pin.SE3, force_world: np.ndarray) -> Reference:
+        """Advance the phase machine with the measured tool pose and sensed force; plan at t.
+
+        Args:
+            t: time [s]. tool: measured tool placement.
+            force_world: the sensor's force (environment on tool) in world axes [N], (3,).
+        """
+        s, z = self.s, tool.translation[2]
+        pressing = float(np.linalg.norm(force_world[:3])) > s.contact_threshold
+        if self.phase == "approach" and (pressing or t - self.t_phase > self.approach.duration):
+            self.hold = np.array(
+                [*self.approach.sample(self.approach.duration)[0][:2], self.surface_z]
+            )
+            self._enter("settle", t)
+            self.t_touch = t if pressing else None
+        elif self.phase == "settle" and self.t_touch is None and pressing:
+            # the guarded move felt the plate: hold where it is and start pressing
+            self.hold = self.reference(t).pose.translation.copy()
+            self.t_touch = t
+        elif self.phase == "settle" and self.t_touch is not None:
+            if t - self.t_touch >= s.settle_time:
+                centre = np.array([*s.nominal_xy, self.surface_z])
+                self.plan = spiral_search(centre, start_radius=0.0)
+                self._enter("search", t)
+        if self.phase in ("settle", "search") and z < self.surface_z - s.found_depth:
+            self.hole_found_time = t
+            self.force_at_found = float(self.reference(t).force[2])
+            start = np.array([tool.translation[0], tool.translation[1], self.surface_z])
+            self.plan = insertion_plan(start, self.depth)
+            self.lateral = start[:2].copy()
+            self._enter("insertion", t)
+        if self.phase == "insertion":
+            # the bore guides the peg: the lateral reference follows the measured tip with time
+            # constant `lateral_follow`, so the servo does not drag the peg against the wall
+            gain = min(1.0, s.control_dt / s.lateral_follow)
+            self.lateral += gain * (tool.translation[:2] - self.lateral)
+            if z <= self.surface_z - self.depth + 0.5e-3:
+                self.inserted = True
+                self.t_done = t
+                self.phase = "done"
+        return self.reference(t)
+
+    def reference(self, t: float) -> Reference:
+        """The `Reference` of the current phase at time t [s]."""
+        tau = t - self.t_phase
+        v = a = np.zeros(3)
+        force = 0.0
+        if self.phase == "approach":
+            p, v, a = self.approach.sample(tau)
+        elif self.phase == "settle" and self.t_touch is None:
+            # guarded move: creep down until the sensor feels the plate; F_d waits for contact,
+            # since Eq. (26)'s F_d pushed in free space would throw the peg at whatever is below
+            v = np.array([0.0, 0.0, -self.s.guard_speed])
+            p = self.hold + v * tau
+        elif self.phase == "settle":
+            p = self.hold
+            ramp = min((t - self.t_touch) / (0.6 * self.s.settle_time), 1.0)
+            force = self.s.force * ramp * ramp * (3.0 - 2.0 * ramp)
+        elif self.phase == "search":
+            p, v, a = self.plan.sample(tau)
+            self.search_exhausted = bool(self.plan.exhausted(tau))
+            force = self.s.force
+        else:  # insertion and done: a straight line into the hole (Section 5.2), the press of
+            # the search released over `release_time` (nothing is left to press against)
+            p, v, a = self.plan.sample(tau)
+            p = np.array([*self.lateral, p[2]])
+            ramp = min(tau / self.s.release_time, 1.0)
+            force = self.force_at_found * (1.0 - ramp * ramp * (3.0 - 2.0 * ramp))
+        R = self.rotation
+        wrench = np.array([0.0, 0.0, force, 0.0, 0.0, 0.0])
+        return Reference(
+            pose=pin.SE3(R, np.asarray(p, float)),
+            twist=np.concatenate([R.T @ v, np.zeros(3)]),
+            accel=np.concatenate([R.T @ a, np.zeros(3)]),
+            force=wrench,
+            phase=self.phase,
+        )
