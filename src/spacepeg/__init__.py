@@ -64,6 +64,7 @@ _LAZY = {
     "trapezoid_profile": "trajectory",
     "ContactState": "contact",
     "Environment": "contact",
+    "contact_load": "contact",
     "HoleGeometry": "contact",
     "Material": "contact",
     "PegGeometry": "contact",

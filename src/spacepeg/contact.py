@@ -65,6 +65,7 @@ __all__ = [
     "Material",
     "PegGeometry",
     "contact",
+    "contact_load",
     "damping_from_restitution",
     "effective_modulus",
     "hertz_penetration",
@@ -644,7 +645,9 @@ def contact(env: Environment, rotation, position, linear_velocity, angular_veloc
     return ContactState(wrench, pts, n, depth, fn, forces, kinds)
 
 
-def _contact_load(env: Environment, R, p, v, w):
+def contact_load(
+    env: Environment, R: np.ndarray, p: np.ndarray, v: np.ndarray, w: np.ndarray
+) -> tuple[np.ndarray | None, float, float]:
     """The simulator's `contact`: (wrench, stiffness, friction damping), nothing checked.
 
     R (3, 3), p, v, w (3,) as in `contact`, whose wrench this is, bit for bit; stiffness is
@@ -660,3 +663,7 @@ def _contact_load(env: Environment, R, p, v, w):
     k = env._c.k
     stiffness = float(np.add.reduce(k.stiff * fn / np.maximum(depth, k.min_depth)))
     return wrench, stiffness, float(env.friction * np.add.reduce(fn) / env.friction_velocity)
+
+
+_contact_load = contact_load
+"""The former private name of `contact_load`, kept for existing callers."""

@@ -41,7 +41,7 @@ from numpy.typing import ArrayLike
 from . import paper
 from ._kernels import frozen_step, pack, substeps
 from ._validate import positive_scalar
-from .contact import Environment, _contact_load
+from .contact import Environment, contact_load
 from .errors import ConfigurationError, SimulationDiverged
 from .model import Arm
 from .servo import JointCommand
@@ -315,7 +315,7 @@ class FixedBasePlant:
                 pin.forwardKinematics(model, data, q, v)
                 tool = pin.updateFramePlacement(model, data, tool_id)
                 vel = pin.getFrameVelocity(model, data, tool_id, world)
-                w, k_contact, c_friction = _contact_load(
+                w, k_contact, c_friction = contact_load(
                     env, tool.rotation, tool.translation, vel.linear, vel.angular
                 )
                 # the regularised friction is a stiff viscous element, rate c/m: resolve it like
