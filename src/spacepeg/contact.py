@@ -81,6 +81,7 @@ __all__ = [
     "Material",
     "PegGeometry",
     "contact",
+    "contact_load",
     "damping_from_restitution",
     "effective_modulus",
     "hertz_penetration",
@@ -161,12 +162,17 @@ ALUMINIUM_6061 = Material(69e9, 0.33)
 
 @dataclass(frozen=True)
 class PegGeometry:
-    """Cylindrical peg: radius, tip-to-flange length and tip-edge fillet radius [m]."""
+    """Cylindrical peg: radius, tip-to-flange length and tip-edge fillet radius [m].
+
+    `mass` [kg] (the paper's 5 kg) does not enter the contact law; the plant's contact
+    sub-steps resolve omega_c = sqrt(k_contact / mass) with it.
+    """
 
     radius: float = 0.020
     length: float = 0.092
     edge_radius: float = 1.0e-3
     material: Material = STEEL
+    mass: float = 5.0
 
     def __post_init__(self) -> None:
         r, length = positive_scalar(self.radius, "radius"), positive_scalar(self.length, "length")
@@ -177,6 +183,7 @@ class PegGeometry:
             )
         _material(self.material, "material")
         _set(self, radius=r, length=length, edge_radius=rho)
+        _set(self, mass=positive_scalar(self.mass, "mass"))
 
 
 @dataclass(frozen=True)
@@ -784,7 +791,9 @@ def contact(env: Environment, rotation, position, linear_velocity, angular_veloc
     return ContactState(wrench, pts, n, depth, fn, forces, kinds)
 
 
-def _contact_load(env: Environment, R, p, v, w):
+def contact_load(
+    env: Environment, R: np.ndarray, p: np.ndarray, v: np.ndarray, w: np.ndarray
+) -> tuple[np.ndarray | None, float, float]:
     """The simulator's `contact`: (wrench, stiffness, friction damping), nothing checked.
 
     R (3, 3), p, v, w (3,) as in `contact`, whose wrench this is, bit for bit; stiffness is
@@ -800,3 +809,7 @@ def _contact_load(env: Environment, R, p, v, w):
     k = env._c.k
     stiffness = float(np.add.reduce(k.stiff * fn / np.maximum(depth, k.min_depth)))
     return wrench, stiffness, float(env.friction * np.add.reduce(fn) / env.friction_velocity)
+
+
+_contact_load = contact_load
+"""The former private name of `contact_load`, kept for existing callers."""
