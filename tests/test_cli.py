@@ -25,6 +25,9 @@ def _run(*args, cwd=None):
         (["reproduce", "--seed", "-3"], "seed -3 must be >= 0"),
         (["simulate", "--experiment", "1", "--seed", "x"], "not an integer"),
         (["frobnicate"], "invalid choice"),
+        # x_dst off the plate, and a hole beyond the search's reach plus the capture range
+        (["simulate", "--experiment", "3", "--offset", "1", "1"], "off the plate"),
+        (["simulate", "--experiment", "3", "--offset", "0.02", "0.02"], "<= 12.43 mm"),
     ],
 )
 def test_bad_arguments_are_one_line_and_exit_2(args, needle):
@@ -79,8 +82,11 @@ def test_reproduce_writes_results(tmp_path):
     for metrics in doc["experiments"].values():
         assert set(metrics) == {
             "peak_contact_force", "sudden_change", "peak_base_force",
-            "force_rms_error_search", "hole_found_time", "inserted",
+            "force_rms_error_search", "hole_found_time", "inserted", "transition_peak",
+            "transition_base_force", "contact_loss", "peak_after_found", "jammed", "jam_retries",
         }  # fmt: skip
+    assert doc["meta"]["scenario"] == "paper"
+    assert 3.8 <= doc["experiments"]["1"]["hole_found_time"] <= 4.2
     assert doc["paper"]["1"]["sudden_change"] == 114.0
     assert (folder / "table3.md").read_text().startswith("# Table 3")
     for fig in (

@@ -629,3 +629,41 @@ def test_stream_error_is_the_batch_criterion_under_each_weight_vector():
     critic.weights = critic.weight_trajectory[0]
     first = np.mean([0.5 * critic.hji_residual(*x) ** 2 for x in critic.samples])
     assert err[0] == pytest.approx(first, rel=1e-12)
+
+
+def test_observer_does_not_cancel_what_a_clipped_sensor_cannot_see(paper_arm):
+    """A 300 N contact along the tool axis, the sensor clipped at 100 N: without the
+    anti-windup rule the observer would cancel the unsensed 200 N and push into the contact;
+    with it, its compensation along the clipped channel stays below 2 N (docs/controllers.md)."""
+    exact = scaled_model(paper_arm, 1.0)
+    k_m = control_stiffness(paper_arm, Q0)
+    x0 = paper_arm.tool_pose(Q0)
+    true = np.array([0.0, 0.0, -300.0, 0.0, 0.0, 0.0])  # env on tool: pushes the peg back
+    clipped = np.clip(true, -100.0, 100.0)
+    flags = np.abs(true) > 100.0
+
+    def run(saturated):
+        controller = DisturbanceObserverImpedance(exact, k_m)
+        q, v = Q0.copy(), np.zeros(paper_arm.n)
+        controller.reset(q.copy())
+        peak = 0.0
+        sub = round(CONTROL_DT / PLANT_DT)
+        for k in range(100):  # 1 s: five observer time constants
+            obs = Observation(t=k * CONTROL_DT, q=q.copy(), v=v.copy(), wrench=clipped,
+                              reference=hold(x0), dt=CONTROL_DT, saturated=saturated)  # fmt: skip
+            cmd = controller(obs)
+            jt = paper_arm.jacobian(q).T
+            comp = np.linalg.lstsq(jt, cmd.internals["d_hat"], rcond=None)[0]
+            peak = max(peak, abs(comp[2]))
+            for j in range(sub):
+                h = PLANT_DT
+                M = paper_arm.mass_matrix(q)
+                b = pin.rnea(paper_arm.model, paper_arm.data, q, v, np.zeros(paper_arm.n))
+                tau = cmd.torque(q, v, (j + 1) * h) - b + paper_arm.jacobian(q).T @ true
+                A = M + h * cmd.damping + h * h * cmd.stiffness
+                v = np.linalg.solve(A, (M + h * cmd.damping) @ v + h * tau)
+                q = q + h * v
+        return peak
+
+    assert run(None) > 150.0  # the wind-up the rule removes: most of the unsensed 200 N
+    assert run(flags) < 2.0

@@ -6,15 +6,20 @@ import numpy as np
 import pytest
 
 from spacepeg import paper
+from spacepeg.contact import Environment
 from spacepeg.errors import ConfigurationError
 from spacepeg.experiments import (
+    TRANSITION_WINDOW,
     ExperimentMetrics,
     ExperimentResult,
     draw_hole_offset,
     experiment_metrics,
+    hole_offset_range,
+    paper_hole_offset,
     run_experiment,
     table3,
 )
+from spacepeg.trajectory import spiral_search
 
 
 @pytest.fixture(scope="module")
@@ -44,10 +49,53 @@ def test_metrics_follow_their_definitions(results):
     m = r.metrics
     f = np.linalg.norm(r.contact_wrench[:, :3], axis=1)
     assert m.peak_contact_force == pytest.approx(f.max())
+    fb = np.linalg.norm(r.base_wrench[:, :3], axis=1)
     after = r.t >= m.hole_found_time
-    assert m.sudden_change == pytest.approx(f[after].max() - 30.0)
-    assert m.peak_base_force == pytest.approx(np.linalg.norm(r.base_wrench[:, :3], axis=1).max())
+    assert m.peak_after_found == pytest.approx(f[after].max())
+    # the transition window: from the last sample on the plate (tip at most 0.1 mm below its
+    # top) before the hole is found, TRANSITION_WINDOW long
+    top = r.log.environment.hole.surface_z
+    start = r.t[(r.t < m.hole_found_time) & (r.log.tool_position[:, 2] >= top - 1e-4)][-1]
+    win = (r.t >= start) & (r.t <= start + TRANSITION_WINDOW)
+    assert m.transition_peak == pytest.approx(f[win].max())
+    assert m.contact_loss == pytest.approx(f[win].min())
+    assert m.transition_base_force == pytest.approx(fb[win].max())
+    assert m.sudden_change == pytest.approx(m.transition_peak - 30.0)
+    assert m.peak_base_force == pytest.approx(fb.max())
+    assert not m.jammed and m.jam_retries == 0
     assert experiment_metrics(r.log).as_json() == m.as_json()
+
+
+def test_hole_offsets_are_uniform_in_the_square():
+    draws = np.array([draw_hole_offset(seed) for seed in range(4000)])
+    assert np.all(np.abs(draws) <= paper.X_DST_UNCERTAINTY)
+    # uniform per axis: each quarter of [-5, 5] mm holds a quarter of the draws, the corners too
+    for axis in (0, 1):
+        counts = np.histogram(draws[:, axis], bins=4, range=(-5e-3, 5e-3))[0]
+        assert np.all(np.abs(counts - 1000) < 100), counts
+    corners = np.all(np.abs(draws) > 4e-3, axis=1).mean()
+    assert corners == pytest.approx(0.04, abs=0.012)  # (1 mm / 5 mm)^2 of the square
+    np.testing.assert_array_equal(draw_hole_offset(7), draw_hole_offset(7))
+
+
+def test_offsets_off_the_plate_or_out_of_reach_are_errors():
+    reach, limit = hole_offset_range()
+    assert limit == pytest.approx(reach + Environment.default().capture_range)
+    assert reach > 5e-3 * np.sqrt(2) + 1e-3  # the corners, with a margin
+    with pytest.raises(ConfigurationError, match="off the plate"):
+        run_experiment(3, hole_offset=(1.0, 1.0))
+    with pytest.raises(ConfigurationError, match=r"12\.43 mm"):
+        run_experiment(1, hole_offset=(0.02, 0.02))
+    with pytest.raises(ConfigurationError, match="'paper'"):
+        run_experiment(1, hole_offset="papers")
+
+
+def test_paper_offset_is_on_the_search_path_outside_the_capture_range():
+    offset = paper_hole_offset()
+    env = Environment.default()
+    assert np.hypot(*offset) > env.capture_range
+    plan = spiral_search(np.zeros(3))
+    assert np.min(np.linalg.norm(plan.position[:, :2] - offset, axis=1)) < 1e-4
 
 
 def test_same_seed_gives_identical_numbers(results):
@@ -66,7 +114,8 @@ def test_ablation_differs_only_by_the_compensation(results):
 
 
 def _fake(n, sudden, base):
-    m = ExperimentMetrics(sudden + 30.0, sudden, base, np.nan, 4.0, True)
+    m = ExperimentMetrics(sudden + 30.0, sudden, base, np.nan, 4.0, True,
+                          transition_peak=sudden + 30.0, transition_base_force=base)  # fmt: skip
     z = np.zeros((1, 6))
     return ExperimentResult(n, np.zeros(1), z, z, np.array(["done"]), m, paper.Q_INI1,
                             paper.KC_INITIAL, np.zeros(2), 0, False, None)  # fmt: skip
@@ -88,10 +137,8 @@ def test_table3_markdown_has_every_experiment(results):
         assert n in text
 
 
-def test_hole_offsets_are_seeded_and_inside_the_disc():
+def test_hole_offsets_are_seeded_and_distinct():
     draws = np.array([draw_hole_offset(s) for s in range(200)])
-    assert np.linalg.norm(draws, axis=1).max() <= paper.X_DST_UNCERTAINTY
-    np.testing.assert_array_equal(draw_hole_offset(7), draw_hole_offset(7))
     assert len({tuple(d) for d in draws}) == 200
 
 

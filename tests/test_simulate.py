@@ -56,7 +56,7 @@ def reference_run(plant, fixture):
 def test_phases_in_order_and_inserted(reference_run):
     log = reference_run
     seen = [p for i, p in enumerate(log.phase) if i == 0 or p != log.phase[i - 1]]
-    assert seen == list(PHASES)
+    assert seen == list(PHASES[:5])  # no jam: "backoff" never entered
     assert log.inserted and not log.search_exhausted
     assert log.hole_found_time == pytest.approx(
         log.t[np.argmax(log.phase == "insertion")], abs=0.011
@@ -105,13 +105,18 @@ def test_offset_beyond_capture_lands_on_plate(plant, fixture):
     state = contact(
         env, log.tool_rotation[first], log.tool_position[first], np.zeros(3), np.zeros(3)
     )
-    assert set(state.kinds) == {"rim-plane"}
+    # on the plate: its top or the top corner's rounding, never the chamfer's 45-degree face
+    assert set(state.kinds) <= {"rim-plane", "rim-chamfer"} and "rim-plane" in state.kinds
+    assert np.all(state.normals[:, 2] > np.cos(np.pi / 4) + 1e-3), state.normals
 
 
 def test_search_runs_out_cleanly(plant, fixture):
-    log = _run(plant, fixture(), (0.0, 0.011))
+    """A hole beyond the spiral's reach plus the capture range: the spiral runs to its end,
+    the peg presses there for `exhausted_hold`, and the run ends before the time limit."""
+    log = _run(plant, fixture(), (0.0, 0.013), t_end=None)
     assert log.search_exhausted and not log.inserted and log.hole_found_time is None
-    assert "insertion" not in set(log.phase)
+    assert "insertion" not in set(log.phase) and log.phase[-1] == "done"
+    assert log.t[-1] < TaskSettings().time_limit - 1.0
 
 
 def test_deterministic(plant, fixture):

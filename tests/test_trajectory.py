@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from spacepeg.errors import ConfigurationError
+from spacepeg.task import TaskSettings
 from spacepeg.trajectory import (
     PathPlan,
     Plan,
@@ -28,7 +29,7 @@ DEPTH = 0.020
 CAPTURE_RANGE = 3.2e-3
 PAPER_T = 10.0
 MARGIN = 1.0  # reserved for the force build-up to 30 N and hole detection
-SEARCH_DISC = 5e-3
+SEARCH_DISC = 5e-3 * 2**0.5  # through the corners of the paper's +-5 mm square
 
 WAYPOINTS = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.1, 0.1, 0.05], [0.2, 0.1, 0.05]])
 
@@ -281,7 +282,7 @@ def test_spiral_defaults_cover_the_uncertainty_disc(spiral):
 
 def test_spiral_coverage_gap_below_half_capture_range(spiral):
     gap = spiral_coverage_gap(spiral, SEARCH_DISC)
-    print(f"\nspiral coverage gap over the 5 mm disc: {gap * 1e3:.3f} mm (limit 1.6 mm)")
+    print(f"\nspiral coverage gap over the 7.07 mm disc: {gap * 1e3:.3f} mm (limit 1.6 mm)")
     assert gap < CAPTURE_RANGE / 2
     assert gap <= spiral.pitch / 2 * 1.01  # the Archimedean spiral's theoretical bound
     assert gap > spiral.pitch / 2 * 0.9  # and the estimate is not trivially small
@@ -315,7 +316,7 @@ def test_spiral_velocity_continuous_from_rest_and_constant_speed(spiral):
     cruise = (spiral.t >= 0.2) & (spiral.t <= spiral.duration - 0.2)
     np.testing.assert_allclose(speed[cruise], spiral.speed, rtol=1e-9)
     assert speed.max() <= spiral.speed * (1 + 1e-9)
-    assert 4.0 <= spiral.duration <= 5.0
+    assert 7.0 <= spiral.duration <= 8.0  # 87.8 mm at 12 mm/s to the square's corners
 
 
 def test_spiral_derivatives_consistent():
@@ -353,7 +354,7 @@ def test_spiral_start_radius():
         {"pitch": -1e-3},
         {"speed": 0.0},
         {"max_radius": np.nan},
-        {"start_radius": 7e-3},
+        {"start_radius": 9e-3},
         {"start_radius": -1e-3},
         {"ramp_time": 0.0},
     ],
@@ -400,16 +401,20 @@ def test_plans_are_frozen(path):
 
 
 # ----------------------------------------------------------------------------- time budget
-def test_default_sequence_fits_the_paper_time_budget():
+def test_default_sequence_time_budget_reaches_the_corners():
     approach = approach_plan(X_INI, SURFACE_Z)
-    # Worst case: the hole sits at the edge of the disc and the spiral runs to exhaustion.
+    # Worst case: the hole sits at a corner of the square and the spiral runs to exhaustion;
+    # that no longer fits the paper's T (docs/paper-deviations.md), but the time limit holds it
     search = spiral_search(approach.position[-1])
     insertion = insertion_plan(search.position[-1], DEPTH)
     total = approach.duration + search.duration + insertion.duration
     print(
         f"\ntime budget: approach {approach.duration:.2f} s + spiral {search.duration:.2f} s + "
-        f"insertion {insertion.duration:.2f} s = {total:.2f} s "
-        f"<= T - margin = {PAPER_T - MARGIN:.2f} s"
+        f"insertion {insertion.duration:.2f} s = {total:.2f} s"
     )
-    assert total <= PAPER_T - MARGIN
+    assert total > PAPER_T - MARGIN
+    assert total + MARGIN <= TaskSettings().time_limit
+    corner = np.array([5e-3, -5e-3])
+    ends = search.position[:, :2] - search.center[:2]
+    assert np.min(np.linalg.norm(ends - corner, axis=1)) < search.pitch / 2 + 1e-4
     assert approach.length + DEPTH == pytest.approx(0.150)  # the paper's 150 mm stroke

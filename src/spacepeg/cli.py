@@ -71,9 +71,11 @@ def _optimum_json(opt) -> dict:
 
 def _print_metrics(n: int, m) -> None:
     print(
-        f"experiment {n}: peak contact {m.peak_contact_force:7.1f} N, sudden change "
-        f"{m.sudden_change:6.1f} N, peak base force {m.peak_base_force:7.1f} N, "
-        f"hole found at {m.hole_found_time:.2f} s, inserted {m.inserted}"
+        f"experiment {n}: peak contact {m.peak_contact_force:7.1f} N, transition peak "
+        f"{m.transition_peak:6.1f} N (sudden change {m.sudden_change:6.1f} N, contact loss "
+        f"{m.contact_loss:5.1f} N), transition base force {m.transition_base_force:7.1f} N, "
+        f"peak base force {m.peak_base_force:7.1f} N, hole found at {m.hole_found_time:.2f} s, "
+        f"inserted {m.inserted}, jammed {m.jammed} after {m.jam_retries} retries"
     )
 
 
@@ -125,8 +127,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .experiments import plot_experiment, run_experiment
 
     folder = _output_folder(args.out) if args.out else None
+    if args.paper and args.offset is not None:
+        raise ConfigurationError("--paper and --offset exclude each other; give one")
     result = run_experiment(
-        args.experiment, seed=args.seed, hole_offset=args.offset,
+        args.experiment, seed=args.seed, hole_offset="paper" if args.paper else args.offset,
         compensation=not args.no_compensation, progress=True,
     )  # fmt: skip
     offset = np.round(result.hole_offset * 1e3, 2).tolist()
@@ -178,7 +182,13 @@ def _live_view(arm, result) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from . import __version__, paper
     from ._io import atomic_write_json, atomic_write_text
-    from .experiments import paper_optimum, plot_experiment, run_experiment, table3
+    from .experiments import (
+        TRANSITION_WINDOW,
+        paper_optimum,
+        plot_experiment,
+        run_experiment,
+        table3,
+    )
     from .optimize import plot_convergence, plot_posture
 
     folder = _output_folder(args.out)
@@ -189,13 +199,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         f"  K_C = {np.round(info['kc'], 0).tolist()} N m/rad, flexibility "
         f"{opt.flexibility:.3e} m/N = {opt.flexibility / opt.flexibility_initial:.2f} x initial"
     )
+    scenario = "paper" if args.scenario == "paper" else None
     results = {}
     for n in (1, 2, 3):
         print(f"running experiment {n} ...")
-        results[n] = run_experiment(n, seed=args.seed, optimum=opt, progress=True)
+        results[n] = run_experiment(n, seed=args.seed, optimum=opt, hole_offset=scenario,
+                                    progress=True)  # fmt: skip
         _print_metrics(n, results[n].metrics)
     print("running experiment 3 without the zero-sum compensation (ablation) ...")
-    ablation = run_experiment(3, seed=args.seed, optimum=opt, compensation=False, progress=True)
+    ablation = run_experiment(3, seed=args.seed, optimum=opt, compensation=False,
+                              hole_offset=scenario, progress=True)  # fmt: skip
     _print_metrics(3, ablation.metrics)
     table = table3(results)
     print("\nTable 3, ours (the paper's in brackets):")
@@ -218,7 +231,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         "meta": {
             "version": __version__,
             "seed": args.seed,
+            "scenario": args.scenario,
             "hole_offset_mm": (results[1].hole_offset * 1e3).round(4).tolist(),
+            "transition_window_s": TRANSITION_WINDOW,
             "parameters": {
                 "pso": paper.PSO, "smc": paper.SMC, "critic": {**paper.CRITIC},
                 "kc_bounds": list(paper.KC_BOUNDS), "force_desired_N": 30.0,
@@ -285,6 +300,9 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="the optimisation, the three experiments and Table 3")
     p.add_argument("--out", default="results", help="output folder (default: results/)")
     p.add_argument("--seed", type=_seed, default=0, help="seed of every random draw (default 0)")
+    p.add_argument("--scenario", choices=("paper", "seed"), default="paper",
+                   help="hole offset: the paper's (found at ~4 s, default) or drawn from the seed"
+                   " in the +-5 mm square")  # fmt: skip
     p.add_argument("--view", action="store_true", help="then show experiment 3 in meshcat")
     p.set_defaults(func=_cmd_reproduce)
 
@@ -297,7 +315,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--experiment", type=int, choices=(1, 2, 3), required=True)
     p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--offset", type=float, nargs=2, metavar=("X", "Y"), default=None,
-                   help="true hole offset from x_dst [m] (default: from the seed)")  # fmt: skip
+                   help="true hole offset from x_dst, in metres (e.g. 0.003 -0.002); default:"
+                   " drawn from the seed in the +-5 mm square")  # fmt: skip
+    p.add_argument("--paper", action="store_true",
+                   help="the paper's scenario (hole found at ~4 s)")  # fmt: skip
     p.add_argument("--no-compensation", action="store_true",
                    help="experiment 3 without the zero-sum term")  # fmt: skip
     p.add_argument("--out", default=None, help="write the experiment's figures here")

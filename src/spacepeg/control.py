@@ -573,6 +573,14 @@ class DisturbanceObserverImpedance(ImpedanceController):
     a disturbance. Everything else (impedance, damping convention, null-space term, k_pf) is
     experiment 2's.
 
+    Anti-windup under sensor saturation: a channel the sensor clipped during the period
+    (`Observation.saturated`) reads its range, not the wrench, so r - F[J^T wrench] would hold
+    the unsensed rest of the contact, which the cancellation would then push into (a jam fed
+    by the observer). The estimate is therefore read as a tool wrench, w_hat = (J^T)^+ d_hat
+    (least squares), and its clipped channels are dropped from what tau_ff cancels:
+    ``d_hat <- d_hat - J^T S w_hat``, S selecting the clipped channels. The compensation along
+    a clipped channel is then zero: bounded by the disturbance the unclipped channels see.
+
     Args:
         arm: the controller's model (M, C of the observer come from it).
         impedance_stiffness: K_m, tool frame, shape (6, 6).
@@ -644,6 +652,11 @@ class DisturbanceObserverImpedance(ImpedanceController):
             self._sensed += gain * T * (0.5 * (sensed_a + sensed) - self._sensed)
         self._pending = (float(obs.t), q.copy(), v.copy(), ctv, sensed)
         self.disturbance = self.residual - self._sensed
+        clipped = obs.saturated
+        if clipped is not None and np.any(clipped):  # anti-windup (class docstring)
+            jt = arm.jacobian(q).T
+            w_hat = np.linalg.lstsq(jt, self.disturbance, rcond=None)[0]
+            self.disturbance = self.disturbance - jt @ np.where(clipped, w_hat, 0.0)
 
     def _slow_force(self, state, obs):
         force, _, extra = super()._slow_force(state, obs)

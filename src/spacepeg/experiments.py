@@ -35,14 +35,18 @@ from .sensor import ForceSensor
 from .simulate import SimulationLog, simulate_assembly
 from .stiffness import compliance
 from .task import TaskSettings
+from .trajectory import APPROACH_DURATION, spiral_search
 
 __all__ = [
     "EXPERIMENTS",
+    "TRANSITION_WINDOW",
     "ExperimentMetrics",
     "ExperimentResult",
     "Table3",
     "draw_hole_offset",
     "experiment_metrics",
+    "hole_offset_range",
+    "paper_hole_offset",
     "paper_optimum",
     "plot_experiment",
     "run_experiment",
@@ -59,19 +63,35 @@ FIGURES = {1: (6, 7), 2: (9, 10), 3: (11, 12)}
 """The paper's figure numbers (contact force, base disturbance) of each experiment."""
 
 
+TRANSITION_WINDOW = 0.5
+"""Length of the transition window after the hole is found [s] (docs/results.md)."""
+
+
 @dataclass(frozen=True)
 class ExperimentMetrics:
-    """What Table 3 and the text of Section 5.2 report, measured on one run.
+    """What Table 3 and the text of Section 5.2 report, measured on one run (flat fields).
+
+    The transition is the paper's event: at the end of the search the peg leaves the plate top
+    for the hole, loses contact and collides. Its window starts at the change of contact state,
+    the last sample before the hole is found at which the tip was still on the plate (at most
+    `found_depth` / 10 = 0.1 mm below the surface), and lasts TRANSITION_WINDOW.
 
     Attributes:
         peak_contact_force: largest |f| of the contact force over the run [N].
-        sudden_change: largest |f| after the hole is found minus F_d = 30 N (the paper's
-            definition, docs/paper-deviations.md) [N]; NaN if the hole was not found.
-        peak_base_force: largest |f| of the force the arm exerts on its base [N].
+        transition_peak: largest |f| in the transition window [N]; NaN if not found.
+        transition_base_force: largest |F| of the base force in the transition window [N].
+        contact_loss: smallest |f| in the transition window [N].
+        sudden_change: transition_peak - F_d (F_d = 30 N), the paper's arithmetic
+            (114 - 30 = 84 N against 38 - 30 = 8 N is its 90 %) [N]; NaN if not found.
+        peak_after_found: largest |f| at any time after the hole is found [N] (what
+            `sudden_change` + F_d measured before the transition window); NaN if not found.
+        peak_base_force: largest |F| of the force the arm exerts on its base [N].
         force_rms_error_search: RMS of the plate-normal contact force minus F_d during the
             search [N]; NaN without a search phase.
         hole_found_time: [s]; NaN if not found.
         inserted: the peg reached its insertion depth.
+        jammed: the run ended on a jam after the last retry.
+        jam_retries: insertions restarted after a jam.
     """
 
     peak_contact_force: float
@@ -80,6 +100,12 @@ class ExperimentMetrics:
     force_rms_error_search: float
     hole_found_time: float
     inserted: bool
+    transition_peak: float = float("nan")
+    transition_base_force: float = float("nan")
+    contact_loss: float = float("nan")
+    peak_after_found: float = float("nan")
+    jammed: bool = False
+    jam_retries: int = 0
 
     def as_json(self) -> dict:
         """A JSON-ready dict (NaN becomes None)."""
@@ -104,6 +130,8 @@ class ExperimentResult:
             from x_dst [m], (2,); seed; compensation: the zero-sum term was on.
         log: the full `SimulationLog`.
         critic: experiment 3's trained `ZeroSumCritic` (None otherwise).
+        scenario: where the hole offset came from: "paper" (`paper_hole_offset`), "seed"
+            (`draw_hole_offset`) or "given".
     """
 
     n: int
@@ -119,14 +147,71 @@ class ExperimentResult:
     compensation: bool
     log: SimulationLog
     critic: ZeroSumCritic | None = None
+    scenario: str = "seed"
 
 
-def draw_hole_offset(seed: int, radius: float = paper.X_DST_UNCERTAINTY) -> np.ndarray:
-    """The true hole's offset from x_dst [m], uniform over the disc of `radius` (seeded)."""
+def draw_hole_offset(seed: int, half_side: float = paper.X_DST_UNCERTAINTY) -> np.ndarray:
+    """The true hole's offset from x_dst [m], (2,): uniform over the square |x|, |y| <=
+    `half_side` (the paper's "error of +-5 mm in x_dst", per axis), seeded."""
     rng = np.random.default_rng([int(seed), 5])
-    r = radius * np.sqrt(rng.uniform())
-    phi = rng.uniform(0.0, 2.0 * np.pi)
-    return np.array([r * np.cos(phi), r * np.sin(phi)])
+    return rng.uniform(-half_side, half_side, 2)
+
+
+def hole_offset_range(environment: Environment | None = None) -> tuple[float, float]:
+    """(the spiral's reach, the largest findable offset) [m] of the default search.
+
+    The spiral ends at its default radius (the corners of the +-5 mm square plus half a
+    pitch); a hole up to the contact model's capture range beyond that can still be found.
+    """
+    env = Environment.default() if environment is None else environment
+    reach = spiral_search(np.zeros(3)).max_radius
+    return reach, reach + env.capture_range
+
+
+def _check_offset(offset: np.ndarray, env: Environment) -> None:
+    """ConfigurationError for an offset off the plate or out of the search's reach."""
+    mm = np.round(offset * 1e3, 3).tolist()
+    half = env.hole.plate_half_size
+    reach, limit = hole_offset_range(env)
+    if np.any(np.abs(offset) > half):
+        raise ConfigurationError(
+            f"hole_offset {mm} mm puts x_dst off the plate (half-size {half * 1e3:.0f} mm about"
+            f" the hole); expected |offset| <= {limit * 1e3:.2f} mm (search reach"
+            f" {reach * 1e3:.2f} mm + capture range {env.capture_range * 1e3:.2f} mm)"
+        )
+    r = float(np.hypot(*offset))
+    if r > limit:
+        raise ConfigurationError(
+            f"hole_offset {mm} mm lies {r * 1e3:.2f} mm from x_dst; expected |offset| <="
+            f" {limit * 1e3:.2f} mm (search reach {reach * 1e3:.2f} mm + capture range"
+            f" {env.capture_range * 1e3:.2f} mm)"
+        )
+
+
+def paper_hole_offset(settings: TaskSettings | None = None) -> np.ndarray:
+    """The paper's scenario: a hole offset [m], (2,), on the search path, found at ~4 s.
+
+    Derived from the spiral's geometry alone, without running an experiment: the search
+    starts when the approach (APPROACH_DURATION) has touched the plate and the press has
+    settled (`settle_time`); a peg whose axis comes within the contact model's capture range
+    of the hole's slides into the chamfer. The hole is the first point of the spiral, outside
+    the capture range of x_dst (so that the peg lands on the plate and a real search runs),
+    that the path first brings within the capture range at paper.SEARCH_END_TIME: (-0.36,
+    5.64) mm, 5.65 mm from x_dst, with the defaults.
+    """
+    s = TaskSettings() if settings is None else settings
+    capture = Environment.default().capture_range
+    plan = spiral_search(np.zeros(3))
+    xy = plan.position[:, :2]
+    # the path resampled finely in time (straight between 10 ms samples: 0.12 mm apart)
+    t = np.linspace(0.0, plan.t[-1], 20 * len(plan.t))
+    path = np.column_stack([np.interp(t, plan.t, xy[:, 0]), np.interp(t, plan.t, xy[:, 1])])
+    target = paper.SEARCH_END_TIME - (APPROACH_DURATION + s.settle_time)
+    for k in np.flatnonzero(np.hypot(path[:, 0], path[:, 1]) > capture):
+        first = np.argmax(np.hypot(*(path - path[k]).T) < capture)
+        if t[first] >= target:
+            return path[k].copy()
+    raise ConfigurationError("the spiral never reaches the paper's search end time")
 
 
 @functools.cache
@@ -152,12 +237,23 @@ def paper_optimum(seed: int = 0) -> StiffnessOptimum:
     )
 
 
-def experiment_metrics(log: SimulationLog, force: float = 30.0) -> ExperimentMetrics:
-    """Table 3's metrics of one `SimulationLog` (F_d = `force` [N])."""
+def experiment_metrics(
+    log: SimulationLog, force: float = 30.0, window: float = TRANSITION_WINDOW
+) -> ExperimentMetrics:
+    """Table 3's metrics of one `SimulationLog` (F_d = `force` [N], transition `window` [s])."""
     f = np.linalg.norm(log.contact_wrench[:, :3], axis=1)
     fb = np.linalg.norm(log.base_wrench[:, :3], axis=1)
     found = log.hole_found_time
-    after = log.t >= found if found is not None else np.zeros(len(f), bool)
+    nan = float("nan")
+    trans_peak = trans_base = loss = after_peak = nan
+    if found is not None and len(f):
+        after = log.t >= found
+        after_peak = float(f[after].max()) if after.any() else nan
+        start = _transition_start(log, found)
+        win = (log.t >= start) & (log.t <= start + window)
+        if win.any():
+            trans_peak, trans_base = float(f[win].max()), float(fb[win].max())
+            loss = float(f[win].min())
     search = log.phase == "search"
     rms = (
         float(np.sqrt(np.mean((log.contact_wrench[search, 2] - force) ** 2)))
@@ -166,12 +262,27 @@ def experiment_metrics(log: SimulationLog, force: float = 30.0) -> ExperimentMet
     )
     return ExperimentMetrics(
         peak_contact_force=float(f.max()) if len(f) else np.nan,
-        sudden_change=float(f[after].max() - force) if after.any() else np.nan,
+        sudden_change=trans_peak - force,
         peak_base_force=float(fb.max()) if len(fb) else np.nan,
         force_rms_error_search=rms,
         hole_found_time=float(found) if found is not None else np.nan,
         inserted=bool(log.inserted),
+        transition_peak=trans_peak,
+        transition_base_force=trans_base,
+        contact_loss=loss,
+        peak_after_found=after_peak,
+        jammed=bool(log.jammed),
+        jam_retries=int(log.jam_retries),
     )
+
+
+def _transition_start(log: SimulationLog, found: float) -> float:
+    """The change of contact state before the hole is found: the last sample before `found`
+    with the tip at most 0.1 mm below the plate top (ExperimentMetrics) [s]."""
+    env = log.environment
+    surface = env.hole.surface_z if env is not None else np.inf
+    on_plate = (log.t < found) & (log.tool_position[:, 2] >= surface - 1e-4)
+    return float(log.t[np.flatnonzero(on_plate)[-1]]) if on_plate.any() else float(found)
 
 
 def run_experiment(
@@ -189,18 +300,32 @@ def run_experiment(
         n: the experiment.
         seed: draws the hole offset (unless given), the controller model's 5 % errors and the
             critic's initial weights; the same seed gives the same draws in all experiments.
-        hole_offset: the true hole's (x, y) offset from x_dst [m]; None draws it from `seed`.
+        hole_offset: the true hole's (x, y) offset from x_dst [m]; None draws it from `seed`
+            (uniform in the +-5 mm square); "paper" is the paper's scenario,
+            `paper_hole_offset()`.
         optimum: the posture and gains of experiments 2 and 3; None uses `paper_optimum()`.
         compensation: experiment 3 with (True) or without (False) the zero-sum term.
         progress: show a progress bar over simulated time.
+
+    Raises:
+        ConfigurationError: an unknown experiment, a bad seed, or a hole offset that puts
+            x_dst off the plate or out of the search's reach (`hole_offset_range`).
     """
     if n not in EXPERIMENTS:
         raise ConfigurationError(f"experiment {n!r} is unknown; expected one of 1, 2, 3")
     if int(seed) != seed or seed < 0:
         raise ConfigurationError(f"seed {seed!r} must be a non-negative integer")
-    offset = (
-        draw_hole_offset(seed) if hole_offset is None else as_vector(hole_offset, "hole_offset", 2)
-    )
+    if isinstance(hole_offset, str):
+        if hole_offset != "paper":
+            raise ConfigurationError(
+                f"hole_offset {hole_offset!r} is unknown; expected 'paper', None or (x, y) [m]"
+            )
+        offset, scenario = paper_hole_offset(), "paper"
+    elif hole_offset is None:
+        offset, scenario = draw_hole_offset(seed), "seed"
+    else:
+        offset, scenario = as_vector(hole_offset, "hole_offset", 2), "given"
+    _check_offset(offset, Environment.default())
     arm = _paper_arm()
     if n == 1:
         q0, kc = paper.Q_INI1.copy(), paper.KC_INITIAL.copy()
@@ -219,8 +344,9 @@ def run_experiment(
         controller = SlidingModeImpedanceController(model, stiffness, critic=critic)
     env = Environment.default(center=paper.X_DST_POSITION[:2] + offset)
     plant = FixedBasePlant(arm, env, q0)
+    task = TaskSettings()
     log = simulate_assembly(
-        plant, controller, TaskSettings(), ForceSensor(), paper.PLANNING_TIME, progress=progress
+        plant, controller, task, ForceSensor(), task.time_limit, progress=progress
     )
     return ExperimentResult(
         n=n,
@@ -236,6 +362,7 @@ def run_experiment(
         compensation=bool(compensation) if n == 3 else False,
         log=log,
         critic=critic,
+        scenario=scenario,
     )
 
 
@@ -244,8 +371,9 @@ class Table3:
     """Table 3 of the paper beside ours.
 
     Attributes:
-        rows: per experiment {"sudden_change", "peak_base_force", "reduction_sudden",
-            "reduction_base", "paper_sudden_change", "paper_peak_base_force", ...}.
+        rows: per experiment {"transition_peak", "sudden_change", "transition_base_force",
+            "peak_base_force", "reduction_sudden", "reduction_base", "paper_sudden_change",
+            "paper_peak_base_force", ...}.
     """
 
     rows: dict
@@ -253,9 +381,9 @@ class Table3:
     def markdown(self) -> str:
         """The table as Markdown."""
         head = (
-            "| experiment | contact peak after hole found [N] (paper) | sudden change "
-            "peak - F_d [N] | reduction vs 1 (paper) | base force peak [N] (paper) | "
-            "reduction vs 1 (paper) |\n|---|---|---|---|---|---|"
+            f"| experiment | transition peak, hole found to +{TRANSITION_WINDOW:g} s [N] (paper) "
+            "| sudden change = transition peak - F_d [N] | reduction vs 1 (paper) | transition "
+            "base force peak [N] (paper) | reduction vs 1 (paper) |\n|---|---|---|---|---|---|"
         )
         lines = [head]
         for key, r in self.rows.items():
@@ -264,9 +392,9 @@ class Table3:
                 return "/" if x is None or not np.isfinite(x) else f"{100 * x:.0f}%"
 
             lines.append(
-                f"| {key} | {r['contact_after_found']:.1f} ({r['paper_sudden_change']:.0f}) | "
+                f"| {key} | {r['transition_peak']:.1f} ({r['paper_sudden_change']:.0f}) | "
                 f"{r['sudden_change']:.1f} | {pct(r['reduction_sudden'])} "
-                f"({pct(r['paper_reduction_sudden'])}) | {r['peak_base_force']:.1f} "
+                f"({pct(r['paper_reduction_sudden'])}) | {r['transition_base_force']:.1f} "
                 f"({r['paper_peak_base_force']:.0f}) | {pct(r['reduction_base'])} "
                 f"({pct(r['paper_reduction_base'])}) |"
             )
@@ -274,11 +402,14 @@ class Table3:
 
 
 def table3(results, force: float = 30.0) -> Table3:
-    """Table 3 from experiments 1-3: peaks and reductions against experiment 1.
+    """Table 3 from experiments 1-3: transition peaks and reductions against experiment 1.
 
-    The reductions follow the paper's own arithmetic (docs/paper-deviations.md): the sudden
-    change as 1 - (peak_n - F_d) / (peak_1 - F_d), the base force as 1 - peak_n / peak_1. The
-    first is undefined (None) when experiment 1's peak after the hole is found stays below F_d.
+    The paper's event is the transition at the end of the search (`ExperimentMetrics`): its
+    contact peak (the paper's "sudden change" column prints it: 114, 77, 38 N) and the base
+    force "at the moment of collision". The reductions follow the paper's own arithmetic
+    (docs/paper-deviations.md): the sudden change as 1 - (peak_n - F_d) / (peak_1 - F_d), the
+    base force as 1 - peak_n / peak_1. The first is undefined (None) when experiment 1's
+    transition peak stays below F_d.
 
     Args:
         results: a mapping {1: ExperimentResult, 2: ..., 3: ...} or a sequence of them.
@@ -292,14 +423,17 @@ def table3(results, force: float = 30.0) -> Table3:
         m = by_n[key].metrics
         p = paper.TABLE3[str(key)]
         rows[str(key)] = {
-            "contact_after_found": m.sudden_change + force,
+            "transition_peak": m.transition_peak,
             "sudden_change": m.sudden_change,
+            "transition_base_force": m.transition_base_force,
             "peak_base_force": m.peak_base_force,
-            # undefined when experiment 1 never overshot F_d after the hole was found
+            # undefined when experiment 1 never overshot F_d in its transition
             "reduction_sudden": None
             if key == 1 or not ref.sudden_change > 0
             else 1.0 - m.sudden_change / ref.sudden_change,
-            "reduction_base": None if key == 1 else 1.0 - m.peak_base_force / ref.peak_base_force,
+            "reduction_base": None
+            if key == 1 or not ref.transition_base_force > 0
+            else 1.0 - m.transition_base_force / ref.transition_base_force,
             "paper_sudden_change": p["sudden_change"],
             "paper_peak_base_force": p["peak_base_force"],
             "paper_reduction_sudden": p.get("reduction_sudden"),
@@ -356,6 +490,7 @@ _PHASE_COLOURS = {
     "settle": "#f4e3c1",
     "search": "#dbe8f6",
     "insertion": "#dcefd9",
+    "backoff": "#f6d5d5",
     "done": "#eeeeee",
 }
 

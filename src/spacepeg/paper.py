@@ -73,7 +73,11 @@ X_INI = np.concatenate([X_INI_POSITION, X_RPY])
 X_DST = np.concatenate([X_DST_POSITION, X_RPY])
 """Destination tool pose [x, y, z (m), roll, pitch, yaw (rad)] as given (known to +-5 mm)."""
 X_DST_UNCERTAINTY = 0.005
-"""Uncertainty of X_DST in the plate plane [m]."""
+"""Uncertainty of X_DST in the plate plane, per axis [m]: the hole lies in the square
+|x|, |y| <= 5 mm about X_DST ("an error of +-5 mm in x_dst")."""
+SEARCH_END_TIME = 4.0
+"""Experiment 1's search "ends at about the 4th second" (Section 5.2) [s]: the paper's scenario
+(`experiments.paper_hole_offset`)."""
 
 KC_INITIAL = np.full(N_JOINTS, 5000.0)
 """Joint controller gains before optimisation [N m/rad]."""

@@ -25,6 +25,9 @@ class ForceSensor:
         force_range: saturation of each force channel [N].
         torque_range: saturation of each torque channel [N m].
         rate: sample rate [Hz]; the loop samples once per plant step of 1 / rate.
+
+    Attributes:
+        saturated: (6,) bool, the channels clipped in any sample of the last `read` period.
     """
 
     def __init__(
@@ -48,17 +51,29 @@ class ForceSensor:
         """Forget every sample."""
         self._sum = np.zeros(6)
         self._count = 0
+        self._clipped = np.zeros(6, dtype=bool)
+        if not hasattr(self, "saturated"):
+            self.saturated = np.zeros(6, dtype=bool)
 
     def sample(self, rotation: np.ndarray, wrench: np.ndarray | None) -> None:
         """Take one sample of `wrench` (environment on tool, world axes, about the tool
         origin [N; N m], (6,); None: no contact) seen in the tool axes `rotation` (3, 3)."""
         if wrench is not None:  # nothing adds to the sum without contact
             sense(rotation, wrench, self.limits, self._sum)
+            # a channel can clip only if the vector's norm exceeds its range
+            for part, lim in ((slice(0, 3), self.force_range), (slice(3, 6), self.torque_range)):
+                if wrench[part] @ wrench[part] > lim * lim:
+                    self._clipped[part] |= np.abs(rotation.T @ wrench[part]) > lim
         self._count += 1
 
     def read(self) -> np.ndarray:
         """The mean of the samples since the last read, tool frame [N; N m], (6,) (zeros
-        before the first sample); starts the next averaging period."""
+        before the first sample); starts the next averaging period.
+
+        `saturated` then holds, per channel, whether any of those samples was clipped.
+        """
         mean = self._sum / self._count if self._count else self._sum
+        clipped = self._clipped
         self.reset()
+        self.saturated = clipped
         return mean

@@ -50,7 +50,7 @@ class Reference:
         twist: desired tool velocity in the tool frame [m/s; rad/s], shape (6,).
         accel: desired tool acceleration in the tool frame [m/s^2; rad/s^2], shape (6,).
         force: F_d, the wrench to exert on the environment, tool frame [N; N m], shape (6,).
-        phase: "approach", "settle", "search", "insertion" or "done".
+        phase: "approach", "settle", "search", "insertion", "backoff" or "done".
     """
 
     pose: pin.SE3
@@ -71,6 +71,8 @@ class Observation:
         wrench: force sensor, environment on tool, tool frame [N; N m], shape (6,).
         reference: the plan at time t.
         dt: the control period [s].
+        saturated: (6,) bool, the sensor channels clipped during the period (None: none);
+            a clipped channel's reading is the range, not the wrench.
     """
 
     t: float
@@ -79,6 +81,7 @@ class Observation:
     wrench: np.ndarray
     reference: Reference
     dt: float
+    saturated: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

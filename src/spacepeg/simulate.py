@@ -11,7 +11,7 @@ command (zero-order hold). The parts, one file each:
 * `spacepeg.task`: `Supervisor` and `TaskSettings` (phases, guarded move, press and release);
 * `spacepeg.servo`: the controller interface and the joint servo law.
 
-The run ends at `t_end`, or 0.5 s after the task is done.
+The run ends at `t_end` (default `TaskSettings.time_limit`), or 0.5 s after the task is done.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import paper
 from ._validate import positive_scalar
 from .contact import Environment
 from .errors import ConfigurationError
@@ -52,6 +51,8 @@ class SimulationLog:
         hole_found_time: [s] or None. inserted: the peg reached its insertion depth.
         search_exhausted: the spiral ended without finding the hole.
         environment: the simulated peg and plate.
+        jammed: the run ended on a jam after the task's last retry.
+        jam_retries: insertions restarted after a jam (`TaskSettings.jam_retries` at most).
     """
 
     t: np.ndarray
@@ -69,6 +70,8 @@ class SimulationLog:
     inserted: bool
     search_exhausted: bool
     environment: Environment | None = None
+    jammed: bool = False
+    jam_retries: int = 0
 
     def phase_mask(self, *names: str) -> np.ndarray:
         """Boolean mask of the samples in any of the named phases."""
@@ -80,7 +83,7 @@ def simulate_assembly(
     controller: Controller,
     task: TaskSettings | None = None,
     sensor: ForceSensor | None = None,
-    t_end: float = paper.PLANNING_TIME,
+    t_end: float | None = None,
     progress: bool = False,
 ) -> SimulationLog:
     """Run one assembly: `plant` under `controller`, the task's phases driving the plan.
@@ -92,7 +95,8 @@ def simulate_assembly(
         task: the phases' settings (default `TaskSettings()`).
         sensor: the force sensor (default `ForceSensor()`); its sample period is the plant's
             step and must divide `task.control_dt`.
-        t_end: simulated time [s] (the paper's T = 10 s).
+        t_end: the longest simulated time [s]; None: `task.time_limit`. The run ends 0.5 s
+            after the task is done (inserted, jammed or the search exhausted).
         progress: show a tqdm progress bar over simulated time.
 
     Returns:
@@ -105,7 +109,7 @@ def simulate_assembly(
     """
     task = TaskSettings() if task is None else task
     sensor = ForceSensor() if sensor is None else sensor
-    t_end = positive_scalar(t_end, "t_end")
+    t_end = positive_scalar(task.time_limit if t_end is None else t_end, "t_end")
     dt, control_dt = sensor.dt, task.control_dt
     ratio = control_dt / dt
     if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
@@ -144,7 +148,9 @@ def simulate_assembly(
             mean = sensor.read()
             tool = state.tool
             ref = supervisor.update(t, tool, tool.rotation @ mean[:3])
-            cmd = controller(Observation(t, state.q.copy(), state.v.copy(), mean, ref, control_dt))
+            obs = Observation(t, state.q.copy(), state.v.copy(), mean, ref, control_dt,
+                              sensor.saturated.copy())  # fmt: skip
+            cmd = controller(obs)
             plan_position = ref.pose.translation
         state = plant.step(cmd, t, dt)
         R = state.tool.rotation
@@ -193,4 +199,6 @@ def simulate_assembly(
         inserted=supervisor.inserted,
         search_exhausted=supervisor.search_exhausted,
         environment=env,
+        jammed=supervisor.jammed,
+        jam_retries=supervisor.jam_retries,
     )

@@ -9,8 +9,14 @@ A `Supervisor` turns measurements (time, tool pose, sensed force) into the contr
 * "search": a spiral in the plate plane around the nominal hole position;
 * "insertion": the hole is found when the tip is `found_depth` below the surface: F_d is
   released over `release_time` and the tip moves straight down to the insertion depth, its
-  lateral reference following the measured tip (`lateral_follow`);
-* "done".
+  lateral reference following the measured tip (`lateral_follow`). The plan never commands
+  the tip more than `windup_limit` below the measured tip: a stuck peg does not wind it up;
+* "backoff": a jam is detected when the axial force exceeds `jam_force` while the tip gains
+  less than `jam_progress` of depth for `jam_time`: the peg backs off by `jam_backoff` over
+  `backoff_time`, re-centred on the measured tip, and the insertion starts again from there,
+  at most `jam_retries` times; one more jam ends the run with ``inserted=False, jammed=True``;
+* "done": inserted, jammed, or the spiral exhausted for `exhausted_hold` without finding the
+  hole (``inserted=False``).
 
 `TaskSettings` holds every threshold and duration of the phases, and the control period at
 which the supervisor runs.
@@ -32,7 +38,8 @@ from .trajectory import approach_plan, insertion_plan, spiral_search
 
 __all__ = ["PHASES", "Supervisor", "TaskSettings"]
 
-PHASES = ("approach", "settle", "search", "insertion", "done")
+PHASES = ("approach", "settle", "search", "insertion", "done", "backoff")
+"""Phase names; a run without a jam passes through the first five in this order."""
 
 
 @dataclass(frozen=True)
@@ -53,6 +60,19 @@ class TaskSettings:
         contact_threshold: sensor force that counts as first contact [N].
         lateral_follow: time constant with which the insertion's lateral reference follows
             the measured tip, so that the bore, not the servo, centres the peg [s].
+        time_limit: the longest run [s]: the spiral through the corners of the +-5 mm square
+            no longer fits the paper's T = 10 s, so a run lasts until the peg is inserted,
+            jammed or the search exhausted, within this limit (docs/paper-deviations.md).
+        exhausted_hold: how long the peg keeps pressing at the spiral's end before the run
+            ends without the hole [s].
+        windup_limit: the insertion never commands the tip more than this below the
+            measured tip [m].
+        jam_force: axial sensed force above which a stalled insertion is a jam [N].
+        jam_progress: depth the tip must gain within `jam_time` not to be stalled [m].
+        jam_time: how long a stall above `jam_force` lasts before it is a jam [s].
+        jam_backoff: how far the peg backs off along the axis after a jam [m].
+        backoff_time: duration of the back-off [s].
+        jam_retries: insertions restarted after jams before the run gives up [-].
     """
 
     nominal_xy: np.ndarray = field(default_factory=lambda: paper.X_DST_POSITION[:2].copy())
@@ -64,6 +84,15 @@ class TaskSettings:
     found_depth: float = 1.0e-3
     contact_threshold: float = 2.0
     lateral_follow: float = 0.05
+    time_limit: float = 20.0
+    exhausted_hold: float = 0.5
+    windup_limit: float = 2.0e-3
+    jam_force: float = 20.0
+    jam_progress: float = 0.5e-3
+    jam_time: float = 0.3
+    jam_backoff: float = 2.0e-3
+    backoff_time: float = 0.3
+    jam_retries: int = 3
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "nominal_xy", as_vector(self.nominal_xy, "nominal_xy", 2))
@@ -75,8 +104,21 @@ class TaskSettings:
             "found_depth",
             "contact_threshold",
             "lateral_follow",
+            "time_limit",
+            "exhausted_hold",
+            "windup_limit",
+            "jam_force",
+            "jam_progress",
+            "jam_time",
+            "jam_backoff",
+            "backoff_time",
         ):
             object.__setattr__(self, name, positive_scalar(getattr(self, name), f"task {name}"))
+        if int(self.jam_retries) != self.jam_retries or self.jam_retries < 0:
+            raise ConfigurationError(
+                f"task jam_retries = {self.jam_retries!r}; expected an integer >= 0"
+            )
+        object.__setattr__(self, "jam_retries", int(self.jam_retries))
         if self.force < 0 or not np.isfinite(self.force):
             raise ConfigurationError(f"task force {self.force} N must be finite and >= 0")
 
@@ -110,6 +152,12 @@ class Supervisor:
         self.t_done = np.inf
         self.t_touch: float | None = None
         self.force_at_found = 0.0
+        self.tip = start.translation.copy()  # the measured tip at the last update [m]
+        self.jammed = False
+        self.jam_retries = 0
+        self.jam_times: list[float] = []
+        self._stall: tuple[float, float] | None = None  # (t, z) where a stall began
+        self._backoff_z = 0.0
 
     def _enter(self, phase: str, t: float) -> None:
         self.phase, self.t_phase = phase, t
@@ -122,6 +170,7 @@ class Supervisor:
             force_world: the sensor's force (environment on tool) in world axes [N], (3,).
         """
         s, z = self.s, tool.translation[2]
+        self.tip = tool.translation.copy()
         pressing = float(np.linalg.norm(force_world[:3])) > s.contact_threshold
         if self.phase == "approach" and (pressing or t - self.t_phase > self.approach.duration):
             self.hold = np.array(
@@ -145,6 +194,21 @@ class Supervisor:
             self.plan = insertion_plan(start, self.depth)
             self.lateral = start[:2].copy()
             self._enter("insertion", t)
+        if (
+            self.phase == "search"
+            and self.search_exhausted
+            and t - self.t_phase >= self.plan.duration + s.exhausted_hold
+        ):
+            self.t_done = t
+            self.phase = "done"  # the whole square searched: the hole is not there
+        if self.phase == "backoff" and t - self.t_phase >= s.backoff_time:
+            start = np.array([tool.translation[0], tool.translation[1], z])
+            remaining = max(z - (self.surface_z - self.depth), 1e-4)
+            self.plan = insertion_plan(start, remaining)
+            self.lateral = start[:2].copy()
+            self.force_at_found = 0.0
+            self._stall = None
+            self._enter("insertion", t)
         if self.phase == "insertion":
             # the bore guides the peg: the lateral reference follows the measured tip with time
             # constant `lateral_follow`, so the servo does not drag the peg against the wall
@@ -154,7 +218,33 @@ class Supervisor:
                 self.inserted = True
                 self.t_done = t
                 self.phase = "done"
+            else:
+                self._watch_jam(t, z, -float(force_world[:3] @ tool.rotation[:, 2]))
         return self.reference(t)
+
+    def _watch_jam(self, t: float, z: float, axial: float) -> None:
+        """Jam detection: `axial` [N] (sensed, resisting the insertion) above jam_force while
+        the tip at height z [m] gains less than jam_progress of depth for jam_time."""
+        s = self.s
+        if axial <= s.jam_force:
+            self._stall = None
+            return
+        if self._stall is None or z < self._stall[1] - s.jam_progress:
+            self._stall = (t, z)  # a new stall, or the tip went on: start timing again
+            return
+        if t - self._stall[0] < s.jam_time:
+            return
+        self.jam_times.append(t)
+        self._stall = None
+        if self.jam_retries >= s.jam_retries:
+            self.jammed = True
+            self.t_done = t
+            self.phase = "done"
+            return
+        self.jam_retries += 1
+        self.lateral = self.tip[:2].copy()  # re-centred on the measured tip
+        self._backoff_z = z
+        self._enter("backoff", t)
 
     def reference(self, t: float) -> Reference:
         """The `Reference` of the current phase at time t [s]."""
@@ -176,12 +266,24 @@ class Supervisor:
             p, v, a = self.plan.sample(tau)
             self.search_exhausted = bool(self.plan.exhausted(tau))
             force = self.s.force
+        elif self.phase == "backoff":  # smooth retreat along the axis from the stuck tip
+            u = min(tau / self.s.backoff_time, 1.0)
+            rate = 6.0 * u * (1.0 - u) / self.s.backoff_time
+            p = np.array(
+                [*self.lateral, self._backoff_z + self.s.jam_backoff * u * u * (3 - 2 * u)]
+            )
+            v = np.array([0.0, 0.0, self.s.jam_backoff * rate])
+        elif self.phase == "done" and not self.inserted:  # hold where the run ended
+            p = self.tip.copy()
         else:  # insertion and done: a straight line into the hole (Section 5.2), the press of
             # the search released over `release_time` (nothing is left to press against)
             p, v, a = self.plan.sample(tau)
             p = np.array([*self.lateral, p[2]])
             ramp = min(tau / self.s.release_time, 1.0)
             force = self.force_at_found * (1.0 - ramp * ramp * (3.0 - 2.0 * ramp))
+            floor = self.tip[2] - self.s.windup_limit
+            if self.phase == "insertion" and p[2] < floor:  # no wind-up below the stuck tip
+                p[2], v, a = floor, np.zeros(3), np.zeros(3)
         R = self.rotation
         wrench = np.array([0.0, 0.0, force, 0.0, 0.0, 0.0])
         return Reference(

@@ -8,13 +8,17 @@ holds the orientation (tool z along world -Z).
 
 Time budget with the defaults (150 mm stroke = 130 mm to the plate surface + 20 mm insertion):
 
-    approach   130 mm in APPROACH_DURATION                                2.50 s
-    spiral     pitch 2.5 mm, radius 6.25 mm, 12 mm/s, run to exhaustion   4.36 s
-    insertion  20 mm in INSERTION_DURATION                                2.00 s
-    total                                                                 8.86 s
+    approach   130 mm in APPROACH_DURATION                                 2.50 s
+    spiral     pitch 2.5 mm, radius 8.32 mm, 12 mm/s, run to exhaustion    7.52 s
+    insertion  20 mm in INSERTION_DURATION                                 2.00 s
+    total                                                                 12.02 s
 
-which leaves 1.14 s of the paper's T = 10 s (at least BUDGET_MARGIN = 1 s is reserved for the
-force build-up to 30 N on contact and for detecting the hole).
+The spiral covers the paper's +-5 mm square ("an error of +-5 mm in x_dst", per axis): its
+corners lie SEARCH_HALF_SIDE sqrt2 = 7.07 mm from x_dst, and the spiral ends pitch/2 beyond
+them, so every point of the square lies within pitch/2 = 1.25 mm of the path, under half the
+chamfer's 3.2 mm capture range. A search that runs to the corners no longer fits the paper's
+T = 10 s: the run lasts until the peg is inserted or the search is exhausted, within
+`TaskSettings.time_limit` (docs/paper-deviations.md).
 """
 
 from __future__ import annotations
@@ -30,6 +34,8 @@ from ._validate import as_array, as_vector, positive_scalar
 from .errors import ConfigurationError
 
 __all__ = [
+    "SEARCH_HALF_SIDE",
+    "SEARCH_RADIUS",
     "Arc",
     "PathPlan",
     "Plan",
@@ -52,8 +58,9 @@ INSERTION_DURATION = 2.0  # 20 mm: 13 mm/s cruise, slow for the 0.2 mm clearance
 # Any disc point is <= pitch/2 = 1.25 mm from the spiral: below half the 3.2 mm capture range
 # (1.6 mm) with 0.35 mm to spare for tracking error.
 SPIRAL_PITCH = 2.5e-3
-SEARCH_RADIUS = 5e-3  # uncertainty of the hole position in the plate plane (disc to cover)
-SPIRAL_SPEED = 0.012  # tangential speed: the 49.9 mm default spiral takes 4.36 s
+SEARCH_HALF_SIDE = 5e-3  # the paper's +-5 mm uncertainty of x_dst per axis: a square
+SEARCH_RADIUS = SEARCH_HALF_SIDE * math.sqrt(2.0)  # the square's corners, 7.07 mm: disc to cover
+SPIRAL_SPEED = 0.012  # tangential speed: the 87.8 mm default spiral takes 7.52 s
 SPIRAL_RAMP_TIME = 0.2  # speed ramp from rest, and back to rest at the end
 TOTAL_TIME = 10.0  # the paper's total planning time T
 BUDGET_MARGIN = 1.0  # part of TOTAL_TIME reserved for pressing to 30 N and hole detection
@@ -493,7 +500,7 @@ def spiral_search(
         pitch: radial distance between turns [m] > 0; every point of the covered disc lies within
             pitch/2 of the path, so choose pitch <= capture range.
         max_radius: final radius [m]; default SEARCH_RADIUS + pitch/2, which keeps the whole
-            5 mm disc within pitch/2 of the path.
+            disc through the corners of the +-5 mm square within pitch/2 of the path.
         speed: tangential speed [m/s] > 0.
         dt: sampling step [s].
         start_radius: radius where the spiral starts [m], 0 <= start_radius < max_radius.
