@@ -19,6 +19,7 @@ from spacepeg.experiments import (
     run_experiment,
     table3,
 )
+from spacepeg.task import TaskSettings
 from spacepeg.trajectory import spiral_search
 
 
@@ -178,3 +179,65 @@ def test_critic_residual_falls_in_the_closed_loop_and_its_weights_stay_bounded(r
     assert error[-1] < 0.99 * error[0], (error[0], error[-1])
     bound = critic.params.weight_bound
     assert np.abs(np.array(critic.weight_trajectory)).max() <= bound
+
+
+# --- the paper's scenario, jams, the square's corners -------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def paper_run():
+    return run_experiment(1, hole_offset="paper")
+
+
+def test_paper_scenario_finds_the_hole_at_the_fourth_second(paper_run):
+    r = paper_run
+    assert r.scenario == "paper" and r.metrics.inserted
+    assert r.metrics.hole_found_time == pytest.approx(paper.SEARCH_END_TIME, abs=0.2)
+    assert "search" in set(r.phase)  # a real search ran: the peg landed on the plate
+    # the contact is lost in the transition window: the peg leaves the plate for the hole
+    assert r.metrics.contact_loss < 2.0
+
+
+def _longest(mask: np.ndarray, dt: float) -> float:
+    """Longest run of True in `mask` [s] at sample period dt."""
+    best = cur = 0
+    for m in mask:
+        cur = cur + 1 if m else 0
+        best = max(best, cur)
+    return best * dt
+
+
+def test_a_jam_on_the_chamfer_backs_off_and_ends_bounded():
+    """The peg lands on the chamfer 2.6 mm off the hole's axis (experiment 1, a case that
+    wedged 2-3 mm deep before jam handling): the supervisor backs off at least once, and the
+    run ends inserted or jammed, the axial force above 1.5 jam_force never for longer than
+    the detection time."""
+    task = TaskSettings()
+    r = run_experiment(1, seed=4, hole_offset=(-2.1648e-3, 1.4943e-3))
+    m = r.metrics
+    assert m.jam_retries >= 1 and "backoff" in set(r.phase)
+    assert m.inserted or (m.jammed and not m.inserted)
+    assert m.jam_retries <= task.jam_retries
+    f = r.contact_wrench[:, :3]
+    axial = -np.einsum("ij,ij->i", f, r.log.tool_rotation[:, :, 2])  # resisting the insertion
+    assert _longest(axial > 1.5 * task.jam_force, r.t[1] - r.t[0]) <= task.jam_time
+
+
+JAM_1 = "experiment 1, seed 8: jams on the chamfer, inserted=False, jammed=True (docs/results.md)"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n", [pytest.param(1, marks=pytest.mark.xfail(strict=True, reason=JAM_1)),
+                               2, 3])  # fmt: skip
+def test_all_experiments_insert_over_the_whole_square(n):
+    """The square's corners and edge midpoints, and seeds 0-19 (docs/results.md). A run that
+    does not insert must at least end as a detected jam."""
+    edges = [(5e-3, 5e-3), (5e-3, -5e-3), (-5e-3, 5e-3), (-5e-3, -5e-3),
+             (5e-3, 0.0), (-5e-3, 0.0), (0.0, 5e-3), (0.0, -5e-3)]  # fmt: skip
+    failed = []
+    for case in [{"hole_offset": offset} for offset in edges] + [{"seed": s} for s in range(20)]:
+        m = run_experiment(n, **case).metrics
+        assert m.inserted or m.jammed, (case, m)
+        if not m.inserted:
+            failed.append(case)
+    assert not failed, failed

@@ -86,7 +86,7 @@ class TaskSettings:
     lateral_follow: float = 0.05
     time_limit: float = 20.0
     exhausted_hold: float = 0.5
-    windup_limit: float = 2.0e-3
+    windup_limit: float = 5.0e-3
     jam_force: float = 20.0
     jam_progress: float = 0.5e-3
     jam_time: float = 0.3
@@ -157,7 +157,7 @@ class Supervisor:
         self.jam_retries = 0
         self.jam_times: list[float] = []
         self._stall: tuple[float, float] | None = None  # (t, z) where a stall began
-        self._backoff_z = 0.0
+        self._backoff_z = (0.0, 0.0)  # back-off from, to [m]
 
     def _enter(self, phase: str, t: float) -> None:
         self.phase, self.t_phase = phase, t
@@ -199,6 +199,8 @@ class Supervisor:
             and self.search_exhausted
             and t - self.t_phase >= self.plan.duration + s.exhausted_hold
         ):
+            held = self.reference(t).pose.translation
+            self._backoff_z, self.lateral = (float(held[2]), float(held[2])), held[:2].copy()
             self.t_done = t
             self.phase = "done"  # the whole square searched: the hole is not there
         if self.phase == "backoff" and t - self.t_phase >= s.backoff_time:
@@ -236,14 +238,15 @@ class Supervisor:
             return
         self.jam_times.append(t)
         self._stall = None
+        # from where the plan stands (no step in the reference) to jam_backoff above the tip
+        self._backoff_z = (float(self.reference(t).pose.translation[2]), z + s.jam_backoff)
+        self.lateral = self.tip[:2].copy()  # re-centred on the measured tip
         if self.jam_retries >= s.jam_retries:
             self.jammed = True
             self.t_done = t
-            self.phase = "done"
+            self.phase = "done"  # backs off once more and stays there
             return
         self.jam_retries += 1
-        self.lateral = self.tip[:2].copy()  # re-centred on the measured tip
-        self._backoff_z = z
         self._enter("backoff", t)
 
     def reference(self, t: float) -> Reference:
@@ -266,15 +269,13 @@ class Supervisor:
             p, v, a = self.plan.sample(tau)
             self.search_exhausted = bool(self.plan.exhausted(tau))
             force = self.s.force
-        elif self.phase == "backoff":  # smooth retreat along the axis from the stuck tip
+        elif self.phase == "backoff" or (self.phase == "done" and not self.inserted):
+            # smooth retreat along the axis from the stuck tip (and, done, stay there)
+            tau = t - self.t_done if self.phase == "done" else tau
             u = min(tau / self.s.backoff_time, 1.0)
-            rate = 6.0 * u * (1.0 - u) / self.s.backoff_time
-            p = np.array(
-                [*self.lateral, self._backoff_z + self.s.jam_backoff * u * u * (3 - 2 * u)]
-            )
-            v = np.array([0.0, 0.0, self.s.jam_backoff * rate])
-        elif self.phase == "done" and not self.inserted:  # hold where the run ended
-            p = self.tip.copy()
+            (z0, z1), rate = self._backoff_z, 6.0 * u * (1.0 - u) / self.s.backoff_time
+            p = np.array([*self.lateral, z0 + (z1 - z0) * u * u * (3.0 - 2.0 * u)])
+            v = np.array([0.0, 0.0, (z1 - z0) * rate])
         else:  # insertion and done: a straight line into the hole (Section 5.2), the press of
             # the search released over `release_time` (nothing is left to press against)
             p, v, a = self.plan.sample(tau)
