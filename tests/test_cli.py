@@ -25,6 +25,7 @@ def _run(*args, cwd=None):
         (["reproduce", "--seed", "-3"], "seed -3 must be >= 0"),
         (["simulate", "--experiment", "1", "--seed", "x"], "not an integer"),
         (["frobnicate"], "invalid choice"),
+        (["simulate", "--experiment", "1", "--base", "moving"], "invalid choice"),
     ],
 )
 def test_bad_arguments_are_one_line_and_exit_2(args, needle):
@@ -80,7 +81,10 @@ def test_reproduce_writes_results(tmp_path):
         assert set(metrics) == {
             "peak_contact_force", "sudden_change", "peak_base_force",
             "force_rms_error_search", "hole_found_time", "inserted",
+            "peak_base_attitude_error", "peak_base_displacement", "peak_base_rate",
         }  # fmt: skip
+        # the paper's base is fixed: the bus motion is undefined there
+        assert metrics["peak_base_attitude_error"] is None
     assert doc["paper"]["1"]["sudden_change"] == 114.0
     assert (folder / "table3.md").read_text().startswith("# Table 3")
     for fig in (

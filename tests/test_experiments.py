@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from spacepeg import paper
@@ -108,6 +109,9 @@ def test_given_hole_offset_is_used():
         ({"n": 1, "seed": -1}, "seed -1"),
         ({"n": 1, "hole_offset": (np.nan, 0.0)}, "NaN"),
         ({"n": 1, "hole_offset": (0.0, 0.0, 0.0)}, "shape"),
+        ({"n": 1, "base": "moving"}, "base"),
+        ({"n": 1, "spacecraft": object()}, "spacecraft"),
+        ({"n": 1, "base": "floating", "spacecraft": object()}, "SpacecraftBase"),
     ],
 )
 def test_bad_input(kwargs, match):
@@ -131,3 +135,25 @@ def test_critic_residual_falls_in_the_closed_loop_and_its_weights_stay_bounded(r
     assert error[-1] < 0.99 * error[0], (error[0], error[-1])
     bound = critic.params.weight_bound
     assert np.abs(np.array(critic.weight_trajectory)).max() <= bound
+
+
+def test_experiment_3_on_a_floating_base(results):
+    """The arm on the default 500 kg bus: it still inserts, and the bus turns and moves."""
+    r = run_experiment(3, seed=0, base="floating")
+    m, fixed = r.metrics, results[3].metrics
+    assert r.base == "floating" and r.log.floating
+    assert m.inserted and np.isfinite(m.hole_found_time)
+    assert m.peak_base_attitude_error > 0.05 and m.peak_base_displacement > 1e-4
+    assert m.peak_base_rate > 0.0
+    # the metrics follow their definitions on the logged bus motion
+    R0 = r.log.base_rotation[0]
+    angles = [np.linalg.norm(pin.log3(R0.T @ R)) for R in r.log.base_rotation]
+    assert m.peak_base_attitude_error == pytest.approx(np.rad2deg(max(angles)), rel=1e-6)
+    shift = np.linalg.norm(r.log.base_position - r.log.base_position[0], axis=1)
+    assert m.peak_base_displacement == pytest.approx(shift.max())
+    rate = np.linalg.norm(r.log.base_twist[:, 3:], axis=1)
+    assert m.peak_base_rate == pytest.approx(np.rad2deg(rate.max()))
+    # on the fixed base the bus fields are undefined
+    for name in ("peak_base_attitude_error", "peak_base_displacement", "peak_base_rate"):
+        assert np.isnan(getattr(fixed, name))
+        assert fixed.as_json()[name] is None

@@ -31,7 +31,7 @@ kernel against `contact.contact` and `contact._contact_load`.
 
 The plant's contact sub-steps inside one 1 ms measurement step (`frozen_step`).
 
-`spacepeg.simulate` integrates the arm with semi-implicit Euler, the joint servo's stiffness K
+`spacepeg.plant` integrates the arm with semi-implicit Euler, the joint servo's stiffness K
 and damping D taken implicitly (its module docstring):
 
     (M + h D + h^2 K) v+ = M v + h (tau_c + K_v t - K q - b + J^T w_c(x, x_dot)),   q+ = q + h v+
@@ -54,6 +54,7 @@ Units: SI throughout (rad, rad/s, N m, m, N, s).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -62,6 +63,11 @@ from .contact import Environment
 
 __all__ = [
     "N_CONSTS",
+    "FrozenDynamics",
+    "HeldServo",
+    "StepOutput",
+    "StepStart",
+    "SubSteps",
     "contact_load",
     "contact_load_compiled",
     "frozen_step",
@@ -426,31 +432,90 @@ def _implicit_maps(M, D, K, h, L, G, H):
                     H[i, c] = h * x[i]
 
 
+class StepStart(NamedTuple):
+    """The state at a step's start: q0 [rad] and v0 [rad/s], (n,) (tangent coordinates)."""
+
+    q0: np.ndarray
+    v0: np.ndarray
+
+
+class FrozenDynamics(NamedTuple):
+    """What `frozen_step` holds over the step, evaluated at its start.
+
+    M: inertia (n, n) [kg m^2]; b: bias forces (n,) [N m]; J: tool Jacobian,
+    LOCAL_WORLD_ALIGNED, (6, n); p0, R0: tool origin (3,) [m] and orientation (3, 3).
+    """
+
+    M: np.ndarray
+    b: np.ndarray
+    J: np.ndarray
+    p0: np.ndarray
+    R0: np.ndarray
+
+
+class HeldServo(NamedTuple):
+    """The joint servo of a held `JointCommand`, regrouped for the implicit scheme.
+
+    K, D: stiffness and damping (n, n); tau_c = tau_ff + K q_ref + D v_ref and Kv = K v_ref
+    (n,); elapsed: time since the command at the step's start [s]. The servo torque is then
+    tau_c + Kv (elapsed + s) - K q - D v: `servo.JointCommand.torque`, the reference.
+    """
+
+    K: np.ndarray
+    D: np.ndarray
+    tau_c: np.ndarray
+    Kv: np.ndarray
+    elapsed: float
+
+
+class SubSteps(NamedTuple):
+    """The sub-step rule: step dt [s], sub-steps n_sub to start with, omega_c h <= factor,
+    at most max_substeps, omega_c = sqrt(k / mass) with the peg mass [kg]."""
+
+    dt: float
+    n_sub: int
+    factor: float
+    max_substeps: int
+    mass: float
+
+
+class StepOutput(NamedTuple):
+    """Arrays `frozen_step` writes: q, v (n,) at the end; wrench (6,) the mean contact
+    wrench over the sub-steps (world axes, about the tool origin, on the peg) [N, N m];
+    impulse (6,) the contact impulse over the step, world axes, about the world origin
+    [N s, N m s]."""
+
+    q: np.ndarray
+    v: np.ndarray
+    wrench: np.ndarray
+    impulse: np.ndarray
+
+
 @njit(cache=True)
-def frozen_step(
-    q0, v0, M, b, J, p0, R0, K, D, tau_c, Kv, elapsed, dt, n_sub, factor, max_substeps,
-    mass, consts, rim, edge, q_out, v_out, wrench_out,
-):  # fmt: skip
-    """One measurement step of `dt` [s] from (q0, v0) with M, b, J frozen at its start.
+def frozen_step(start, dynamics, servo, rule, contact, out):
+    """One measurement step of `rule.dt` [s] from `start` with `dynamics` frozen at its start.
 
     Args:
-        q0, v0: joint state at the step's start [rad, rad/s], (n,).
-        M: joint-space inertia (n, n) [kg m^2]; b: bias forces (n,) [N m].
-        J: tool Jacobian, LOCAL_WORLD_ALIGNED, (6, n); p0, R0: tool placement at q0.
-        K, D: the servo's joint stiffness and damping (n, n); tau_c, Kv: its held terms
-            tau_ff + K q_ref + D v_ref and K v_ref (n,); elapsed: time since the command [s].
-        n_sub: sub-steps to start with; a step meeting a stiffer contact than its sub-steps
-            resolve (omega_c h > factor) is taken again from its start with enough of them,
-            up to `max_substeps`. mass: the peg mass of omega_c [kg].
-        consts, rim, edge: `pack(environment)`.
-        q_out, v_out: (n,) the state at the end; wrench_out: (6,) the mean contact wrench
-            over the sub-steps (world axes, about the tool origin, on the peg) [N, N m].
+        start: `StepStart` (q0, v0), (n,).
+        dynamics: `FrozenDynamics` (M, b, J, p0, R0) at q0.
+        servo: `HeldServo` (K, D, tau_c, Kv, elapsed).
+        rule: `SubSteps`: a step meeting a stiffer contact than its sub-steps resolve
+            (omega_c h > factor) is taken again from its start with enough of them, up to
+            `max_substeps`.
+        contact: `pack(environment)`, (consts, rim, edge).
+        out: `StepOutput` (q, v, wrench, impulse), written.
 
     Returns:
         (sub-steps taken, touched: any sub-step in contact, the last sub-step's contact rate
         k = max(k_normal, c_friction^2 / mass) [N/m] for the next step's sub-step count,
         the kinetic energy 1/2 v^T M v at the end [J], NaN if the state is not finite).
     """
+    q0, v0 = start
+    M, b, J, p0, R0 = dynamics
+    K, D, tau_c, Kv, elapsed = servo
+    dt, n_sub, factor, max_substeps, mass = rule
+    consts, rim, edge = contact
+    q_out, v_out, wrench_out, impulse_out = out
     n = q0.size
     w = np.zeros(6)
     L, G, H = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
@@ -464,6 +529,7 @@ def frozen_step(
         v[:] = v0
         for i in range(6):
             wrench_out[i] = 0.0
+            impulse_out[i] = 0.0
         k_max, k_last, touched = 0.0, 0.0, False
         for s in range(n_sub):
             for r in range(3):
@@ -492,6 +558,14 @@ def frozen_step(
                 touched = True
                 for i in range(6):
                     wrench_out[i] += w[i]
+                # the impulse about the world origin: torque + p x f at this sub-step's point
+                fx, fy, fz = w[0], w[1], w[2]
+                impulse_out[0] += h * fx
+                impulse_out[1] += h * fy
+                impulse_out[2] += h * fz
+                impulse_out[3] += h * (w[3] + (p[1] * fz - p[2] * fy))
+                impulse_out[4] += h * (w[4] + (p[2] * fx - p[0] * fz))
+                impulse_out[5] += h * (w[5] + (p[0] * fy - p[1] * fx))
             _matvec(G, v, Gv)
             _matvec(H, tau, Ht)
             for i in range(n):

@@ -75,6 +75,12 @@ def _print_metrics(n: int, m) -> None:
         f"{m.sudden_change:6.1f} N, peak base force {m.peak_base_force:7.1f} N, "
         f"hole found at {m.hole_found_time:.2f} s, inserted {m.inserted}"
     )
+    if np.isfinite(m.peak_base_attitude_error):  # a floating base
+        print(
+            f"  floating base: peak attitude error {m.peak_base_attitude_error:.3f} deg, "
+            f"peak displacement {m.peak_base_displacement * 1e3:.2f} mm, "
+            f"peak rate {m.peak_base_rate:.3f} deg/s"
+        )
 
 
 # ------------------------------------------------------------------------------- commands
@@ -127,7 +133,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     folder = _output_folder(args.out) if args.out else None
     result = run_experiment(
         args.experiment, seed=args.seed, hole_offset=args.offset,
-        compensation=not args.no_compensation, progress=True,
+        compensation=not args.no_compensation, progress=True, base=args.base,
     )  # fmt: skip
     offset = np.round(result.hole_offset * 1e3, 2).tolist()
     print(f"hole offset from x_dst: {offset} mm")
@@ -300,6 +306,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="true hole offset from x_dst [m] (default: from the seed)")  # fmt: skip
     p.add_argument("--no-compensation", action="store_true",
                    help="experiment 3 without the zero-sum term")  # fmt: skip
+    p.add_argument("--base", choices=("fixed", "floating"), default="fixed",
+                   help="fixed (the paper's, default) or floating (a free 500 kg bus)")  # fmt: skip
     p.add_argument("--out", default=None, help="write the experiment's figures here")
     p.set_defaults(func=_cmd_simulate)
 

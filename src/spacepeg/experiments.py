@@ -28,15 +28,17 @@ from .control import (
 )
 from .critic import ZeroSumCritic
 from .errors import ConfigurationError
+from .floating import SpacecraftBase
 from .model import Arm
 from .optimize import StiffnessOptimum, optimize_stiffness
-from .plant import FixedBasePlant, perturbed_arm
+from .plant import FixedBasePlant, FreeFloatingPlant, Plant, perturbed_arm
 from .sensor import ForceSensor
 from .simulate import SimulationLog, simulate_assembly
 from .stiffness import compliance
 from .task import TaskSettings
 
 __all__ = [
+    "BASES",
     "EXPERIMENTS",
     "ExperimentMetrics",
     "ExperimentResult",
@@ -55,6 +57,9 @@ EXPERIMENTS = {
     3: "sliding-mode impedance with zero-sum compensation at the optimum (Eqs. 27-44)",
 }
 
+BASES = ("fixed", "floating")
+"""The bases an experiment can run on: the paper's fixed one, or a free-floating bus."""
+
 FIGURES = {1: (6, 7), 2: (9, 10), 3: (11, 12)}
 """The paper's figure numbers (contact force, base disturbance) of each experiment."""
 
@@ -72,6 +77,11 @@ class ExperimentMetrics:
             search [N]; NaN without a search phase.
         hole_found_time: [s]; NaN if not found.
         inserted: the peg reached its insertion depth.
+        peak_base_attitude_error: largest rotation angle of a floating base from its start
+            attitude [deg]; NaN on a fixed base.
+        peak_base_displacement: largest distance of a floating base's origin from its start
+            [m]; NaN on a fixed base.
+        peak_base_rate: largest angular speed of a floating base [deg/s]; NaN on a fixed base.
     """
 
     peak_contact_force: float
@@ -80,6 +90,9 @@ class ExperimentMetrics:
     force_rms_error_search: float
     hole_found_time: float
     inserted: bool
+    peak_base_attitude_error: float = np.nan
+    peak_base_displacement: float = np.nan
+    peak_base_rate: float = np.nan
 
     def as_json(self) -> dict:
         """A JSON-ready dict (NaN becomes None)."""
@@ -97,13 +110,15 @@ class ExperimentResult:
         n: the experiment (1, 2 or 3).
         t: time [s], (N,).
         contact_wrench: environment on peg, world axes, about the tool tip [N; N m], (N, 6).
-        base_wrench: the arm's wrench on its base, base frame [N; N m], (N, 6).
+        base_wrench: the arm's wrench on its base (the bus, when floating), world axes,
+            about the world origin [N; N m], (N, 6).
         phase: phase names, (N,).
         metrics: the `ExperimentMetrics`.
         q0: initial posture [rad]; kc: joint gains [N m/rad]; hole_offset: true hole offset
             from x_dst [m], (2,); seed; compensation: the zero-sum term was on.
         log: the full `SimulationLog`.
         critic: experiment 3's trained `ZeroSumCritic` (None otherwise).
+        base: "fixed" or "floating".
     """
 
     n: int
@@ -119,6 +134,7 @@ class ExperimentResult:
     compensation: bool
     log: SimulationLog
     critic: ZeroSumCritic | None = None
+    base: str = "fixed"
 
 
 def draw_hole_offset(seed: int, radius: float = paper.X_DST_UNCERTAINTY) -> np.ndarray:
@@ -171,7 +187,25 @@ def experiment_metrics(log: SimulationLog, force: float = 30.0) -> ExperimentMet
         force_rms_error_search=rms,
         hole_found_time=float(found) if found is not None else np.nan,
         inserted=bool(log.inserted),
+        **_base_motion(log),
     )
+
+
+def _base_motion(log: SimulationLog) -> dict[str, float]:
+    """A floating base's peak attitude error [deg], displacement [m] and rate [deg/s]."""
+    if not log.floating or not len(log.t):
+        return {}
+    R0 = log.base_rotation[0]
+    # the angle of R0^T R from its trace, clipped against rounding
+    cos = (np.einsum("ji,nji->n", R0, log.base_rotation) - 1.0) / 2.0
+    angle = np.arccos(np.clip(cos, -1.0, 1.0))
+    return {
+        "peak_base_attitude_error": float(np.rad2deg(angle.max())),
+        "peak_base_displacement": float(
+            np.linalg.norm(log.base_position - log.base_position[0], axis=1).max()
+        ),
+        "peak_base_rate": float(np.rad2deg(np.linalg.norm(log.base_twist[:, 3:], axis=1).max())),
+    }
 
 
 def run_experiment(
@@ -182,6 +216,8 @@ def run_experiment(
     optimum: StiffnessOptimum | None = None,
     compensation: bool = True,
     progress: bool = False,
+    base: str = "fixed",
+    spacecraft: SpacecraftBase | None = None,
 ) -> ExperimentResult:
     """Run experiment `n` (1, 2 or 3) of Section 5.2.
 
@@ -193,7 +229,15 @@ def run_experiment(
         optimum: the posture and gains of experiments 2 and 3; None uses `paper_optimum()`.
         compensation: experiment 3 with (True) or without (False) the zero-sum term.
         progress: show a progress bar over simulated time.
+        base: "fixed" (the paper's set-up) or "floating": the arm on a free-floating bus
+            (`plant.FreeFloatingPlant`), the plate fixed in the world.
+        spacecraft: the bus of the floating base (default `SpacecraftBase()`, 500 kg);
+            only with base="floating".
     """
+    if base not in BASES:
+        raise ConfigurationError(f"base = {base!r}; expected one of {BASES}")
+    if spacecraft is not None and base != "floating":
+        raise ConfigurationError('a spacecraft is given but base = "fixed"; expected "floating"')
     if n not in EXPERIMENTS:
         raise ConfigurationError(f"experiment {n!r} is unknown; expected one of 1, 2, 3")
     if int(seed) != seed or seed < 0:
@@ -218,7 +262,10 @@ def run_experiment(
         critic = ZeroSumCritic(seed=seed) if compensation else None
         controller = SlidingModeImpedanceController(model, stiffness, critic=critic)
     env = Environment.default(center=paper.X_DST_POSITION[:2] + offset)
-    plant = FixedBasePlant(arm, env, q0)
+    if base == "fixed":
+        plant: Plant = FixedBasePlant(arm, env, q0)
+    else:
+        plant = FreeFloatingPlant(arm, env, q0, spacecraft=spacecraft)
     log = simulate_assembly(
         plant, controller, TaskSettings(), ForceSensor(), paper.PLANNING_TIME, progress=progress
     )
@@ -236,6 +283,7 @@ def run_experiment(
         compensation=bool(compensation) if n == 3 else False,
         log=log,
         critic=critic,
+        base=base,
     )
 
 

@@ -39,16 +39,27 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from . import paper
-from ._kernels import frozen_step, pack, substeps
+from ._kernels import (
+    FrozenDynamics,
+    HeldServo,
+    StepOutput,
+    StepStart,
+    SubSteps,
+    frozen_step,
+    pack,
+    substeps,
+)
 from ._validate import positive_scalar
 from .contact import Environment, contact_load
 from .errors import ConfigurationError, SimulationDiverged
+from .floating import FloatingArm, SpacecraftBase
 from .model import Arm
 from .servo import JointCommand
 
 __all__ = [
     "INTEGRATORS",
     "FixedBasePlant",
+    "FreeFloatingPlant",
     "Plant",
     "PlantState",
     "perturbed_arm",
@@ -91,6 +102,8 @@ class PlantState(NamedTuple):
         in_contact: any sub-step of the step touched the plate.
         base: the base (bus) placement in the world; the identity for a fixed base.
         base_twist: the base's twist in its own frame [m/s; rad/s], (6,); zeros when fixed.
+        contact_impulse: the contact's impulse on the peg over the step, world axes, about
+            the world origin [N s; N m s], (6,).
     """
 
     q: np.ndarray
@@ -102,6 +115,7 @@ class PlantState(NamedTuple):
     in_contact: bool
     base: pin.SE3
     base_twist: np.ndarray
+    contact_impulse: np.ndarray
 
 
 @runtime_checkable
@@ -111,11 +125,13 @@ class Plant(Protocol):
     Attributes:
         n: number of arm joints. environment: the simulated peg and plate (true hole).
         q0: the initial joint angles [rad], (n,), that ``reset()`` starts from.
+        floating: the base moves (the loop then logs its motion).
     """
 
     n: int
     environment: Environment
     q0: np.ndarray
+    floating: bool
 
     def reset(self, q0: ArrayLike | None = None) -> PlantState:
         """Start at rest at joint angles q0 [rad] (default: `self.q0`); the state there."""
@@ -165,7 +181,8 @@ class _Held(NamedTuple):
 
     tau = tau_c + K_v (t - t_cmd) - K q - D v with tau_c = tau_ff + K q_ref + D v_ref and
     K_v = K v_ref: `JointCommand.torque` (the reference definition) regrouped so that the
-    integrators can take K and D implicitly.
+    integrators can take K and D implicitly. For a floating base every term is padded with
+    zeros over the six base coordinates (the base is not actuated).
     """
 
     K: np.ndarray
@@ -174,11 +191,60 @@ class _Held(NamedTuple):
     Kv: np.ndarray
     t_cmd: float
 
+    def servo(self, t: float) -> HeldServo:
+        """The `HeldServo` of a step that starts at t [s]."""
+        return HeldServo(self.K, self.D, self.tau_c, self.Kv, t - self.t_cmd)
 
-def _hold(command: JointCommand, t: float) -> _Held:
+
+def _hold(command: JointCommand, t: float, pad: int = 0) -> _Held:
     K, D = command.stiffness, command.damping
-    return _Held(K, D, command.tau_ff + K @ command.q_ref + D @ command.v_ref,
-                 K @ command.v_ref, t)  # fmt: skip
+    tau_c, Kv = command.tau_ff + K @ command.q_ref + D @ command.v_ref, K @ command.v_ref
+    if pad:
+        n = K.shape[0] + pad
+        K2, D2 = np.zeros((n, n)), np.zeros((n, n))
+        K2[pad:, pad:], D2[pad:, pad:] = K, D
+        K, D = K2, D2
+        tau_c, Kv = np.concatenate([np.zeros(pad), tau_c]), np.concatenate([np.zeros(pad), Kv])
+    return _Held(K, D, tau_c, Kv, t)
+
+
+def _check_settings(environment, integrator, substep_factor, max_substeps, energy_limit):
+    if not isinstance(environment, Environment):
+        raise ConfigurationError(f"environment = {environment!r}; expected an Environment")
+    if integrator not in INTEGRATORS:
+        raise ConfigurationError(f"integrator = {integrator!r}; expected one of {INTEGRATORS}")
+    if int(max_substeps) != max_substeps or max_substeps < 1:
+        raise ConfigurationError(f"max_substeps = {max_substeps!r}; expected an integer >= 1")
+    return (
+        positive_scalar(substep_factor, "substep_factor"),
+        int(max_substeps),
+        positive_scalar(energy_limit, "energy_limit"),
+    )
+
+
+def _diverged(energy: float, limit: float, t: float, q: np.ndarray, v: np.ndarray) -> None:
+    if not energy < limit:  # NaN too
+        raise SimulationDiverged(
+            f"kinetic energy {energy:.3g} J (limit {limit} J) or non-finite state",
+            time=t,
+            state={"q": q.copy(), "v": v.copy()},
+        )
+
+
+def _symmetric_crba(model: pin.Model, data: pin.Data, q: np.ndarray, lower) -> np.ndarray:
+    """M(q) with both triangles filled (older Pinocchio fills only the upper one)."""
+    M = pin.crba(model, data, q)
+    if lower is not None:
+        M[lower] = M.T[lower]
+    return M
+
+
+def _lower_if_needed(model: pin.Model, data: pin.Data):
+    """The strict lower-triangle indices if this Pinocchio's crba leaves them empty, else None
+    (probed at a generic configuration)."""
+    probe = pin.integrate(model, pin.neutral(model), np.linspace(0.3, 0.9, model.nv))
+    M = pin.crba(model, data, probe)
+    return None if np.array_equal(M, M.T) else np.tril_indices(model.nv, -1)
 
 
 class FixedBasePlant:
@@ -196,6 +262,8 @@ class FixedBasePlant:
         energy_limit: kinetic energy that counts as a blow-up [J].
     """
 
+    floating = False
+
     def __init__(
         self,
         arm: Arm,
@@ -207,29 +275,19 @@ class FixedBasePlant:
         max_substeps: int = 256,
         energy_limit: float = 50.0,
     ) -> None:
-        if not isinstance(environment, Environment):
-            raise ConfigurationError(f"environment = {environment!r}; expected an Environment")
-        if integrator not in INTEGRATORS:
-            raise ConfigurationError(f"integrator = {integrator!r}; expected one of {INTEGRATORS}")
-        if int(max_substeps) != max_substeps or max_substeps < 1:
-            raise ConfigurationError(f"max_substeps = {max_substeps!r}; expected an integer >= 1")
+        self.substep_factor, self.max_substeps, self.energy_limit = _check_settings(
+            environment, integrator, substep_factor, max_substeps, energy_limit
+        )
         self.arm, self.environment, self.n = arm, environment, arm.n
         self.q0 = arm.check_q(q0, "q0", limits=True).copy()
         self.integrator = integrator
-        self.substep_factor = positive_scalar(substep_factor, "substep_factor")
-        self.max_substeps = int(max_substeps)
-        self.energy_limit = positive_scalar(energy_limit, "energy_limit")
         self.peg_mass = environment.peg.mass
-        model = arm.model
-        self._data = model.createData()
-        # older Pinocchio fills only the upper triangle of M; probe at a generic configuration
-        probe = pin.integrate(model, pin.neutral(model), np.linspace(0.3, 0.9, model.nv))
-        M = pin.crba(model, self._data, probe)
-        self._symmetrise = not np.array_equal(M, M.T)
-        self._lower = np.tril_indices(arm.n, -1)
+        self._model, self._tool_id = arm.model, arm.tool_id
+        self._data = arm.model.createData()
+        self._lower = _lower_if_needed(arm.model, self._data)
         self._base = _BaseWrench(arm, self._data)
         self._packed = pack(environment) if integrator == "frozen" else None
-        self._wrench = np.zeros(6)
+        self._wrench, self._impulse = np.zeros(6), np.zeros(6)
         self.reset()
 
     def reset(self, q0: ArrayLike | None = None) -> PlantState:
@@ -244,7 +302,7 @@ class FixedBasePlant:
         self._tool = data.oMf[self.arm.tool_id]
         zero = np.zeros(6)
         return PlantState(self._q.copy(), self._v.copy(), self._tool.copy(), zero, zero.copy(),
-                          0, False, pin.SE3.Identity(), np.zeros(6))  # fmt: skip
+                          0, False, pin.SE3.Identity(), np.zeros(6), np.zeros(6))  # fmt: skip
 
     def step(self, command: JointCommand, t: float, dt: float) -> PlantState:
         """One measurement step from t to t + dt [s] under the held `command`.
@@ -256,94 +314,237 @@ class FixedBasePlant:
             self._command, self._held = command, _hold(command, t)
         held = self._held
         model, data, tool_id = self.arm.model, self._data, self.arm.tool_id
-        factor, max_sub = self.substep_factor, self.max_substeps
         # sub-steps from the stiffest contact met; a step that meets a stiffer contact than its
         # sub-steps resolve is taken again from its start with enough of them
-        n_sub = substeps(self._k_contact, self.peg_mass, dt, factor, max_sub)
+        n_sub = substeps(self._k_contact, self.peg_mass, dt, self.substep_factor,
+                         self.max_substeps)  # fmt: skip
         q_start, v_start = self._q, self._v  # never modified in place
         if self._packed is not None:
             tool = self._tool  # data.oMf[tool_id], current for q_start
-            world = pin.LOCAL_WORLD_ALIGNED
-            J = pin.computeFrameJacobian(model, data, q_start, tool_id, world)
-            M = pin.crba(model, data, q_start)
-            if self._symmetrise:
-                M[self._lower] = M.T[self._lower]
+            J = pin.computeFrameJacobian(model, data, q_start, tool_id, pin.LOCAL_WORLD_ALIGNED)
+            M = _symmetric_crba(model, data, q_start, self._lower)
             b = pin.nonLinearEffects(model, data, q_start, v_start)
-            q, v, wrench = np.empty(self.n), np.empty(self.n), self._wrench
-            consts, rim, edge = self._packed
+            q, v = np.empty(self.n), np.empty(self.n)
+            wrench, impulse = self._wrench, self._impulse
             n_sub, touched, k_contact, energy = frozen_step(
-                q_start, v_start, M, b, J, tool.translation, tool.rotation, held.K, held.D,
-                held.tau_c, held.Kv, t - held.t_cmd, dt, n_sub, factor, max_sub, self.peg_mass,
-                consts, rim, edge, q, v, wrench,
-            )  # fmt: skip
+                StepStart(q_start, v_start),
+                FrozenDynamics(M, b, J, tool.translation, tool.rotation),
+                held.servo(t),
+                SubSteps(dt, n_sub, self.substep_factor, self.max_substeps, self.peg_mass),
+                self._packed,
+                StepOutput(q, v, wrench, impulse),
+            )
         else:
-            q, v, wrench, n_sub, touched, k_contact, energy = self._full_step(
-                q_start, v_start, held, t - held.t_cmd, dt, n_sub
+            q, v, wrench, impulse, n_sub, touched, k_contact, energy = _full_step(
+                self, q_start, v_start, held.servo(t), dt, n_sub
             )
-        if not energy < self.energy_limit:  # NaN too
-            raise SimulationDiverged(
-                f"kinetic energy {energy:.3g} J (limit {self.energy_limit} J) or non-finite state",
-                time=t,
-                state={"q": q.copy(), "v": v.copy()},
-            )
+        _diverged(energy, self.energy_limit, t, q, v)
         self._q, self._v, self._k_contact = q, v, k_contact
         pin.forwardKinematics(model, data, q)
         tool = self._tool = pin.updateFramePlacement(model, data, tool_id)
-        p = tool.translation
         accel = (v - v_start) / dt
-        base = self._base(q, v, accel, wrench, p.tolist())
-        return PlantState(q, v, tool.copy(), wrench.copy(), base, n_sub, touched, _IDENTITY, _ZERO6)
+        base = self._base(q, v, accel, wrench, tool.translation.tolist())
+        return PlantState(q, v, tool.copy(), wrench.copy(), base, n_sub, touched, _IDENTITY,
+                          _ZERO6, impulse.copy())  # fmt: skip
 
-    def _full_step(self, q0, v0, held: _Held, elapsed, dt, n_sub):
-        """`_kernels.frozen_step` with Pinocchio and the numpy contact model at every sub-step.
 
-        The reference integrator (``integrator="full"``): same scheme, same sub-step rule,
-        nothing held over the step. Returns (q, v, mean contact wrench, sub-steps, touched,
-        the last sub-step's contact rate k [N/m], kinetic energy [J], NaN if not finite).
+def _full_step(plant, q0, v0, servo: HeldServo, dt, n_sub, floating=False):
+    """`_kernels.frozen_step` with Pinocchio and the numpy contact model at every sub-step.
+
+    The reference integrator (``integrator="full"``): same scheme, same sub-step rule,
+    nothing held over the step. For a floating base q0 is the full configuration (nq,), v0
+    and the servo terms have nv = 6 + n entries and q advances on the manifold. Returns (q,
+    v, mean contact wrench, contact impulse about the world origin, sub-steps, touched, the
+    last sub-step's contact rate k [N/m], kinetic energy [J], NaN if not finite).
+    """
+    model, data, env, tool_id = plant._model, plant._data, plant.environment, plant._tool_id
+    world = pin.LOCAL_WORLD_ALIGNED
+    K, D, tau_c, Kv, elapsed = servo
+    peg_mass, factor, max_sub = plant.peg_mass, plant.substep_factor, plant.max_substeps
+    while True:
+        q, v = q0, v0
+        h = dt / n_sub
+        hD, h2K = h * D, (h * h) * K
+        w_sum, impulse = np.zeros(6), np.zeros(6)
+        k_max, touched = 0.0, False
+        for i in range(n_sub):
+            pin.forwardKinematics(model, data, q, v)
+            tool = pin.updateFramePlacement(model, data, tool_id)
+            vel = pin.getFrameVelocity(model, data, tool_id, world)
+            w, k_contact, c_friction = contact_load(
+                env, tool.rotation, tool.translation, vel.linear, vel.angular
+            )
+            # the regularised friction is a stiff viscous element, rate c/m: resolve it like a
+            # spring of the same rate, k = c^2 / m
+            k_contact = max(k_contact, c_friction * c_friction / peg_mass)
+            k_max = max(k_max, k_contact)
+            M = _symmetric_crba(model, data, q, plant._lower)
+            b = pin.nonLinearEffects(model, data, q, v)
+            stiff = K[:, 6:] @ q[7:] if floating else K @ q
+            tau = tau_c + Kv * (elapsed + i * h) - stiff - b
+            if w is not None:  # in contact
+                w_sum += w
+                impulse += h * np.concatenate([w[:3], w[3:] + np.cross(tool.translation, w[:3])])
+                touched = True
+                J = pin.computeFrameJacobian(model, data, q, tool_id, world)
+                tau = tau + J.T @ w
+            A = M + hD
+            A += h2K
+            v = _solve(A, M @ v + h * tau)
+            q = pin.integrate(model, q, h * v) if floating else q + h * v
+        needed = substeps(k_max, peg_mass, dt, factor, max_sub)
+        if needed <= n_sub or n_sub >= max_sub:
+            break
+        n_sub = needed
+    energy = 0.5 * v @ (M @ v)
+    if not (np.isfinite(q).all() and np.isfinite(v).all()):
+        energy = math.nan
+    return q, v, w_sum / n_sub, impulse, n_sub, touched, k_contact, energy
+
+
+class FreeFloatingPlant:
+    """The arm on a free-floating spacecraft bus (`floating.SpacecraftBase`), its peg against
+    the plate: the same contact, servo, sub-step rule and integrators as `FixedBasePlant`.
+
+    The bus is neither actuated nor controlled and there is no gravity: only the contact
+    changes the momentum of bus + arm + peg. The plant keeps that momentum h_O (world axes,
+    about the world origin) as a state, adds each step's contact impulse to it exactly, and
+    after each step sets the bus twist so that the system carries exactly h_O:
+    v_b = H_b^-1 (h_b - H_bm qdot), h_b the momentum in the base frame (the first six rows of
+    H v). The integrator's own momentum error (second order in the step) is thereby removed.
+    `base_wrench` is the arm's wrench on the bus, the rate of the bus's own momentum (world
+    axes, about the world origin), as `FixedBasePlant`'s.
+
+    Args:
+        arm: the TRUE arm, loaded from a URDF (`FloatingArm.from_arm`).
+        environment: peg, plate and hole in the world frame (the TRUE hole).
+        q0: initial joint angles [rad], (n,), inside the joint limits; all at rest.
+        spacecraft: the bus (default `SpacecraftBase()`: 500 kg, 1.2 m cube).
+        base_pose: the bus frame's initial placement in the world (default: the world frame,
+            where the fixed base stands).
+        integrator, substep_factor, max_substeps, energy_limit: as `FixedBasePlant`'s (the
+            "frozen" strategy in the base's tangent space at the step's start).
+    """
+
+    floating = True
+
+    def __init__(
+        self,
+        arm: Arm,
+        environment: Environment,
+        q0: ArrayLike,
+        *,
+        spacecraft: SpacecraftBase | None = None,
+        base_pose: pin.SE3 | None = None,
+        integrator: str = "frozen",
+        substep_factor: float = 0.075,
+        max_substeps: int = 256,
+        energy_limit: float = 50.0,
+    ) -> None:
+        self.substep_factor, self.max_substeps, self.energy_limit = _check_settings(
+            environment, integrator, substep_factor, max_substeps, energy_limit
+        )
+        if spacecraft is not None and not isinstance(spacecraft, SpacecraftBase):
+            raise ConfigurationError(f"spacecraft = {spacecraft!r}; expected a SpacecraftBase")
+        if base_pose is not None and not isinstance(base_pose, pin.SE3):
+            raise ConfigurationError(f"base_pose = {base_pose!r}; expected a pinocchio.SE3")
+        self.arm, self.environment, self.n = arm, environment, arm.n
+        self.q0 = arm.check_q(q0, "q0", limits=True).copy()
+        self.farm = FloatingArm.from_arm(arm, spacecraft)
+        self.spacecraft = self.farm.base
+        self.base_pose = pin.SE3.Identity() if base_pose is None else base_pose.copy()
+        self.integrator = integrator
+        self.peg_mass = environment.peg.mass
+        self._model, self._tool_id = self.farm.model, self.farm.tool_id
+        self._data = self._model.createData()
+        self._lower = _lower_if_needed(self._model, self._data)
+        self._bus = self._model.inertias[1]  # the bus and the arm's base_link
+        self._packed = pack(environment) if integrator == "frozen" else None
+        self._wrench, self._impulse = np.zeros(6), np.zeros(6)
+        self.reset()
+
+    @property
+    def momentum(self) -> np.ndarray:
+        """The system's momentum [kg m/s; kg m^2/s], world axes, about the world origin, (6,)."""
+        return self._h.copy()
+
+    def configuration(self) -> tuple[np.ndarray, np.ndarray]:
+        """The full state (q (7 + n,), v (6 + n,)) in `floating.FloatingArm`'s conventions."""
+        return self._q.copy(), self._v.copy()
+
+    def reset(self, q0: ArrayLike | None = None) -> PlantState:
+        """Start at rest at joint angles q0 [rad] (default: the constructor's), the bus at
+        `base_pose`; returns the state there."""
+        joints = self.q0 if q0 is None else self.arm.check_q(q0, "q0", limits=True)
+        self._q = self.farm.configuration(self.base_pose, joints)
+        self._v = np.zeros(self._model.nv)
+        self._h = np.zeros(6)
+        self._k_contact = 0.0
+        self._command: JointCommand | None = None
+        self._held: _Held | None = None
+        model, data = self._model, self._data
+        pin.framesForwardKinematics(model, data, self._q)
+        self._M = _symmetric_crba(model, data, self._q, self._lower)
+        self._bus_momentum = np.zeros(6)
+        return self._state(0, False, np.zeros(6), np.zeros(6), np.zeros(6))
+
+    def _state(self, n_sub, touched, wrench, base_wrench, impulse) -> PlantState:
+        data = self._data
+        return PlantState(self._q[7:].copy(), self._v[6:].copy(),
+                          data.oMf[self._tool_id].copy(), wrench, base_wrench, n_sub, touched,
+                          data.oMi[1].copy(), self._v[:6].copy(), impulse)  # fmt: skip
+
+    def step(self, command: JointCommand, t: float, dt: float) -> PlantState:
+        """One measurement step from t to t + dt [s] under the held `command`.
+
+        Raises:
+            SimulationDiverged: NaN, inf or kinetic energy above `energy_limit`.
         """
-        arm, data, env = self.arm, self._data, self.environment
-        model, tool_id, world = arm.model, arm.tool_id, pin.LOCAL_WORLD_ALIGNED
-        K, D, tau_c, Kv = held.K, held.D, held.tau_c, held.Kv
-        peg_mass, factor, max_sub = self.peg_mass, self.substep_factor, self.max_substeps
-        while True:
-            q, v = q0, v0
-            h = dt / n_sub
-            hD, h2K = h * D, (h * h) * K
-            w_sum = np.zeros(6)
-            k_max, touched = 0.0, False
-            for i in range(n_sub):
-                pin.forwardKinematics(model, data, q, v)
-                tool = pin.updateFramePlacement(model, data, tool_id)
-                vel = pin.getFrameVelocity(model, data, tool_id, world)
-                w, k_contact, c_friction = contact_load(
-                    env, tool.rotation, tool.translation, vel.linear, vel.angular
-                )
-                # the regularised friction is a stiff viscous element, rate c/m: resolve it like
-                # a spring of the same rate, k = c^2 / m
-                k_contact = max(k_contact, c_friction * c_friction / peg_mass)
-                k_max = max(k_max, k_contact)
-                M = pin.crba(model, data, q)
-                if self._symmetrise:
-                    M[self._lower] = M.T[self._lower]
-                b = pin.nonLinearEffects(model, data, q, v)
-                tau = tau_c + Kv * (elapsed + i * h) - K @ q - b
-                if w is not None:  # in contact
-                    w_sum += w
-                    touched = True
-                    J = pin.computeFrameJacobian(model, data, q, tool_id, world)
-                    tau = tau + J.T @ w
-                A = M + hD
-                A += h2K
-                v = _solve(A, M @ v + h * tau)
-                q = q + h * v
-            needed = substeps(k_max, peg_mass, dt, factor, max_sub)
-            if needed <= n_sub or n_sub >= max_sub:
-                break
-            n_sub = needed
-        energy = 0.5 * v @ (M @ v)
-        if not (np.isfinite(q).all() and np.isfinite(v).all()):
-            energy = math.nan
-        return q, v, w_sum / n_sub, n_sub, touched, k_contact, energy
+        if command is not self._command:
+            self._command, self._held = command, _hold(command, t, pad=6)
+        held = self._held
+        model, data, tool_id = self._model, self._data, self._tool_id
+        n_sub = substeps(self._k_contact, self.peg_mass, dt, self.substep_factor,
+                         self.max_substeps)  # fmt: skip
+        q_start, v_start = self._q, self._v
+        if self._packed is not None:
+            # in the tangent space at q_start: base displacement (6) and joint angles (n)
+            J = pin.computeFrameJacobian(model, data, q_start, tool_id, pin.LOCAL_WORLD_ALIGNED)
+            tool = data.oMf[tool_id]
+            b = pin.nonLinearEffects(model, data, q_start, v_start)
+            x0 = np.concatenate([np.zeros(6), q_start[7:]])
+            x, v = np.empty(model.nv), np.empty(model.nv)
+            wrench, impulse = self._wrench, self._impulse
+            n_sub, touched, k_contact, energy = frozen_step(
+                StepStart(x0, v_start),
+                FrozenDynamics(self._M, b, J, tool.translation.copy(), tool.rotation.copy()),
+                held.servo(t),
+                SubSteps(dt, n_sub, self.substep_factor, self.max_substeps, self.peg_mass),
+                self._packed,
+                StepOutput(x, v, wrench, impulse),
+            )
+            _diverged(energy, self.energy_limit, t, x, v)
+            q = pin.integrate(model, q_start, x - x0)
+        else:
+            q, v, wrench, impulse, n_sub, touched, k_contact, energy = _full_step(
+                self, q_start, v_start, held.servo(t), dt, n_sub, floating=True
+            )
+            _diverged(energy, self.energy_limit, t, q, v)
+        self._k_contact = k_contact
+        # the momentum changes by the contact impulse and by nothing else
+        self._h = self._h + impulse
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacement(model, data, tool_id)
+        M = self._M = _symmetric_crba(model, data, q, self._lower)
+        bus = data.oMi[1]
+        h_b = bus.actInv(pin.Force(self._h)).vector
+        v = v.copy()
+        v[:6] = _solve(M[:6, :6], h_b - M[:6, 6:] @ v[6:])
+        self._q, self._v = q, v
+        bus_momentum = bus.act(self._bus * pin.Motion(v[:6])).vector
+        base_wrench = (bus_momentum - self._bus_momentum) / dt
+        self._bus_momentum = bus_momentum
+        return self._state(n_sub, touched, wrench.copy(), base_wrench, impulse.copy())
 
 
 _IDENTITY = pin.SE3.Identity()

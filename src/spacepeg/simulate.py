@@ -6,17 +6,24 @@ Every measurement step (1 ms, the sensor's period) the `Plant` advances under th
 over the period into a `Reference`, and the controller turns the `Observation` into the next
 command (zero-order hold). The parts, one file each:
 
-* `spacepeg.plant`: `FixedBasePlant` (the physics, its integrators and their settings);
+* `spacepeg.plant`: `FixedBasePlant` and `FreeFloatingPlant` (the physics, its integrators
+  and their settings);
 * `spacepeg.sensor`: `ForceSensor` (range per channel, averaging, sample rate);
 * `spacepeg.task`: `Supervisor` and `TaskSettings` (phases, guarded move, press and release);
 * `spacepeg.servo`: the controller interface and the joint servo law.
+
+On a floating base (`FreeFloatingPlant`) the supervisor plans in the world, where the plate
+is, and the controller, whose model of the arm stands on its base, receives the plan's pose
+in the base frame, measured at the control rate (the bus's navigation: attitude and position
+known, as a space manipulator's controller knows them); the twist, acceleration and force of
+the plan are in the tool frame and pass unchanged.
 
 The run ends at `t_end`, or 0.5 s after the task is done.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -52,6 +59,11 @@ class SimulationLog:
         hole_found_time: [s] or None. inserted: the peg reached its insertion depth.
         search_exhausted: the spiral ended without finding the hole.
         environment: the simulated peg and plate.
+        contact_impulse: the contact's impulse on the peg in each step, world axes, about
+            the world origin [N s; N m s], (N, 6).
+        base_position, base_rotation, base_twist: a floating base's origin in the world [m]
+            (N, 3), orientation (N, 3, 3) and twist in its own frame [m/s; rad/s] (N, 6);
+            None for a fixed base.
     """
 
     t: np.ndarray
@@ -69,6 +81,15 @@ class SimulationLog:
     inserted: bool
     search_exhausted: bool
     environment: Environment | None = None
+    contact_impulse: np.ndarray | None = None
+    base_position: np.ndarray | None = None
+    base_rotation: np.ndarray | None = None
+    base_twist: np.ndarray | None = None
+
+    @property
+    def floating(self) -> bool:
+        """The base moved freely (its motion is logged)."""
+        return self.base_position is not None
 
     def phase_mask(self, *names: str) -> np.ndarray:
         """Boolean mask of the samples in any of the named phases."""
@@ -122,6 +143,10 @@ def simulate_assembly(
     log_w, log_b = np.zeros((steps, 6)), np.zeros((steps, 6))
     log_phase = np.empty(steps, dtype=object)
     log_sub = np.zeros(steps, dtype=int)
+    log_j = np.zeros((steps, 6))
+    floating = bool(getattr(plant, "floating", False))
+    if floating:
+        log_bp, log_bR, log_bv = np.zeros((steps, 3)), np.zeros((steps, 3, 3)), np.zeros((steps, 6))
     internals: dict[str, list] = {}
 
     state = plant.reset()
@@ -144,8 +169,10 @@ def simulate_assembly(
             mean = sensor.read()
             tool = state.tool
             ref = supervisor.update(t, tool, tool.rotation @ mean[:3])
-            cmd = controller(Observation(t, state.q.copy(), state.v.copy(), mean, ref, control_dt))
             plan_position = ref.pose.translation
+            if floating:  # the controller's model stands on the base: the plan in its frame
+                ref = replace(ref, pose=state.base.actInv(ref.pose))
+            cmd = controller(Observation(t, state.q.copy(), state.v.copy(), mean, ref, control_dt))
         state = plant.step(cmd, t, dt)
         R = state.tool.rotation
         log_q[k], log_v[k] = state.q, state.v
@@ -157,6 +184,10 @@ def simulate_assembly(
         log_b[k] = state.base_wrench
         log_phase[k] = supervisor.phase
         log_sub[k] = state.substeps
+        log_j[k] = state.contact_impulse
+        if floating:
+            log_bp[k], log_bR[k] = state.base.translation, state.base.rotation
+            log_bv[k] = state.base_twist
         for key, value in cmd.internals.items():
             column = internals.get(key)
             if column is None:  # not setdefault: its [None] * steps would be built every step
@@ -193,4 +224,8 @@ def simulate_assembly(
         inserted=supervisor.inserted,
         search_exhausted=supervisor.search_exhausted,
         environment=env,
+        contact_impulse=log_j[sl],
+        base_position=log_bp[sl] if floating else None,
+        base_rotation=log_bR[sl] if floating else None,
+        base_twist=log_bv[sl] if floating else None,
     )

@@ -1,0 +1,190 @@
+"""`spacepeg.plant`: the free-floating plant's momentum balance, its fixed-base limit, the
+servo law and the integration settings of both plants."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from fixture_control import FixtureImpedance
+
+from spacepeg import paper
+from spacepeg.contact import Environment, HoleGeometry, PegGeometry
+from spacepeg.errors import ConfigurationError
+from spacepeg.floating import SpacecraftBase
+from spacepeg.plant import FixedBasePlant, FreeFloatingPlant, Plant, perturbed_arm
+from spacepeg.servo import JointCommand
+from spacepeg.simulate import simulate_assembly
+from spacepeg.stiffness import compliance
+
+OFFSET = np.array([0.004, 0.002])
+"""The test fixture's reference hole offset from x_dst [m]: a search, then insertion."""
+
+
+@pytest.fixture(scope="module")
+def arm(paper_arm):
+    return paper_arm
+
+
+@pytest.fixture(scope="module")
+def fixture(arm):
+    Km = compliance(arm, paper.Q_INI1, 5000.0).stiffness
+    return lambda: FixtureImpedance(perturbed_arm(arm, seed=0), Km)
+
+
+@pytest.fixture(scope="module")
+def env():
+    return Environment.default(center=paper.X_DST_POSITION[:2] + OFFSET)
+
+
+@pytest.fixture(scope="module")
+def floating_run(arm, fixture, env):
+    """4 s on the default 500 kg bus: approach, landing, settle, into the search."""
+    plant = FreeFloatingPlant(arm, env, paper.Q_INI1)
+    return plant, simulate_assembly(plant, fixture(), t_end=4.0)
+
+
+def _momentum(plant: FreeFloatingPlant, log) -> np.ndarray:
+    """Pinocchio's momentum of bus + arm + peg at every logged state, world axes, about the
+    world origin [kg m/s; kg m^2/s], (N, 6): from the logged base and joint states alone."""
+    farm, out = plant.farm, []
+    for k in range(len(log.t)):
+        q = farm.configuration(pin.SE3(log.base_rotation[k], log.base_position[k]), log.q[k])
+        v = np.concatenate([log.base_twist[k], log.v[k]])
+        hg = pin.computeCentroidalMomentum(farm.model, farm.data, q, v)
+        c = farm.data.com[0]
+        out.append(np.concatenate([hg.linear, hg.angular + np.cross(c, hg.linear)]))
+    return np.array(out)
+
+
+def test_plants_follow_the_protocol(arm, env):
+    assert isinstance(FixedBasePlant(arm, env, paper.Q_INI1), Plant)
+    assert isinstance(FreeFloatingPlant(arm, env, paper.Q_INI1), Plant)
+
+
+def test_floating_momentum_changes_by_the_contact_impulse(floating_run):
+    """Total momentum of bus + arm + peg = the sum of the contact impulses, to 1e-9 relative."""
+    plant, log = floating_run
+    assert np.abs(log.contact_wrench[:, 2]).max() > 20.0  # it pressed on the plate
+    h = _momentum(plant, log)
+    impulse = np.cumsum(log.contact_impulse, axis=0)
+    scale = np.abs(impulse).max(axis=0)
+    assert scale[2] > 1.0  # [N s]: the press moved the system
+    np.testing.assert_allclose(h, impulse, rtol=0, atol=1e-9 * np.abs(impulse).max())
+    # the linear impulse is the logged mean contact force times the step, independently
+    dt = log.t[1] - log.t[0]
+    force = np.cumsum(log.contact_wrench[:, :3] * dt, axis=0)
+    np.testing.assert_allclose(impulse[:, :3], force, rtol=0, atol=1e-12 * scale[:3].max())
+    # and the angular one is that force's moment about the world origin, to the tool's motion
+    # within a step (micrometres)
+    moment = np.cumsum(
+        (log.contact_wrench[:, 3:] + np.cross(log.tool_position, log.contact_wrench[:, :3])) * dt,
+        axis=0,
+    )
+    np.testing.assert_allclose(impulse[:, 3:], moment, rtol=0, atol=1e-4 * scale[3:].max())
+    # the bus did move and turn
+    assert np.linalg.norm(log.base_position - log.base_position[0], axis=1).max() > 1e-3
+    assert np.linalg.norm(log.base_twist[:, 3:], axis=1).max() > np.deg2rad(0.05)
+
+
+def test_floating_momentum_is_conserved_without_contact(arm, fixture):
+    """The plate 1 m to the side: no contact, and the momentum stays zero to 1e-12."""
+    far = Environment.default(center=paper.X_DST_POSITION[:2] + np.array([1.0, 0.0]))
+    plant = FreeFloatingPlant(arm, far, paper.Q_INI1)
+    log = simulate_assembly(plant, fixture(), t_end=2.0)
+    assert not np.any(log.contact_wrench) and not np.any(log.contact_impulse)
+    h = _momentum(plant, log)
+    # the momentum scale of the motion: what the joint rates carry with the base held still
+    farm = plant.farm
+    arm_h = [
+        pin.computeCentroidalMap(farm.model, farm.data, farm.configuration(pin.SE3.Identity(), q))[
+            :, 6:
+        ]
+        @ v
+        for q, v in zip(log.q, log.v, strict=True)
+    ]
+    scale = np.abs(arm_h).max()
+    assert scale > 0.5  # [kg m/s or kg m^2/s]: the approach is a real motion
+    assert np.abs(h).max() < 1e-12 * scale
+    assert np.linalg.norm(log.base_position - log.base_position[0], axis=1).max() > 1e-4
+
+
+def test_heavy_bus_recovers_the_fixed_base_plant(arm, fixture, env):
+    """On a 1e9 kg bus the floating plant is the fixed-base plant: same path, same peaks."""
+    fixed = simulate_assembly(FixedBasePlant(arm, env, paper.Q_INI1), fixture(), t_end=4.0)
+    heavy = FreeFloatingPlant(arm, env, paper.Q_INI1, spacecraft=SpacecraftBase(mass=1e9))
+    log = simulate_assembly(heavy, fixture(), t_end=4.0)
+    np.testing.assert_array_equal(log.phase, fixed.phase)
+    assert np.abs(log.tool_position - fixed.tool_position).max() < 1e-6
+    f_fixed, f_heavy = (np.linalg.norm(x.contact_wrench[:, :3], axis=1) for x in (fixed, log))
+    assert f_heavy.max() == pytest.approx(f_fixed.max(), rel=1e-3)
+    b_fixed, b_heavy = (np.linalg.norm(x.base_wrench[:, :3], axis=1) for x in (fixed, log))
+    assert b_heavy.max() == pytest.approx(b_fixed.max(), rel=1e-3)
+    assert fixed.base_position is None and not fixed.floating
+
+
+@pytest.mark.slow
+def test_floating_frozen_matches_full(arm, fixture, env, floating_run):
+    """The frozen sub-steps in the base's tangent space agree with Pinocchio at every one."""
+    full = FreeFloatingPlant(arm, env, paper.Q_INI1, integrator="full")
+    ref = simulate_assembly(full, fixture(), t_end=4.0)
+    log = floating_run[1]
+    np.testing.assert_array_equal(ref.phase, log.phase)
+    assert np.abs(ref.tool_position - log.tool_position).max() < 1e-6
+    assert np.abs(ref.base_position - log.base_position).max() < 1e-6
+    f_ref, f_log = (np.linalg.norm(x.contact_wrench[:, :3], axis=1) for x in (ref, log))
+    assert f_log.max() == pytest.approx(f_ref.max(), rel=1e-3)
+    h = _momentum(full, ref)
+    impulse = np.cumsum(ref.contact_impulse, axis=0)
+    np.testing.assert_allclose(h, impulse, rtol=0, atol=1e-9 * np.abs(impulse).max())
+
+
+def test_sub_steps_use_the_simulated_peg_mass(arm, fixture):
+    """A heavier peg has a slower contact mode: fewer sub-steps resolve it."""
+    centre = tuple(paper.X_DST_POSITION[:2] + np.array([0.03, 0.0]))  # lands on the plate
+    runs = []
+    for mass in (5.0, 80.0):
+        env = Environment(peg=PegGeometry(mass=mass), hole=HoleGeometry(center=centre))
+        plant = FixedBasePlant(arm, env, paper.Q_INI1)
+        assert plant.peg_mass == mass
+        runs.append(simulate_assembly(plant, fixture(), t_end=3.5).substeps)
+    light, heavy = runs
+    assert light.max() > 1
+    # omega_c = sqrt(k / m): 16 times the mass, a quarter of the sub-steps (to rounding up)
+    assert heavy.max() <= np.ceil(light.max() / 4) + 1
+
+
+def test_servo_terms_are_the_joint_command_law(rng):
+    """The integrators' held terms tau_c + K_v t - K q - D v are `JointCommand.torque`."""
+    from spacepeg.plant import _hold
+
+    n = 7
+    X, Y = rng.normal(size=(2, n, n))
+    cmd = JointCommand(rng.normal(size=n), rng.normal(size=n), rng.normal(size=n), X @ X.T,
+                       Y @ Y.T)  # fmt: skip
+    for pad in (0, 6):
+        held = _hold(cmd, 0.3, pad=pad)
+        for _ in range(5):
+            q, v, t = rng.normal(size=n), rng.normal(size=n), rng.uniform(0.3, 0.31)
+            qp, vp = np.concatenate([np.zeros(pad), q]), np.concatenate([np.zeros(pad), v])
+            servo = held.servo(t)
+            tau = servo.tau_c + servo.Kv * servo.elapsed - servo.K @ qp - servo.D @ vp
+            np.testing.assert_allclose(tau[pad:], cmd.torque(q, v, t - 0.3), rtol=1e-12,
+                                       atol=1e-12)  # fmt: skip
+            assert not np.any(tau[:pad])  # the base is not actuated
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"spacecraft": "bus"}, "SpacecraftBase"),
+        ({"base_pose": np.eye(4)}, "SE3"),
+        ({"integrator": "rk4"}, "integrator"),
+        ({"substep_factor": -1.0}, "substep_factor"),
+        ({"q0": np.full(7, 9.0)}, "joint limits"),
+    ],
+)
+def test_bad_floating_plant_settings(arm, env, kwargs, match):
+    q0 = kwargs.pop("q0", paper.Q_INI1)
+    with pytest.raises(ConfigurationError, match=match):
+        FreeFloatingPlant(arm, env, q0, **kwargs)
