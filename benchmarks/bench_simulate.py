@@ -1,19 +1,27 @@
-"""Real-time factor of the closed loop: simulated seconds per wall-clock second.
+"""Speed of the closed loop: real-time factor and cost per 1 ms plant step in crba calls.
 
-Runs 10 s assemblies (approach, settle, spiral search, insertion) with the simple Cartesian
-impedance fixture of the tests and with the paper's three controllers, and prints the real-time
-factor (wall clock, after loading the compiled sub-steps) and the mean number of plant sub-steps
-per 1 ms step. Goal (issue): at least 20 with
-the fixture on one core. Usage: ``python benchmarks/bench_simulate.py``.
+Runs the test fixture (the simple Cartesian impedance of the tests, 10 s: a search that finds
+the hole, and one that never does) and the paper's three experiments (seed 1, with a spiral
+search), and prints for each the real-time factor (simulated seconds per wall-clock second)
+and the wall time per 1 ms plant step in units of one `pinocchio.crba` call on the paper's
+arm, timed in the same process just before (the machine's speed cancels out; compare runs
+only within one process). Best of `--repeat` runs each (default 3), after one run that loads
+the compiled kernels. Goal (issue 11): at most 30 units for every experiment, at most 15 for
+the fixture.
+
+Usage: ``python benchmarks/bench_simulate.py [--repeat N]``.
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
+import timeit
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
@@ -28,8 +36,16 @@ from spacepeg.simulate import simulate_assembly
 from spacepeg.stiffness import compliance
 
 
-def _fixture_run(offset, t_end: float = 10.0) -> tuple[float, float, float]:
-    arm = Arm.paper()
+def crba_time(arm: Arm) -> float:
+    """Wall time of one `pinocchio.crba` call on `arm` at Q_INI1 [s], best of 7 x 20000."""
+    data = arm.model.createData()
+    q = np.asarray(paper.Q_INI1, float)
+    timer = timeit.Timer(lambda: pin.crba(arm.model, data, q))
+    return min(timer.repeat(7, 20000)) / 20000
+
+
+def fixture_run(arm: Arm, offset, t_end: float = 10.0) -> tuple[float, float, float]:
+    """(simulated time [s], wall time [s], mean sub-steps) of one fixture run."""
     controller = FixtureImpedance(
         perturbed_arm(arm), compliance(arm, paper.Q_INI1, 5000.0).stiffness
     )
@@ -38,28 +54,41 @@ def _fixture_run(offset, t_end: float = 10.0) -> tuple[float, float, float]:
     start = time.perf_counter()
     log = simulate_assembly(plant, controller, t_end=t_end)
     wall = time.perf_counter() - start
-    return log.t[-1] + log.t[1], wall, float(log.substeps.mean())
+    return len(log.t) * 1e-3, wall, float(log.substeps.mean())
+
+
+def experiment_run(n: int, seed: int = 1) -> tuple[float, float, float]:
+    """(simulated time [s], wall time [s], mean sub-steps) of `run_experiment(n, seed)`."""
+    start = time.perf_counter()
+    r = run_experiment(n, seed=seed)
+    wall = time.perf_counter() - start
+    return len(r.t) * 1e-3, wall, float(r.log.substeps.mean())
 
 
 def main() -> None:
-    _fixture_run((0.0, 0.011), t_end=0.5)  # load the compiled sub-steps (numba's cache) first
-    print("closed loop, 1 kHz plant output, 100 Hz control; best of 3 runs")
-    cases = (
-        ("fixture, hole found in the search", (0.004, 0.002)),
-        ("fixture, hole never found (10 s)", (0.0, 0.011)),
-    )
-    for label, offset in cases:
-        runs = [_fixture_run(offset) for _ in range(3)]
-        sim, wall, sub = min(runs, key=lambda r: r[1])
-        print(f"  {label:45s} {sim:5.2f} s in {wall:5.2f} s: real-time factor {sim / wall:5.2f}"
-              f" (mean sub-steps {sub:.2f})")  # fmt: skip
-    for n in (1, 2, 3):
-        start = time.perf_counter()
-        r = run_experiment(n, seed=1)
-        wall = time.perf_counter() - start
-        sim = r.t[-1] + 1e-3
-        print(f"  experiment {n} (seed 1){'':28s} {sim:5.2f} s in {wall:5.2f} s: real-time factor "
-              f"{sim / wall:5.2f}")  # fmt: skip
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3, help="runs per case (best is kept)")
+    args = parser.parse_args()
+    arm = Arm.paper()
+    fixture_run(arm, (0.0, 0.011), t_end=0.5)  # load the compiled kernels (numba's cache)
+    run_experiment(1, seed=1)  # and the optimiser's posture (cached per process)
+    unit = crba_time(arm)
+    print(f"one pinocchio.crba call on the paper's arm: {unit * 1e6:.2f} us")
+    print("closed loop, 1 kHz plant, 100 Hz control; best of", args.repeat, "runs")
+    cases = [
+        ("fixture, hole found in the search", lambda: fixture_run(arm, (0.004, 0.002))),
+        ("fixture, hole never found (10 s)", lambda: fixture_run(arm, (0.0, 0.011))),
+    ] + [(f"experiment {n} (seed 1)", lambda n=n: experiment_run(n)) for n in (1, 2, 3)]
+    for label, run in cases:
+        sim, wall, sub = min((run() for _ in range(args.repeat)), key=lambda r: r[1])
+        per_step = wall / (sim / 1e-3)
+        print(
+            f"  {label:36s} {sim:5.2f} s in {wall:5.2f} s: real-time factor {sim / wall:5.2f},"
+            f" {per_step * 1e6:6.1f} us = {per_step / unit:5.1f} crba per 1 ms step"
+            f" (mean sub-steps {sub:.2f})"
+        )
+    unit_after = crba_time(arm)
+    print(f"one pinocchio.crba call, again after the runs: {unit_after * 1e6:.2f} us")
 
 
 if __name__ == "__main__":

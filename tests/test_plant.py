@@ -167,8 +167,8 @@ def test_servo_terms_are_the_joint_command_law(rng):
         for _ in range(5):
             q, v, t = rng.normal(size=n), rng.normal(size=n), rng.uniform(0.3, 0.31)
             qp, vp = np.concatenate([np.zeros(pad), q]), np.concatenate([np.zeros(pad), v])
-            servo = held.servo(t)
-            tau = servo.tau_c + servo.Kv * servo.elapsed - servo.K @ qp - servo.D @ vp
+            K, D, tau_c, Kv, elapsed = held.servo(t)
+            tau = tau_c + Kv * elapsed - K @ qp - D @ vp
             np.testing.assert_allclose(tau[pad:], cmd.torque(q, v, t - 0.3), rtol=1e-12,
                                        atol=1e-12)  # fmt: skip
             assert not np.any(tau[:pad])  # the base is not actuated

@@ -54,7 +54,6 @@ Units: SI throughout (rad, rad/s, N m, m, N, s).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -63,11 +62,6 @@ from .contact import Environment
 
 __all__ = [
     "N_CONSTS",
-    "FrozenDynamics",
-    "HeldServo",
-    "StepOutput",
-    "StepStart",
-    "SubSteps",
     "contact_load",
     "contact_load_compiled",
     "frozen_step",
@@ -432,78 +426,33 @@ def _implicit_maps(M, D, K, h, L, G, H):
                     H[i, c] = h * x[i]
 
 
-class StepStart(NamedTuple):
-    """The state at a step's start: q0 [rad] and v0 [rad/s], (n,) (tangent coordinates)."""
-
-    q0: np.ndarray
-    v0: np.ndarray
-
-
-class FrozenDynamics(NamedTuple):
-    """What `frozen_step` holds over the step, evaluated at its start.
-
-    M: inertia (n, n) [kg m^2]; b: bias forces (n,) [N m]; J: tool Jacobian,
-    LOCAL_WORLD_ALIGNED, (6, n); p0, R0: tool origin (3,) [m] and orientation (3, 3).
-    """
-
-    M: np.ndarray
-    b: np.ndarray
-    J: np.ndarray
-    p0: np.ndarray
-    R0: np.ndarray
-
-
-class HeldServo(NamedTuple):
-    """The joint servo of a held `JointCommand`, regrouped for the implicit scheme.
-
-    K, D: stiffness and damping (n, n); tau_c = tau_ff + K q_ref + D v_ref and Kv = K v_ref
-    (n,); elapsed: time since the command at the step's start [s]. The servo torque is then
-    tau_c + Kv (elapsed + s) - K q - D v: `servo.JointCommand.torque`, the reference.
-    """
-
-    K: np.ndarray
-    D: np.ndarray
-    tau_c: np.ndarray
-    Kv: np.ndarray
-    elapsed: float
-
-
-class SubSteps(NamedTuple):
-    """The sub-step rule: step dt [s], sub-steps n_sub to start with, omega_c h <= factor,
-    at most max_substeps, omega_c = sqrt(k / mass) with the peg mass [kg]."""
-
-    dt: float
-    n_sub: int
-    factor: float
-    max_substeps: int
-    mass: float
-
-
-class StepOutput(NamedTuple):
-    """Arrays `frozen_step` writes: q, v (n,) at the end; wrench (6,) the mean contact
-    wrench over the sub-steps (world axes, about the tool origin, on the peg) [N, N m];
-    impulse (6,) the contact impulse over the step, world axes, about the world origin
-    [N s, N m s]."""
-
-    q: np.ndarray
-    v: np.ndarray
-    wrench: np.ndarray
-    impulse: np.ndarray
-
-
 @njit(cache=True)
 def frozen_step(start, dynamics, servo, rule, contact, out):
-    """One measurement step of `rule.dt` [s] from `start` with `dynamics` frozen at its start.
+    """One measurement step of dt [s] from (q0, v0) with M, b, J frozen at its start.
+
+    The arguments are plain tuples (a numba call with tuples costs a third of one with named
+    tuples), laid out as:
 
     Args:
-        start: `StepStart` (q0, v0), (n,).
-        dynamics: `FrozenDynamics` (M, b, J, p0, R0) at q0.
-        servo: `HeldServo` (K, D, tau_c, Kv, elapsed).
-        rule: `SubSteps`: a step meeting a stiffer contact than its sub-steps resolve
-            (omega_c h > factor) is taken again from its start with enough of them, up to
-            `max_substeps`.
+        start: (q0, v0), the joint state at the step's start [rad, rad/s], (n,) each
+            (tangent coordinates for a floating base).
+        dynamics: (M, b, J, p0, R0) at q0: joint-space inertia (n, n) [kg m^2], bias forces
+            (n,) [N m], tool Jacobian LOCAL_WORLD_ALIGNED (6, n), tool origin (3,) [m] and
+            orientation (3, 3).
+        servo: (K, D, tau_c, Kv, elapsed): the held servo's stiffness and damping (n, n),
+            tau_c = tau_ff + K q_ref + D v_ref and Kv = K v_ref (n,), and the time since the
+            command [s]. The servo torque tau_c + Kv (elapsed + s) - K q - D v is
+            `servo.JointCommand.torque` (the reference definition) regrouped.
+        rule: (dt, k_previous, factor, max_substeps, mass): the step [s], the previous
+            step's contact rate [N/m] that sets the first sub-step count (omega_c h <= factor,
+            omega_c = sqrt(k / mass), mass the peg's [kg]); a step meeting a stiffer contact
+            than its sub-steps resolve is taken again from its start with enough of them, up
+            to `max_substeps`.
         contact: `pack(environment)`, (consts, rim, edge).
-        out: `StepOutput` (q, v, wrench, impulse), written.
+        out: (q, v, wrench, impulse), written: the state at the end (n,); the mean contact
+            wrench over the sub-steps (world axes, about the tool origin, on the peg) [N, N m]
+            (6,); the contact impulse over the step, world axes, about the world origin
+            [N s, N m s] (6,).
 
     Returns:
         (sub-steps taken, touched: any sub-step in contact, the last sub-step's contact rate
@@ -513,9 +462,10 @@ def frozen_step(start, dynamics, servo, rule, contact, out):
     q0, v0 = start
     M, b, J, p0, R0 = dynamics
     K, D, tau_c, Kv, elapsed = servo
-    dt, n_sub, factor, max_substeps, mass = rule
+    dt, k_previous, factor, max_substeps, mass = rule
     consts, rim, edge = contact
     q_out, v_out, wrench_out, impulse_out = out
+    n_sub = substeps(k_previous, mass, dt, factor, max_substeps)
     n = q0.size
     w = np.zeros(6)
     L, G, H = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
@@ -596,3 +546,4 @@ def sense(R, wrench, limits, total):
             x = R[0, j] * wrench[part] + R[1, j] * wrench[part + 1] + R[2, j] * wrench[part + 2]
             lim = limits[part + j]
             total[part + j] += min(max(x, -lim), lim)
+

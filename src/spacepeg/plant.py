@@ -39,16 +39,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from . import paper
-from ._kernels import (
-    FrozenDynamics,
-    HeldServo,
-    StepOutput,
-    StepStart,
-    SubSteps,
-    frozen_step,
-    pack,
-    substeps,
-)
+from ._kernels import frozen_step, pack, substeps
 from ._validate import positive_scalar
 from .contact import Environment, contact_load
 from .errors import ConfigurationError, SimulationDiverged
@@ -93,7 +84,8 @@ class PlantState(NamedTuple):
 
     Attributes:
         q, v: joint angles [rad] and velocities [rad/s], (n,).
-        tool: tool placement in the world.
+        tool: tool placement in the world (a fixed-base plant's own object, current until its
+            next step: copy it to keep it).
         contact_wrench: environment on peg, world axes, about the tool origin, the mean over
             the step's sub-steps [N; N m], (6,).
         base_wrench: the arm's wrench on its base (`Arm.base_wrench` convention: world axes,
@@ -191,9 +183,9 @@ class _Held(NamedTuple):
     Kv: np.ndarray
     t_cmd: float
 
-    def servo(self, t: float) -> HeldServo:
-        """The `HeldServo` of a step that starts at t [s]."""
-        return HeldServo(self.K, self.D, self.tau_c, self.Kv, t - self.t_cmd)
+    def servo(self, t: float) -> tuple:
+        """(K, D, tau_c, Kv, elapsed) of a step that starts at t [s] (`frozen_step`'s servo)."""
+        return (self.K, self.D, self.tau_c, self.Kv, t - self.t_cmd)
 
 
 def _hold(command: JointCommand, t: float, pad: int = 0) -> _Held:
@@ -307,48 +299,54 @@ class FixedBasePlant:
     def step(self, command: JointCommand, t: float, dt: float) -> PlantState:
         """One measurement step from t to t + dt [s] under the held `command`.
 
+        The state's `tool` is the plant's own placement object, current until the next step
+        (copy it to keep it).
+
         Raises:
             SimulationDiverged: NaN, inf or kinetic energy above `energy_limit`.
         """
         if command is not self._command:
             self._command, self._held = command, _hold(command, t)
         held = self._held
-        model, data, tool_id = self.arm.model, self._data, self.arm.tool_id
-        # sub-steps from the stiffest contact met; a step that meets a stiffer contact than its
-        # sub-steps resolve is taken again from its start with enough of them
-        n_sub = substeps(self._k_contact, self.peg_mass, dt, self.substep_factor,
-                         self.max_substeps)  # fmt: skip
+        model, data, tool_id = self._model, self._data, self._tool_id
         q_start, v_start = self._q, self._v  # never modified in place
+        wrench, impulse = self._wrench, self._impulse
         if self._packed is not None:
             tool = self._tool  # data.oMf[tool_id], current for q_start
             J = pin.computeFrameJacobian(model, data, q_start, tool_id, pin.LOCAL_WORLD_ALIGNED)
-            M = _symmetric_crba(model, data, q_start, self._lower)
+            M = pin.crba(model, data, q_start)
+            if self._lower is not None:
+                M[self._lower] = M.T[self._lower]
             b = pin.nonLinearEffects(model, data, q_start, v_start)
             q, v = np.empty(self.n), np.empty(self.n)
-            wrench, impulse = self._wrench, self._impulse
+            # sub-steps from the stiffest contact met; a step that meets a stiffer contact than
+            # its sub-steps resolve is taken again from its start with enough of them
             n_sub, touched, k_contact, energy = frozen_step(
-                StepStart(q_start, v_start),
-                FrozenDynamics(M, b, J, tool.translation, tool.rotation),
-                held.servo(t),
-                SubSteps(dt, n_sub, self.substep_factor, self.max_substeps, self.peg_mass),
+                (q_start, v_start),
+                (M, b, J, tool.translation, tool.rotation),
+                (held.K, held.D, held.tau_c, held.Kv, t - held.t_cmd),
+                (dt, self._k_contact, self.substep_factor, self.max_substeps, self.peg_mass),
                 self._packed,
-                StepOutput(q, v, wrench, impulse),
+                (q, v, wrench, impulse),
             )
         else:
+            n_sub = substeps(self._k_contact, self.peg_mass, dt, self.substep_factor,
+                             self.max_substeps)  # fmt: skip
             q, v, wrench, impulse, n_sub, touched, k_contact, energy = _full_step(
                 self, q_start, v_start, held.servo(t), dt, n_sub
             )
-        _diverged(energy, self.energy_limit, t, q, v)
+        if not energy < self.energy_limit:  # NaN too
+            _diverged(energy, self.energy_limit, t, q, v)
         self._q, self._v, self._k_contact = q, v, k_contact
         pin.forwardKinematics(model, data, q)
         tool = self._tool = pin.updateFramePlacement(model, data, tool_id)
         accel = (v - v_start) / dt
         base = self._base(q, v, accel, wrench, tool.translation.tolist())
-        return PlantState(q, v, tool.copy(), wrench.copy(), base, n_sub, touched, _IDENTITY,
-                          _ZERO6, impulse.copy())  # fmt: skip
+        return PlantState(q, v, tool, wrench.copy(), base, n_sub, touched, _IDENTITY, _ZERO6,
+                          impulse.copy())  # fmt: skip
 
 
-def _full_step(plant, q0, v0, servo: HeldServo, dt, n_sub, floating=False):
+def _full_step(plant, q0, v0, servo: tuple, dt, n_sub, floating=False):
     """`_kernels.frozen_step` with Pinocchio and the numpy contact model at every sub-step.
 
     The reference integrator (``integrator="full"``): same scheme, same sub-step rule,
@@ -504,8 +502,6 @@ class FreeFloatingPlant:
             self._command, self._held = command, _hold(command, t, pad=6)
         held = self._held
         model, data, tool_id = self._model, self._data, self._tool_id
-        n_sub = substeps(self._k_contact, self.peg_mass, dt, self.substep_factor,
-                         self.max_substeps)  # fmt: skip
         q_start, v_start = self._q, self._v
         if self._packed is not None:
             # in the tangent space at q_start: base displacement (6) and joint angles (n)
@@ -516,16 +512,18 @@ class FreeFloatingPlant:
             x, v = np.empty(model.nv), np.empty(model.nv)
             wrench, impulse = self._wrench, self._impulse
             n_sub, touched, k_contact, energy = frozen_step(
-                StepStart(x0, v_start),
-                FrozenDynamics(self._M, b, J, tool.translation.copy(), tool.rotation.copy()),
+                (x0, v_start),
+                (self._M, b, J, tool.translation.copy(), tool.rotation.copy()),
                 held.servo(t),
-                SubSteps(dt, n_sub, self.substep_factor, self.max_substeps, self.peg_mass),
+                (dt, self._k_contact, self.substep_factor, self.max_substeps, self.peg_mass),
                 self._packed,
-                StepOutput(x, v, wrench, impulse),
+                (x, v, wrench, impulse),
             )
             _diverged(energy, self.energy_limit, t, x, v)
             q = pin.integrate(model, q_start, x - x0)
         else:
+            n_sub = substeps(self._k_contact, self.peg_mass, dt, self.substep_factor,
+                             self.max_substeps)  # fmt: skip
             q, v, wrench, impulse, n_sub, touched, k_contact, energy = _full_step(
                 self, q_start, v_start, held.servo(t), dt, n_sub, floating=True
             )
