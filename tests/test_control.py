@@ -629,3 +629,59 @@ def test_stream_error_is_the_batch_criterion_under_each_weight_vector():
     critic.weights = critic.weight_trajectory[0]
     first = np.mean([0.5 * critic.hji_residual(*x) ** 2 for x in critic.samples])
     assert err[0] == pytest.approx(first, rel=1e-12)
+
+
+# --- the compiled pseudo-inverse (ServoParams.pseudo_inverse) ----------------------------------
+
+
+def test_right_pinv_is_numpy_pinv(paper_arm, rng):
+    """J^T (J J^T)^-1 by Cholesky equals the SVD pseudo-inverse of full-row-rank matrices, to
+    the rounding of the normal equations."""
+    from spacepeg._kernels import right_pinv
+
+    for _ in range(20):
+        J = paper_arm.jacobian(Q0 + rng.normal(0.0, 0.3, 7))
+        for A in (J, np.ascontiguousarray(J), rng.normal(size=(6, 7)), rng.normal(size=(3, 7))):
+            ref = np.linalg.pinv(A)
+            # Cholesky of J J^T squares J's condition number: rounding ~ cond^2 eps
+            scale = np.abs(ref).max() * np.linalg.cond(A) ** 2 * 1e-15
+            np.testing.assert_allclose(right_pinv(A), ref, rtol=0, atol=max(scale, 1e-13))
+
+
+def test_unknown_pseudo_inverse_raises():
+    with pytest.raises(ConfigurationError, match="pseudo_inverse"):
+        ServoParams(pseudo_inverse="qr")
+    with pytest.raises(ConfigurationError, match="pseudo_inverse"):
+        joint_servo_gains(np.eye(6, 7), np.eye(6), np.eye(6), 1.0, 1.0, pseudo_inverse="qr")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_cholesky_pseudo_inverse_reproduces_the_svd_experiments(monkeypatch, seed):
+    """The compiled Cholesky J^+ (default) against the former numpy SVD path, on the three
+    experiments: same phases and hole-found time, and the peaks of the contact force (over
+    the run and after the hole is found) and of the base force within the 2 % of the
+    step-halving tests (tests/test_simulate.py)."""
+    import spacepeg.control as control
+    from spacepeg.experiments import run_experiment
+
+    fast = {n: run_experiment(n, seed=seed) for n in (1, 2, 3)}
+    monkeypatch.setattr(control, "_pinv", lambda kind: np.linalg.pinv)  # the former path
+    svd = {n: run_experiment(n, seed=seed) for n in (1, 2, 3)}
+    for n in (1, 2, 3):
+        a, b = fast[n], svd[n]
+        np.testing.assert_array_equal(a.phase, b.phase)
+        assert a.metrics.hole_found_time == b.metrics.hole_found_time
+        after = a.t >= a.metrics.hole_found_time
+        for x, y in (
+            (
+                np.linalg.norm(a.contact_wrench[:, :3], axis=1),
+                np.linalg.norm(b.contact_wrench[:, :3], axis=1),
+            ),
+            (
+                np.linalg.norm(a.base_wrench[:, :3], axis=1),
+                np.linalg.norm(b.base_wrench[:, :3], axis=1),
+            ),
+        ):
+            assert x.max() == pytest.approx(y.max(), rel=0.02), n
+            assert x[after].max() == pytest.approx(y[after].max(), rel=0.02), n

@@ -66,6 +66,7 @@ __all__ = [
     "contact_load_compiled",
     "frozen_step",
     "pack",
+    "right_pinv",
     "sense",
     "substeps",
 ]
@@ -547,3 +548,42 @@ def sense(R, wrench, limits, total):
             lim = limits[part + j]
             total[part + j] += min(max(x, -lim), lim)
 
+
+# --- small dense helpers of the controllers ---------------------------------------------------
+
+
+@njit(cache=True)
+def right_pinv(A):
+    """A^+ = A^T (A A^T)^-1 of a full-row-rank A (m, n), m <= n, by Cholesky; shape (n, m).
+
+    For a full-row-rank matrix this is the Moore-Penrose inverse `numpy.linalg.pinv` computes
+    by SVD, to rounding (`tests/test_control.py` compares them). Raises nothing: a
+    rank-deficient A gives inf or NaN entries.
+    """
+    m, n = A.shape
+    L = np.zeros((m, m))
+    for i in range(m):  # A A^T = L L^T
+        for j in range(i + 1):
+            acc = 0.0
+            for k in range(n):
+                acc += A[i, k] * A[j, k]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = math.sqrt(acc) if i == j else acc / L[j, j]
+    out = np.empty((n, m))
+    y = np.empty(m)
+    x = np.empty(m)
+    for c in range(n):  # row c of A^+ = (A A^T)^-1 A[:, c]
+        for i in range(m):
+            acc = A[i, c]
+            for k in range(i):
+                acc -= L[i, k] * y[k]
+            y[i] = acc / L[i, i]
+        for i in range(m - 1, -1, -1):
+            acc = y[i]
+            for k in range(i + 1, m):
+                acc -= L[k, i] * x[k]
+            x[i] = acc / L[i, i]
+        for i in range(m):
+            out[c, i] = x[i]
+    return out

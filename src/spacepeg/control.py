@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from ._kernels import right_pinv
 from ._validate import as_array, as_vector
 from .critic import ZeroSumCritic
 from .errors import ConfigurationError
@@ -41,6 +42,7 @@ from .model import Arm, OperationalSpace
 from .servo import JointCommand, Observation, pose_error
 
 __all__ = [
+    "PSEUDO_INVERSES",
     "DisturbanceObserverImpedance",
     "DisturbanceObserverParams",
     "ImpedanceController",
@@ -55,6 +57,9 @@ __all__ = [
     "task_damping",
     "validate_stiffness",
 ]
+
+PSEUDO_INVERSES = ("cholesky", "svd")
+"""The ways `ServoParams.pseudo_inverse` can invert a full-row-rank Jacobian."""
 
 _TASK_AXIS = 2  # the insertion direction: tool z (translation)
 _IK_ITERATIONS = 3
@@ -91,14 +96,25 @@ class ServoParams:
             critical for that mode: 2 sqrt(50 * 1.05) = 14.5.
         posture_gain: rate at which the self-motion of the joint reference is drawn back to q0
             [1/s]; 10 1/s (time constant 0.1 s) keeps the optimised posture during a 10 s run.
+        pseudo_inverse: how the reference IK and the null-space projector invert the 6 x n
+            Jacobian: "cholesky" (default) J^T (J J^T)^-1, compiled (`_kernels.right_pinv`),
+            or "svd", `numpy.linalg.pinv` (the former path, 20 times slower). The two are the
+            same matrix for a full-row-rank J and differ by rounding;
+            `tests/test_control.py` shows that the experiments agree within the step-halving
+            tolerance.
     """
 
     damping_ratio: float = 1.0
     null_stiffness: float = 50.0
     null_damping: float = 15.0
     posture_gain: float = 10.0
+    pseudo_inverse: str = "cholesky"
 
     def __post_init__(self) -> None:
+        if self.pseudo_inverse not in PSEUDO_INVERSES:
+            raise ConfigurationError(
+                f"pseudo_inverse = {self.pseudo_inverse!r}; expected one of {PSEUDO_INVERSES}"
+            )
         _positive(self.damping_ratio, "damping_ratio")
         _positive(self.null_stiffness, "null_stiffness [N m/rad]")
         _positive(self.null_damping, "null_damping [N m s/rad]")
@@ -226,6 +242,7 @@ def joint_servo_gains(
     task_damping_matrix: np.ndarray,
     null_stiffness: float,
     null_damping: float,
+    pseudo_inverse: str = "cholesky",
 ) -> tuple[np.ndarray, np.ndarray]:
     """The servo's K_q = J^T K_m J + k_null P_N and D_q = J^T B_x J + d_null P_N.
 
@@ -238,16 +255,24 @@ def joint_servo_gains(
         task_damping_matrix: B_x, shape (6, 6).
         null_stiffness: k_null [N m/rad].
         null_damping: d_null [N m s/rad].
+        pseudo_inverse: "cholesky" or "svd", how J^+ is computed (`ServoParams`).
 
     Returns:
         (K_q [N m/rad], D_q [N m s/rad]), each shape (n, n), symmetric PSD.
     """
     J = jacobian
-    P = np.eye(J.shape[1]) - np.linalg.pinv(J) @ J
+    P = np.eye(J.shape[1]) - _pinv(pseudo_inverse)(J) @ J
     P = 0.5 * (P + P.T)
     K = J.T @ task_stiffness @ J + null_stiffness * P
     D = J.T @ task_damping_matrix @ J + null_damping * P
     return 0.5 * (K + K.T), 0.5 * (D + D.T)
+
+
+def _pinv(kind: str):
+    """The pseudo-inverse function of `ServoParams.pseudo_inverse`."""
+    if kind not in PSEUDO_INVERSES:
+        raise ConfigurationError(f"pseudo_inverse = {kind!r}; expected one of {PSEUDO_INVERSES}")
+    return right_pinv if kind == "cholesky" else np.linalg.pinv
 
 
 def sliding_variable(error: np.ndarray, error_rate: np.ndarray, slope: float) -> np.ndarray:
@@ -341,8 +366,9 @@ class TaskImpedance:
         )
         B_x = task_damping(ops.inertia, self.stiffness, self.servo.damping_ratio)
         K_q, D_q = joint_servo_gains(
-            ops.jacobian, self.stiffness, B_x, self.servo.null_stiffness, self.servo.null_damping
-        )
+            ops.jacobian, self.stiffness, B_x, self.servo.null_stiffness,
+            self.servo.null_damping, self.servo.pseudo_inverse,
+        )  # fmt: skip
         force, tau_extra, extra = self._slow_force(state, obs)
         tau_ff = ops.jacobian.T @ force + tau_extra
         self.internals = {
@@ -384,25 +410,37 @@ class TaskImpedance:
     def _joint_reference(
         self, target: pin.SE3, twist: np.ndarray, dt: float
     ) -> tuple[np.ndarray, np.ndarray, float]:
-        """Differential IK onto X_d with a null-space pull to q0; returns (q_ref, v_ref, |log6|)."""
-        arm = self.arm
+        """Differential IK onto X_d with a null-space pull to q0; returns (q_ref, v_ref, |log6|).
+
+        The controller's own model is evaluated without input checks (q_ref is its own
+        state); the pseudo-inverse is `ServoParams.pseudo_inverse`'s.
+        """
+        arm, pinv = self.arm, _pinv(self.servo.pseudo_inverse)
+        model, data, tool_id, local = arm.model, arm.data, arm.tool_id, pin.LOCAL
+
+        def pose(q: np.ndarray) -> pin.SE3:
+            pin.forwardKinematics(model, data, q)
+            return pin.updateFramePlacement(model, data, tool_id)
+
+        def jacobian(q: np.ndarray) -> np.ndarray:
+            return pin.computeFrameJacobian(model, data, q, tool_id, local)
+
         q = self.q_ref.copy()
-        J = arm.jacobian(q)
-        pinv = np.linalg.pinv(J)
+        J = jacobian(q)
         pull = min(1.0, self.servo.posture_gain * dt)
-        q = q + (np.eye(arm.n) - pinv @ J) @ (pull * (self.q0 - q))
+        q = q + (np.eye(arm.n) - pinv(J) @ J) @ (pull * (self.q0 - q))
         residual = np.inf
         for _ in range(_IK_ITERATIONS):
-            delta = arm.tool_pose(q).actInv(target)
+            delta = pose(q).actInv(target)
             err = pin.log6(delta).vector
             residual = float(np.linalg.norm(err))
             if residual < _IK_TOLERANCE:
                 break
-            q = q + np.linalg.pinv(pin.Jlog6(delta) @ arm.jacobian(q)) @ err
+            q = q + pinv(pin.Jlog6(delta) @ jacobian(q)) @ err
         else:
-            residual = float(np.linalg.norm(pin.log6(arm.tool_pose(q).actInv(target)).vector))
+            residual = float(np.linalg.norm(pin.log6(pose(q).actInv(target)).vector))
         self.q_ref = q
-        v_ref = np.linalg.pinv(arm.jacobian(q)) @ as_vector(twist, "reference.twist", 6)
+        v_ref = pinv(jacobian(q)) @ as_vector(twist, "reference.twist", 6)
         return q.copy(), v_ref, residual
 
     def _slow_force(
