@@ -452,3 +452,30 @@ def test_prismatic_joint_carrying_the_tool_is_a_model_error() -> None:
     finger = Arm.from_urdf(path, "panda_leftfinger")
     with pytest.raises(ModelError, match="panda_finger_joint1"):
         compliance(finger, np.zeros(finger.n), 5000.0)
+
+
+def test_compiled_posture_compliance_is_the_numpy_reference(arm: Arm) -> None:
+    """`compliance`'s compiled loops against `_compliance_of_frames` (numpy, the batch's),
+    on the same frames; and the cached plan is reused only for the same arm and links."""
+    from spacepeg._stiffness_kernel import frame_placements, posture_compliance
+    from spacepeg.stiffness import _cached_plan, _compliance_of_frames, _joint_stiffness
+
+    rng = np.random.default_rng(3)
+    links = _tube_links(arm) if arm.dh is None else None
+    plan = _cached_plan(arm, links)
+    assert _cached_plan(arm, links) is plan and _cached_plan(arm, {}) is not plan
+    KT, KB = _joint_stiffness(None, None, arm.n)
+    for _ in range(10):
+        Rs = np.array([pin.exp3(rng.normal(size=3)) for _ in plan.joint_list])
+        ts = rng.normal(size=(len(plan.joint_list), 3))
+        Rf, tf = frame_placements(Rs, ts, plan.f_slot, plan.f_R, plan.f_t)
+        Rp = Rs[plan.f_slot]
+        np.testing.assert_allclose(Rf, Rp @ plan.f_R, atol=1e-15)
+        np.testing.assert_allclose(tf, ts[plan.f_slot] + (Rp @ plan.f_t[..., None])[..., 0],
+                                   atol=1e-15)  # fmt: skip
+        kc = rng.uniform(1000.0, 5000.0, arm.n)
+        out = np.empty((3, 6, 6))
+        posture_compliance(Rf, tf, len(plan.v), plan.v, kc, KT, KB, plan.link_C, out)
+        ref = _compliance_of_frames(plan, Rf[None], tf[None], kc[None], KT, KB)
+        for got, want in zip(out, (ref.joint[0], ref.link[0], ref.control[0]), strict=True):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.abs(want).max())

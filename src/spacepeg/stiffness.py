@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import paper
+from ._stiffness_kernel import frame_placements, posture_compliance
 from ._validate import as_array, as_vector
 from .errors import ConfigurationError, ModelError
 from .model import Arm, _joint_axis, _rotation_z_to
@@ -68,7 +69,7 @@ def _stiffness(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
     if arr.shape not in allowed:
         want = ", ".join(str(a) for a in allowed)
         raise ConfigurationError(f"{name} has shape {arr.shape}; expected one of {want}")
-    if np.any(np.isnan(arr)) or np.any(arr <= 0):
+    if not (arr > 0).all():  # NaN too
         raise ConfigurationError(
             f"{name} = {arr} [N m/rad] must be > 0 everywhere (inf means rigid); got NaN or <= 0"
         )
@@ -255,6 +256,8 @@ class _Plan:
     f_t: np.ndarray  # (k, 3)
     link_C: np.ndarray  # (m, 6, 6) Eq. (9) compliances
     link_L: np.ndarray  # (m, 6, 6) their Cholesky factors
+    placements: list  # the frames (f_R, f_t) as pin.SE3
+    joint_list: list  # joints as Python ints
 
 
 def _chain(arm: Arm) -> list[int]:
@@ -364,6 +367,10 @@ def _plan(arm: Arm, links: dict[int, TubeSection]) -> _Plan:
     frames += [_link_end(arm, i, chain, dh)[:2] for i in links]
     frames.append(_named(arm, arm.tool_frame))
     C = np.array([s.compliance_matrix() for s in links.values()]).reshape(-1, 6, 6)
+    f_R, f_t = (
+        np.array([M.rotation for _, M in frames]),
+        np.array([M.translation for _, M in frames]),
+    )
     return _Plan(
         joints=np.array([0, *chain], dtype=int),
         v=np.array([model.joints[j].idx_v for j in chain], dtype=int),
@@ -371,15 +378,52 @@ def _plan(arm: Arm, links: dict[int, TubeSection]) -> _Plan:
         A=A,
         t=t,
         f_slot=np.array([slot[j] for j, _ in frames], dtype=int),
-        f_R=np.array([M.rotation for _, M in frames]),
-        f_t=np.array([M.translation for _, M in frames]),
+        f_R=f_R,
+        f_t=f_t,
         link_C=C,
         link_L=np.linalg.cholesky(C) if len(C) else C,
+        placements=[pin.SE3(R, t) for R, t in zip(f_R, f_t, strict=True)],
+        joint_list=[0, *chain],
     )
 
 
+_PLANS: dict[tuple, tuple[Arm, _Plan]] = {}
+_PLANS_MAX = 16
+_DEFAULT_JOINTS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _cached_plan(arm: Arm, links) -> _Plan:
+    """`_plan(arm, _links(arm, links))`, kept for a few recent (arm, links) pairs.
+
+    Keyed by the arm's id (the entry holds the arm alive, so the id is not reused while the
+    entry exists) and the links mapping (TubeSection is a frozen value); a mapping that cannot
+    be hashed is planned afresh. Building the plan is most of one posture's cost.
+    """
+    try:
+        key = (id(arm), None if links is None else tuple(sorted(links.items())))
+        hash(key)
+    except (TypeError, AttributeError):  # not a hashable mapping: _links says what is wrong
+        return _plan(arm, _links(arm, links))
+    hit = _PLANS.get(key)
+    if hit is not None and hit[0] is arm:
+        return hit[1]
+    plan = _plan(arm, _links(arm, links))
+    if len(_PLANS) >= _PLANS_MAX:
+        del _PLANS[next(iter(_PLANS))]  # the oldest entry
+    _PLANS[key] = (arm, plan)
+    return plan
+
+
 def _joint_stiffness(torsional, bending, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(K_T, K_B), shape (n,) each, from the arguments of `compliance` (None: the defaults)."""
+    """(K_T, K_B), shape (n,) each, from the arguments of `compliance` (None: the defaults,
+    read-only arrays made once per n)."""
+    if torsional is None and bending is None:
+        hit = _DEFAULT_JOINTS.get(n)
+        if hit is None:
+            hit = _DEFAULT_JOINTS[n] = JointStiffness().vectors(n)
+            for a in hit:
+                a.setflags(write=False)
+        return hit
     return JointStiffness(
         DEFAULT_TORSIONAL if torsional is None else torsional,
         DEFAULT_BENDING if bending is None else bending,
@@ -389,10 +433,8 @@ def _joint_stiffness(torsional, bending, n: int) -> tuple[np.ndarray, np.ndarray
 def _frames(arm: Arm, plan: _Plan, q: np.ndarray) -> list[pin.SE3]:
     """World placements of the plan's frames at one posture, with Pinocchio."""
     pin.forwardKinematics(arm.model, arm.data, q)
-    return [
-        arm.data.oMi[int(plan.joints[s])] * pin.SE3(R, t)
-        for s, R, t in zip(plan.f_slot, plan.f_R, plan.f_t, strict=True)
-    ]
+    oMi, joints = arm.data.oMi, plan.joints
+    return [oMi[int(joints[s])] * M for s, M in zip(plan.f_slot, plan.placements, strict=True)]
 
 
 # ------------------------------------------------------------------------------- one posture
@@ -434,17 +476,18 @@ def compliance(arm: Arm, q, kc, *, torsional=None, bending=None, links=None) -> 
     n = arm.n
     kc = _stiffness(kc, "kc", (n,))
     KT, KB = _joint_stiffness(torsional, bending, n)
-    sections = _links(arm, links)
-    plan = _plan(arm, sections)
-    frames = _frames(arm, plan, q)
-    J = _paper_jacobians(arm, plan, frames)
-    joint = (J.theta / KT) @ J.theta.T + (J.alpha / KB) @ J.alpha.T + (J.beta / KB) @ J.beta.T
-    link = np.zeros((6, 6))
-    tool_inv = frames[-1].inverse()
-    for k, C_i in enumerate(plan.link_C):
-        Ad = (tool_inv * frames[len(plan.v) + k]).toActionMatrix()
-        link += Ad @ C_i @ Ad.T
-    control = (J.theta / kc) @ J.theta.T
+    plan = _cached_plan(arm, links)
+    # Pinocchio's forward kinematics, then the adjoints of `compliance_batch` for p = 1
+    pin.forwardKinematics(arm.model, arm.data, q)
+    oMi = arm.data.oMi
+    slots = [oMi[j] for j in plan.joint_list]
+    Rs = np.array([M.rotation for M in slots])
+    ts = np.array([M.translation for M in slots])
+    Rf, tf = frame_placements(Rs, ts, plan.f_slot, plan.f_R, plan.f_t)
+    # the loops of `_compliance_of_frames`, compiled (tests/test_stiffness.py compares them)
+    out = np.empty((3, 6, 6))
+    posture_compliance(Rf, tf, len(plan.v), plan.v, kc, KT, KB, plan.link_C, out)
+    joint, link, control = out
     return Compliance(joint, link, control, joint + link + control)
 
 
@@ -468,7 +511,7 @@ def compliance_batch(arm: Arm, Q, KC, *, torsional=None, bending=None, links=Non
     KC = _stiffness(KC, "KC", (p, n))
     KT, KB = _joint_stiffness(torsional, bending, n)
     plan = _plan(arm, _links(arm, links))
-    c, m = len(plan.v), len(plan.link_C)
+    c = len(plan.v)
 
     # forward kinematics of the chain: slot 0 the world, slot k joint k
     ang = Q[:, plan.v]
@@ -487,7 +530,16 @@ def compliance_batch(arm: Arm, Q, KC, *, torsional=None, bending=None, links=Non
     Rp = Rw[:, plan.f_slot]
     Rf = Rp @ plan.f_R
     tf = tw[:, plan.f_slot] + (Rp @ plan.f_t[..., None])[..., 0]
+    return _compliance_of_frames(plan, Rf, tf, KC, KT, KB)
 
+
+def _compliance_of_frames(plan: _Plan, Rf, tf, KC, KT, KB) -> Compliance:
+    """Eqs. (8), (9)-(14), (16), (17) from the world placements of the plan's frames.
+
+    Rf (p, k, 3, 3), tf (p, k, 3): the chain joints' axis frames, the link end frames, then
+    the tool; KC (p, n) gains; KT, KB (n,). Every field of the result is (p, 6, 6).
+    """
+    p, c, m = Rf.shape[0], len(plan.v), len(plan.link_C)
     # every frame in the tool frame: rotation R and origin r; Ad = [[R, [r]x R], [0, R]]
     Rt = Rf[:, -1]
     R = np.swapaxes(Rt, -1, -2)[:, None] @ Rf[:, :-1]
