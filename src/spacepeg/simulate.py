@@ -147,7 +147,7 @@ def simulate_assembly(
     floating = bool(getattr(plant, "floating", False))
     if floating:
         log_bp, log_bR, log_bv = np.zeros((steps, 3)), np.zeros((steps, 3, 3)), np.zeros((steps, 6))
-    internals: dict[str, list] = {}
+    issued: list[tuple[int, dict]] = []  # (first step, internals) of every command
 
     state = plant.reset()
     supervisor = Supervisor(task, env.hole, state.tool)
@@ -173,6 +173,7 @@ def simulate_assembly(
             if floating:  # the controller's model stands on the base: the plan in its frame
                 ref = replace(ref, pose=state.base.actInv(ref.pose))
             cmd = controller(Observation(t, state.q.copy(), state.v.copy(), mean, ref, control_dt))
+            issued.append((k, cmd.internals))
         state = plant.step(cmd, t, dt)
         R = state.tool.rotation
         log_q[k], log_v[k] = state.q, state.v
@@ -188,11 +189,6 @@ def simulate_assembly(
         if floating:
             log_bp[k], log_bR[k] = state.base.translation, state.base.rotation
             log_bv[k] = state.base_twist
-        for key, value in cmd.internals.items():
-            column = internals.get(key)
-            if column is None:  # not setdefault: its [None] * steps would be built every step
-                column = internals[key] = [None] * steps
-            column[k] = value
         if bar is not None and k % 100 == 0:
             bar.update(100)
         if supervisor.phase == "done" and t - supervisor.t_done > 0.5:
@@ -201,9 +197,18 @@ def simulate_assembly(
     if bar is not None:
         bar.close()
     sl = slice(0, last)
+    # the controller's internals are held between its calls: each command's over its steps
+    internals: dict[str, list] = {}
+    for i, (k0, values) in enumerate(issued):
+        k1 = issued[i + 1][0] if i + 1 < len(issued) else last
+        for key, value in values.items():
+            column = internals.get(key)
+            if column is None:
+                column = internals[key] = [None] * last
+            column[k0:k1] = [value] * (k1 - k0)
     packed = {}
     for key, values in internals.items():
-        filled = [np.nan if x is None else x for x in values[:last]]
+        filled = [np.nan if x is None else x for x in values]
         try:
             packed[key] = np.asarray(filled, dtype=float)
         except (TypeError, ValueError):
