@@ -188,3 +188,24 @@ def test_bad_floating_plant_settings(arm, env, kwargs, match):
     q0 = kwargs.pop("q0", paper.Q_INI1)
     with pytest.raises(ConfigurationError, match=match):
         FreeFloatingPlant(arm, env, q0, **kwargs)
+
+
+@pytest.mark.parametrize("integrator", ["frozen", "full"])
+def test_a_free_step_applies_the_joint_command_law(arm, rng, integrator):
+    """Both integrators take `JointCommand.torque` (the reference servo law) implicitly: out
+    of contact one 1 ms step is M (v+ - v) = h (torque(q + h v+, v+, elapsed) - b(q, v))."""
+    far = Environment.default(center=paper.X_DST_POSITION[:2] + np.array([1.0, 0.0]))
+    plant = FixedBasePlant(arm, far, paper.Q_INI1, integrator=integrator)
+    n, h = arm.n, 1e-3
+    X, Y = rng.normal(size=(2, n, n))
+    q_ref = paper.Q_INI1 + rng.normal(0.0, 0.01, n)
+    cmd = JointCommand(rng.normal(0.0, 5.0, n), q_ref, rng.normal(0.0, 0.1, n),
+                       X @ X.T * 100.0, Y @ Y.T)  # fmt: skip
+    first = plant.step(cmd, 0.0, h)  # the command's hold starts here
+    q, v = first.q.copy(), first.v.copy()
+    state = plant.step(cmd, h, h)
+    assert state.substeps == 1 and not state.in_contact
+    M, b = arm.mass_matrix(q), arm.inverse_dynamics(q, v, np.zeros(n))
+    np.testing.assert_allclose(state.q, q + h * state.v, rtol=0, atol=1e-15)
+    tau = cmd.torque(state.q, state.v, h)  # elapsed since the command at the step's start
+    np.testing.assert_allclose(M @ (state.v - v), h * (tau - b), rtol=0, atol=1e-12)
