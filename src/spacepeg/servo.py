@@ -103,7 +103,13 @@ class JointCommand:
     internals: dict = field(default_factory=dict)
 
     def torque(self, q: np.ndarray, v: np.ndarray, elapsed: float) -> np.ndarray:
-        """The servo torque [N m] at state (q, v), `elapsed` [s] after the command."""
+        """The servo torque [N m] at state (q, v), `elapsed` [s] after the command.
+
+        The reference definition of the joint-servo law: the plants (`spacepeg.plant`) and
+        the compiled sub-steps (`spacepeg._kernels.frozen_step`) regroup it as
+        tau_c + K_v elapsed - K q - D v to take K and D implicitly, and
+        `tests/test_plant.py` checks both against this method.
+        """
         return (
             self.tau_ff
             + self.stiffness @ (self.q_ref + self.v_ref * elapsed - q)
