@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from . import paper
 from ._validate import as_array, as_vector, positive, positive_scalar
-from .errors import ConfigurationError, ModelError, SimulationDiverged
+from .errors import ConfigurationError, ModelError
 from .model import Arm
 
 __all__ = [
@@ -389,11 +389,13 @@ def simulate_free_floating(
     base_pose: pin.SE3 | None = None,
     fixed_base_feedforward: bool = False,
 ) -> FloatingLog:
-    """Joints track `joint_trajectory` by computed torque while the base floats (RK4, dt).
+    """Joints track `joint_trajectory` by computed torque while the base floats, no contact.
 
-    tau = ID(q, v, a_d + kd (v_d - qdot) + kp (q_d - q)), held over each step, with ID the
-    free-floating `FloatingArm.inverse_dynamics`, or with `fixed_base_feedforward` the fixed-base
-    arm's RNEA (a controller that ignores the base motion).
+    tau = ID(q, v, a_d + kd (v_d - qdot) + kp (q_d - q)), held over each step of dt, with ID
+    the free-floating `FloatingArm.inverse_dynamics`, or with `fixed_base_feedforward` the
+    fixed-base arm's RNEA (a controller that ignores the base motion). The plant is
+    `spacepeg.plant.FreeFloatingPlant` (the assembly's, momentum kept exactly) with the plate
+    out of reach, stepped with a `JointCommand` of that feedforward and no servo stiffness.
 
     Args:
         farm: the floating arm.
@@ -406,14 +408,21 @@ def simulate_free_floating(
     Raises:
         SimulationDiverged: the state became non-finite.
     """
+    from .contact import Environment, HoleGeometry
+    from .plant import FreeFloatingPlant  # the plant builds on this module
+    from .servo import JointCommand
+
     dt, t_end = positive_scalar(dt, "dt"), positive_scalar(t_end, "t_end")
     kp, kd = positive(kp, "kp", farm.n), positive(kd, "kd", farm.n)
-    q = farm.configuration(pin.SE3.Identity() if base_pose is None else base_pose, q0_joints)
-    v = np.zeros(farm.model.nv)
-    model, data = farm.model, farm.data
+    out_of_reach = Environment(hole=HoleGeometry(surface_z=-1.0e3))
+    plant = FreeFloatingPlant(farm, out_of_reach, q0_joints, base_pose=base_pose,
+                              energy_limit=1.0e12)  # fmt: skip
+    model, data, n = farm.model, farm.data, farm.n
+    zero, zeros = np.zeros(n), np.zeros((n, n))
     steps = max(int(np.ceil(t_end / dt - 1e-9)), 1)
     rows = []
     for k in range(steps + 1):
+        q, v = plant.configuration()
         pin.framesForwardKinematics(model, data, q)
         h = pin.computeCentroidalMomentum(model, data, q, v)
         base, tool = data.oMi[1], data.oMf[farm.tool_id]
@@ -422,7 +431,7 @@ def simulate_free_floating(
         if k == steps:
             break
         q_d, v_d, a_d = (
-            as_vector(x, name, farm.n)
+            as_vector(x, name, n)
             for x, name in zip(joint_trajectory(k * dt), ("q_d", "v_d", "a_d"), strict=True)
         )
         a_cmd = a_d + kd * (v_d - v[6:]) + kp * (q_d - q[7:])
@@ -431,8 +440,6 @@ def simulate_free_floating(
             tau = pin.rnea(model, data, q, v_arm, np.concatenate([np.zeros(6), a_cmd]))[6:]
         else:
             tau = farm.inverse_dynamics(q, v, a_cmd)
-        q, v = farm.step(q, v, tau, dt)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            raise SimulationDiverged("non-finite state", time=(k + 1) * dt, state=(q, v))
+        plant.step(JointCommand(tau, q[7:].copy(), zero, zeros, zeros), k * dt, dt)
     t = np.arange(steps + 1) * dt
     return FloatingLog(t, *(np.array([r[i] for r in rows]) for i in range(8)))

@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike
 
 from . import paper
 from ._kernels import frozen_step, pack, substeps
-from ._validate import positive_scalar
+from ._validate import as_vector, positive_scalar
 from .contact import Environment, contact_load
 from .errors import ConfigurationError, SimulationDiverged
 from .floating import FloatingArm, SpacecraftBase
@@ -409,12 +409,15 @@ class FreeFloatingPlant:
     about the world origin) as a state, adds each step's contact impulse to it exactly, and
     after each step sets the bus twist so that the system carries exactly h_O:
     v_b = H_b^-1 (h_b - H_bm qdot), h_b the momentum in the base frame (the first six rows of
-    H v). The integrator's own momentum error (second order in the step) is thereby removed.
+    H v), and shifts the bus so that the system's centre of mass has moved by dt p / m, p the
+    step's end linear momentum (as the semi-implicit scheme moves q). The integrator's own
+    momentum error and centre-of-mass drift (second order in the step) are thereby removed.
     `base_wrench` is the arm's wrench on the bus, the rate of the bus's own momentum (world
     axes, about the world origin), as `FixedBasePlant`'s.
 
     Args:
-        arm: the TRUE arm, loaded from a URDF (`FloatingArm.from_arm`).
+        arm: the TRUE arm, loaded from a URDF (`FloatingArm.from_arm`), or a `FloatingArm`
+            (which carries its bus).
         environment: peg, plate and hole in the world frame (the TRUE hole).
         q0: initial joint angles [rad], (n,), inside the joint limits; all at rest.
         spacecraft: the bus (default `SpacecraftBase()`: 500 kg, 1.2 m cube).
@@ -428,7 +431,7 @@ class FreeFloatingPlant:
 
     def __init__(
         self,
-        arm: Arm,
+        arm: Arm | FloatingArm,
         environment: Environment,
         q0: ArrayLike,
         *,
@@ -446,9 +449,14 @@ class FreeFloatingPlant:
             raise ConfigurationError(f"spacecraft = {spacecraft!r}; expected a SpacecraftBase")
         if base_pose is not None and not isinstance(base_pose, pin.SE3):
             raise ConfigurationError(f"base_pose = {base_pose!r}; expected a pinocchio.SE3")
-        self.arm, self.environment, self.n = arm, environment, arm.n
-        self.q0 = arm.check_q(q0, "q0", limits=True).copy()
-        self.farm = FloatingArm.from_arm(arm, spacecraft)
+        if isinstance(arm, FloatingArm):
+            if spacecraft is not None:
+                raise ConfigurationError("a FloatingArm carries its bus: expected spacecraft=None")
+            self.arm, self.farm = None, arm
+        else:
+            self.arm, self.farm = arm, FloatingArm.from_arm(arm, spacecraft)
+        self.environment, self.n = environment, self.farm.n
+        self.q0 = self._check_joints(q0)
         self.spacecraft = self.farm.base
         self.base_pose = pin.SE3.Identity() if base_pose is None else base_pose.copy()
         self.integrator = integrator
@@ -460,6 +468,17 @@ class FreeFloatingPlant:
         self._packed = pack(environment) if integrator == "frozen" else None
         self._wrench, self._impulse = np.zeros(6), np.zeros(6)
         self.reset()
+
+    def _check_joints(self, q0: ArrayLike) -> np.ndarray:
+        """Joint angles [rad] (n,), finite and inside the joint limits."""
+        if self.arm is not None:
+            return self.arm.check_q(q0, "q0", limits=True).copy()
+        q = as_vector(q0, "q0", self.n).copy()
+        lower = self.farm.model.lowerPositionLimit[7:]
+        upper = self.farm.model.upperPositionLimit[7:]
+        if np.any(q < lower - 1e-9) or np.any(q > upper + 1e-9):
+            raise ConfigurationError(f"q0 = {np.round(q, 4)} rad violates the joint limits")
+        return q
 
     @property
     def momentum(self) -> np.ndarray:
@@ -473,7 +492,7 @@ class FreeFloatingPlant:
     def reset(self, q0: ArrayLike | None = None) -> PlantState:
         """Start at rest at joint angles q0 [rad] (default: the constructor's), the bus at
         `base_pose`; returns the state there."""
-        joints = self.q0 if q0 is None else self.arm.check_q(q0, "q0", limits=True)
+        joints = self.q0 if q0 is None else self._check_joints(q0)
         self._q = self.farm.configuration(self.base_pose, joints)
         self._v = np.zeros(self._model.nv)
         self._h = np.zeros(6)
@@ -481,6 +500,8 @@ class FreeFloatingPlant:
         self._command: JointCommand | None = None
         self._held: _Held | None = None
         model, data = self._model, self._data
+        self._com = pin.centerOfMass(model, data, self._q).copy()
+        self._mass = float(data.mass[0])
         pin.framesForwardKinematics(model, data, self._q)
         self._M = _symmetric_crba(model, data, self._q, self._lower)
         self._bus_momentum = np.zeros(6)
@@ -531,6 +552,12 @@ class FreeFloatingPlant:
         self._k_contact = k_contact
         # the momentum changes by the contact impulse and by nothing else
         self._h = self._h + impulse
+        # the centre of mass moves with the linear momentum, c' = p / m, stepped as the
+        # integrator steps q (semi-implicit: the step's end momentum); the base carries it
+        com = self._com + dt * self._h[:3] / self._mass
+        q = q.copy()
+        q[:3] += com - pin.centerOfMass(model, data, q)
+        self._com = com
         pin.forwardKinematics(model, data, q)
         pin.updateFramePlacement(model, data, tool_id)
         M = self._M = _symmetric_crba(model, data, q, self._lower)
