@@ -28,6 +28,7 @@ def _run(*args, cwd=None):
         # x_dst off the plate, and a hole beyond the search's reach plus the capture range
         (["simulate", "--experiment", "3", "--offset", "1", "1"], "off the plate"),
         (["simulate", "--experiment", "3", "--offset", "0.02", "0.02"], "<= 12.43 mm"),
+        (["simulate", "--experiment", "1", "--base", "moving"], "invalid choice"),
     ],
 )
 def test_bad_arguments_are_one_line_and_exit_2(args, needle):
@@ -84,7 +85,10 @@ def test_reproduce_writes_results(tmp_path):
             "peak_contact_force", "sudden_change", "peak_base_force",
             "force_rms_error_search", "hole_found_time", "inserted", "transition_peak",
             "transition_base_force", "contact_loss", "peak_after_found", "jammed", "jam_retries",
+            "peak_base_attitude_error", "peak_base_displacement", "peak_base_rate",
         }  # fmt: skip
+        # the paper's base is fixed: the bus motion is undefined there
+        assert metrics["peak_base_attitude_error"] is None
     assert doc["meta"]["scenario"] == "paper"
     assert 3.8 <= doc["experiments"]["1"]["hole_found_time"] <= 4.2
     assert doc["paper"]["1"]["sudden_change"] == 114.0

@@ -32,7 +32,7 @@ kernel against `contact.contact` and `contact._contact_load`.
 
 The plant's contact sub-steps inside one 1 ms measurement step (`frozen_step`).
 
-`spacepeg.simulate` integrates the arm with semi-implicit Euler, the joint servo's stiffness K
+`spacepeg.plant` integrates the arm with semi-implicit Euler, the joint servo's stiffness K
 and damping D taken implicitly (its module docstring):
 
     (M + h D + h^2 K) v+ = M v + h (tau_c + K_v t - K q - b + J^T w_c(x, x_dot)),   q+ = q + h v+
@@ -67,6 +67,7 @@ __all__ = [
     "contact_load_compiled",
     "frozen_step",
     "pack",
+    "right_pinv",
     "sense",
     "substeps",
 ]
@@ -555,30 +556,45 @@ def _implicit_maps(M, D, K, h, L, G, H):
 
 
 @njit(cache=True)
-def frozen_step(
-    q0, v0, M, b, J, p0, R0, K, D, tau_c, Kv, elapsed, dt, n_sub, factor, max_substeps,
-    mass, consts, rim, edge, q_out, v_out, wrench_out,
-):  # fmt: skip
-    """One measurement step of `dt` [s] from (q0, v0) with M, b, J frozen at its start.
+def frozen_step(start, dynamics, servo, rule, contact, out):
+    """One measurement step of dt [s] from (q0, v0) with M, b, J frozen at its start.
+
+    The arguments are plain tuples (a numba call with tuples costs a third of one with named
+    tuples), laid out as:
 
     Args:
-        q0, v0: joint state at the step's start [rad, rad/s], (n,).
-        M: joint-space inertia (n, n) [kg m^2]; b: bias forces (n,) [N m].
-        J: tool Jacobian, LOCAL_WORLD_ALIGNED, (6, n); p0, R0: tool placement at q0.
-        K, D: the servo's joint stiffness and damping (n, n); tau_c, Kv: its held terms
-            tau_ff + K q_ref + D v_ref and K v_ref (n,); elapsed: time since the command [s].
-        n_sub: sub-steps to start with; a step meeting a stiffer contact than its sub-steps
-            resolve (omega_c h > factor) is taken again from its start with enough of them,
-            up to `max_substeps`. mass: the peg mass of omega_c [kg].
-        consts, rim, edge: `pack(environment)`.
-        q_out, v_out: (n,) the state at the end; wrench_out: (6,) the mean contact wrench
-            over the sub-steps (world axes, about the tool origin, on the peg) [N, N m].
+        start: (q0, v0), the joint state at the step's start [rad, rad/s], (n,) each
+            (tangent coordinates for a floating base).
+        dynamics: (M, b, J, p0, R0) at q0: joint-space inertia (n, n) [kg m^2], bias forces
+            (n,) [N m], tool Jacobian LOCAL_WORLD_ALIGNED (6, n), tool origin (3,) [m] and
+            orientation (3, 3).
+        servo: (K, D, tau_c, Kv, elapsed): the held servo's stiffness and damping (n, n),
+            tau_c = tau_ff + K q_ref + D v_ref and Kv = K v_ref (n,), and the time since the
+            command [s]. The servo torque tau_c + Kv (elapsed + s) - K q - D v is
+            `servo.JointCommand.torque` (the reference definition) regrouped.
+        rule: (dt, k_previous, factor, max_substeps, mass): the step [s], the previous
+            step's contact rate [N/m] that sets the first sub-step count (omega_c h <= factor,
+            omega_c = sqrt(k / mass), mass the peg's [kg]); a step meeting a stiffer contact
+            than its sub-steps resolve is taken again from its start with enough of them, up
+            to `max_substeps`.
+        contact: `pack(environment)`, (consts, rim, edge).
+        out: (q, v, wrench, impulse), written: the state at the end (n,); the mean contact
+            wrench over the sub-steps (world axes, about the tool origin, on the peg) [N, N m]
+            (6,); the contact impulse over the step, world axes, about the world origin
+            [N s, N m s] (6,).
 
     Returns:
         (sub-steps taken, touched: any sub-step in contact, the last sub-step's contact rate
         k = max(k_normal, c_friction^2 / mass) [N/m] for the next step's sub-step count,
         the kinetic energy 1/2 v^T M v at the end [J], NaN if the state is not finite).
     """
+    q0, v0 = start
+    M, b, J, p0, R0 = dynamics
+    K, D, tau_c, Kv, elapsed = servo
+    dt, k_previous, factor, max_substeps, mass = rule
+    consts, rim, edge = contact
+    q_out, v_out, wrench_out, impulse_out = out
+    n_sub = substeps(k_previous, mass, dt, factor, max_substeps)
     n = q0.size
     w = np.zeros(6)
     L, G, H = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
@@ -592,6 +608,7 @@ def frozen_step(
         v[:] = v0
         for i in range(6):
             wrench_out[i] = 0.0
+            impulse_out[i] = 0.0
         k_max, k_last, touched = 0.0, 0.0, False
         for s in range(n_sub):
             for r in range(3):
@@ -620,6 +637,14 @@ def frozen_step(
                 touched = True
                 for i in range(6):
                     wrench_out[i] += w[i]
+                # the impulse about the world origin: torque + p x f at this sub-step's point
+                fx, fy, fz = w[0], w[1], w[2]
+                impulse_out[0] += h * fx
+                impulse_out[1] += h * fy
+                impulse_out[2] += h * fz
+                impulse_out[3] += h * (w[3] + (p[1] * fz - p[2] * fy))
+                impulse_out[4] += h * (w[4] + (p[2] * fx - p[0] * fz))
+                impulse_out[5] += h * (w[5] + (p[0] * fy - p[1] * fx))
             _matvec(G, v, Gv)
             _matvec(H, tau, Ht)
             for i in range(n):
@@ -650,3 +675,43 @@ def sense(R, wrench, limits, total):
             x = R[0, j] * wrench[part] + R[1, j] * wrench[part + 1] + R[2, j] * wrench[part + 2]
             lim = limits[part + j]
             total[part + j] += min(max(x, -lim), lim)
+
+
+# --- small dense helpers of the controllers ---------------------------------------------------
+
+
+@njit(cache=True)
+def right_pinv(A):
+    """A^+ = A^T (A A^T)^-1 of a full-row-rank A (m, n), m <= n, by Cholesky; shape (n, m).
+
+    For a full-row-rank matrix this is the Moore-Penrose inverse `numpy.linalg.pinv` computes
+    by SVD, to rounding (`tests/test_control.py` compares them). Raises nothing: a
+    rank-deficient A gives inf or NaN entries.
+    """
+    m, n = A.shape
+    L = np.zeros((m, m))
+    for i in range(m):  # A A^T = L L^T
+        for j in range(i + 1):
+            acc = 0.0
+            for k in range(n):
+                acc += A[i, k] * A[j, k]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = math.sqrt(acc) if i == j else acc / L[j, j]
+    out = np.empty((n, m))
+    y = np.empty(m)
+    x = np.empty(m)
+    for c in range(n):  # row c of A^+ = (A A^T)^-1 A[:, c]
+        for i in range(m):
+            acc = A[i, c]
+            for k in range(i):
+                acc -= L[i, k] * y[k]
+            y[i] = acc / L[i, i]
+        for i in range(m - 1, -1, -1):
+            acc = y[i]
+            for k in range(i + 1, m):
+                acc -= L[k, i] * x[k]
+            x[i] = acc / L[i, i]
+        for i in range(m):
+            out[c, i] = x[i]
+    return out

@@ -6,17 +6,24 @@ Every measurement step (1 ms, the sensor's period) the `Plant` advances under th
 over the period into a `Reference`, and the controller turns the `Observation` into the next
 command (zero-order hold). The parts, one file each:
 
-* `spacepeg.plant`: `FixedBasePlant` (the physics, its integrators and their settings);
+* `spacepeg.plant`: `FixedBasePlant` and `FreeFloatingPlant` (the physics, its integrators
+  and their settings);
 * `spacepeg.sensor`: `ForceSensor` (range per channel, averaging, sample rate);
 * `spacepeg.task`: `Supervisor` and `TaskSettings` (phases, guarded move, press and release);
 * `spacepeg.servo`: the controller interface and the joint servo law.
+
+On a floating base (`FreeFloatingPlant`) the supervisor plans in the world, where the plate
+is, and the controller, whose model of the arm stands on its base, receives the plan's pose
+in the base frame, measured at the control rate (the bus's navigation: attitude and position
+known, as a space manipulator's controller knows them); the twist, acceleration and force of
+the plan are in the tool frame and pass unchanged.
 
 The run ends at `t_end` (default `TaskSettings.time_limit`), or 0.5 s after the task is done.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -53,6 +60,11 @@ class SimulationLog:
         environment: the simulated peg and plate.
         jammed: the run ended on a jam after the task's last retry.
         jam_retries: insertions restarted after a jam (`TaskSettings.jam_retries` at most).
+        contact_impulse: the contact's impulse on the peg in each step, world axes, about
+            the world origin [N s; N m s], (N, 6).
+        base_position, base_rotation, base_twist: a floating base's origin in the world [m]
+            (N, 3), orientation (N, 3, 3) and twist in its own frame [m/s; rad/s] (N, 6);
+            None for a fixed base.
     """
 
     t: np.ndarray
@@ -72,6 +84,15 @@ class SimulationLog:
     environment: Environment | None = None
     jammed: bool = False
     jam_retries: int = 0
+    contact_impulse: np.ndarray | None = None
+    base_position: np.ndarray | None = None
+    base_rotation: np.ndarray | None = None
+    base_twist: np.ndarray | None = None
+
+    @property
+    def floating(self) -> bool:
+        """The base moved freely (its motion is logged)."""
+        return self.base_position is not None
 
     def phase_mask(self, *names: str) -> np.ndarray:
         """Boolean mask of the samples in any of the named phases."""
@@ -126,7 +147,11 @@ def simulate_assembly(
     log_w, log_b = np.zeros((steps, 6)), np.zeros((steps, 6))
     log_phase = np.empty(steps, dtype=object)
     log_sub = np.zeros(steps, dtype=int)
-    internals: dict[str, list] = {}
+    log_j = np.zeros((steps, 6))
+    floating = bool(getattr(plant, "floating", False))
+    if floating:
+        log_bp, log_bR, log_bv = np.zeros((steps, 3)), np.zeros((steps, 3, 3)), np.zeros((steps, 6))
+    issued: list[tuple[int, dict]] = []  # (first step, internals) of every command
 
     state = plant.reset()
     supervisor = Supervisor(task, env.hole, state.tool)
@@ -148,10 +173,13 @@ def simulate_assembly(
             mean = sensor.read()
             tool = state.tool
             ref = supervisor.update(t, tool, tool.rotation @ mean[:3])
+            plan_position = ref.pose.translation
+            if floating:  # the controller's model stands on the base: the plan in its frame
+                ref = replace(ref, pose=state.base.actInv(ref.pose))
             obs = Observation(t, state.q.copy(), state.v.copy(), mean, ref, control_dt,
                               sensor.saturated.copy())  # fmt: skip
             cmd = controller(obs)
-            plan_position = ref.pose.translation
+            issued.append((k, cmd.internals))
         state = plant.step(cmd, t, dt)
         R = state.tool.rotation
         log_q[k], log_v[k] = state.q, state.v
@@ -163,11 +191,10 @@ def simulate_assembly(
         log_b[k] = state.base_wrench
         log_phase[k] = supervisor.phase
         log_sub[k] = state.substeps
-        for key, value in cmd.internals.items():
-            column = internals.get(key)
-            if column is None:  # not setdefault: its [None] * steps would be built every step
-                column = internals[key] = [None] * steps
-            column[k] = value
+        log_j[k] = state.contact_impulse
+        if floating:
+            log_bp[k], log_bR[k] = state.base.translation, state.base.rotation
+            log_bv[k] = state.base_twist
         if bar is not None and k % 100 == 0:
             bar.update(100)
         if supervisor.phase == "done" and t - supervisor.t_done > 0.5:
@@ -176,9 +203,18 @@ def simulate_assembly(
     if bar is not None:
         bar.close()
     sl = slice(0, last)
+    # the controller's internals are held between its calls: each command's over its steps
+    internals: dict[str, list] = {}
+    for i, (k0, values) in enumerate(issued):
+        k1 = issued[i + 1][0] if i + 1 < len(issued) else last
+        for key, value in values.items():
+            column = internals.get(key)
+            if column is None:
+                column = internals[key] = [None] * last
+            column[k0:k1] = [value] * (k1 - k0)
     packed = {}
     for key, values in internals.items():
-        filled = [np.nan if x is None else x for x in values[:last]]
+        filled = [np.nan if x is None else x for x in values]
         try:
             packed[key] = np.asarray(filled, dtype=float)
         except (TypeError, ValueError):
@@ -201,4 +237,8 @@ def simulate_assembly(
         environment=env,
         jammed=supervisor.jammed,
         jam_retries=supervisor.jam_retries,
+        contact_impulse=log_j[sl],
+        base_position=log_bp[sl] if floating else None,
+        base_rotation=log_bR[sl] if floating else None,
+        base_twist=log_bv[sl] if floating else None,
     )
