@@ -225,6 +225,12 @@ def test_a_jam_on_the_chamfer_backs_off_and_ends_bounded():
     f = r.contact_wrench[:, :3]
     axial = -np.einsum("ij,ij->i", f, r.log.tool_rotation[:, :, 2])  # resisting the insertion
     assert _longest(axial > 1.5 * task.jam_force, r.t[1] - r.t[0]) <= task.jam_time
+    # no wind-up: the insertion's plan never more than windup_limit below the measured tip (the
+    # tip moves at most ~0.15 mm between two control steps)
+    ins = r.phase == "insertion"
+    lag = r.log.tool_position[ins, 2] - r.log.plan_position[ins, 2]
+    assert lag.max() <= task.windup_limit + 2e-4
+    assert lag.max() > 0.5 * task.windup_limit  # the bound was reached: the plan was held
 
 
 JAM_1 = "experiment 1, seed 8: jams on the chamfer, inserted=False, jammed=True (docs/results.md)"
