@@ -14,7 +14,7 @@ import time
 
 from spacepeg import paper
 from spacepeg.model import Arm
-from spacepeg.optimize import optimize_stiffness
+from spacepeg.optimize import PSOSettings, optimize_stiffness
 
 
 def run(arm: Arm, seed: int = 0):
@@ -22,11 +22,7 @@ def run(arm: Arm, seed: int = 0):
         arm,
         paper.Q_INI1,
         kc_bounds=paper.KC_BOUNDS,
-        n_particles=paper.PSO["n_particles"],
-        iterations=paper.PSO["iterations"],
-        inertia=paper.PSO["inertia"],
-        c1=paper.PSO["c1"],
-        c2=paper.PSO["c2"],
+        pso=PSOSettings.paper(),
         seed=seed,
         progress=False,
     )

@@ -13,6 +13,7 @@ from spacepeg.errors import ConfigurationError
 from spacepeg.model import Arm
 from spacepeg.optimize import (
     LateralStiffnessPenalty,
+    PSOSettings,
     gain_sensitivity,
     lateral_stiffness_penalty,
     null_space_projector,
@@ -22,9 +23,8 @@ from spacepeg.optimize import (
 )
 from spacepeg.stiffness import compliance, compliance_batch, task_flexibility
 
-PSO = {k: paper.PSO[k] for k in ("n_particles", "iterations", "c1", "c2")}
-PSO["inertia"] = paper.PSO["inertia"]
-SMALL = {"n_particles": 12, "iterations": 15}
+PSO = {"pso": PSOSettings.paper()}
+SMALL = {"pso": PSOSettings(n_particles=12, iterations=15)}
 
 
 def flexibility(arm: Arm, q, kc, axis=(0.0, 0.0, 1.0)) -> float:
@@ -140,8 +140,9 @@ def test_same_seed_same_result_and_no_global_side_effects(paper_arm, tmp_path, m
 
 def test_zero_velocities_terminate_the_run(paper_arm):
     r = optimize_stiffness(
-        paper_arm, paper.Q_INI1, inertia=0.0, c1=0.0, c2=0.0, progress=False, **SMALL
-    )
+        paper_arm, paper.Q_INI1, progress=False,
+        pso=PSOSettings(n_particles=12, iterations=15, inertia=0.0, c1=0.0, c2=0.0),
+    )  # fmt: skip
     assert r.converged and r.iterations_run == 1 and r.history.shape == (1,)
 
 
@@ -238,7 +239,7 @@ def test_known_optimum_of_a_planar_arm(planar_arm):
 
     r = optimize_stiffness(
         arm, PLANAR_Q0, kc_bounds=(lo, hi), task="position", axis=PLANAR_AXIS,
-        n_particles=20, iterations=50, seed=0, progress=False,
+        pso=PSOSettings(n_particles=20, iterations=50), seed=0, progress=False,
     )  # fmt: skip
     assert r.flexibility == pytest.approx(f_grid, rel=1e-4)
     assert np.rad2deg(abs(r.q.sum() - q_grid.sum())) < 0.2
@@ -300,12 +301,6 @@ def test_gain_sensitivity_of_a_pure_control_compliance(paper_arm):
         ({"kc_bounds": (0.0, 5000.0)}, "kc_bounds"),
         ({"kc_bounds": (np.nan, 5000.0)}, "kc_bounds"),
         ({"kc_bounds": (1000.0,)}, "kc_bounds"),
-        ({"n_particles": 0}, "n_particles = 0"),
-        ({"iterations": 0}, "iterations = 0"),
-        ({"n_particles": 2.5}, "n_particles = 2.5"),
-        ({"inertia": np.nan}, "inertia"),
-        ({"c1": -0.5}, "c1 = -0.5"),
-        ({"constraint_factor": 0.0}, "constraint_factor"),
         ({"axis": (0.0, 0.0, 0.0)}, "axis"),
         ({"task": "orientation"}, "orientation"),
         ({"kc0": -1.0}, "kc0"),
@@ -316,6 +311,34 @@ def test_gain_sensitivity_of_a_pure_control_compliance(paper_arm):
 def test_bad_settings_raise(paper_arm, kwargs, match):
     with pytest.raises(ConfigurationError, match=match):
         optimize_stiffness(paper_arm, paper.Q_INI1, progress=False, **{**SMALL, **kwargs})
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"n_particles": 0}, "n_particles = 0"),
+        ({"iterations": 0}, "iterations = 0"),
+        ({"n_particles": 2.5}, "n_particles = 2.5"),
+        ({"inertia": np.nan}, "inertia"),
+        ({"c1": -0.5}, "c1 = -0.5"),
+        ({"constraint_factor": 0.0}, "constraint_factor"),
+        ({"velocity_tol": -1.0}, "velocity_tol"),
+    ],
+)
+def test_bad_swarm_settings_raise(kwargs, match):
+    with pytest.raises(ConfigurationError, match=match):
+        PSOSettings(**kwargs)
+
+
+def test_pso_settings_paper_are_section_5_2():
+    s = PSOSettings.paper()
+    assert (s.n_particles, s.iterations, s.inertia, s.c1, s.c2) == (50, 100, 0.8, 0.5, 0.5)
+    assert s == PSOSettings()  # the defaults are the paper's
+
+
+def test_pso_must_be_settings(paper_arm):
+    with pytest.raises(ConfigurationError, match="PSOSettings"):
+        optimize_stiffness(paper_arm, paper.Q_INI1, pso={"n_particles": 3}, progress=False)
 
 
 @pytest.mark.parametrize(

@@ -6,6 +6,7 @@ A crash or a full disk leaves either the old file or the new one, never half of 
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -15,10 +16,55 @@ from .errors import ConfigurationError
 
 def _target(path: str | Path) -> Path:
     path = Path(path)
+    if path.is_dir():
+        raise ConfigurationError(f"cannot write {path}: it is a folder; expected a file name")
     if not path.parent.is_dir():
         raise ConfigurationError(f"cannot write {path}: folder {path.parent} does not exist")
     if not os.access(path.parent, os.W_OK):
         raise ConfigurationError(f"cannot write {path}: folder {path.parent} is not writable")
+    return path
+
+
+def _probe(folder: Path) -> None:
+    """Create and remove a temporary file in `folder`: the one proof that it is writable."""
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
+            pass
+    except OSError as exc:
+        raise ConfigurationError(
+            f"output folder {folder} is not writable: {exc.strerror or exc}"
+        ) from None
+
+
+def check_output_folder(path: str | Path) -> Path:
+    """Create the folder `path` if needed and prove it is writable, before any long work.
+
+    Raises:
+        ConfigurationError: `path` is a file, or cannot be created or written.
+    """
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise ConfigurationError(f"output folder {folder} is not writable: it is a file")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigurationError(
+            f"output folder {folder} is not writable: {exc.strerror or exc}"
+        ) from None
+    _probe(folder)
+    return folder
+
+
+def check_output_file(path: str | Path) -> Path:
+    """Check that the file `path` can be written (not a folder, in a writable folder).
+
+    Nothing is created but a probe file that is removed at once.
+
+    Raises:
+        ConfigurationError: `path` is a folder, or its folder is missing or not writable.
+    """
+    path = _target(path)
+    _probe(path.parent)
     return path
 
 
@@ -27,7 +73,10 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     path = _target(path)
     # mkstemp creates the file 0600: give it the mode of the file it replaces, else 0644
     mode = path.stat().st_mode & 0o777 if path.exists() else 0o644
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise ConfigurationError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -44,6 +93,17 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """Write UTF-8 `text` to `path` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def strict_json(obj: object) -> object:
+    """`obj` with every NaN or inf float replaced by None, recursively (for strict JSON)."""
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [strict_json(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
 
 
 def atomic_write_json(path: str | Path, obj: object) -> Path:

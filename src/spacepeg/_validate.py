@@ -55,3 +55,23 @@ def positive_scalar(value: object, name: str) -> float:
     if not np.isfinite(x) or x <= 0:
         raise ConfigurationError(f"{name} = {x} must be a finite number > 0")
     return x
+
+
+def count(value: object, name: str, minimum: int) -> int:
+    """An integer (not a bool) >= `minimum`."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ConfigurationError(f"{name} = {value!r}; expected an integer >= {minimum}")
+    return int(value)
+
+
+def nonnegative_scalar(value: object, name: str, *, strict: bool = False) -> float:
+    """A finite scalar >= 0 (> 0 if `strict`)."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{name} = {value!r} is not a number") from None
+    if not math.isfinite(x) or x < 0 or (strict and x == 0):
+        raise ConfigurationError(
+            f"{name} = {x}; expected a finite number {'>' if strict else '>='} 0"
+        )
+    return x

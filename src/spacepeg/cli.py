@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -46,16 +46,16 @@ _positive_int = _integer("count", 1)
 
 def _output_folder(path: str | Path) -> Path:
     """Create `path` if needed and prove it is writable before any long work starts."""
-    folder = Path(path)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
-            pass
-    except OSError as exc:
-        raise ConfigurationError(
-            f"output folder {folder} is not writable: {exc.strerror}"
-        ) from None
-    return folder
+    from ._io import check_output_folder
+
+    return check_output_folder(path)
+
+
+def _output_file(path: str | Path) -> Path:
+    """Prove the file `path` can be written (not a folder, writable folder) before any work."""
+    from ._io import check_output_file
+
+    return check_output_file(path)
 
 
 def _optimum_json(opt) -> dict:
@@ -70,11 +70,7 @@ def _optimum_json(opt) -> dict:
 
 
 def _print_metrics(n: int, m) -> None:
-    print(
-        f"experiment {n}: peak contact {m.peak_contact_force:7.1f} N, sudden change "
-        f"{m.sudden_change:6.1f} N, peak base force {m.peak_base_force:7.1f} N, "
-        f"hole found at {m.hole_found_time:.2f} s, inserted {m.inserted}"
-    )
+    print(f"experiment {n}: {m.line()}")
 
 
 # ------------------------------------------------------------------------------- commands
@@ -88,21 +84,19 @@ def _cmd_model(args: argparse.Namespace) -> int:
 def _cmd_urdf(args: argparse.Namespace) -> int:
     from .dh import build_urdf, paper_dh_table, write_urdf
 
-    path = write_urdf(build_urdf(paper_dh_table()), Path(args.out))
-    print(f"wrote {path}")
+    path = _output_file(args.out)
+    print(f"wrote {write_urdf(build_urdf(paper_dh_table()), path)}")
     return 0
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
     from . import paper
-    from .experiments import _paper_arm
-    from .optimize import optimize_stiffness, plot_convergence, plot_posture
+    from .experiments import paper_arm
+    from .optimize import PSOSettings, optimize_stiffness, plot_convergence, plot_posture
 
     folder = _output_folder(args.out) if args.out else None
-    pso = paper.PSO
     opt = optimize_stiffness(
-        _paper_arm(), paper.Q_INI1, kc_bounds=paper.KC_BOUNDS, n_particles=pso["n_particles"],
-        iterations=pso["iterations"], inertia=pso["inertia"], c1=pso["c1"], c2=pso["c2"],
+        paper_arm(), paper.Q_INI1, kc_bounds=paper.KC_BOUNDS, pso=PSOSettings.paper(),
         seed=args.seed, progress=True,
     )  # fmt: skip
     info = _optimum_json(opt)
@@ -114,40 +108,53 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         f" x the initial {opt.flexibility_initial:.4e}); pose error {info['pose_error_mm']:.2e} mm"
     )
     if folder is not None:
-        plot_convergence(opt, folder / "fig8a_convergence.png")
-        plot_posture(_paper_arm(), paper.Q_INI1, opt.q, paper.KC_INITIAL, opt.kc,
-                     folder / "fig8b_posture.png")  # fmt: skip
-        print(f"figures in {folder}")
+        written = [
+            opt.save(folder / "optimum.json"),
+            plot_convergence(opt, folder / "fig8a_convergence.png"),
+            plot_posture(paper_arm(), paper.Q_INI1, opt.q, paper.KC_INITIAL, opt.kc,
+                         folder / "fig8b_posture.png"),
+        ]  # fmt: skip
+        print("wrote " + ", ".join(str(p) for p in written))
     return 0
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from ._io import atomic_write_json
     from .experiments import plot_experiment, run_experiment
+    from .optimize import StiffnessOptimum
 
+    optimum = StiffnessOptimum.load(args.optimum) if args.optimum else None
+    if optimum is not None and args.experiment == 1:
+        raise ConfigurationError(
+            "--optimum is used by experiments 2 and 3; experiment 1 runs at q_ini1"
+        )
     folder = _output_folder(args.out) if args.out else None
     result = run_experiment(
-        args.experiment, seed=args.seed, hole_offset=args.offset,
+        args.experiment, seed=args.seed, hole_offset=args.offset, optimum=optimum,
         compensation=not args.no_compensation, progress=True,
     )  # fmt: skip
     offset = np.round(result.hole_offset * 1e3, 2).tolist()
     print(f"hole offset from x_dst: {offset} mm")
     _print_metrics(args.experiment, result.metrics)
     if folder is not None:
-        for path in plot_experiment(result, folder):
+        n = args.experiment
+        written = plot_experiment(result, folder)
+        written.append(atomic_write_json(folder / "metrics.json", result.metrics.as_json()))
+        written.append(result.save(folder / f"experiment{n}.npz"))
+        for path in written:
             print(f"wrote {path}")
     return 0
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from .experiments import _paper_arm, run_experiment
+    from .experiments import paper_arm, run_experiment
 
+    path = _output_file(args.html) if args.html else None
     result = run_experiment(args.experiment, seed=args.seed, progress=True)
-    arm = _paper_arm()
-    if args.html:
+    arm = paper_arm()
+    if path is not None:
         from .viz import export_html
 
-        path = Path(args.html)
-        _output_folder(path.parent if str(path.parent) else ".")
         print(f"wrote {export_html(arm, result.log, path)}")
         return 0
     return _live_view(arm, result)
@@ -178,8 +185,10 @@ def _live_view(arm, result) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from . import __version__, paper
     from ._io import atomic_write_json, atomic_write_text
-    from .experiments import paper_optimum, plot_experiment, run_experiment, table3
-    from .optimize import plot_convergence, plot_posture
+    from .control import SlidingModeParams
+    from .critic import CriticParams
+    from .experiments import METRICS, paper_optimum, plot_experiment, run_experiment, table3
+    from .optimize import PSOSettings, plot_convergence, plot_posture
 
     folder = _output_folder(args.out)
     print("optimising posture and joint gains (Eqs. 20-24) ...")
@@ -211,6 +220,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         figures.append(results[3].critic.plot(folder / "critic_training.png"))
     document = {
         "optimization": info,
+        "metrics": {name: {"label": m.label, "unit": m.unit} for name, m in METRICS.items()},
         "experiments": {str(n): r.metrics.as_json() for n, r in results.items()},
         "ablation": {"3_without_compensation": ablation.metrics.as_json()},
         "table3": _finite(table.rows),
@@ -219,8 +229,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             "version": __version__,
             "seed": args.seed,
             "hole_offset_mm": (results[1].hole_offset * 1e3).round(4).tolist(),
+            # the settings objects the runs used (their defaults come from `paper`)
             "parameters": {
-                "pso": paper.PSO, "smc": paper.SMC, "critic": {**paper.CRITIC},
+                "pso": asdict(PSOSettings.paper()), "smc": asdict(SlidingModeParams()),
+                "critic": asdict(CriticParams()),
                 "kc_bounds": list(paper.KC_BOUNDS), "force_desired_N": 30.0,
                 "control_rate_hz": paper.CONTROL_RATE,
                 "measurement_rate_hz": paper.MEASUREMENT_RATE,
@@ -229,7 +241,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         },
     }  # fmt: skip
     atomic_write_json(folder / "results.json", document)
-    atomic_write_text(folder / "table3.md", "# Table 3: ours (paper)\n\n" + table.markdown() + "\n")
+    atomic_write_text(
+        folder / "table3.md",
+        "# Table 3: ours (the paper's in brackets)\n\n" + table.markdown() + "\n",
+    )
     print(f"\nwrote {folder / 'results.json'}, {folder / 'table3.md'} and {len(figures)} figures")
     if args.view:
         return _live_view(_arm(), results[3])
@@ -257,71 +272,88 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
 
 
 def _arm():
-    from .experiments import _paper_arm
+    from .experiments import paper_arm
 
-    return _paper_arm()
+    return paper_arm()
 
 
 def _finite(obj):
-    """Replace NaN/inf floats by None, recursively, for strict JSON."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj
+    from ._io import strict_json
+
+    return strict_json(obj)
 
 
 # ------------------------------------------------------------------------------- parser
 def _parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     parser = _Parser(
         prog="spacepeg",
         description="Peg-in-hole assembly with a space manipulator: equivalent stiffness "
-        "optimisation and sliding-mode impedance control.",
+        "optimisation and sliding-mode impedance control. x_dst is the paper's destination "
+        "of the tool above the hole (Section 5.1), known to +-5 mm.",
     )
+    parser.add_argument("--version", action="version", version=f"spacepeg {__version__}",
+                        help="print the version and exit")  # fmt: skip
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    seed_help = "seed of every random draw: hole offset, model errors, critic (default 0)"
 
     p = sub.add_parser("reproduce", help="the optimisation, the three experiments and Table 3")
     p.add_argument("--out", default="results", help="output folder (default: results/)")
-    p.add_argument("--seed", type=_seed, default=0, help="seed of every random draw (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help=seed_help)
     p.add_argument("--view", action="store_true", help="then show experiment 3 in meshcat")
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("optimize", help="the particle-swarm optimisation of Eqs. 20-24")
-    p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("--out", default=None, help="write Fig. 8(a) and 8(b) into this folder")
+    p.add_argument("--seed", type=_seed, default=0,
+                   help="seed of the swarm's random draws (default 0)")  # fmt: skip
+    p.add_argument("--out", default=None,
+                   help="write optimum.json and Fig. 8(a), 8(b) into this folder")  # fmt: skip
     p.set_defaults(func=_cmd_optimize)
 
     p = sub.add_parser("simulate", help="one experiment of Section 5.2")
-    p.add_argument("--experiment", type=int, choices=(1, 2, 3), required=True)
-    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--experiment", type=int, choices=(1, 2, 3), required=True,
+                   help="1: baseline at q_ini1, 2: impedance at the optimum, "
+                   "3: sliding-mode impedance with zero-sum compensation")  # fmt: skip
+    p.add_argument("--seed", type=_seed, default=0, help=seed_help)
     p.add_argument("--offset", type=float, nargs=2, metavar=("X", "Y"), default=None,
                    help="true hole offset from x_dst [m] (default: from the seed)")  # fmt: skip
+    p.add_argument("--optimum", default=None, metavar="FILE",
+                   help="posture and gains of experiments 2, 3 from an optimum.json written "
+                   "by 'spacepeg optimize --out' (default: optimise with the seed 0)")  # fmt: skip
     p.add_argument("--no-compensation", action="store_true",
                    help="experiment 3 without the zero-sum term")  # fmt: skip
-    p.add_argument("--out", default=None, help="write the experiment's figures here")
+    p.add_argument("--out", default=None,
+                   help="write the figures, metrics.json and experimentN.npz (time series) "
+                   "into this folder")  # fmt: skip
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("campaign", help="the experiments over many seeded hole offsets")
-    p.add_argument("--seeds", type=_positive_int, default=20, help="number of seeds (20)")
-    p.add_argument("--first-seed", type=_seed, default=0)
-    p.add_argument("--workers", type=_positive_int, default=None, help="processes (all CPUs)")
-    p.add_argument("--ablation", action="store_true", help="also experiment 3 without comp.")
+    p.add_argument("--seeds", type=_positive_int, default=20,
+                   help="number of seeds (default 20)")  # fmt: skip
+    p.add_argument("--first-seed", type=_seed, default=0,
+                   help="the first seed; seeds run from it upwards (default 0)")  # fmt: skip
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="worker processes (default: all CPUs)")  # fmt: skip
+    p.add_argument("--ablation", action="store_true",
+                   help="also run experiment 3 without the zero-sum compensation")  # fmt: skip
     p.add_argument("--out", default="results", help="output folder (default: results/)")
     p.set_defaults(func=_cmd_campaign)
 
     p = sub.add_parser("view", help="play an experiment back in meshcat (127.0.0.1)")
-    p.add_argument("--experiment", type=int, choices=(1, 2, 3), default=3)
-    p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("--html", default=None, help="export a self-contained static HTML file")
+    p.add_argument("--experiment", type=int, choices=(1, 2, 3), default=3,
+                   help="the experiment to play (default 3)")  # fmt: skip
+    p.add_argument("--seed", type=_seed, default=0, help=seed_help)
+    p.add_argument("--html", default=None, metavar="FILE",
+                   help="write a self-contained HTML file, not a live view")  # fmt: skip
     p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("model", help="print the paper's arm: joints, masses, tool pose at q_ini1")
     p.set_defaults(func=_cmd_model)
 
     p = sub.add_parser("urdf", help="write the URDF generated from the paper's DH table")
-    p.add_argument("--out", default="space_manipulator.urdf", help="output file")
+    p.add_argument("--out", default="space_manipulator.urdf", metavar="FILE",
+                   help="output file (default: space_manipulator.urdf)")  # fmt: skip
     p.set_defaults(func=_cmd_urdf)
     return parser
 

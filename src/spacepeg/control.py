@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from . import paper
 from ._validate import as_array, as_vector
 from .critic import ZeroSumCritic
 from .errors import ConfigurationError
@@ -114,7 +115,7 @@ class ImpedanceParams:
         servo: the joint-servo mapping shared by all controllers.
     """
 
-    k_pf: float = 0.35
+    k_pf: float = paper.SMC["k_pf"]
     servo: ServoParams = field(default_factory=ServoParams)
 
     def __post_init__(self) -> None:
@@ -136,11 +137,12 @@ class SlidingModeParams:
         servo: the joint-servo mapping shared by all controllers.
     """
 
-    k_pf: float = 0.35
-    K: float = 2.0
-    eta: float = 1.2
-    Lambda: float = 0.1
-    epsilon: float = 0.5
+    # Section 5.2's values, defined once in `paper.SMC`
+    k_pf: float = paper.SMC["k_pf"]
+    K: float = paper.SMC["K"]
+    eta: float = paper.SMC["eta"]
+    Lambda: float = paper.SMC["Lambda"]
+    epsilon: float = paper.SMC["epsilon"]
     servo: ServoParams = field(default_factory=ServoParams)
 
     def __post_init__(self) -> None:
@@ -163,7 +165,7 @@ class DisturbanceObserverParams:
         servo: the joint-servo mapping shared by all controllers.
     """
 
-    k_pf: float = 0.35
+    k_pf: float = paper.SMC["k_pf"]
     observer_gain: float = 20.0
     servo: ServoParams = field(default_factory=ServoParams)
 

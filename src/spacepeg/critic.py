@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import paper
 from ._validate import positive_scalar
 from .errors import ConfigurationError
 
@@ -81,19 +82,20 @@ class CriticParams:
             `SlidingModeImpedanceController` passes its model's value at each reset.
     """
 
-    hidden: int = 6
-    weight_range: float = 10.0
+    # the values Section 5.2 gives are defined once, in `paper.CRITIC`
+    hidden: int = paper.CRITIC["layers"][1]
+    weight_range: float = paper.CRITIC["weight_range"]
     weight_bound: float = 10.0
     nlms_epsilon: float = 1e-8
     input_weight_range: float = 0.15
     bias_range: float = 1.0
-    gamma: float = 1.1
+    gamma: float = paper.CRITIC["gamma"]
     A: float = 1.0
     B: float = 1.0
-    learning_rate: float = 0.3
-    learning_rate_step: float = 0.001
-    learning_rate_min: float = 0.005
-    max_updates: int = 1000
+    learning_rate: float = paper.CRITIC["learning_rate"]
+    learning_rate_step: float = paper.CRITIC["learning_rate_step"]
+    learning_rate_min: float = paper.CRITIC["learning_rate_min"]
+    max_updates: int = paper.CRITIC["updates"]
     s_scale: float = 0.01
     force_scale: float = 10.0
     task_mass: float = 8.1

@@ -416,16 +416,16 @@ def _fixed(name, parent, child, origin) -> yourdfpy.Joint:
 
 
 def write_urdf(urdf: yourdfpy.URDF, path: str | Path) -> Path:
-    """Write `urdf` to `path` atomically (a temporary file renamed into place)."""
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise ConfigurationError(
-            f"cannot write URDF to {path}: folder {path.parent} does not exist"
-        )
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        urdf.write_xml_file(str(tmp))
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    """Write `urdf` to `path` atomically (a temporary file with a unique name, renamed).
+
+    Raises:
+        ConfigurationError: `path` is a folder, or its folder is missing or not writable.
+    """
+    import io
+
+    from ._io import atomic_write_bytes, check_output_file
+
+    path = check_output_file(path)
+    buf = io.BytesIO()
+    urdf.write_xml().write(buf, xml_declaration=True, pretty_print=True)
+    return atomic_write_bytes(path, buf.getvalue())

@@ -12,9 +12,13 @@ offset for a given seed; the impedance stiffness is K_m = C_A^-1 of its own post
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import io
+import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,17 +33,21 @@ from .control import (
 from .critic import ZeroSumCritic
 from .errors import ConfigurationError
 from .model import Arm
-from .optimize import StiffnessOptimum, optimize_stiffness
+from .optimize import PSOSettings, StiffnessOptimum, optimize_stiffness
 from .simulate import Scenario, SimulationLog, perturbed_arm, simulate_assembly
 from .stiffness import compliance
 
 __all__ = [
     "EXPERIMENTS",
+    "METRICS",
     "ExperimentMetrics",
     "ExperimentResult",
     "Table3",
     "draw_hole_offset",
     "experiment_metrics",
+    "load_experiment",
+    "metric_header",
+    "paper_arm",
     "paper_optimum",
     "plot_experiment",
     "run_experiment",
@@ -54,6 +62,50 @@ EXPERIMENTS = {
 
 FIGURES = {1: (6, 7), 2: (9, 10), 3: (11, 12)}
 """The paper's figure numbers (contact force, base disturbance) of each experiment."""
+
+
+class Metric(NamedTuple):
+    """How one `ExperimentMetrics` field is named for a reader.
+
+    Attributes:
+        label: the words used for it in the CLI, table3.md, results.json and the campaign table.
+        unit: its unit ("" for a yes/no), shown in brackets in every header.
+    """
+
+    label: str
+    unit: str
+
+
+METRICS: dict[str, Metric] = {
+    "peak_contact_force": Metric("contact peak, whole run", "N"),
+    "sudden_change": Metric("sudden change (contact peak after hole found - F_d)", "N"),
+    "peak_base_force": Metric("base force peak", "N"),
+    "force_rms_error_search": Metric("contact force RMS error in search", "N"),
+    "hole_found_time": Metric("hole found at", "s"),
+    "inserted": Metric("inserted", ""),
+}
+"""The one vocabulary of the metrics: `ExperimentMetrics` field name -> label and unit.
+
+Every place that shows a metric derives its words from here, so a new field of
+`ExperimentMetrics` needs one entry and nothing else."""
+
+CONTACT_AFTER_FOUND = Metric("contact peak after hole found", "N")
+"""Table 3's contact column: sudden change + F_d, the peak the paper prints."""
+
+
+def metric_header(name: str) -> str:
+    """``"label [unit]"`` of the `ExperimentMetrics` field `name` (``"label"`` if unitless).
+
+    Raises:
+        ConfigurationError: `name` is not in `METRICS`.
+    """
+    try:
+        label, unit = METRICS[name]
+    except KeyError:
+        raise ConfigurationError(
+            f"metric {name!r} is unknown; expected one of {', '.join(METRICS)}"
+        ) from None
+    return f"{label} [{unit}]" if unit else label
 
 
 @dataclass(frozen=True)
@@ -84,6 +136,30 @@ class ExperimentMetrics:
         return {
             k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()
         }
+
+    @classmethod
+    def from_json(cls, data: dict) -> ExperimentMetrics:
+        """The inverse of `as_json` (None becomes NaN), field by field."""
+        values = {}
+        for f in dataclasses.fields(cls):
+            v = data[f.name]
+            if f.type in ("bool", bool):
+                values[f.name] = bool(v)
+            elif f.type in ("int", int):
+                values[f.name] = int(v)
+            else:
+                values[f.name] = np.nan if v is None else float(v)
+        return cls(**values)
+
+    def line(self) -> str:
+        """One line of every metric with its label and unit, for the command line."""
+        parts = []
+        for f in dataclasses.fields(self):
+            label, unit = METRICS[f.name]
+            v = getattr(self, f.name)
+            text = str(v) if isinstance(v, bool) else f"{v:.2f}"
+            parts.append(f"{label} {text}{' ' + unit if unit else ''}")
+        return ", ".join(parts)
 
 
 @dataclass(frozen=True)
@@ -117,6 +193,110 @@ class ExperimentResult:
     log: SimulationLog
     critic: ZeroSumCritic | None = None
 
+    def save(self, path: str | Path) -> Path:
+        """Write the run to `path` as a NumPy ``.npz`` archive, atomically.
+
+        ``numpy.load(path)`` opens it directly (no pickle). Its arrays:
+
+        * ``metrics``, ``parameters``: JSON text (0-d str arrays) of `ExperimentMetrics`
+          (`ExperimentMetrics.as_json`, NaN as null) and of n, seed, compensation,
+          q0 [rad], kc [N m/rad], hole_offset [m];
+        * ``log.<field>``: every array field of the `SimulationLog` (t [s], q [rad],
+          v [rad/s], tool_position [m], tool_rotation, plan_position [m], contact_wrench and
+          base_wrench [N; N m], phase, substeps), sampled at the measurement rate, (N, ...);
+        * ``log.internals.<name>``: the controller's numeric internals, (N, ...);
+        * ``log.scalars``: JSON text of hole_found_time [s] (null if not found), inserted,
+          search_exhausted.
+
+        The trained critic is not stored. Returns the path written.
+        """
+        from ._io import atomic_write_bytes, check_output_file
+
+        path = check_output_file(path)
+        parameters = {
+            "n": int(self.n),
+            "seed": int(self.seed),
+            "compensation": bool(self.compensation),
+            "q0": np.asarray(self.q0, float).tolist(),
+            "kc": np.asarray(self.kc, float).tolist(),
+            "hole_offset": np.asarray(self.hole_offset, float).tolist(),
+        }
+        arrays: dict[str, np.ndarray] = {
+            "metrics": np.array(json.dumps(self.metrics.as_json())),
+            "parameters": np.array(json.dumps(parameters)),
+        }
+        scalars = {}
+        for f in dataclasses.fields(self.log):
+            value = getattr(self.log, f.name)
+            if isinstance(value, np.ndarray):
+                arrays[f"log.{f.name}"] = value
+            elif f.name == "internals":
+                for key, column in value.items():
+                    column = np.asarray(column)
+                    if column.dtype.kind in "biuf":
+                        arrays[f"log.internals.{key}"] = column
+            elif value is None or isinstance(value, (bool, int, float, np.generic)):
+                # the environment is rebuilt from the hole offset on loading
+                scalars[f.name] = value.item() if isinstance(value, np.generic) else value
+        arrays["log.scalars"] = np.array(json.dumps(scalars))
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
+        return atomic_write_bytes(path, buf.getvalue())
+
+
+def load_experiment(path: str | Path) -> ExperimentResult:
+    """Read an `ExperimentResult` written by `ExperimentResult.save`.
+
+    The log's environment is rebuilt from the hole offset (`Environment.default`, as
+    `run_experiment` builds it); ``critic`` is None.
+
+    Raises:
+        ConfigurationError: `path` is missing or not an experiment archive.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        metrics = ExperimentMetrics.from_json(json.loads(str(data.pop("metrics"))))
+        parameters = json.loads(str(data.pop("parameters")))
+        scalars = json.loads(str(data.pop("log.scalars")))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ConfigurationError(
+            f"cannot load experiment from {path}: {exc}; expected a file written by "
+            "ExperimentResult.save"
+        ) from None
+    offset = np.asarray(parameters["hole_offset"], float)
+    internals = {
+        k.removeprefix("log.internals."): v
+        for k, v in data.items()
+        if k.startswith("log.internals.")
+    }
+    log_fields = {}
+    for f in dataclasses.fields(SimulationLog):
+        if f.name == "internals":
+            log_fields[f.name] = internals
+        elif f.name == "environment":
+            log_fields[f.name] = Environment.default(center=paper.X_DST_POSITION[:2] + offset)
+        elif f.name in scalars:
+            log_fields[f.name] = scalars[f.name]
+        elif f"log.{f.name}" in data:
+            log_fields[f.name] = data[f"log.{f.name}"]
+    log = SimulationLog(**log_fields)
+    return ExperimentResult(
+        n=int(parameters["n"]),
+        t=log.t,
+        contact_wrench=log.contact_wrench,
+        base_wrench=log.base_wrench,
+        phase=log.phase,
+        metrics=metrics,
+        q0=np.asarray(parameters["q0"], float),
+        kc=np.asarray(parameters["kc"], float),
+        hole_offset=offset,
+        seed=int(parameters["seed"]),
+        compensation=bool(parameters["compensation"]),
+        log=log,
+    )
+
 
 def draw_hole_offset(seed: int, radius: float = paper.X_DST_UNCERTAINTY) -> np.ndarray:
     """The true hole's offset from x_dst [m], uniform over the disc of `radius` (seeded)."""
@@ -127,23 +307,19 @@ def draw_hole_offset(seed: int, radius: float = paper.X_DST_UNCERTAINTY) -> np.n
 
 
 @functools.cache
-def _paper_arm() -> Arm:
+def paper_arm() -> Arm:
+    """The paper's arm (`Arm.paper`), built once and shared: do not modify it."""
     return Arm.paper()
 
 
 @functools.cache
 def paper_optimum(seed: int = 0) -> StiffnessOptimum:
     """The optimiser's result with the paper's settings (Section 5.2), computed once per seed."""
-    pso = paper.PSO
     return optimize_stiffness(
-        _paper_arm(),
+        paper_arm(),
         paper.Q_INI1,
         kc_bounds=paper.KC_BOUNDS,
-        n_particles=pso["n_particles"],
-        iterations=pso["iterations"],
-        inertia=pso["inertia"],
-        c1=pso["c1"],
-        c2=pso["c2"],
+        pso=PSOSettings.paper(),
         seed=seed,
         progress=False,
     )
@@ -198,7 +374,7 @@ def run_experiment(
     offset = (
         draw_hole_offset(seed) if hole_offset is None else as_vector(hole_offset, "hole_offset", 2)
     )
-    arm = _paper_arm()
+    arm = paper_arm()
     if n == 1:
         q0, kc = paper.Q_INI1.copy(), paper.KC_INITIAL.copy()
     else:
@@ -245,26 +421,45 @@ class Table3:
     rows: dict
 
     def markdown(self) -> str:
-        """The table as Markdown."""
+        """The table as Markdown, its headers from `METRICS`, with a footnote for every "/"."""
+        sudden, base = metric_header("sudden_change"), metric_header("peak_base_force")
+        contact = f"{CONTACT_AFTER_FOUND.label} [{CONTACT_AFTER_FOUND.unit}]"
         head = (
-            "| experiment | contact peak after hole found [N] (paper) | sudden change "
-            "peak - F_d [N] | reduction vs 1 (paper) | base force peak [N] (paper) | "
-            "reduction vs 1 (paper) |\n|---|---|---|---|---|---|"
+            f"| experiment | {contact} (paper) | {sudden} | reduction of the sudden change "
+            f"vs 1 (paper) | {base} (paper) | reduction of the base force peak vs 1 (paper) |"
+            "\n|---|---|---|---|---|---|"
         )
         lines = [head]
+        notes: dict[str, str] = {}
+
+        def pct(x, why: str) -> str:
+            if x is None or not np.isfinite(x):
+                mark = "/" + "ᵃᵇ"[list(_FOOTNOTES).index(why)]
+                notes[mark] = _FOOTNOTES[why]
+                return mark
+            return f"{100 * x:.0f}%"
+
         for key, r in self.rows.items():
-
-            def pct(x):
-                return "/" if x is None or not np.isfinite(x) else f"{100 * x:.0f}%"
-
+            ours = "reference" if key == "1" else "undefined"
             lines.append(
                 f"| {key} | {r['contact_after_found']:.1f} ({r['paper_sudden_change']:.0f}) | "
-                f"{r['sudden_change']:.1f} | {pct(r['reduction_sudden'])} "
-                f"({pct(r['paper_reduction_sudden'])}) | {r['peak_base_force']:.1f} "
-                f"({r['paper_peak_base_force']:.0f}) | {pct(r['reduction_base'])} "
-                f"({pct(r['paper_reduction_base'])}) |"
+                f"{r['sudden_change']:.1f} | {pct(r['reduction_sudden'], ours)} "
+                f"({pct(r['paper_reduction_sudden'], 'reference')}) | "
+                f"{r['peak_base_force']:.1f} ({r['paper_peak_base_force']:.0f}) | "
+                f"{pct(r['reduction_base'], 'reference')} "
+                f"({pct(r['paper_reduction_base'], 'reference')}) |"
             )
+        if notes:
+            lines.append("")
+            lines += [f"{mark}: {notes[mark]}  " for mark in sorted(notes)]
         return "\n".join(lines)
+
+
+_FOOTNOTES = {
+    "reference": "no reduction: experiment 1 is the reference the reductions are taken against.",
+    "undefined": "undefined: experiment 1's contact peak after the hole is found stays below "
+    "F_d = 30 N (its sudden change is not positive), so the ratio has no meaning.",
+}
 
 
 def table3(results, force: float = 30.0) -> Table3:

@@ -35,7 +35,7 @@ import contextlib
 import os
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Literal
 
@@ -43,7 +43,7 @@ import numpy as np
 import pinocchio as pin
 
 from ._io import atomic_savefig, new_figure
-from ._validate import as_vector
+from ._validate import as_vector, count, nonnegative_scalar
 from .errors import ConfigurationError
 from .model import Arm
 from .stiffness import (
@@ -58,6 +58,7 @@ __all__ = [
     "GainSensitivity",
     "LateralStiffnessPenalty",
     "Objective",
+    "PSOSettings",
     "StiffnessOptimum",
     "gain_sensitivity",
     "lateral_stiffness_penalty",
@@ -80,6 +81,54 @@ _POSE_TOL = 1e-12
 """Gauss-Newton stops below this task residual: |log6| [m, rad] or position [m]."""
 _POSE_ACCEPT = 1e-10
 """A corrected posture farther than this from the task [m, rad] is rejected."""
+
+
+# ------------------------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class PSOSettings:
+    """The swarm's settings of `optimize_stiffness` (Eqs. 22-24).
+
+    Attributes:
+        n_particles: swarm size (>= 1). Particle 0 starts at (q0, kc0).
+        iterations: maximum number of iterations (>= 1).
+        inertia: omega of Eq. (22) [-], >= 0.
+        c1: cognitive factor of Eq. (22) [-], >= 0.
+        c2: social factor of Eq. (22) [-], >= 0.
+        constraint_factor: zeta of Eq. (24) [-], > 0.
+        posture_spread: the initial postures lie along the self-motion manifold within this
+            arc length of q0 in joint space [rad], >= 0.
+        velocity_tol: stop when every posture velocity [rad] and every gain velocity divided by
+            (upper - lower) is below this [-], >= 0.
+
+    Raises:
+        ConfigurationError: a setting outside its range (the message names it).
+    """
+
+    n_particles: int = 50
+    iterations: int = 100
+    inertia: float = 0.8
+    c1: float = 0.5
+    c2: float = 0.5
+    constraint_factor: float = 1.0
+    posture_spread: float = 0.5
+    velocity_tol: float = 1e-9
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "n_particles", count(self.n_particles, "n_particles", 1))
+        set_(self, "iterations", count(self.iterations, "iterations", 1))
+        for name in ("inertia", "c1", "c2", "posture_spread", "velocity_tol"):
+            set_(self, name, nonnegative_scalar(getattr(self, name), name))
+        zeta = nonnegative_scalar(self.constraint_factor, "constraint_factor", strict=True)
+        set_(self, "constraint_factor", zeta)
+
+    @classmethod
+    def paper(cls) -> PSOSettings:
+        """The settings of Section 5.2 (`paper.PSO`): 50 particles, 100 iterations,
+        omega = 0.8, c1 = c2 = 0.5."""
+        from . import paper
+
+        return cls(**paper.PSO)
 
 
 # ------------------------------------------------------------------------------- results
@@ -132,6 +181,51 @@ class StiffnessOptimum:
     def ratio(self) -> float:
         """flexibility / flexibility_initial [-]."""
         return self.flexibility / self.flexibility_initial
+
+    def save(self, path: str | Path) -> Path:
+        """Write every field to `path` as JSON (arrays as lists, SI units), atomically.
+
+        The file holds one object whose keys are the field names; `StiffnessOptimum.load`
+        reads it back to equal values. Returns the path written.
+        """
+        from ._io import atomic_write_json, check_output_file, strict_json
+
+        path = check_output_file(path)
+        doc = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            doc[f.name] = np.asarray(v).tolist() if isinstance(v, np.ndarray | tuple) else v
+        doc = {"format": "spacepeg.StiffnessOptimum", "version": 1, **doc}
+        return atomic_write_json(path, strict_json(doc))
+
+    @classmethod
+    def load(cls, path: str | Path) -> StiffnessOptimum:
+        """Read a `StiffnessOptimum` written by `save`.
+
+        Raises:
+            ConfigurationError: `path` is missing, not JSON, or lacks a field.
+        """
+        import json
+
+        path = Path(path)
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            if doc.get("format") != "spacepeg.StiffnessOptimum":
+                raise ValueError("no 'format': 'spacepeg.StiffnessOptimum' entry")
+            values = {}
+            for f in fields(cls):
+                v = doc[f.name]
+                if f.name == "pose_error":
+                    v = (float(v[0]), float(v[1]))
+                elif isinstance(v, list):
+                    v = np.asarray([np.nan if x is None else x for x in v], dtype=float)
+                values[f.name] = v
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise ConfigurationError(
+                f"cannot load a stiffness optimum from {path}: {exc}; expected a file "
+                "written by StiffnessOptimum.save"
+            ) from None
+        return cls(**values)
 
 
 @dataclass(frozen=True)
@@ -365,24 +459,6 @@ def _check_task(task) -> str:
     return task
 
 
-def _count(value, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ConfigurationError(f"{name} = {value!r}; expected an integer >= {minimum}")
-    return int(value)
-
-
-def _nonnegative(value, name: str, *, strict: bool = False) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{name} = {value!r} is not a number") from None
-    if not np.isfinite(x) or x < 0 or (strict and x == 0):
-        raise ConfigurationError(
-            f"{name} = {x}; expected a finite number {'>' if strict else '>='} 0"
-        )
-    return x
-
-
 def _gain_bounds(kc_bounds) -> tuple[float, float]:
     try:
         lo, hi = (float(b) for b in kc_bounds)
@@ -403,37 +479,28 @@ def optimize_stiffness(
     q0,
     *,
     kc_bounds=(1000.0, 5000.0),
-    n_particles: int = 50,
-    iterations: int = 100,
-    inertia: float = 0.8,
-    c1: float = 0.5,
-    c2: float = 0.5,
-    constraint_factor: float = 1.0,
+    pso: PSOSettings | None = None,
     seed: int = 0,
     progress: bool = True,
     objective: Objective | None = None,
     axis=(0.0, 0.0, 1.0),
     task: Task = "pose",
     kc0=None,
-    posture_spread: float = 0.5,
-    velocity_tol: float = 1e-9,
     torsional=None,
     bending=None,
     links=None,
 ) -> StiffnessOptimum:
     """Maximise the task flexibility over posture and gains with a null-space PSO, Eqs. (20-24).
 
-    The defaults are the paper's experiment 2 (`paper.PSO`, gain bounds `paper.KC_BOUNDS`).
+    The defaults are the paper's experiment 2 (`PSOSettings.paper`, gain bounds
+    `paper.KC_BOUNDS`).
 
     Args:
         arm: the arm; its tool frame defines the task.
         q0: starting joint angles [rad], shape (n,), inside the joint limits; the tool pose at
             q0 is kept (to ~1e-12 m, rad) by every particle.
         kc_bounds: (lower, upper) gain bounds [N m/rad], 0 < lower <= upper.
-        n_particles: swarm size (>= 1). Particle 0 starts at (q0, kc0).
-        iterations: maximum number of iterations (>= 1).
-        inertia: omega of Eq. (22) [-]. c1, c2: cognitive and social factors [-].
-        constraint_factor: zeta of Eq. (24) [-], > 0.
+        pso: the swarm's settings; None for `PSOSettings()` (the paper's, Section 5.2).
         seed: seeds the run's own random generator (initial swarm and Eq. 22's lambda, eta).
         progress: show a tqdm progress bar.
         objective: None for the paper's index (||R|| of C_A along `axis`), or a callable
@@ -444,10 +511,6 @@ def optimize_stiffness(
         kc0: the reference gains [N m/rad], scalar or (n,); default the upper bound on every
             joint (the paper's K_C = 5000 E_7). They give `flexibility_initial`; particle 0 starts
             with them clipped to the bounds.
-        posture_spread: the initial postures lie along the self-motion manifold within this
-            arc length of q0 in joint space [rad].
-        velocity_tol: stop when every posture velocity [rad] and every gain velocity divided by
-            (upper - lower) is below this [-].
         torsional, bending, links: the compliance model (see `stiffness.compliance`).
 
     Returns:
@@ -461,14 +524,13 @@ def optimize_stiffness(
     n = arm.n
     q0 = arm.check_q(q0, "q0", limits=True)
     lo, hi = _gain_bounds(kc_bounds)
-    p = _count(n_particles, "n_particles", 1)
-    iterations = _count(iterations, "iterations", 1)
-    w = _nonnegative(inertia, "inertia")
-    c1 = _nonnegative(c1, "c1")
-    c2 = _nonnegative(c2, "c2")
-    zeta = _nonnegative(constraint_factor, "constraint_factor", strict=True)
-    spread = _nonnegative(posture_spread, "posture_spread")
-    vtol = _nonnegative(velocity_tol, "velocity_tol")
+    if pso is None:
+        pso = PSOSettings()
+    elif not isinstance(pso, PSOSettings):
+        raise ConfigurationError(f"pso = {pso!r}; expected a PSOSettings or None")
+    p, iterations = pso.n_particles, pso.iterations
+    w, c1, c2, zeta = pso.inertia, pso.c1, pso.c2, pso.constraint_factor
+    spread, vtol = pso.posture_spread, pso.velocity_tol
     task = _check_task(task)
     axis = as_vector(axis, "axis", 3)
     if np.linalg.norm(axis) == 0:
@@ -615,7 +677,7 @@ def gain_sensitivity(
     kc = as_vector(kc, "kc", arm.n)
     if np.any(kc <= 0):
         raise ConfigurationError(f"kc = {kc} N m/rad; expected gains > 0")
-    h = _nonnegative(rel_step, "rel_step", strict=True) * kc
+    h = nonnegative_scalar(rel_step, "rel_step", strict=True) * kc
     steps = np.diag(h)
     KC = np.vstack([kc, kc + steps, kc - steps])
     C = compliance_batch(
@@ -741,7 +803,7 @@ def plot_posture(
     if force is None:
         force = 0.15 * reach / max(e.radii[0] for e in ells)
     else:
-        force = _nonnegative(force, "force", strict=True)
+        force = nonnegative_scalar(force, "force", strict=True)
 
     fig = _new_figure((11.0, 5.2))
     ax = fig.add_subplot(1, 2, 1, projection="3d")

@@ -469,7 +469,9 @@ def simulate_assembly(
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=steps, desc="simulate", unit="ms", leave=False)
+        # in simulated seconds; it ends at 100 % when the run stops early (done before T)
+        fmt = "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}]"
+        bar = tqdm(total=steps * dt, desc="simulate", bar_format=fmt, leave=False)
     last = steps
     for k in range(steps):
         t = k * dt
@@ -532,11 +534,13 @@ def simulate_assembly(
                 column = internals[key] = [None] * steps
             column[k] = value
         if bar is not None and k % 100 == 0:
-            bar.update(100)
+            bar.update(100 * dt)
         if supervisor.phase == "done" and t - supervisor.t_done > 0.5:
             last = k + 1
             break
     if bar is not None:
+        bar.n = bar.total
+        bar.refresh()
         bar.close()
     sl = slice(0, last)
     packed = {}

@@ -24,14 +24,13 @@ from __future__ import annotations
 import contextlib
 import io
 import math
-import os
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from ._io import atomic_write_text
 from ._validate import as_array, as_vector, positive_scalar
 from .errors import ConfigurationError
 from .meshcat_server import HOST, MeshcatServer, ViewerError, _check_zmq_url, _probe
@@ -660,17 +659,8 @@ def _check_path(path) -> Path:
 
 
 def _write_atomic(path: Path, text: str) -> Path:
-    """Write text to a temporary file next to path, then rename it onto path."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write UTF-8 text atomically with `_io` (fsync, the mode of an ordinary file)."""
+    return atomic_write_text(path, text)
 
 
 def export_html(arm: Arm, log, path, *, environment=None, fps: float = 30.0) -> Path:
