@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import argparse
 import json
+import re
 import subprocess
 import sys
+import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 
+import spacepeg
 from spacepeg.cli import main
 
 
@@ -103,3 +109,95 @@ def test_view_exports_a_static_html_page(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     text = page.read_text()
     assert len(text) > 100_000 and "meshcat" in text.lower()
+
+
+def _one_line_exit_2(out, needle):
+    assert out.returncode == 2, (out.stdout[-500:], out.stderr[-2000:])
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    assert "Traceback" not in out.stderr and needle in lines[0], out.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["urdf", "--out", "/proc/forbidden"], "cannot write"),
+        (["urdf", "--out", "{tmp}"], "is a folder"),
+        (["urdf", "--out", "{tmp}/missing/arm.urdf"], "does not exist"),
+        (["view", "--html", "/proc/forbidden/v.html"], "does not exist"),
+        (["view", "--html", "{tmp}"], "is a folder"),
+        (["optimize", "--out", "{tmp}/file"], "not writable"),
+        (["simulate", "--experiment", "2", "--out", "{tmp}/file"], "not writable"),
+        (["simulate", "--experiment", "2", "--optimum", "{tmp}/none.json"], "cannot load"),
+        (["simulate", "--experiment", "2", "--optimum", "{tmp}/file"], "cannot load"),
+        (["campaign", "--out", "{tmp}/file"], "not writable"),
+    ],
+)
+def test_output_faults_are_one_line_exit_2_and_leave_no_file(tmp_path, args, needle):
+    (tmp_path / "file").write_text("not a folder")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    start = time.perf_counter()
+    out = _run(*(a.replace("{tmp}", str(tmp_path)) for a in args))
+    _one_line_exit_2(out, needle)
+    # refused before any simulation or optimisation: nothing printed on stdout
+    assert out.stdout == "", out.stdout
+    assert sorted(p.name for p in tmp_path.iterdir()) == before, "a partial file was left"
+    print(f"{args[0]} refused in {time.perf_counter() - start:.1f} s")
+
+
+def test_version_and_help_of_every_option():
+    out = _run("--version")
+    assert out.returncode == 0 and out.stdout.strip() == f"spacepeg {spacepeg.__version__}"
+    from spacepeg.cli import _parser
+
+    parser = _parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    helps = {a.dest: a.help for a in sub._choices_actions}
+    for name, p in sub.choices.items():
+        assert helps.get(name), f"subcommand {name} has no help"
+        for action in p._actions:
+            assert action.help, f"spacepeg {name} {action.option_strings} has no help"
+
+
+def test_readme_command_table_matches_the_cli():
+    """Every option of every subcommand is in the README's command table, and no other."""
+    from spacepeg.cli import _parser
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    rows = [line for line in readme.splitlines() if line.startswith("| `spacepeg ")]
+    parser = _parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, p in sub.choices.items():
+        row = next((r for r in rows if f"`spacepeg {name}" in r), None)
+        assert row is not None, f"spacepeg {name} is missing from the README"
+        cell = row.split("|")[1]
+        shown = set(re.findall(r"--[a-z-]+", cell.split(f"spacepeg {name}", 1)[1].split("`")[0]))
+        options = {o for a in p._actions for o in a.option_strings if o.startswith("--")}
+        options.discard("--help")
+        assert shown == options, f"spacepeg {name}: README {sorted(shown)}, CLI {sorted(options)}"
+        for a in p._actions:
+            if a.option_strings and not a.required and a.option_strings[-1] in shown:
+                assert f"[{a.option_strings[-1]}" in cell, f"{name} {a.option_strings} is optional"
+
+
+def test_optimize_out_and_simulate_optimum_round_trip(tmp_path):
+    from spacepeg import paper
+    from spacepeg.experiments import load_experiment, paper_arm
+    from spacepeg.optimize import PSOSettings, StiffnessOptimum, optimize_stiffness
+
+    opt = optimize_stiffness(
+        paper_arm(), paper.Q_INI1, kc_bounds=paper.KC_BOUNDS,
+        pso=PSOSettings(n_particles=6, iterations=3), seed=1, progress=False,
+    )  # fmt: skip
+    path = opt.save(tmp_path / "optimum.json")
+    folder = tmp_path / "exp2"
+    code = main(["simulate", "--experiment", "2", "--optimum", str(path), "--out", str(folder)])
+    assert code == 0
+    result = load_experiment(folder / "experiment2.npz")
+    np.testing.assert_array_equal(result.q0, StiffnessOptimum.load(path).q)
+    np.testing.assert_array_equal(result.kc, opt.kc)
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert metrics == result.metrics.as_json()
+    assert {p.name for p in folder.iterdir()} == {
+        "fig9_contact_exp2.png", "fig10_base_exp2.png", "metrics.json", "experiment2.npz",
+    }  # fmt: skip

@@ -25,14 +25,14 @@ def _target(path: str | Path) -> Path:
     return path
 
 
-def _probe(folder: Path) -> None:
+def _probe(folder: Path, what: str = "output folder") -> None:
     """Create and remove a temporary file in `folder`: the one proof that it is writable."""
     try:
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
             pass
     except OSError as exc:
         raise ConfigurationError(
-            f"output folder {folder} is not writable: {exc.strerror or exc}"
+            f"{what} {folder} is not writable: {exc.strerror or exc}"
         ) from None
 
 
@@ -64,7 +64,7 @@ def check_output_file(path: str | Path) -> Path:
         ConfigurationError: `path` is a folder, or its folder is missing or not writable.
     """
     path = _target(path)
-    _probe(path.parent)
+    _probe(path.parent, f"cannot write {path}: folder")
     return path
 
 
