@@ -2,15 +2,19 @@
 
 Each notebook is read into memory and executed there with nbclient (kernel "python3", working
 directory notebooks/, matplotlib's inline backend as in Jupyter); nothing is written back, so
-the committed files never change. A cell error fails the test. The notebooks start meshcat
-servers (`spacepeg.viz`) as children of the kernel; after the last cell none may still run, and
-none of those seen during the run may outlive the kernel.
+the committed files never change. A cell error fails the test, and so does any output that holds
+an error, a traceback or an exception: IPython reports a failure while rendering an inline figure
+(after the cell itself succeeded) only as an error output, which nbclient does not raise on.
+The notebooks start meshcat servers (`spacepeg.viz`) as children of the kernel; after the last
+cell none may still run, and none of those seen during the run may outlive the kernel. How long
+the notebooks take is a benchmark figure (benchmarks/bench_notebooks.py), not a test.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
 import time
 from pathlib import Path
 
@@ -26,10 +30,31 @@ NOTEBOOKS = [
     "03_assembly_experiments.ipynb",
 ]
 CELL_TIMEOUT = 300  # [s] per cell
-TOTAL_BUDGET = 180.0  # [s] for the three notebooks together
 INLINE = "module://matplotlib_inline.backend_inline"
+_FAULT = re.compile(r"Traceback|Error\b|Exception\b")
 
-_durations: dict[str, float] = {}
+
+def output_faults(cell) -> list[str]:
+    """What in a code cell's outputs shows a failure: error outputs, tracebacks or exceptions in
+    a stream (stderr included), a figure that was displayed as its repr because it failed to
+    render."""
+    faults = []
+    for out in cell.get("outputs", []):
+        kind = out.get("output_type")
+        if kind == "error":
+            faults.append(f"error output {out.get('ename')}: {out.get('evalue')}")
+        elif kind == "stream" and _FAULT.search(out.get("text", "")):
+            faults.append(f"{out.get('name')}: {out.get('text', '')[:300]}")
+        elif kind in ("display_data", "execute_result"):
+            data = out.get("data", {})
+            text = data.get("text/plain", "")
+            if isinstance(text, list):
+                text = "".join(text)
+            if text.startswith("<Figure size") and "image/png" not in data:
+                faults.append(f"a figure was not rendered: {text}")
+            if _FAULT.search(text) and "Traceback" in text:
+                faults.append(f"traceback in a display: {text[:300]}")
+    return faults
 
 
 def _processes() -> dict[int, tuple[int, str]]:
@@ -93,16 +118,16 @@ def test_notebook_runs(name):
     )
     env = dict(os.environ, MPLBACKEND=INLINE, PYTHONUNBUFFERED="1")
     seen: set[int] = set()
-    start = time.perf_counter()
     with client.setup_kernel(env=env):
         kernel = _kernel_pid(client)
         for index, cell in enumerate(nb.cells):
             client.execute_cell(cell, index)  # raises CellExecutionError on a cell error
             seen |= _meshcat_children(kernel)
+            faults = output_faults(cell) if cell.cell_type == "code" else []
+            assert not faults, f"{name}, cell {index}: " + "; ".join(faults)
         left = _meshcat_children(kernel)
-    _durations[name] = time.perf_counter() - start
 
-    print(f"{name}: {_durations[name]:.1f} s, meshcat servers seen {sorted(seen)}")
+    print(f"{name}: meshcat servers seen {sorted(seen)}")
     # every notebook shows a meshcat view: seeing none would mean this check is blind
     assert seen, f"no meshcat server seen under the kernel of {name}"
     assert not left, f"{name} left meshcat servers {sorted(left)} running after its last cell"
@@ -126,9 +151,23 @@ def test_notebook_committed_without_outputs(name):
             assert cell.execution_count is None, f"{name}: a code cell has an execution count"
 
 
-def test_notebooks_total_time():
-    if len(_durations) < len(NOTEBOOKS):
-        pytest.skip("needs every test_notebook_runs case in the same session")
-    total = sum(_durations.values())
-    detail = ", ".join(f"{k} {v:.1f} s" for k, v in _durations.items())
-    assert total < TOTAL_BUDGET, f"notebooks took {total:.1f} s ({detail}); budget {TOTAL_BUDGET} s"
+FIGURE = "<Figure size 640x480 with 1 Axes>"
+
+
+@pytest.mark.parametrize(
+    ("output", "caught"),
+    [
+        ({"output_type": "error", "ename": "ValueError", "evalue": "Unknown symbol: \\tfrac",
+          "traceback": []}, True),
+        ({"output_type": "stream", "name": "stderr", "text": "Traceback (most recent call"}, True),
+        ({"output_type": "stream", "name": "stdout", "text": "ParseFatalException: x"}, True),
+        ({"output_type": "display_data", "data": {"text/plain": FIGURE}, "metadata": {}}, True),
+        ({"output_type": "display_data", "metadata": {},
+          "data": {"text/plain": FIGURE, "image/png": "iVBOR"}}, False),
+        ({"output_type": "stream", "name": "stdout", "text": "error 1.2e-3 mm"}, False),
+    ],
+)  # fmt: skip
+def test_output_faults_sees_what_nbclient_does_not_raise(output, caught):
+    cell = nbformat.v4.new_code_cell("pass")
+    cell.outputs = [nbformat.from_dict(output)]
+    assert bool(output_faults(cell)) is caught

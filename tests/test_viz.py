@@ -12,7 +12,6 @@ import re
 import socket
 import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -388,11 +387,33 @@ def test_play_ends_on_the_last_sample_with_the_force_arrow(viewer, paper_arm):
     assert np.linalg.norm(shaft[:3, 1]) == pytest.approx(length)
 
 
-def test_play_runs_in_log_time_over_speed(viewer):
+class _FakeClock:
+    """A clock that advances only when slept on: the pacing of `play`, free of machine load."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+        self.slept: list[float] = []
+
+    def perf_counter(self) -> float:
+        return self.now
+
+    monotonic = perf_counter
+
+    def sleep(self, seconds: float) -> None:
+        self.slept.append(seconds)
+        self.now += seconds
+
+
+def test_play_runs_in_log_time_over_speed(viewer, monkeypatch):
+    import spacepeg.viz
+
     log = make_log(n=31, duration=0.3)
-    start = time.perf_counter()
+    clock = _FakeClock()
+    monkeypatch.setattr(spacepeg.viz, "time", clock)
     viewer.play(log, speed=2.0, stride=3)
-    assert time.perf_counter() - start >= 0.3 / 2.0 - 0.01
+    # samples 0, 3, ..., 30 each shown at t / speed: 10 sleeps of 0.015 s, ending at 0.15 s
+    assert clock.now == pytest.approx(0.3 / 2.0, abs=1e-12)
+    np.testing.assert_allclose(clock.slept, np.full(10, 0.015), atol=1e-12)
 
 
 def test_animation_holds_every_link_and_the_arrow(viewer, paper_arm):
