@@ -509,10 +509,11 @@ def test_q_outside_limits(paper_arm):
     q = paper.Q_INI1.copy()
     q[2] = 4.0
     paper_arm.tool_pose(q)  # limits are only checked on request
-    with pytest.raises(
-        ConfigurationError, match=r"q = \[.*4\. .*violates the joint limits at joints \[3\]"
-    ):
+    with pytest.raises(ConfigurationError) as info:
         paper_arm.check_q(q, limits=True)
+    message = str(info.value)
+    assert "violates the joint limits at joints [3]: joint 3 (joint3) = 4.0000 rad" in message
+    assert "[" + "-3.1416, 3.1416]" in message and "array" not in message and "\n" not in message
     assert np.array_equal(paper_arm.check_q(paper.Q_INI1, limits=True), paper.Q_INI1)
 
 
@@ -552,3 +553,22 @@ def test_paper_arm_with_gravity_needs_the_potential_energy_gradient(paper_arm, r
     assert abs(tau[0]) < 1e-9  # joint 1 turns about the vertical z0: gravity cannot load it
     # building a gravity arm leaves the shared zero-gravity arm alone
     np.testing.assert_array_equal(paper_arm.inverse_dynamics(q, zero, zero), zero)
+
+
+def test_q_of_strings_is_a_configuration_error(paper_arm):
+    with pytest.raises(ConfigurationError, match=r"q = \['a'.* is not an array of numbers"):
+        paper_arm.check_q(["a"] * paper_arm.n)
+    with pytest.raises(ConfigurationError, match="not an array of numbers"):
+        paper_arm.tool_pose([0.0, "x", 0, 0, 0, 0, 0])
+
+
+def test_malformed_urdf_is_a_model_error_without_native_stderr(tmp_path, capfd):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(
+        '<robot name="x"><link name="a"/><joint name="j" type="revolute">'
+        '<parent link="a"/></joint></robot>'
+    )
+    with pytest.raises(ModelError, match=r"could not parse URDF.*urdfdom: .*limits"):
+        Arm.from_urdf(bad, "a")
+    out, err = capfd.readouterr()
+    assert err == "" and out == ""

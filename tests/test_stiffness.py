@@ -452,3 +452,9 @@ def test_prismatic_joint_carrying_the_tool_is_a_model_error() -> None:
     finger = Arm.from_urdf(path, "panda_leftfinger")
     with pytest.raises(ModelError, match="panda_finger_joint1"):
         compliance(finger, np.zeros(finger.n), 5000.0)
+
+
+@pytest.mark.parametrize("C", [np.eye(3), np.eye(6)[None, :3, :3], [["a"] * 6] * 6])
+def test_task_flexibility_takes_only_6x6_compliances(C):
+    with pytest.raises(ConfigurationError, match="C "):
+        task_flexibility(C)

@@ -9,9 +9,20 @@ import numpy as np
 from .errors import ConfigurationError
 
 
+def as_float_array(value: object, name: str) -> np.ndarray:
+    """`value` as a float array; anything that is not numbers (strings, ragged lists, None)
+    raises `ConfigurationError` naming `name`, not numpy's bare ValueError or TypeError."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        shown = repr(value)
+        shown = shown if len(shown) <= 80 else shown[:77] + "..."
+        raise ConfigurationError(f"{name} = {shown} is not an array of numbers ({exc})") from None
+
+
 def as_vector(value: object, name: str, size: int | None = None) -> np.ndarray:
     """Return `value` as a finite float vector, optionally of length `size`."""
-    arr = np.asarray(value, dtype=float)
+    arr = as_float_array(value, name)
     if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
         want = f"shape ({size},)" if size is not None else "a 1-D vector"
         raise ConfigurationError(f"{name} has shape {arr.shape}; expected {want}")
@@ -23,7 +34,7 @@ def as_vector(value: object, name: str, size: int | None = None) -> np.ndarray:
 
 def as_array(value: object, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
     """Return `value` as a finite float array whose shape matches `shape` (None: any)."""
-    arr = np.asarray(value, dtype=float)
+    arr = as_float_array(value, name)
     ok = arr.ndim == len(shape) and all(
         s is None or s == a for s, a in zip(shape, arr.shape, strict=False)
     )
@@ -37,7 +48,7 @@ def as_array(value: object, name: str, shape: tuple[int | None, ...]) -> np.ndar
 
 def positive(value: object, name: str, size: int | None = None) -> np.ndarray:
     """Broadcast a scalar or vector to shape (size,) and require every entry > 0 and finite."""
-    arr = np.asarray(value, dtype=float)
+    arr = as_float_array(value, name)
     if arr.ndim == 0 and size is not None:
         arr = np.full(size, float(arr))
     arr = as_vector(arr, name, size) if arr.ndim else arr

@@ -12,6 +12,11 @@ Jacobians and operational-space dynamics. Conventions:
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -20,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import paper
+from ._geometry import joint_axis, rotation_z_to
 from ._validate import as_vector
 from .errors import ConfigurationError, ModelError, UnreachablePoseError
 
@@ -181,9 +187,14 @@ class Arm:
             str(p) for p in (package_dirs if package_dirs is not None else path.resolve().parents)
         ]
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            with _captured_stderr() as native:
+                model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
-            raise ModelError(f"Pinocchio could not parse URDF {path}: {exc}") from exc
+            detail = " ".join(native.text.split())
+            raise ModelError(
+                f"Pinocchio could not parse URDF {path}: {exc}"
+                + (f" (urdfdom: {detail[:300]})" if detail else "")
+            ) from exc
         visual = collision = None
         try:
             visual = pin.buildGeomFromUrdf(
@@ -269,9 +280,14 @@ class Arm:
         q = as_vector(q, name, self.n)
         if limits and (np.any(q < self.lower - 1e-9) or np.any(q > self.upper + 1e-9)):
             bad = np.flatnonzero((q < self.lower - 1e-9) | (q > self.upper + 1e-9))
+            names = list(self.model.names)[1:]
+            where = "; ".join(
+                f"joint {i + 1} ({names[i]}) = {q[i]:.4f} rad, expected within "
+                f"[{self.lower[i]:.4f}, {self.upper[i]:.4f}]"
+                for i in bad
+            )
             raise ConfigurationError(
-                f"{name} = {np.round(q, 4)} rad violates the joint limits at joints "
-                f"{(bad + 1).tolist()}: expected within [{self.lower[bad]}, {self.upper[bad]}]"
+                f"{name} violates the joint limits at joints {(bad + 1).tolist()}: {where}"
             )
         return q
 
@@ -480,8 +496,8 @@ class Arm:
             return [self.data.oMf[self.model.getFrameId(nm)].copy() for nm in names]
         out = []
         for j in range(1, self.model.njoints):
-            axis = _joint_axis(self.model.joints[j])
-            out.append(self.data.oMi[j] * pin.SE3(_rotation_z_to(axis), np.zeros(3)))
+            axis = joint_axis(self.model.joints[j])
+            out.append(self.data.oMi[j] * pin.SE3(rotation_z_to(axis), np.zeros(3)))
         return out
 
     def dh_frames(self, q) -> list[pin.SE3] | None:
@@ -517,20 +533,30 @@ class Arm:
         return "\n".join(lines)
 
 
-def _joint_axis(joint) -> np.ndarray:
-    name = joint.shortname()
-    for key, axis in (("RX", (1, 0, 0)), ("RY", (0, 1, 0)), ("RZ", (0, 0, 1))):
-        if name.endswith(key):
-            return np.array(axis, float)
-    if "Unaligned" in name:
-        return np.asarray(joint.extract().axis, float)
-    raise ModelError(f"joint type {name} is not revolute; spacepeg handles revolute arms")
+class _Captured:
+    text = ""
 
 
-def _rotation_z_to(axis: np.ndarray) -> np.ndarray:
-    """A rotation whose z column is `axis` (unit)."""
-    z = axis / np.linalg.norm(axis)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
+@contextlib.contextmanager
+def _captured_stderr() -> Iterator[_Captured]:
+    """Capture what native code (urdfdom) writes to file descriptor 2 while the block runs.
+
+    urdfdom prints its parse errors to the process's stderr from C++, past Python's sys.stderr;
+    the text goes into the ModelError instead.
+    """
+    captured = _Captured()
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no usable fd 2 (an embedded interpreter): capture nothing
+        yield captured
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            captured.text = sink.read().decode(errors="replace")

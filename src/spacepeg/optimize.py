@@ -771,8 +771,10 @@ def plot_posture(
 
     Left, in 3-D: the stick figures and, at the tool, Eq. (19)'s position-compliance ellipsoid
     of C_ff drawn as the tool's deflection [m] under a force of `force` [N] in every direction.
-    Right: both ellipsoids cut by the plane of the task axis and the tool's softer lateral axis,
-    in mm/N, with the task flexibility ||R|| marked on the task axis.
+    Middle: both ellipsoids cut by the plane of the task axis and the tool's softer lateral
+    axis, in mm/N, with the task flexibility ||R|| marked on the task axis. Right: the change of
+    each joint angle [deg] and both gain sets, since postures a fraction of a degree apart
+    overlap in the 3-D view.
 
     Args:
         arm: the arm. q_before, q_after: joint angles [rad], (n,). kc_before, kc_after: gains
@@ -792,9 +794,10 @@ def plot_posture(
         raise ConfigurationError(f"axis = {axis} is zero; expected a direction in the tool frame")
     axis = axis / np.linalg.norm(axis)
     postures = [arm.check_q(q_before, "q_before"), arm.check_q(q_after, "q_after")]
-    blocks, ells, tools = [], [], []
+    blocks, totals, ells, tools = [], [], [], []
     for q, kc in zip(postures, (kc_before, kc_after), strict=True):
         C = compliance(arm, q, kc, **model_kw).total
+        totals.append(C)
         blocks.append(C[:3, :3])
         ells.append(compliance_ellipsoid(C))
         tools.append(arm.tool_pose(q))
@@ -805,8 +808,8 @@ def plot_posture(
     else:
         force = nonnegative_scalar(force, "force", strict=True)
 
-    fig = _new_figure((11.0, 5.2))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    fig = _new_figure((15.0, 5.2))
+    ax = fig.add_subplot(1, 3, 1, projection="3d")
     u, s = np.meshgrid(np.linspace(0, 2 * np.pi, 36), np.linspace(0, np.pi, 18))
     sphere = np.stack([np.cos(u) * np.sin(s), np.sin(u) * np.sin(s), np.cos(s)])
     styles = (("0.35", "before", "--"), ("C3", "after", "-"))
@@ -828,7 +831,7 @@ def plot_posture(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.set_title(f"posture; ellipsoids = deflection under {force:.0f} N; arrow = task axis")
+    ax.set_title(f"posture; ellipsoid: deflection under {force:.0f} N", fontsize=10)
     ax.legend(loc="upper left", fontsize=8)
 
     # the section plane: the task axis and the lateral direction of largest flexibility
@@ -838,10 +841,10 @@ def plot_posture(
     side = lateral[:, int(np.argmax(lat_flex))]
     plane = np.column_stack([side, axis])
     angles = np.linspace(0.0, 2.0 * np.pi, 361)
-    ax2 = fig.add_subplot(1, 2, 2)
-    for C_ff, (color, label, ls) in zip(blocks, styles, strict=True):
+    ax2 = fig.add_subplot(1, 3, 2)
+    for C_ff, C, (color, label, ls) in zip(blocks, totals, styles, strict=True):
         xy = _section(C_ff, plane, angles) * 1e3
-        r_task = task_flexibility(C_ff, axis) * 1e3
+        r_task = task_flexibility(C, axis) * 1e3
         ax2.plot(*xy.T, ls, color=color, lw=2, label=f"{label}: ||R|| = {r_task:.3f} mm/N")
         ax2.plot([0, 0], [0, r_task], color=color, lw=1)
         ax2.plot(0, r_task, "o", color=color)
@@ -851,4 +854,26 @@ def plot_posture(
     ax2.set_ylabel(f"task axis, tool {np.round(axis, 2).tolist()} [mm/N]")
     ax2.set_title("compliance ellipsoids cut by the task plane (Eq. 19)")
     ax2.legend(loc="lower right", fontsize=8)
+
+    # the postures may differ by a fraction of a degree (the stick figures then overlap):
+    # the joint changes and both gain sets, joint by joint
+    ax3 = fig.add_subplot(1, 3, 3)
+    joints = np.arange(1, arm.n + 1)
+    dq = np.rad2deg(postures[1] - postures[0])
+    ax3.bar(joints, dq, color="C3", width=0.6, label="q after - q before [deg]")
+    ax3.axhline(0.0, color="k", lw=0.6)
+    ax3.set_xticks(joints)
+    ax3.set_xlabel("joint")
+    ax3.set_ylabel("joint change [deg]")
+    ax3.set_title(f"posture change (largest {np.abs(dq).max():.3g} deg) and gains")
+    gains = ax3.twinx()
+    k_b = np.broadcast_to(np.asarray(kc_before, float), (arm.n,))
+    k_a = np.broadcast_to(np.asarray(kc_after, float), (arm.n,))
+    gains.plot(joints, k_b, "s--", color="0.35", ms=4, lw=1, label="K_C before")
+    gains.plot(joints, k_a, "o-", color="C0", ms=4, lw=1, label="K_C after")
+    gains.set_ylabel("K_C [N m/rad]")
+    gains.set_ylim(0.0, 1.1 * max(k_b.max(), k_a.max()))
+    handles = ax3.get_legend_handles_labels()
+    more = gains.get_legend_handles_labels()
+    ax3.legend(handles[0] + more[0], handles[1] + more[1], loc="lower left", fontsize=8)
     return _save_figure(fig, path)

@@ -27,9 +27,10 @@ import numpy as np
 import pinocchio as pin
 
 from . import paper
-from ._validate import as_array, as_vector
+from ._geometry import joint_axis, rotation_z_to
+from ._validate import as_array, as_float_array, as_vector
 from .errors import ConfigurationError, ModelError
-from .model import Arm, _joint_axis, _rotation_z_to
+from .model import Arm
 
 __all__ = [
     "DEFAULT_BENDING",
@@ -306,7 +307,7 @@ def _link_end(arm: Arm, i: int, chain: list[int], dh: bool) -> tuple[int, pin.SE
             f"link {i} has length {length} m (joint {i} and the next joint or the tool share an "
             "origin); expected a segment > 0 to carry a cantilever"
         )
-    R = _rotation_z_to(seg / length)[:, [2, 0, 1]]  # x along the segment, right-handed
+    R = rotation_z_to(seg / length)[:, [2, 0, 1]]  # x along the segment, right-handed
     return joint, pin.SE3(R, seg), length
 
 
@@ -352,7 +353,7 @@ def _plan(arm: Arm, links: dict[int, TubeSection]) -> _Plan:
     A, t = np.empty((3, len(chain), 3, 3)), np.empty((len(chain), 3))
     frames = []
     for k, j in enumerate(chain):
-        M, axis = model.jointPlacements[j], _joint_axis(model.joints[j])
+        M, axis = model.jointPlacements[j], joint_axis(model.joints[j])
         K = pin.skew(axis)
         A[:, k] = M.rotation, M.rotation @ K, M.rotation @ K @ K
         t[k] = M.translation
@@ -360,7 +361,7 @@ def _plan(arm: Arm, links: dict[int, TubeSection]) -> _Plan:
             i = model.joints[j].idx_v
             frames.append(_named(arm, "base_link" if i == 0 else f"frame{i}"))
         else:
-            frames.append((j, pin.SE3(_rotation_z_to(axis), np.zeros(3))))
+            frames.append((j, pin.SE3(rotation_z_to(axis), np.zeros(3))))
     frames += [_link_end(arm, i, chain, dh)[:2] for i in links]
     frames.append(_named(arm, arm.tool_frame))
     C = np.array([s.compliance_matrix() for s in links.values()]).reshape(-1, 6, 6)
@@ -517,8 +518,8 @@ def compliance_batch(arm: Arm, Q, KC, *, torsional=None, bending=None, links=Non
 
 # ------------------------------------------------------------------------------- indices
 def _position_block(C, name: str = "C") -> np.ndarray:
-    C = C.total if isinstance(C, Compliance) else np.asarray(C, dtype=float)
-    if C.ndim not in (2, 3) or C.shape[-2:] not in ((6, 6), (3, 3)):
+    C = C.total if isinstance(C, Compliance) else as_float_array(C, name)
+    if C.ndim not in (2, 3) or C.shape[-2:] != (6, 6):
         raise ConfigurationError(f"{name} has shape {C.shape}; expected (6, 6) or (p, 6, 6)")
     if not np.all(np.isfinite(C)):
         raise ConfigurationError(f"{name} contains NaN or inf; expected finite values")
