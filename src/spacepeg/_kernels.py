@@ -115,7 +115,7 @@ _MARGIN = 1e-9
 
 
 def _pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    c, k, peg, hole = env._c, env._c.k, env.peg, env.hole
+    c, k, peg, hole = env.derived, env.derived.k, env.peg, env.hole
     consts = np.empty(N_CONSTS)
     consts[CX], consts[CY] = c.cx, c.cy
     consts[SURFACE_Z], consts[BOTTOM], consts[HALF] = hole.surface_z, c.bottom, hole.plate_half_size
@@ -141,8 +141,8 @@ def pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The kernel's inputs of an Environment: (consts, rim, edge), read-only arrays.
 
     consts: (N_CONSTS,) float64, indexed by this module's constants (CX, ..., V_EPS). rim:
-    (n_rim, 3) rim sphere centres in the tool frame [m] (env._c.rim). edge: (n_edge, 3) entry
-    edge sphere centres in the world [m] (env._c.edge).
+    (n_rim, 3) rim sphere centres in the tool frame [m] (env.derived.rim). edge: (n_edge, 3) entry
+    edge sphere centres in the world [m] (env.derived.edge).
 
     Cached per Environment object: a few recent ones, keyed by id and held alive so that the
     id cannot be reused while its entry exists.

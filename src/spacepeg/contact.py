@@ -323,6 +323,12 @@ class Environment:
         return replace(self, hole=replace(self.hole, center=xy))
 
     @property
+    def derived(self) -> _Cache:
+        """The constants derived once from the geometry and materials (stiffnesses, sphere
+        centres, ...), for the compiled contact kernels. Read-only."""
+        return self._c
+
+    @property
     def damping(self) -> float:
         """Hunt-Crossley alpha [s/m] that gives `restitution` at `restitution_speed`."""
         return self._c.alpha

@@ -42,3 +42,15 @@ class SimulationDiverged(SpacepegError):
         self.time = time
         self.state = state
         super().__init__(f"simulation diverged at t = {time:.4f} s: {message}")
+
+
+class ViewerError(SpacepegError):
+    """The meshcat server did not start, does not answer, or died.
+
+    Attributes:
+        url: the server's ZMQ URL, if known.
+    """
+
+    def __init__(self, message: str, *, url: str | None = None) -> None:
+        self.url = url
+        super().__init__(message if url is None else f"{message} (meshcat server {url})")

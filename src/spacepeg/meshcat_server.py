@@ -19,9 +19,9 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 from ._validate import positive_scalar
-from .errors import ConfigurationError, SpacepegError
+from .errors import ConfigurationError, ViewerError
 
-__all__ = ["HOST", "MeshcatServer", "ViewerError"]
+__all__ = ["HOST", "MeshcatServer", "ViewerError", "check_zmq_url", "probe_server"]
 
 HOST = "127.0.0.1"
 """The only address the meshcat servers started here listen on."""
@@ -52,18 +52,6 @@ def watch():
 tornado.ioloop.PeriodicCallback(watch, 500).start()
 bridge.run()
 """
-
-
-class ViewerError(SpacepegError):
-    """The meshcat server did not start, does not answer, or died.
-
-    Attributes:
-        url: the server's ZMQ URL, if known.
-    """
-
-    def __init__(self, message: str, *, url: str | None = None) -> None:
-        self.url = url
-        super().__init__(message if url is None else f"{message} (meshcat server {url})")
 
 
 def _stop(process: subprocess.Popen, stderr) -> None:
@@ -154,7 +142,7 @@ class MeshcatServer:
         self.close()
 
 
-def _check_zmq_url(zmq_url: str) -> str:
+def check_zmq_url(zmq_url: str) -> str:
     """A loopback ``tcp://`` URL or an ``ipc://`` one; else ConfigurationError."""
     url = str(zmq_url)
     parts = urlsplit(url)
@@ -172,7 +160,7 @@ def _check_zmq_url(zmq_url: str) -> str:
     return url
 
 
-def _probe(zmq_url: str, timeout: float) -> None:
+def probe_server(zmq_url: str, timeout: float) -> None:
     """Raise ViewerError unless a meshcat server answers at zmq_url within timeout [s]."""
     import zmq
 

@@ -33,7 +33,8 @@ import pinocchio as pin
 from ._io import atomic_write_text
 from ._validate import as_array, as_vector, positive_scalar
 from .errors import ConfigurationError
-from .meshcat_server import HOST, MeshcatServer, ViewerError, _check_zmq_url, _probe
+from .errors import ViewerError
+from .meshcat_server import HOST, MeshcatServer, check_zmq_url, probe_server
 from .model import Arm
 
 __all__ = [
@@ -232,8 +233,8 @@ class Viewer:
             self.server = MeshcatServer(timeout=self.timeout)
             zmq_url = self.server.zmq_url
         else:
-            zmq_url = _check_zmq_url(zmq_url)
-            _probe(zmq_url, self.timeout)
+            zmq_url = check_zmq_url(zmq_url)
+            probe_server(zmq_url, self.timeout)
         self.zmq_url = zmq_url
         try:
             with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL

@@ -1,0 +1,78 @@
+"""The public surface: `__all__` is what the top level exports, and no module reaches into
+another's private names."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import spacepeg
+from spacepeg import errors
+
+SRC = Path(spacepeg.__file__).resolve().parent
+
+# crossings another branch removes; each entry must go once that branch is merged
+_PENDING = {("simulate", "contact", "_contact_load")}
+
+
+def test_all_is_every_exported_name_and_each_resolves():
+    # what the top level offers: its lazy names and every public attribute but submodules
+    helpers = {"annotations", "import_module"}
+    offered = set(spacepeg._LAZY) | {
+        n
+        for n, v in vars(spacepeg).items()
+        if not n.startswith("_") and n not in helpers and not isinstance(v, types.ModuleType)
+    }
+    assert set(spacepeg.__all__) == offered | {"paper", "__version__"}
+    assert len(spacepeg.__all__) == len(set(spacepeg.__all__))
+    for name in spacepeg.__all__:
+        assert getattr(spacepeg, name) is not None, name
+
+
+def test_star_import_brings_the_lazy_names():
+    code = (
+        "from spacepeg import *\n"
+        "print(compliance.__module__, run_experiment.__module__, ViewerError.__module__, "
+        "PSOSettings.__module__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == [
+        "spacepeg.stiffness", "spacepeg.experiments", "spacepeg.errors", "spacepeg.optimize",
+    ]  # fmt: skip
+
+
+def test_viewer_error_is_a_spacepeg_error_in_errors():
+    assert spacepeg.ViewerError is errors.ViewerError
+    assert issubclass(errors.ViewerError, errors.SpacepegError)
+    assert str(errors.ViewerError("no answer", url="tcp://127.0.0.1:1")).endswith(
+        "(meshcat server tcp://127.0.0.1:1)"
+    )
+
+
+def _private_imports():
+    """(module, imported module, name) of every ``from .x import _name`` with x not private."""
+    found = set()
+    for path in SRC.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module:
+                if node.module.startswith("_"):
+                    continue  # a private helper module (_io, _validate, ...) is shared by design
+                for alias in node.names:
+                    if alias.name.startswith("_"):
+                        found.add((path.stem, node.module, alias.name))
+    return found
+
+
+def test_no_module_imports_another_modules_private_name():
+    assert _private_imports() <= _PENDING, sorted(_private_imports() - _PENDING)
+
+
+def test_the_private_import_scan_sees_a_crossing(tmp_path, monkeypatch):
+    fake = tmp_path / "fake.py"
+    fake.write_text("from .experiments import _paper_arm\n")
+    monkeypatch.setattr(sys.modules[__name__], "SRC", tmp_path)
+    assert _private_imports() == {("fake", "experiments", "_paper_arm")}
