@@ -57,6 +57,18 @@ def positive(value: object, name: str, size: int | None = None) -> np.ndarray:
     return arr
 
 
+def finite_scalar(value: object, name: str, *, minimum: float | None = None) -> float:
+    """A finite scalar, >= `minimum` if given."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(f"{name} = {value!r} is not a number") from exc
+    if not math.isfinite(x) or (minimum is not None and x < minimum):
+        want = "a finite number" + (f" >= {minimum}" if minimum is not None else "")
+        raise ConfigurationError(f"{name} = {x} must be {want}")
+    return x
+
+
 def positive_scalar(value: object, name: str) -> float:
     """A finite scalar > 0."""
     try:

@@ -184,7 +184,7 @@ def _live_view(arm, result) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from . import __version__, paper
-    from ._io import atomic_write_json, atomic_write_text
+    from ._io import atomic_write_json, atomic_write_text, strict_json
     from .control import SlidingModeParams
     from .critic import CriticParams
     from .experiments import METRICS, paper_optimum, plot_experiment, run_experiment, table3
@@ -223,7 +223,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         "metrics": {name: {"label": m.label, "unit": m.unit} for name, m in METRICS.items()},
         "experiments": {str(n): r.metrics.as_json() for n, r in results.items()},
         "ablation": {"3_without_compensation": ablation.metrics.as_json()},
-        "table3": _finite(table.rows),
+        "table3": strict_json(table.rows),
         "paper": paper.TABLE3,
         "meta": {
             "version": __version__,
@@ -252,7 +252,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
-    from ._io import atomic_write_json, atomic_write_text
+    from ._io import atomic_write_json, atomic_write_text, strict_json
     from .campaign import default_workers, plot_campaign, run_campaign
 
     folder = _output_folder(args.out)
@@ -263,7 +263,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     result = run_campaign(seeds, ablation=args.ablation, workers=workers)
     table = result.markdown()
     print(table)
-    atomic_write_json(folder / "campaign.json", _finite(result.as_json()))
+    atomic_write_json(folder / "campaign.json", strict_json(result.as_json()))
     title = f"# Campaign over seeds {seeds.start}-{seeds.stop - 1} (mean ± standard deviation)"
     atomic_write_text(folder / "campaign.md", f"{title}\n\n{table}\n")
     plot_campaign(result, folder / "campaign.png")
@@ -275,12 +275,6 @@ def _arm():
     from .experiments import paper_arm
 
     return paper_arm()
-
-
-def _finite(obj):
-    from ._io import strict_json
-
-    return strict_json(obj)
 
 
 # ------------------------------------------------------------------------------- parser

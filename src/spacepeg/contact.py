@@ -46,13 +46,12 @@ v_t of the contact point, so |F_t| < mu F_n.
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import brentq
 
-from ._validate import as_array, as_vector, positive_scalar
+from ._validate import as_array, as_vector, count, finite_scalar, positive_scalar
 from .errors import ConfigurationError
 
 __all__ = [
@@ -86,27 +85,6 @@ except ImportError:  # pragma: no cover - numpy < 2
     _einsum = np.einsum
 
 
-def _real(value: object, name: str) -> float:
-    """A finite float, or ConfigurationError naming `name`."""
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"{name} = {value!r} is not a number") from exc
-    if not math.isfinite(x):
-        raise ConfigurationError(f"{name} = {x}; expected a finite number")
-    return x
-
-
-def _count(value: object, name: str) -> int:
-    try:
-        n = operator.index(value)  # type: ignore[arg-type]
-    except TypeError as exc:
-        raise ConfigurationError(f"{name} = {value!r} is not an integer") from exc
-    if n < 3:
-        raise ConfigurationError(f"{name} = {n}; expected an integer >= 3")
-    return n
-
-
 def _set(obj: object, **values: object) -> None:
     for key, val in values.items():
         object.__setattr__(obj, key, val)
@@ -125,7 +103,7 @@ class Material:
     poisson: float
 
     def __post_init__(self) -> None:
-        nu = _real(self.poisson, "poisson")
+        nu = finite_scalar(self.poisson, "poisson")
         e = positive_scalar(self.youngs_modulus, "youngs_modulus")
         if not -1.0 < nu < 0.5:
             raise ConfigurationError(f"poisson = {nu}; expected -1 < poisson < 0.5")
@@ -180,7 +158,11 @@ class HoleGeometry:
 
     def __post_init__(self) -> None:
         c = as_vector(self.center, "center", 2)
-        _set(self, center=(float(c[0]), float(c[1])), surface_z=_real(self.surface_z, "surface_z"))
+        _set(
+            self,
+            center=(float(c[0]), float(c[1])),
+            surface_z=finite_scalar(self.surface_z, "surface_z"),
+        )
         for name in ("clearance", "chamfer", "thickness", "plate_half_size", "insertion_depth",
                      "peg_radius", "edge_radius"):  # fmt: skip
             _set(self, **{name: positive_scalar(getattr(self, name), name)})
@@ -273,14 +255,17 @@ class Environment:
     def __post_init__(self) -> None:
         if not isinstance(self.peg, PegGeometry) or not isinstance(self.hole, HoleGeometry):
             raise ConfigurationError("peg, hole must be a PegGeometry and a HoleGeometry")
-        mu, e = _real(self.friction, "friction"), _real(self.restitution, "restitution")
+        mu, e = (
+            finite_scalar(self.friction, "friction"),
+            finite_scalar(self.restitution, "restitution"),
+        )
         if mu < 0 or not 0.0 < e <= 1.0:
             raise ConfigurationError(f"friction = {mu}, restitution = {e}; expected mu >= 0 and"
                                      " 0 < e <= 1")  # fmt: skip
         v_eps = positive_scalar(self.friction_velocity, "friction_velocity")
         v_ref = positive_scalar(self.restitution_speed, "restitution_speed")
         _set(self, friction=mu, restitution=e, friction_velocity=v_eps, restitution_speed=v_ref)
-        _set(self, n_rim=_count(self.n_rim, "n_rim"), n_edge=_count(self.n_edge, "n_edge"))
+        _set(self, n_rim=count(self.n_rim, "n_rim", 3), n_edge=count(self.n_edge, "n_edge", 3))
         peg, hole = self.peg, self.hole
         if abs(hole.peg_radius - peg.radius) > 1e-12:
             raise ConfigurationError(
@@ -402,7 +387,7 @@ def hertz_stiffness(
     Radii of curvature [m] are negative for a concave surface and inf for a plane; the sum of
     curvatures must be > 0.
     """
-    inv = 1.0 / _real(radius_a, "radius_a") + 1.0 / float(radius_b)
+    inv = 1.0 / finite_scalar(radius_a, "radius_a") + 1.0 / float(radius_b)
     if not inv > 0.0:
         raise ConfigurationError(
             f"1/radius_a + 1/radius_b = {inv} 1/m (radii {radius_a}, {radius_b} m); expected > 0"
@@ -412,7 +397,7 @@ def hertz_stiffness(
 
 def hertz_penetration(force: float, stiffness: float) -> float:
     """Static Hertz penetration delta = (F / K)^(2/3) [m] under a load F >= 0 [N], K [N/m^1.5]."""
-    f = _real(force, "force")
+    f = finite_scalar(force, "force")
     if f < 0:
         raise ConfigurationError(f"force = {f} N; expected >= 0")
     return (f / positive_scalar(stiffness, "stiffness")) ** (2.0 / 3.0)
@@ -435,7 +420,7 @@ def restitution_from_damping(damping: float, impact_speed: float) -> float:
 
     Solves x - ln(1 + x) = -e x - ln(1 - e x), x = 1.5 alpha v_in (module docstring).
     """
-    alpha = _real(damping, "damping")
+    alpha = finite_scalar(damping, "damping")
     if alpha < 0:
         raise ConfigurationError(f"damping = {alpha} s/m; expected >= 0")
     x = 1.5 * alpha * positive_scalar(impact_speed, "impact_speed")
@@ -449,7 +434,7 @@ def restitution_from_damping(damping: float, impact_speed: float) -> float:
 
 def damping_from_restitution(restitution: float, impact_speed: float) -> float:
     """Hunt-Crossley alpha [s/m] whose free impact at `impact_speed` [m/s] rebounds with e."""
-    e = _real(restitution, "restitution")
+    e = finite_scalar(restitution, "restitution")
     if not 0.0 < e <= 1.0:
         raise ConfigurationError(f"restitution = {e}; expected 0 < e <= 1")
     v = positive_scalar(impact_speed, "impact_speed")

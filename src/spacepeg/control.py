@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import paper
-from ._validate import as_array, as_vector
+from ._validate import as_array, as_vector, nonnegative_scalar, positive_scalar
 from .critic import ZeroSumCritic
 from .errors import ConfigurationError
 from .model import Arm, OperationalSpace
@@ -62,20 +62,6 @@ _IK_ITERATIONS = 3
 _IK_TOLERANCE = 1e-10  # [m, rad] |log6| at which the joint reference counts as converged
 
 
-def _positive(value: float, name: str) -> float:
-    x = float(value)
-    if not np.isfinite(x) or x <= 0:
-        raise ConfigurationError(f"{name} = {value!r} must be a finite number > 0")
-    return x
-
-
-def _non_negative(value: float, name: str) -> float:
-    x = float(value)
-    if not np.isfinite(x) or x < 0:
-        raise ConfigurationError(f"{name} = {value!r} must be a finite number >= 0")
-    return x
-
-
 # ------------------------------------------------------------------------------- parameters
 @dataclass(frozen=True)
 class ServoParams:
@@ -100,10 +86,10 @@ class ServoParams:
     posture_gain: float = 10.0
 
     def __post_init__(self) -> None:
-        _positive(self.damping_ratio, "damping_ratio")
-        _positive(self.null_stiffness, "null_stiffness [N m/rad]")
-        _positive(self.null_damping, "null_damping [N m s/rad]")
-        _positive(self.posture_gain, "posture_gain [1/s]")
+        positive_scalar(self.damping_ratio, "damping_ratio")
+        positive_scalar(self.null_stiffness, "null_stiffness [N m/rad]")
+        positive_scalar(self.null_damping, "null_damping [N m s/rad]")
+        positive_scalar(self.posture_gain, "posture_gain [1/s]")
 
 
 @dataclass(frozen=True)
@@ -119,7 +105,7 @@ class ImpedanceParams:
     servo: ServoParams = field(default_factory=ServoParams)
 
     def __post_init__(self) -> None:
-        _non_negative(self.k_pf, "k_pf")
+        nonnegative_scalar(self.k_pf, "k_pf")
 
 
 @dataclass(frozen=True)
@@ -146,11 +132,11 @@ class SlidingModeParams:
     servo: ServoParams = field(default_factory=ServoParams)
 
     def __post_init__(self) -> None:
-        _non_negative(self.k_pf, "k_pf")
-        _positive(self.K, "K")
-        _positive(self.eta, "eta")
-        _positive(self.Lambda, "Lambda")
-        _positive(self.epsilon, "epsilon")
+        nonnegative_scalar(self.k_pf, "k_pf")
+        positive_scalar(self.K, "K")
+        positive_scalar(self.eta, "eta")
+        positive_scalar(self.Lambda, "Lambda")
+        positive_scalar(self.epsilon, "epsilon")
 
 
 @dataclass(frozen=True)
@@ -170,8 +156,8 @@ class DisturbanceObserverParams:
     servo: ServoParams = field(default_factory=ServoParams)
 
     def __post_init__(self) -> None:
-        _non_negative(self.k_pf, "k_pf")
-        _positive(self.observer_gain, "observer_gain [1/s]")
+        nonnegative_scalar(self.k_pf, "k_pf")
+        positive_scalar(self.observer_gain, "observer_gain [1/s]")
 
 
 # ------------------------------------------------------------------------------- functions
@@ -378,7 +364,7 @@ class TaskImpedance:
             )
         if not np.all(np.isfinite(obs.reference.pose.homogeneous)):
             raise ConfigurationError("reference.pose contains NaN or inf; expected finite values")
-        _positive(obs.dt, "obs.dt [s]")
+        positive_scalar(obs.dt, "obs.dt [s]")
         if not np.isfinite(obs.t):
             raise ConfigurationError(f"obs.t = {obs.t!r} must be finite")
         return q, v, wrench

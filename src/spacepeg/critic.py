@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from . import paper
-from ._validate import positive_scalar
+from ._validate import finite_scalar, positive_scalar
 from .errors import ConfigurationError
 
 __all__ = ["CriticParams", "ZeroSumCritic"]
@@ -140,13 +140,6 @@ class CriticParams:
             )
 
 
-def _finite(value: float, name: str) -> float:
-    x = float(value)
-    if not np.isfinite(x):
-        raise ConfigurationError(f"{name} = {value!r} must be finite")
-    return x
-
-
 class ZeroSumCritic:
     """The critic network of Eqs. (36)-(43), trained online once per control step.
 
@@ -188,7 +181,7 @@ class ZeroSumCritic:
         self.input_weights = rng.uniform(-p.input_weight_range, p.input_weight_range, (p.hidden, 3))
         self.biases = rng.uniform(-p.bias_range, p.bias_range, p.hidden)
         self.weights = rng.uniform(-p.weight_range, p.weight_range, p.hidden)
-        mass = p.task_mass if task_mass is None else _finite(task_mass, "task_mass")
+        mass = p.task_mass if task_mass is None else finite_scalar(task_mass, "task_mass")
         if mass <= 0:
             raise ConfigurationError(f"task_mass = {mass} kg must be > 0")
         self.task_mass = mass
@@ -233,9 +226,9 @@ class ZeroSumCritic:
         p = self.params
         return np.array(
             [
-                _finite(s, "s") / p.s_scale,
-                _finite(u, "u") / p.force_scale,
-                _finite(d, "d_e") / p.force_scale,
+                finite_scalar(s, "s") / p.s_scale,
+                finite_scalar(u, "u") / p.force_scale,
+                finite_scalar(d, "d_e") / p.force_scale,
             ]
         )
 
@@ -269,7 +262,7 @@ class ZeroSumCritic:
 
     def normalised_rate(self, s_dot: float) -> float:
         """ds_n/dt_n = tau s_dot / s_scale for s_dot [m/s^2]."""
-        return _finite(s_dot, "s_dot") * self.time_scale / self.params.s_scale
+        return finite_scalar(s_dot, "s_dot") * self.time_scale / self.params.s_scale
 
     def hamiltonian(self, s: float, u: float, d: float, s_dot: float) -> float:
         """H_hat = Phi + dL_hat/ds * s_dot, Eq. (40), in normalised units; s_dot [m/s^2]."""
@@ -355,7 +348,7 @@ class ZeroSumCritic:
         Returns:
             u* of Eq. (43) at (s, u_prev, d) after the update [N].
         """
-        s, d, t = _finite(s, "s"), _finite(d, "d_e"), _finite(t, "t")
+        s, d, t = finite_scalar(s, "s"), finite_scalar(d, "d_e"), finite_scalar(t, "t")
         if self._previous is not None:
             t0, s0 = self._previous
             if t <= t0:

@@ -26,7 +26,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._validate import as_array, as_vector, positive_scalar
+from ._validate import as_array, as_vector, finite_scalar, positive_scalar
 from .errors import ConfigurationError
 
 __all__ = [
@@ -100,17 +100,6 @@ class Profile:
     peak_accel: float
 
 
-def _finite(value: object, name: str, *, minimum: float | None = None) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"{name} = {value!r} is not a number") from exc
-    if not np.isfinite(x) or (minimum is not None and x < minimum):
-        want = "a finite number" + (f" >= {minimum}" if minimum is not None else "")
-        raise ConfigurationError(f"{name} = {x} must be {want}")
-    return x
-
-
 def _time_grid(duration: float, dt: float) -> np.ndarray:
     # The tolerance keeps 2.5 / 0.01 = 250.00000000000003 from adding a spurious sample; the
     # last sample is clamped onto `duration` so the grid always ends exactly there.
@@ -136,7 +125,7 @@ def trapezoid_profile(
     Raises:
         ConfigurationError: a value is non-finite or out of range.
     """
-    distance = _finite(distance, "distance", minimum=0.0)
+    distance = finite_scalar(distance, "distance", minimum=0.0)
     duration = positive_scalar(duration, "duration")
     dt = positive_scalar(dt, "dt")
     ta = min(DEFAULT_ACCEL_TIME, duration / 2) if accel_time is None else accel_time
@@ -408,7 +397,7 @@ def approach_plan(
     """Straight descent along world -Z from `x_start` (3,) [m], stopping at rest at
     z = surface_z + standoff [m] with x, y unchanged; the controller then presses."""
     x0 = as_vector(x_start, "x_start", 3)
-    z_end = _finite(surface_z, "surface_z") + _finite(standoff, "standoff", minimum=0.0)
+    z_end = finite_scalar(surface_z, "surface_z") + finite_scalar(standoff, "standoff", minimum=0.0)
     if x0[2] <= z_end:
         raise ConfigurationError(
             f"x_start z = {x0[2]} m is not above the stop height {z_end} m (surface_z + "
@@ -512,7 +501,7 @@ def spiral_search(
                             "max_radius")  # fmt: skip
     speed = positive_scalar(speed, "speed")
     ramp_time = positive_scalar(ramp_time, "ramp_time")
-    r0 = _finite(start_radius, "start_radius", minimum=0.0)
+    r0 = finite_scalar(start_radius, "start_radius", minimum=0.0)
     if r0 >= r_max:
         raise ConfigurationError(
             f"start_radius = {r0} m is not below max_radius = {r_max} m; expected r0 < max_radius"

@@ -32,8 +32,7 @@ import pinocchio as pin
 
 from ._io import atomic_write_text
 from ._validate import as_array, as_vector, positive_scalar
-from .errors import ConfigurationError
-from .errors import ViewerError
+from .errors import ConfigurationError, ViewerError
 from .meshcat_server import HOST, MeshcatServer, check_zmq_url, probe_server
 from .model import Arm
 
