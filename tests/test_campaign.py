@@ -49,3 +49,24 @@ def test_bad_input(kwargs, match):
 
 def test_values_are_finite_where_defined(serial):
     assert np.all(np.isfinite(serial.values("2", "peak_contact_force")))
+
+
+def test_markdown_has_units_medians_and_no_spread_from_one_run():
+    from spacepeg.campaign import CampaignResult, CampaignRun
+    from spacepeg.experiments import ExperimentMetrics, metric_header
+
+    def metrics(peak, found):
+        return ExperimentMetrics(peak, np.nan, 2.0 * peak, np.nan, found, True)
+
+    runs = tuple(
+        CampaignRun("2", seed, (0.0, 0.0), metrics(peak, found))
+        for seed, (peak, found) in enumerate([(10.0, 1.0), (20.0, np.nan), (60.0, np.nan)])
+    )
+    result = CampaignResult(runs, optimum=None)  # type: ignore[arg-type]
+    stats = result.summary()["2"]
+    assert stats["peak_contact_force"]["median"] == 20.0
+    table = result.markdown()
+    assert metric_header("peak_contact_force") in table and "[N]" in table and "[s]" in table
+    row = table.splitlines()[2].split("|")
+    assert row[2].strip() == f"30.00 ± {np.std([10, 20, 60], ddof=1):.2f} (20.00)"
+    assert "1.00 (n = 1)" in table and "± 0.00" not in table and "n/a" in table

@@ -15,7 +15,13 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigurationError
-from .experiments import EXPERIMENTS, ExperimentMetrics, paper_optimum, run_experiment
+from .experiments import (
+    EXPERIMENTS,
+    ExperimentMetrics,
+    metric_header,
+    paper_optimum,
+    run_experiment,
+)
 from .optimize import StiffnessOptimum
 
 __all__ = ["CampaignResult", "CampaignRun", "plot_campaign", "run_campaign"]
@@ -62,7 +68,8 @@ class CampaignResult:
         )
 
     def summary(self) -> dict:
-        """Per experiment: each metric's mean, std, min, max (NaN-aware) and the inserted share."""
+        """Per experiment: each metric's mean, std, median, min, max over the runs where it is
+        defined (NaN-aware; std needs two) and the inserted share."""
         out = {}
         for e in self.experiments():
             stats = {}
@@ -72,6 +79,7 @@ class CampaignResult:
                 stats[m] = {
                     "mean": float(ok.mean()) if ok.size else None,
                     "std": float(ok.std(ddof=1)) if ok.size > 1 else None,
+                    "median": float(np.median(ok)) if ok.size else None,
                     "min": float(ok.min()) if ok.size else None,
                     "max": float(ok.max()) if ok.size else None,
                     "n": int(ok.size),
@@ -92,18 +100,26 @@ class CampaignResult:
         }  # fmt: skip
 
     def markdown(self) -> str:
-        """Mean +- standard deviation of each metric per experiment, as a Markdown table."""
+        """Mean ± standard deviation (median) of each metric per experiment, as Markdown.
+
+        Headers carry the metric's label and unit (`experiments.METRICS`); a metric defined in
+        one run only shows its value without a spread, one defined in none "n/a".
+        """
         summary = self.summary()
-        head = "| experiment | " + " | ".join(METRICS) + " | inserted |"
+        head = "| experiment | " + " | ".join(metric_header(m) for m in METRICS) + " | inserted |"
         lines = [head, "|" + "---|" * (len(METRICS) + 2)]
         for e, stats in summary.items():
             cells = []
             for m in METRICS:
                 s = stats[m]
-                cells.append(
-                    "n/a" if s["mean"] is None else f"{s['mean']:.2f} ± {s['std'] or 0.0:.2f}"
-                )
+                if s["mean"] is None:
+                    cells.append("n/a")
+                elif s["std"] is None:
+                    cells.append(f"{s['mean']:.2f} (n = 1)")
+                else:
+                    cells.append(f"{s['mean']:.2f} ± {s['std']:.2f} ({s['median']:.2f})")
             lines.append(f"| {e} | " + " | ".join(cells) + f" | {100 * stats['inserted']:.0f}% |")
+        lines += ["", "Cells: mean ± standard deviation (median) over the seeds where defined."]
         return "\n".join(lines)
 
 
