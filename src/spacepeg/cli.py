@@ -264,7 +264,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     table = result.markdown()
     print(table)
     atomic_write_json(folder / "campaign.json", strict_json(result.as_json()))
-    title = f"# Campaign over seeds {seeds.start}-{seeds.stop - 1} (mean ± standard deviation, median in brackets)"
+    title = f"# Campaign over seeds {seeds.start}-{seeds.stop - 1}"
     atomic_write_text(folder / "campaign.md", f"{title}\n\n{table}\n")
     plot_campaign(result, folder / "campaign.png")
     print(f"wrote {folder / 'campaign.json'}, campaign.md and campaign.png")
