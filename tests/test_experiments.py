@@ -2,19 +2,25 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from spacepeg import paper
 from spacepeg.errors import ConfigurationError
 from spacepeg.experiments import (
+    METRICS,
     ExperimentMetrics,
     ExperimentResult,
     draw_hole_offset,
     experiment_metrics,
+    load_experiment,
+    metric_header,
     run_experiment,
     table3,
 )
+from spacepeg.simulate import SimulationLog
 
 
 @pytest.fixture(scope="module")
@@ -131,3 +137,100 @@ def test_critic_residual_falls_in_the_closed_loop_and_its_weights_stay_bounded(r
     assert error[-1] < 0.99 * error[0], (error[0], error[-1])
     bound = critic.params.weight_bound
     assert np.abs(np.array(critic.weight_trajectory)).max() <= bound
+
+
+# ------------------------------------------------------------------------------- vocabulary
+def test_every_metric_field_has_one_label_and_unit():
+    names = [f.name for f in dataclasses.fields(ExperimentMetrics)]
+    assert list(METRICS) == names
+    labels = [m.label for m in METRICS.values()]
+    assert len(set(labels)) == len(labels)
+    assert metric_header("peak_base_force") == "base force peak [N]"
+    assert metric_header("inserted") == "inserted"
+    with pytest.raises(ConfigurationError, match="metric 'peak' is unknown"):
+        metric_header("peak")
+
+
+def test_metrics_line_and_json_use_the_vocabulary_and_round_trip():
+    m = ExperimentMetrics(41.5, 11.5, 8.0, np.nan, 2.5, True)
+    line = m.line()
+    for name, (label, _unit) in METRICS.items():
+        assert label in line, name
+    assert "contact peak, whole run 41.50 N" in line and "hole found at 2.50 s" in line
+    back = ExperimentMetrics.from_json(m.as_json())
+    assert back.as_json() == m.as_json() and np.isnan(back.force_rms_error_search)
+
+
+def test_table3_footnotes_explain_every_slash():
+    text = table3([_fake(1, -3.0, 20.0), _fake(2, -5.0, 10.0)]).markdown()
+    table, notes = text.split("\n\n")
+    assert "/ᵃ" in table and "/ᵇ" in table and "/ " not in table
+    assert notes.count("\n") == 1
+    assert "experiment 1 is the reference" in notes and "stays below F_d = 30 N" in notes
+    assert "[N]" in table.splitlines()[0]
+
+
+# ------------------------------------------------------------------------------- save / load
+def _synthetic_result(tmp_path=None) -> ExperimentResult:
+    rng = np.random.default_rng(3)
+    n = 50
+    log = SimulationLog(
+        t=np.arange(n) * 1e-3, q=rng.standard_normal((n, 7)), v=rng.standard_normal((n, 7)),
+        tool_position=rng.standard_normal((n, 3)), tool_rotation=rng.standard_normal((n, 3, 3)),
+        plan_position=rng.standard_normal((n, 3)), contact_wrench=rng.standard_normal((n, 6)),
+        base_wrench=rng.standard_normal((n, 6)), phase=np.array(["search"] * 20 + ["done"] * 30),
+        substeps=rng.integers(1, 9, n), internals={"e_z": rng.standard_normal(n)},
+        hole_found_time=0.021, inserted=True, search_exhausted=False,
+    )  # fmt: skip
+    m = experiment_metrics(log)
+    return ExperimentResult(
+        3, log.t, log.contact_wrench, log.base_wrench, log.phase, m, paper.Q_INI2,
+        paper.KC_PAPER_OPTIMUM, np.array([0.001, -0.002]), 4, True, log,
+    )  # fmt: skip
+
+
+def _assert_same(loaded: ExperimentResult, saved: ExperimentResult) -> None:
+    assert loaded.metrics.as_json() == saved.metrics.as_json()
+    assert (loaded.n, loaded.seed, loaded.compensation) == (saved.n, saved.seed, saved.compensation)
+    for key in ("q0", "kc", "hole_offset", "t", "contact_wrench", "base_wrench", "phase"):
+        np.testing.assert_array_equal(getattr(loaded, key), getattr(saved, key), err_msg=key)
+    for f in dataclasses.fields(SimulationLog):
+        a, b = getattr(loaded.log, f.name), getattr(saved.log, f.name)
+        if isinstance(b, np.ndarray):
+            np.testing.assert_array_equal(a, b, err_msg=f.name)
+        elif f.name == "internals":
+            assert set(a) == {k for k, v in b.items() if np.asarray(v).dtype.kind in "biuf"}
+            for k in a:
+                np.testing.assert_array_equal(a[k], b[k])
+        elif f.name != "environment":
+            assert a == b, f.name
+    np.testing.assert_allclose(
+        loaded.log.environment.hole.center, paper.X_DST_POSITION[:2] + saved.hole_offset
+    )
+
+
+def test_experiment_result_round_trip_npz(tmp_path):
+    saved = _synthetic_result()
+    path = saved.save(tmp_path / "run.npz")
+    assert oct(path.stat().st_mode & 0o777) == "0o644"
+    with np.load(path, allow_pickle=False) as z:  # a plain npz: numpy opens it, no pickle
+        assert {"metrics", "parameters", "log.t", "log.contact_wrench"} <= set(z.files)
+    _assert_same(load_experiment(path), saved)
+    assert experiment_metrics(load_experiment(path).log).as_json() == saved.metrics.as_json()
+
+
+def test_load_experiment_rejects_other_files(tmp_path):
+    (tmp_path / "x.npz").write_text("not an archive")
+    with pytest.raises(ConfigurationError, match="cannot load experiment"):
+        load_experiment(tmp_path / "x.npz")
+    np.savez(tmp_path / "y.npz", a=np.zeros(2))
+    with pytest.raises(ConfigurationError, match=r"written by ExperimentResult\.save"):
+        load_experiment(tmp_path / "y.npz")
+    with pytest.raises(ConfigurationError, match="is a folder"):
+        _synthetic_result().save(tmp_path)
+
+
+@pytest.mark.slow
+def test_a_real_run_round_trips(results, tmp_path):
+    saved = results[3]
+    _assert_same(load_experiment(saved.save(tmp_path / "exp3.npz")), saved)

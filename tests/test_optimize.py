@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import logging
 
 import numpy as np
@@ -14,6 +16,7 @@ from spacepeg.model import Arm
 from spacepeg.optimize import (
     LateralStiffnessPenalty,
     PSOSettings,
+    StiffnessOptimum,
     gain_sensitivity,
     lateral_stiffness_penalty,
     null_space_projector,
@@ -368,3 +371,25 @@ def test_figures_are_written_atomically(paper_arm, paper_run, tmp_path):
         plot_convergence(paper_run, tmp_path / "conv.nope")
     with pytest.raises(ConfigurationError, match="does not exist"):
         plot_convergence(paper_run, tmp_path / "missing" / "conv.png")
+
+
+def test_stiffness_optimum_json_round_trip(paper_arm, tmp_path):
+    opt = optimize_stiffness(paper_arm, paper.Q_INI1, seed=2, progress=False, **SMALL)
+    path = opt.save(tmp_path / "optimum.json")
+    assert json.loads(path.read_text())["format"] == "spacepeg.StiffnessOptimum"
+    back = StiffnessOptimum.load(path)
+    for f in dataclasses.fields(StiffnessOptimum):
+        a, b = getattr(back, f.name), getattr(opt, f.name)
+        if isinstance(b, np.ndarray):
+            assert a.dtype == np.float64
+            np.testing.assert_array_equal(a, b, err_msg=f.name)
+        else:
+            assert a == b and type(a) is type(b), f.name
+
+
+def test_stiffness_optimum_load_rejects_other_files(tmp_path):
+    (tmp_path / "a.json").write_text("{")
+    (tmp_path / "b.json").write_text('{"q": [0.0]}')
+    for name in ("a.json", "b.json", "missing.json"):
+        with pytest.raises(ConfigurationError, match="cannot load a stiffness optimum"):
+            StiffnessOptimum.load(tmp_path / name)
