@@ -14,6 +14,7 @@ def serial():
     return run_campaign([3, 4], experiments=(2,), workers=1, progress=False)
 
 
+@pytest.mark.slow
 def test_workers_do_not_change_the_numbers(serial):
     parallel = run_campaign([3, 4], experiments=(2,), workers=2, progress=False)
     # as_json: NaN (no search phase) becomes None, which compares equal
@@ -23,6 +24,7 @@ def test_workers_do_not_change_the_numbers(serial):
     assert [r.hole_offset for r in serial.runs] == [r.hole_offset for r in parallel.runs]
 
 
+@pytest.mark.slow
 def test_summary_is_the_statistics_of_the_runs(serial):
     values = serial.values("2", "peak_base_force")
     stats = serial.summary()["2"]["peak_base_force"]
@@ -32,6 +34,7 @@ def test_summary_is_the_statistics_of_the_runs(serial):
     assert "| 2 |" in serial.markdown()
 
 
+@pytest.mark.slow
 def test_plot_is_written(serial, tmp_path):
     path = plot_campaign(serial, tmp_path / "c.png")
     assert path.stat().st_size > 5000
@@ -47,6 +50,7 @@ def test_bad_input(kwargs, match):
         run_campaign(**{"progress": False, **kwargs})
 
 
+@pytest.mark.slow
 def test_values_are_finite_where_defined(serial):
     assert np.all(np.isfinite(serial.values("2", "peak_contact_force")))
 

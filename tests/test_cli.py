@@ -7,7 +7,6 @@ import json
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -103,6 +102,7 @@ def test_reproduce_writes_results(tmp_path):
     assert not list(folder.glob(".*.tmp")), "temporary files left behind"
 
 
+@pytest.mark.slow
 def test_view_exports_a_static_html_page(tmp_path):
     page = tmp_path / "exp2.html"
     out = _run("view", "--experiment", "2", "--html", str(page))
@@ -133,16 +133,22 @@ def _one_line_exit_2(out, needle):
         (["campaign", "--out", "{tmp}/file"], "not writable"),
     ],
 )
-def test_output_faults_are_one_line_exit_2_and_leave_no_file(tmp_path, args, needle):
+def test_output_faults_are_one_line_exit_2_and_leave_no_file(tmp_path, args, needle, capsys):
     (tmp_path / "file").write_text("not a folder")
     before = sorted(p.name for p in tmp_path.iterdir())
-    start = time.perf_counter()
-    out = _run(*(a.replace("{tmp}", str(tmp_path)) for a in args))
-    _one_line_exit_2(out, needle)
+    code = main([a.replace("{tmp}", str(tmp_path)) for a in args])  # any exception fails here
+    out, err = capsys.readouterr()
+    assert code == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("spacepeg: error:") and needle in lines[0], err
     # refused before any simulation or optimisation: nothing printed on stdout
-    assert out.stdout == "", out.stdout
+    assert out == "", out
     assert sorted(p.name for p in tmp_path.iterdir()) == before, "a partial file was left"
-    print(f"{args[0]} refused in {time.perf_counter() - start:.1f} s")
+
+
+def test_urdf_into_a_forbidden_place_exits_2_as_a_process():
+    """The fault as a user meets it: the installed command's exit code and stderr."""
+    _one_line_exit_2(_run("urdf", "--out", "/proc/forbidden"), "cannot write /proc/forbidden")
 
 
 def test_version_and_help_of_every_option():
@@ -180,6 +186,7 @@ def test_readme_command_table_matches_the_cli():
                 assert f"[{a.option_strings[-1]}" in cell, f"{name} {a.option_strings} is optional"
 
 
+@pytest.mark.slow
 def test_optimize_out_and_simulate_optimum_round_trip(tmp_path):
     from spacepeg import paper
     from spacepeg.experiments import load_experiment, paper_arm

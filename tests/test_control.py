@@ -133,6 +133,7 @@ CONTROLLERS = {
 
 
 # ------------------------------------------------------------------------------- closed loop
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(CONTROLLERS))
 def test_free_space_step_converges_without_growth(name, paper_arm, model, stiffness):
     x0 = paper_arm.tool_pose(Q0)
@@ -158,6 +159,7 @@ def test_free_space_step_converges_without_growth(name, paper_arm, model, stiffn
     assert "position_error" in commands[-1].internals
 
 
+@pytest.mark.slow
 def test_critic_controller_logs_its_internals(paper_arm, model, stiffness):
     critic = ZeroSumCritic(seed=1)
     controller = SlidingModeImpedanceController(model, stiffness, critic=critic)
@@ -181,6 +183,7 @@ def test_critic_controller_logs_its_internals(paper_arm, model, stiffness):
     assert 7.0 < critic.task_mass < 9.5  # 1/(M_x^-1)_zz of the paper's arm, 8.1 kg * 1.05
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["impedance", "sliding_mode", "observer"])
 def test_static_contact_force_obeys_eq26(name, paper_arm, model, stiffness):
     """Against a plate at the reference: K_m e = (1 + k_pf) (F_e - F_d) at rest, so with wall
@@ -199,6 +202,7 @@ def test_static_contact_force_obeys_eq26(name, paper_arm, model, stiffness):
     assert depth == pytest.approx(force / k_wall, rel=0.01)
 
 
+@pytest.mark.slow
 def test_observer_estimates_an_unsensed_wrench(paper_arm):
     """Model = plant, a constant tool wrench the sensor does not see: d_hat -> J^T w in 1 s."""
     exact = scaled_model(paper_arm, 1.0)
@@ -217,6 +221,7 @@ def test_observer_estimates_an_unsensed_wrench(paper_arm):
     assert offset < 0.1 * np.linalg.norm((np.linalg.inv(k_m) @ w)[:3])
 
 
+@pytest.mark.slow
 def test_observer_leaves_a_sensed_wrench_to_the_impedance(paper_arm):
     exact = scaled_model(paper_arm, 1.0)
     k_m = control_stiffness(paper_arm, Q0)

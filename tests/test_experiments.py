@@ -28,6 +28,7 @@ def results():
     return {n: run_experiment(n, seed=0) for n in (1, 2, 3)}
 
 
+@pytest.mark.slow
 def test_all_three_insert_with_seed_0(results):
     for n, r in results.items():
         assert r.metrics.inserted, n
@@ -36,6 +37,7 @@ def test_all_three_insert_with_seed_0(results):
         assert set(r.phase) <= {"approach", "settle", "search", "insertion", "done"}
 
 
+@pytest.mark.slow
 def test_experiments_share_the_draws_but_not_the_posture(results):
     np.testing.assert_array_equal(results[1].hole_offset, results[3].hole_offset)
     np.testing.assert_array_equal(results[1].q0, paper.Q_INI1)
@@ -45,6 +47,7 @@ def test_experiments_share_the_draws_but_not_the_posture(results):
     assert results[3].critic is not None and results[2].critic is None
 
 
+@pytest.mark.slow
 def test_metrics_follow_their_definitions(results):
     r = results[2]
     m = r.metrics
@@ -56,6 +59,7 @@ def test_metrics_follow_their_definitions(results):
     assert experiment_metrics(r.log).as_json() == m.as_json()
 
 
+@pytest.mark.slow
 def test_same_seed_gives_identical_numbers(results):
     again = run_experiment(3, seed=0)
     np.testing.assert_array_equal(again.contact_wrench, results[3].contact_wrench)
@@ -63,6 +67,7 @@ def test_same_seed_gives_identical_numbers(results):
     assert again.metrics.as_json() == results[3].metrics.as_json()
 
 
+@pytest.mark.slow
 def test_ablation_differs_only_by_the_compensation(results):
     plain = run_experiment(3, seed=0, compensation=False)
     assert plain.critic is None and not plain.compensation
@@ -88,6 +93,7 @@ def test_table3_reproduces_the_papers_own_arithmetic():
     assert rows["2"]["reduction_sudden"] == pytest.approx(0.44, abs=0.005)
 
 
+@pytest.mark.slow
 def test_table3_markdown_has_every_experiment(results):
     text = table3(results).markdown()
     for n in ("| 1 |", "| 2 |", "| 3 |", "(1086)", "(114)"):
@@ -101,6 +107,7 @@ def test_hole_offsets_are_seeded_and_inside_the_disc():
     assert len({tuple(d) for d in draws}) == 200
 
 
+@pytest.mark.slow
 def test_given_hole_offset_is_used():
     r = run_experiment(2, seed=1, hole_offset=(0.0, 0.0))
     np.testing.assert_array_equal(r.hole_offset, [0.0, 0.0])
@@ -127,6 +134,7 @@ def test_table3_sudden_reduction_is_undefined_without_an_overshoot():
     assert rows["2"]["reduction_base"] == pytest.approx(0.5)
 
 
+@pytest.mark.slow
 def test_critic_residual_falls_in_the_closed_loop_and_its_weights_stay_bounded(results):
     """Experiment 3's critic, trained online on the run: the mean E_c = 1/2 H*^2 over its
     recorded stream is lower under the final weights than under the initial ones, and no

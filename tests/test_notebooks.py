@@ -103,7 +103,15 @@ def _kernel_pid(client) -> int:
     return int(process.pid)
 
 
-@pytest.mark.parametrize("name", NOTEBOOKS)
+# 02 runs the full swarm and 03 the closed-loop experiments: the slow tier
+RUNS = [
+    NOTEBOOKS[0],
+    pytest.param(NOTEBOOKS[1], marks=pytest.mark.slow),
+    pytest.param(NOTEBOOKS[2], marks=pytest.mark.slow),
+]
+
+
+@pytest.mark.parametrize("name", RUNS)
 def test_notebook_runs(name):
     path = NB_DIR / name
     before_digest = _digest(path)

@@ -43,6 +43,7 @@ def paper_run(paper_arm):
 
 
 # ------------------------------------------------------------------------------- paper settings
+@pytest.mark.slow
 def test_paper_run_beats_the_papers_own_solution(paper_arm, paper_run):
     ours = paper_run.flexibility
     theirs = flexibility(paper_arm, paper.Q_INI2, paper.KC_PAPER_OPTIMUM)
@@ -51,6 +52,7 @@ def test_paper_run_beats_the_papers_own_solution(paper_arm, paper_run):
     assert ours / theirs > 1.1
 
 
+@pytest.mark.slow
 def test_paper_run_is_over_four_times_the_initial_flexibility(paper_arm, paper_run):
     initial = flexibility(paper_arm, paper.Q_INI1, paper.KC_INITIAL)
     assert paper_run.flexibility_initial == pytest.approx(initial, rel=1e-12)
@@ -60,6 +62,7 @@ def test_paper_run_is_over_four_times_the_initial_flexibility(paper_arm, paper_r
     assert flexibility(paper_arm, paper.Q_INI2, paper.KC_PAPER_OPTIMUM) / initial >= 4.0
 
 
+@pytest.mark.slow
 def test_paper_run_keeps_the_tool_pose(paper_arm, paper_run):
     position, orientation = paper_run.pose_error
     assert position <= 1e-4
@@ -70,6 +73,7 @@ def test_paper_run_keeps_the_tool_pose(paper_arm, paper_run):
     assert drift > 4e-3
 
 
+@pytest.mark.slow
 def test_paper_run_result_fields(paper_arm, paper_run):
     r = paper_run
     n = paper_arm.n
@@ -85,6 +89,7 @@ def test_paper_run_result_fields(paper_arm, paper_run):
     assert np.all((r.q >= paper_arm.lower) & (r.q <= paper_arm.upper))
 
 
+@pytest.mark.slow
 def test_paper_run_is_a_constrained_optimum_in_the_gains(paper_arm, paper_run):
     """KKT in the gains: no admissible gain change raises ||R|| to first order."""
     r = paper_run
@@ -99,6 +104,7 @@ def test_paper_run_is_a_constrained_optimum_in_the_gains(paper_arm, paper_run):
     assert s.derivative[6] == 0.0
 
 
+@pytest.mark.slow
 def test_index_is_not_monotone_in_the_gains(paper_arm, paper_run):
     """Joint 3's gain has an interior optimum: the lower bound is not automatically best."""
     r = paper_run
@@ -110,6 +116,7 @@ def test_index_is_not_monotone_in_the_gains(paper_arm, paper_run):
         assert flexibility(paper_arm, r.q, kc) < 0.99 * r.flexibility
 
 
+@pytest.mark.slow
 def test_five_seeds_agree_within_one_percent(paper_arm, paper_run):
     values = [paper_run.flexibility]
     for seed in range(1, 5):
@@ -358,6 +365,7 @@ def test_bad_q0_raises(paper_arm, q0, match):
 
 
 # ------------------------------------------------------------------------------- figures
+@pytest.mark.slow
 def test_figures_are_written_atomically(paper_arm, paper_run, tmp_path):
     ref = {"paper's solution": flexibility(paper_arm, paper.Q_INI2, paper.KC_PAPER_OPTIMUM)}
     a = plot_convergence(paper_run, tmp_path / "conv.png", references=ref)

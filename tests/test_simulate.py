@@ -40,6 +40,7 @@ def reference_run(plant, fixture):
     return simulate_assembly(plant, fixture(), _scenario((0.004, 0.002)))
 
 
+@pytest.mark.slow
 def test_phases_in_order_and_inserted(reference_run):
     log = reference_run
     seen = [p for i, p in enumerate(log.phase) if i == 0 or p != log.phase[i - 1]]
@@ -52,6 +53,7 @@ def test_phases_in_order_and_inserted(reference_run):
     assert depth.max() >= log.environment.hole.insertion_depth - 0.5e-3
 
 
+@pytest.mark.slow
 def test_fixture_holds_30N_in_steady_state(plant, fixture):
     # hole far outside the spiral: the peg rests on the plate; a long settle shows the hold
     sc = _scenario((0.03, 0.0), settle_time=2.0, t_end=5.0)
@@ -62,6 +64,7 @@ def test_fixture_holds_30N_in_steady_state(plant, fixture):
     assert np.all(np.abs(fz - 30.0) <= 2.0), (fz.min(), fz.max())
 
 
+@pytest.mark.slow
 def test_halving_the_step_changes_the_peak_by_less_than_2_percent(plant, fixture):
     peaks = []
     default = Scenario.__dataclass_fields__["substep_factor"].default
@@ -75,6 +78,7 @@ def test_halving_the_step_changes_the_peak_by_less_than_2_percent(plant, fixture
     assert abs(peaks[1] - peaks[0]) / peaks[1] < 0.02, peaks
 
 
+@pytest.mark.slow
 def test_centred_peg_falls_in_without_landing(plant, fixture):
     """Hole where the plan expects it: the peg drops into the bore, never resting on the plate."""
     log = simulate_assembly(plant, fixture(), _scenario((0.0, 0.0)))
@@ -87,6 +91,7 @@ def test_centred_peg_falls_in_without_landing(plant, fixture):
     assert log.tool_position[log.phase == "settle", 2].min() < surface - 1e-3
 
 
+@pytest.mark.slow
 def test_offset_beyond_capture_lands_on_plate(plant, fixture):
     env = Environment.default(center=NOMINAL + np.array([0.006, 0.0]))
     assert 0.006 > env.hole.capture_range
@@ -98,12 +103,14 @@ def test_offset_beyond_capture_lands_on_plate(plant, fixture):
     assert set(state.kinds) == {"rim-plane"}
 
 
+@pytest.mark.slow
 def test_search_runs_out_cleanly(plant, fixture):
     log = simulate_assembly(plant, fixture(), _scenario((0.0, 0.011)))
     assert log.search_exhausted and not log.inserted and log.hole_found_time is None
     assert "insertion" not in set(log.phase)
 
 
+@pytest.mark.slow
 def test_deterministic(plant, fixture):
     a = simulate_assembly(plant, fixture(), _scenario((0.004, 0.002), t_end=3.2))
     b = simulate_assembly(plant, fixture(), _scenario((0.004, 0.002), t_end=3.2))
@@ -111,6 +118,7 @@ def test_deterministic(plant, fixture):
     np.testing.assert_array_equal(a.contact_wrench, b.contact_wrench)
 
 
+@pytest.mark.slow
 def test_base_wrench_is_momentum_balance(reference_run, plant):
     """Base force = -dp/dt + contact force, p the arm's linear momentum (from the log)."""
     log, data = reference_run, plant.model.createData()
@@ -152,6 +160,7 @@ class _Wild:
         )
 
 
+@pytest.mark.slow
 def test_divergence_raises_with_time_and_state(plant):
     with pytest.raises(SimulationDiverged, match="diverged at t") as info:
         simulate_assembly(plant, _Wild(), _scenario((0.0, 0.0), t_end=3.0))
@@ -177,6 +186,7 @@ def test_invalid_scenarios(change, match):
 # --- the hot loop's fast paths ---------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_simulator_contact_path_is_contact_bit_for_bit(reference_run, rng):
     """The loop's unchecked `_contact_load` returns `contact`'s wrench and the sum of the
     normal stiffnesses 1.5 F / delta that sets the sub-steps, exactly, on the poses of a run."""
@@ -211,6 +221,7 @@ def test_simulator_solve_is_numpy_solve(rng):
         np.testing.assert_array_equal(_solve(a, b), np.linalg.solve(a, b))
 
 
+@pytest.mark.slow
 def test_halving_the_step_changes_the_peak_after_the_hole_is_found_by_less_than_2_percent(
     plant, fixture
 ):
@@ -256,6 +267,7 @@ def test_supervisor_presses_only_after_contact_and_releases_in_the_hole(plant):
     assert released.force[2] == pytest.approx(0.0, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_frozen_integrator_matches_full_pinocchio_sub_steps(plant, fixture, reference_run):
     """Holding M, b, J over each 1 ms step (the default) reproduces the integrator that calls
     Pinocchio at every sub-step: same phases, tool path to a micrometre, same peaks."""
