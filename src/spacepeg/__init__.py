@@ -235,7 +235,7 @@ __all__ = [
 """Every name the package exports, eager and lazy (`from spacepeg import *` brings them all)."""
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> object:
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'spacepeg' has no attribute {name!r}")

@@ -19,7 +19,7 @@ def joint_axis(joint: object) -> NDArray[np.float64]:
         if name.endswith(key):
             return np.array(axis, float)
     if "Unaligned" in name:
-        return np.asarray(joint.extract().axis, float)  # type: ignore[attr-defined]
+        return np.asarray(joint.extract().axis, dtype=np.float64)  # type: ignore[attr-defined]
     raise ModelError(f"joint type {name} is not revolute; spacepeg handles revolute arms")
 
 

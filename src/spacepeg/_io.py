@@ -10,6 +10,10 @@ import math
 import os
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 from .errors import ConfigurationError
 
@@ -111,7 +115,7 @@ def atomic_write_json(path: str | Path, obj: object) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
 
-def new_figure(size: tuple[float, float], **kwargs):
+def new_figure(size: tuple[float, float], **kwargs: Any) -> Figure:
     """A matplotlib Figure on the Agg canvas, outside pyplot.
 
     It leaves pyplot's backend and figure registry alone, so inline plots in a notebook keep
@@ -125,7 +129,7 @@ def new_figure(size: tuple[float, float], **kwargs):
     return fig
 
 
-def atomic_savefig(fig, path: str | Path, *, dpi: int = 130) -> Path:
+def atomic_savefig(fig: Figure, path: str | Path, *, dpi: int = 130) -> Path:
     """Save a matplotlib figure to `path` atomically; the suffix sets the format."""
     import io
 

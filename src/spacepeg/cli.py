@@ -8,12 +8,19 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
 from .errors import ConfigurationError, SpacepegError
+
+if TYPE_CHECKING:
+    from .experiments import ExperimentMetrics, ExperimentResult
+    from .model import Arm
+    from .optimize import StiffnessOptimum
 
 __all__ = ["main"]
 
@@ -21,11 +28,11 @@ __all__ = ["main"]
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (exit code 2) instead of usage plus message."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _integer(name: str, minimum: int):
+def _integer(name: str, minimum: int) -> Callable[[str], int]:
     """An argparse type: an integer >= `minimum`, its error naming the value."""
 
     def parse(text: str) -> int:
@@ -58,7 +65,7 @@ def _output_file(path: str | Path) -> Path:
     return check_output_file(path)
 
 
-def _optimum_json(opt) -> dict:
+def _optimum_json(opt: StiffnessOptimum) -> dict:
     return {
         "q_deg": np.rad2deg(opt.q).round(6).tolist(),
         "kc": np.asarray(opt.kc).round(3).tolist(),
@@ -69,7 +76,7 @@ def _optimum_json(opt) -> dict:
     }
 
 
-def _print_metrics(n: int, m) -> None:
+def _print_metrics(n: int, m: ExperimentMetrics) -> None:
     print(f"experiment {n}: {m.line()}")
 
 
@@ -160,7 +167,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return _live_view(arm, result)
 
 
-def _live_view(arm, result) -> int:
+def _live_view(arm: Arm, result: ExperimentResult) -> int:
     import time
 
     from . import paper
@@ -271,7 +278,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     return 0
 
 
-def _arm():
+def _arm() -> Arm:
     from .experiments import paper_arm
 
     return paper_arm()

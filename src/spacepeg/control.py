@@ -374,7 +374,7 @@ class TaskImpedance:
     ) -> tuple[np.ndarray, np.ndarray, float]:
         """Differential IK onto X_d with a null-space pull to q0; returns (q_ref, v_ref, |log6|)."""
         arm = self.arm
-        q = self.q_ref.copy()
+        q = self.q_ref.copy()  # type: ignore[union-attr]  # set by reset
         J = arm.jacobian(q)
         pinv = np.linalg.pinv(J)
         pull = min(1.0, self.servo.posture_gain * dt)
@@ -432,7 +432,9 @@ class ImpedanceController(TaskImpedance):
         self.params = params if params is not None else ImpedanceParams()
         super().__init__(arm, impedance_stiffness, self.params.servo, self.params.k_pf)
 
-    def _slow_force(self, state, obs):
+    def _slow_force(
+        self, state: TaskState, obs: Observation
+    ) -> tuple[np.ndarray, np.ndarray, dict]:
         ops = state.ops
         feedforward = ops.inertia @ state.accel_d + ops.coriolis @ state.twist_d
         return feedforward + self._force_terms(state), np.zeros(self.arm.n), {}
@@ -495,7 +497,7 @@ class SlidingModeImpedanceController(TaskImpedance):
         """
         super().reset(q0)
         if self.critic is not None:
-            self.critic.reset(task_mass=self.task_mass(self.q0))
+            self.critic.reset(task_mass=self.task_mass(q0))
 
     def task_mass(self, q: np.ndarray) -> float:
         """Effective tool inertia along z, 1/(M_x^-1)_zz [kg], of the controller's model at q.
@@ -506,7 +508,9 @@ class SlidingModeImpedanceController(TaskImpedance):
         ops = self.arm.operational_space(q, np.zeros(self.arm.n))
         return float(1.0 / np.linalg.inv(ops.inertia)[_TASK_AXIS, _TASK_AXIS])
 
-    def _slow_force(self, state, obs):
+    def _slow_force(
+        self, state: TaskState, obs: Observation
+    ) -> tuple[np.ndarray, np.ndarray, dict]:
         p, ops = self.params, state.ops
         s = sliding_variable(state.error, state.error_rate, p.Lambda)
         xr_dot = state.twist_d + p.Lambda * state.error
@@ -633,7 +637,9 @@ class DisturbanceObserverImpedance(ImpedanceController):
         self._pending = (float(obs.t), q.copy(), v.copy(), ctv, sensed)
         self.disturbance = self.residual - self._sensed
 
-    def _slow_force(self, state, obs):
+    def _slow_force(
+        self, state: TaskState, obs: Observation
+    ) -> tuple[np.ndarray, np.ndarray, dict]:
         force, _, extra = super()._slow_force(state, obs)
         self._observe(obs)
         extra = {

@@ -268,7 +268,9 @@ class ZeroSumCritic:
         """H_hat = Phi + dL_hat/ds * s_dot, Eq. (40), in normalised units; s_dot [m/s^2]."""
         return self.utility(s, u, d) + self.gradient(s, u, d) * self.normalised_rate(s_dot)
 
-    def _hji_terms(self, s: float, u: float, d: float, s_dot: float):
+    def _hji_terms(
+        self, s: float, u: float, d: float, s_dot: float
+    ) -> tuple[float, float, np.ndarray]:
         """(A s_n^2, drift f, d sigma / d s_n) of a sample: H* = a + L' f - kappa/4 L'^2."""
         x = self.normalise(s, u, d)
         drift = self.normalised_rate(s_dot) - x[1] - x[2]
@@ -279,7 +281,9 @@ class ZeroSumCritic:
         """1/B - 1/gamma^2, the weight of L'^2 in the HJI residual."""
         return 1.0 / self.params.B - 1.0 / self.params.gamma**2
 
-    def _hji(self, s: float, u: float, d: float, s_dot: float, w: np.ndarray):
+    def _hji(
+        self, s: float, u: float, d: float, s_dot: float, w: np.ndarray
+    ) -> tuple[float, np.ndarray]:
         """(H*, dH*/dw) of `hji_residual` for the weights w."""
         a, drift, g = self._hji_terms(s, u, d, s_dot)
         slope, kappa = float(w @ g), self._kappa

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import yourdfpy
+from numpy.typing import ArrayLike, NDArray
 
 from . import paper
 from ._validate import as_array, as_vector
@@ -47,7 +48,9 @@ HOUSING_LENGTH = 0.15
 """Length of a joint housing [m]."""
 
 
-def dh_transform(theta: float, d: float, a: float, alpha: float, *, modified: bool = False):
+def dh_transform(
+    theta: float, d: float, a: float, alpha: float, *, modified: bool = False
+) -> NDArray[np.float64]:
     """Homogeneous transform of one DH row, shape (4, 4).
 
     Standard: Rz(theta) Tz(d) Tx(a) Rx(alpha). Modified: Rx(alpha) Tx(a) Rz(theta) Tz(d).
@@ -73,7 +76,9 @@ def dh_transform(theta: float, d: float, a: float, alpha: float, *, modified: bo
     )
 
 
-def cylinder_inertia(mass: float, radius: float, length: float, axis: int = 2, inner_radius=0.0):
+def cylinder_inertia(
+    mass: float, radius: float, length: float, axis: int = 2, inner_radius: float = 0.0
+) -> NDArray[np.float64]:
     """Inertia tensor [kg m^2] of a uniform (hollow) cylinder about its centre, shape (3, 3).
 
     Args:
@@ -181,7 +186,7 @@ class DHTable:
             modified=self.convention == "modified",
         )
 
-    def forward(self, q) -> np.ndarray:
+    def forward(self, q: ArrayLike) -> np.ndarray:
         """Plain-numpy forward kinematics: DH frame n in frame 0, shape (4, 4)."""
         q = as_vector(q, "q", self.n)
         T = np.eye(4)
@@ -206,7 +211,7 @@ def paper_dh_table() -> DHTable:
     )
 
 
-def _origin(xyz=(0.0, 0.0, 0.0), rotation: np.ndarray | None = None) -> np.ndarray:
+def _origin(xyz: ArrayLike = (0.0, 0.0, 0.0), rotation: np.ndarray | None = None) -> np.ndarray:
     T = np.eye(4)
     if rotation is not None:
         T[:3, :3] = rotation
@@ -227,7 +232,9 @@ def _rz(angle: float) -> np.ndarray:
 _ALONG_X = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # cylinder z -> x
 
 
-def _segment_visual(name: str, start, end, radius: float, material) -> list[yourdfpy.Visual]:
+def _segment_visual(
+    name: str, start: ArrayLike, end: ArrayLike, radius: float, material: yourdfpy.Material
+) -> list[yourdfpy.Visual]:
     """A cylinder from `start` to `end` (in the link frame) of the given radius."""
     start, end = np.asarray(start, float), np.asarray(end, float)
     axis = end - start
@@ -247,7 +254,9 @@ def _segment_visual(name: str, start, end, radius: float, material) -> list[your
     ]
 
 
-def _inertial(mass: float, com, inertia, frame: np.ndarray) -> yourdfpy.Inertial:
+def _inertial(
+    mass: float, com: ArrayLike, inertia: ArrayLike, frame: np.ndarray
+) -> yourdfpy.Inertial:
     """Inertial of a body given in DH frame i, expressed in the link frame (frame = T_link_i)."""
     R, p = frame[:3, :3], frame[:3, 3]
     return yourdfpy.Inertial(
@@ -262,7 +271,7 @@ def build_urdf(
     peg_radius: float = 0.020,
     tool_offset: float = paper.TOOL_OFFSET,
     base_mass: float = paper.BASE_MASS,
-    base_com=paper.BASE_COM,
+    base_com: ArrayLike = paper.BASE_COM,
 ) -> yourdfpy.URDF:
     """The URDF of a DH arm with a cylindrical peg and a ``tool`` frame at the peg tip.
 
@@ -305,6 +314,9 @@ def build_urdf(
     joints = []
     parent = "base_link"
     standard = table.convention == "standard"
+    # DHTable.__post_init__ fills every optional column
+    assert table.lower is not None and table.upper is not None and table.masses is not None
+    assert table.coms is not None and table.inertias is not None
     for i in range(table.n):
         k = i + 1
         a, d, alpha = table.a[i], table.d[i], table.alpha[i]
@@ -399,7 +411,9 @@ def build_urdf(
     )
 
 
-def _revolute(name, parent, child, origin, limit) -> yourdfpy.Joint:
+def _revolute(
+    name: str, parent: str, child: str, origin: np.ndarray, limit: yourdfpy.Limit
+) -> yourdfpy.Joint:
     return yourdfpy.Joint(
         name=name,
         type="revolute",
@@ -411,7 +425,7 @@ def _revolute(name, parent, child, origin, limit) -> yourdfpy.Joint:
     )
 
 
-def _fixed(name, parent, child, origin) -> yourdfpy.Joint:
+def _fixed(name: str, parent: str, child: str, origin: np.ndarray) -> yourdfpy.Joint:
     return yourdfpy.Joint(name=name, type="fixed", parent=parent, child=child, origin=origin)
 
 

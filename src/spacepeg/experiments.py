@@ -16,11 +16,13 @@ import dataclasses
 import functools
 import io
 import json
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import paper
 from ._validate import as_vector
@@ -34,8 +36,12 @@ from .critic import ZeroSumCritic
 from .errors import ConfigurationError
 from .model import Arm
 from .optimize import PSOSettings, StiffnessOptimum, optimize_stiffness
+from .servo import Controller
 from .simulate import Scenario, SimulationLog, perturbed_arm, simulate_assembly
 from .stiffness import compliance
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 __all__ = [
     "EXPERIMENTS",
@@ -140,7 +146,7 @@ class ExperimentMetrics:
     @classmethod
     def from_json(cls, data: dict) -> ExperimentMetrics:
         """The inverse of `as_json` (None becomes NaN), field by field."""
-        values = {}
+        values: dict[str, Any] = {}
         for f in dataclasses.fields(cls):
             v = data[f.name]
             if f.type in ("bool", bool):
@@ -271,7 +277,7 @@ def load_experiment(path: str | Path) -> ExperimentResult:
         for k, v in data.items()
         if k.startswith("log.internals.")
     }
-    log_fields = {}
+    log_fields: dict[str, Any] = {}
     for f in dataclasses.fields(SimulationLog):
         if f.name == "internals":
             log_fields[f.name] = internals
@@ -351,7 +357,7 @@ def run_experiment(
     n: int,
     *,
     seed: int = 0,
-    hole_offset=None,
+    hole_offset: ArrayLike | None = None,
     optimum: StiffnessOptimum | None = None,
     compensation: bool = True,
     progress: bool = False,
@@ -383,6 +389,7 @@ def run_experiment(
     stiffness = compliance(arm, q0, kc).stiffness
     model = perturbed_arm(arm, paper.MODEL_ERROR, seed=seed)
     critic = None
+    controller: Controller
     if n == 1:
         controller = DisturbanceObserverImpedance(model, stiffness)
     elif n == 2:
@@ -432,7 +439,7 @@ class Table3:
         lines = [head]
         notes: dict[str, str] = {}
 
-        def pct(x, why: str) -> str:
+        def pct(x: float | None, why: str) -> str:
             if x is None or not np.isfinite(x):
                 mark = "/" + "ᵃᵇ"[list(_FOOTNOTES).index(why)]
                 notes[mark] = _FOOTNOTES[why]
@@ -462,7 +469,9 @@ _FOOTNOTES = {
 }
 
 
-def table3(results, force: float = 30.0) -> Table3:
+def table3(
+    results: Mapping[int, ExperimentResult] | Sequence[ExperimentResult], force: float = 30.0
+) -> Table3:
     """Table 3 from experiments 1-3: peaks and reductions against experiment 1.
 
     The reductions follow the paper's own arithmetic (docs/paper-deviations.md): the sudden
@@ -472,7 +481,9 @@ def table3(results, force: float = 30.0) -> Table3:
     Args:
         results: a mapping {1: ExperimentResult, 2: ..., 3: ...} or a sequence of them.
     """
-    by_n = results if isinstance(results, dict) else {r.n: r for r in results}
+    by_n: Mapping[int, ExperimentResult] = (
+        results if isinstance(results, Mapping) else {r.n: r for r in results}
+    )
     if 1 not in by_n:
         raise ConfigurationError("table3 needs experiment 1 as the reference")
     ref = by_n[1].metrics
@@ -508,14 +519,14 @@ def plot_experiment(result: ExperimentResult, folder: str | Path) -> list[Path]:
     t, w, fb = result.t, result.contact_wrench, result.base_wrench
     paths = []
     f = np.linalg.norm(w[:, :3], axis=1)
-    contact = [("|f| contact", f, None), ("f_z (plate normal)", w[:, 2], None)]
+    contact: list[_Curve] = [("|f| contact", f, None), ("f_z (plate normal)", w[:, 2], None)]
     lines = [(30.0, "k", "--", "F_d = 30 N"), (paper.SENSOR_RANGE, "r", ":", "sensor range 100 N")]
     paths.append(
         _timeline(t, result.phase, contact, lines, "contact force [N]",
                   f"Fig. {a}: contact force, experiment {result.n}",
                   folder / f"fig{a}_contact_exp{result.n}.png")
     )  # fmt: skip
-    base = [(f"F_{lab}", fb[:, i], None) for i, lab in enumerate("xyz")]
+    base: list[_Curve] = [(f"F_{lab}", fb[:, i], None) for i, lab in enumerate("xyz")]
     base.append(("|F|", np.linalg.norm(fb[:, :3], axis=1), "k"))
     paths.append(
         _timeline(t, result.phase, base, [], "base force [N]",
@@ -525,14 +536,27 @@ def plot_experiment(result: ExperimentResult, folder: str | Path) -> list[Path]:
     return paths
 
 
-def _timeline(t, phase, curves, lines, ylabel, title, path) -> Path:
+_Curve = tuple[str, np.ndarray, "str | None"]
+"""(label, values (N,), colour or None) of one line of a figure."""
+
+
+def _timeline(
+    t: np.ndarray,
+    phase: np.ndarray,
+    curves: list[_Curve],
+    lines: list[tuple[float, str, str, str]],
+    ylabel: str,
+    title: str,
+    path: Path,
+) -> Path:
     """One force-against-time figure with the phases shaded, written atomically."""
     from ._io import atomic_savefig, new_figure
 
     fig = new_figure((7, 3.2))
     ax = fig.subplots()
     for label, values, colour in curves:
-        ax.plot(t, values, lw=0.8, label=label, **({"color": colour} if colour else {}))
+        colour_kw: dict[str, Any] = {"color": colour} if colour else {}
+        ax.plot(t, values, lw=0.8, label=label, **colour_kw)
     for level, colour, style, label in lines:
         ax.axhline(level, color=colour, ls=style, lw=0.7, label=label)
     _shade_phases(ax, t, phase)
@@ -549,7 +573,7 @@ _PHASE_COLOURS = {
 }
 
 
-def _shade_phases(ax, t, phase) -> None:
+def _shade_phases(ax: Axes, t: np.ndarray, phase: np.ndarray) -> None:
     for name, colour in _PHASE_COLOURS.items():
         mask = phase == name
         if mask.any():

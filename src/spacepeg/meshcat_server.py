@@ -16,6 +16,7 @@ import tempfile
 import time
 import weakref
 from pathlib import Path
+from typing import IO
 from urllib.parse import urlsplit
 
 from ._validate import positive_scalar
@@ -54,7 +55,7 @@ bridge.run()
 """
 
 
-def _stop(process: subprocess.Popen, stderr) -> None:
+def _stop(process: subprocess.Popen, stderr: IO[bytes]) -> None:
     if process.poll() is None:
         process.terminate()
         try:
@@ -62,7 +63,8 @@ def _stop(process: subprocess.Popen, stderr) -> None:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
-    process.stdout.close()
+    if process.stdout is not None:
+        process.stdout.close()
     stderr.close()
 
 
@@ -106,13 +108,15 @@ class MeshcatServer:
         urls: dict[str, str] = {}
         buffer = b""
         deadline = time.monotonic() + timeout
+        stdout = self.process.stdout
+        assert stdout is not None  # started with stdout=PIPE
         with selectors.DefaultSelector() as sel:
-            sel.register(self.process.stdout, selectors.EVENT_READ)
+            sel.register(stdout, selectors.EVENT_READ)
             while len(urls) < 2:
                 left = deadline - time.monotonic()
                 if left <= 0 or not sel.select(left):
                     raise ViewerError(f"the meshcat server printed no URLs within {timeout} s")
-                chunk = os.read(self.process.stdout.fileno(), 4096)
+                chunk = os.read(stdout.fileno(), 4096)
                 if not chunk:
                     code = self.process.wait()
                     self._stderr.seek(0)
@@ -164,7 +168,7 @@ def probe_server(zmq_url: str, timeout: float) -> None:
     """Raise ViewerError unless a meshcat server answers at zmq_url within timeout [s]."""
     import zmq
 
-    sock = zmq.Context.instance().socket(zmq.REQ)
+    sock: zmq.Socket = zmq.Context.instance().socket(zmq.REQ)
     sock.setsockopt(zmq.LINGER, 0)
     sock.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
     try:

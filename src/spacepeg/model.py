@@ -20,14 +20,19 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from . import paper
 from ._geometry import joint_axis, rotation_z_to
 from ._validate import as_vector
 from .errors import ConfigurationError, ModelError, UnreachablePoseError
+
+if TYPE_CHECKING:
+    from .dh import DHTable
 
 __all__ = ["PAPER_URDF", "Arm", "OperationalSpace", "example_robot_urdf"]
 
@@ -87,7 +92,7 @@ def example_robot_urdf(relative: str) -> Path:
         ) from exc
     for f in dist.files or []:
         if str(f).replace("\\", "/").endswith("example-robot-data/robots/" + relative):
-            return Path(dist.locate_file(f)).resolve()
+            return Path(str(dist.locate_file(f))).resolve()
     raise ModelError(f"example-robot-data has no file robots/{relative}")
 
 
@@ -121,7 +126,7 @@ class Arm:
         *,
         visual_model: pin.GeometryModel | None = None,
         collision_model: pin.GeometryModel | None = None,
-        dh=None,
+        dh: DHTable | None = None,
         urdf_path: Path | None = None,
         gravity: bool = False,
     ) -> None:
@@ -275,7 +280,7 @@ class Arm:
         """Mass of the moving bodies [kg] (a fixed base's own mass is not part of the model)."""
         return float(sum(self.model.inertias[i].mass for i in range(1, self.model.njoints)))
 
-    def check_q(self, q, name: str = "q", *, limits: bool = False) -> np.ndarray:
+    def check_q(self, q: ArrayLike, name: str = "q", *, limits: bool = False) -> np.ndarray:
         """Validate a joint vector [rad]; with `limits`, also the joint limits."""
         q = as_vector(q, name, self.n)
         if limits and (np.any(q < self.lower - 1e-9) or np.any(q > self.upper + 1e-9)):
@@ -298,13 +303,13 @@ class Arm:
             raise ModelError(f"Jacobian frame {frame!r} is unknown", valid=list(_FRAMES)) from None
 
     # ---------------------------------------------------------------- kinematics
-    def tool_pose(self, q) -> pin.SE3:
+    def tool_pose(self, q: ArrayLike) -> pin.SE3:
         """World placement of the tool frame at joint angles q [rad]."""
         q = self.check_q(q)
         pin.forwardKinematics(self.model, self.data, q)
         return pin.updateFramePlacement(self.model, self.data, self.tool_id).copy()
 
-    def frame_pose(self, q, frame: str) -> pin.SE3:
+    def frame_pose(self, q: ArrayLike, frame: str) -> pin.SE3:
         """World placement of any named frame at q."""
         if not self.model.existFrame(frame):
             raise ModelError(
@@ -314,7 +319,7 @@ class Arm:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.model.getFrameId(frame)].copy()
 
-    def jacobian(self, q, frame: str = "local") -> np.ndarray:
+    def jacobian(self, q: ArrayLike, frame: str = "local") -> np.ndarray:
         """Tool Jacobian, shape (6, n), rows [linear; angular].
 
         Args:
@@ -324,21 +329,21 @@ class Arm:
         """
         return self._jacobian(self.check_q(q), self._frame(frame))
 
-    def jacobian_derivative(self, q, v, frame: str = "local") -> np.ndarray:
+    def jacobian_derivative(self, q: ArrayLike, v: ArrayLike, frame: str = "local") -> np.ndarray:
         """Time derivative of `jacobian(q, frame)` along joint velocity v [rad/s], shape (6, n)."""
         ref = self._frame(frame)
         return self._jacobian_derivative(self.check_q(q), as_vector(v, "v", self.n), ref)
 
-    def tool_velocity(self, q, v, frame: str = "local") -> np.ndarray:
+    def tool_velocity(self, q: ArrayLike, v: ArrayLike, frame: str = "local") -> np.ndarray:
         """Tool twist [m/s; rad/s] in the given frame, shape (6,)."""
         return self.jacobian(q, frame) @ as_vector(v, "v", self.n)
 
     # ---------------------------------------------------------------- dynamics
-    def mass_matrix(self, q) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Joint-space inertia M(q), shape (n, n)."""
         return self._mass_matrix(self.check_q(q))
 
-    def coriolis_matrix(self, q, v) -> np.ndarray:
+    def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
         """Coriolis matrix C(q, v) with C v the velocity torques and M_dot - 2C skew, (n, n)."""
         q, v = self.check_q(q), as_vector(v, "v", self.n)
         return pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
@@ -347,7 +352,9 @@ class Arm:
     def _jacobian(self, q: np.ndarray, ref: pin.ReferenceFrame) -> np.ndarray:
         return pin.computeFrameJacobian(self.model, self.data, q, self.tool_id, ref).copy()
 
-    def _jacobian_derivative(self, q: np.ndarray, v: np.ndarray, ref) -> np.ndarray:
+    def _jacobian_derivative(
+        self, q: np.ndarray, v: np.ndarray, ref: pin.ReferenceFrame
+    ) -> np.ndarray:
         pin.computeJointJacobiansTimeVariation(self.model, self.data, q, v)
         pin.updateFramePlacement(self.model, self.data, self.tool_id)
         return pin.getFrameJacobianTimeVariation(self.model, self.data, self.tool_id, ref).copy()
@@ -356,7 +363,7 @@ class Arm:
         M = pin.crba(self.model, self.data, q)
         return np.triu(M) + np.triu(M, 1).T
 
-    def operational_space(self, q, v) -> OperationalSpace:
+    def operational_space(self, q: ArrayLike, v: ArrayLike) -> OperationalSpace:
         """M_x, C_x of Eq. (3) in the tool frame at (q [rad], v [rad/s])."""
         q, v = self.check_q(q), as_vector(v, "v", self.n)
         J = self._jacobian(q, pin.LOCAL)
@@ -377,7 +384,9 @@ class Arm:
             bias=mu @ v,
         )
 
-    def forward_dynamics(self, q, v, tau, f_tool=None) -> np.ndarray:
+    def forward_dynamics(
+        self, q: ArrayLike, v: ArrayLike, tau: ArrayLike, f_tool: ArrayLike | None = None
+    ) -> np.ndarray:
         """Joint accelerations [rad/s^2] under torques tau [N m] and a tool wrench (ABA)."""
         q, v = self.check_q(q), as_vector(v, "v", self.n)
         tau = as_vector(tau, "tau", self.n)
@@ -386,7 +395,9 @@ class Arm:
             return pin.aba(self.model, self.data, q, v, tau).copy()
         return pin.aba(self.model, self.data, q, v, tau, fext).copy()
 
-    def inverse_dynamics(self, q, v, a, f_tool=None) -> np.ndarray:
+    def inverse_dynamics(
+        self, q: ArrayLike, v: ArrayLike, a: ArrayLike, f_tool: ArrayLike | None = None
+    ) -> np.ndarray:
         """Joint torques [N m] for accelerations a under a tool wrench (RNEA)."""
         q, v, a = self.check_q(q), as_vector(v, "v", self.n), as_vector(a, "a", self.n)
         fext = self._external(q, f_tool)
@@ -394,7 +405,7 @@ class Arm:
             return pin.rnea(self.model, self.data, q, v, a).copy()
         return pin.rnea(self.model, self.data, q, v, a, fext).copy()
 
-    def _external(self, q, f_tool):
+    def _external(self, q: np.ndarray, f_tool: ArrayLike | None) -> list[pin.Force] | None:
         """A tool wrench (world axes, about the tool origin) as Pinocchio's per-joint forces."""
         if f_tool is None:
             return None
@@ -408,7 +419,9 @@ class Arm:
         fext[joint] = self.data.oMi[joint].actInv(f_world)
         return fext
 
-    def base_wrench(self, q, v, a, f_tool=None) -> np.ndarray:
+    def base_wrench(
+        self, q: ArrayLike, v: ArrayLike, a: ArrayLike, f_tool: ArrayLike | None = None
+    ) -> np.ndarray:
         """Wrench the arm exerts ON its base, in the base (= world) frame, about its origin.
 
         Sign convention: by Newton-Euler on the arm, base_wrench = -dh/dt + f_tool, where h is
@@ -434,12 +447,12 @@ class Arm:
     def ik(
         self,
         pose: pin.SE3,
-        q0,
+        q0: ArrayLike,
         *,
         tol: float = 1e-10,
         max_iterations: int = 200,
         damping: float = 1e-6,
-        null_target=None,
+        null_target: ArrayLike | None = None,
     ) -> np.ndarray:
         """Damped least squares to a tool pose, starting from q0 [rad].
 
@@ -475,7 +488,7 @@ class Arm:
             q = np.clip(q + dq, self.lower, self.upper)
         raise UnreachablePoseError(err, max_iterations)
 
-    def pose_error(self, q, target: pin.SE3) -> tuple[float, float]:
+    def pose_error(self, q: ArrayLike, target: pin.SE3) -> tuple[float, float]:
         """Position [m] and orientation [rad] distance of the tool at q from `target`."""
         pose = self.tool_pose(q)
         dR = pose.rotation.T @ target.rotation
@@ -483,7 +496,7 @@ class Arm:
         return float(np.linalg.norm(pose.translation - target.translation)), angle
 
     # ---------------------------------------------------------------- frames for stiffness
-    def axis_frames(self, q) -> list[pin.SE3]:
+    def axis_frames(self, q: ArrayLike) -> list[pin.SE3]:
         """World placements of a frame carrying each joint's axis as its z-axis, n items.
 
         For a DH arm these are DH frames 0..n-1 (frame i-1 carries joint i). For any other arm,
@@ -500,7 +513,7 @@ class Arm:
             out.append(self.data.oMi[j] * pin.SE3(rotation_z_to(axis), np.zeros(3)))
         return out
 
-    def dh_frames(self, q) -> list[pin.SE3] | None:
+    def dh_frames(self, q: ArrayLike) -> list[pin.SE3] | None:
         """World placements of DH frames 0..n for a DH arm, else None."""
         if self.dh is None:
             return None
@@ -509,7 +522,7 @@ class Arm:
         names = ["base_link"] + [f"frame{i}" for i in range(1, self.n + 1)]
         return [self.data.oMf[self.model.getFrameId(nm)].copy() for nm in names]
 
-    def describe(self, q=None) -> str:
+    def describe(self, q: ArrayLike | None = None) -> str:
         """A human-readable summary: joints, masses, tool pose at q [rad].
 
         The default q is Q_INI1 for the paper's arm, otherwise the middle of the joint limits.

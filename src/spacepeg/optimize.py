@@ -37,10 +37,11 @@ import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ._io import atomic_savefig, new_figure
 from ._validate import as_vector, count, nonnegative_scalar
@@ -48,6 +49,7 @@ from .errors import ConfigurationError
 from .model import Arm
 from .stiffness import (
     Compliance,
+    TubeSection,
     compliance,
     compliance_batch,
     compliance_ellipsoid,
@@ -67,6 +69,9 @@ __all__ = [
     "plot_convergence",
     "plot_posture",
 ]
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 Objective = Callable[[Arm, np.ndarray, np.ndarray, Compliance], np.ndarray]
 """``objective(arm, Q (p, n) [rad], KC (p, n) [N m/rad], C) -> (p,)`` values to MAXIMISE, where
@@ -285,7 +290,7 @@ class LateralStiffnessPenalty:
 
 
 def lateral_stiffness_penalty(
-    max_lateral: float, *, weight: float = 10.0, axis=(0.0, 0.0, 1.0)
+    max_lateral: float, *, weight: float = 10.0, axis: ArrayLike = (0.0, 0.0, 1.0)
 ) -> LateralStiffnessPenalty:
     """An optional secondary criterion for `optimize_stiffness`: keep lateral stiffness.
 
@@ -333,7 +338,7 @@ def _projector(J: np.ndarray) -> np.ndarray:
     return np.eye(n) - np.linalg.pinv(J, rcond=_RANK_RCOND) @ J
 
 
-def null_space_projector(arm: Arm, Q, *, task: Task = "pose") -> np.ndarray:
+def null_space_projector(arm: Arm, Q: ArrayLike, *, task: Task = "pose") -> np.ndarray:
     """Null-space projector N(J) = I - J^+ J of Eq. (23) at each posture, shape (p, n, n).
 
     Args:
@@ -442,7 +447,7 @@ def _quiet_pyswarms_logging() -> Iterator[None]:
             os.environ.pop("LOG_CFG", None)
 
 
-def _pyswarms():
+def _pyswarms() -> tuple[Any, Any, Any]:
     """(Swarm, compute_pbest, a new Star topology), imported and built without side effects."""
     with _quiet_pyswarms_logging():
         from pyswarms.backend import compute_pbest
@@ -453,15 +458,15 @@ def _pyswarms():
 
 
 # ------------------------------------------------------------------------------- checks
-def _check_task(task) -> str:
+def _check_task(task: object) -> Task:
     if task not in _TASK_ROWS:
         raise ConfigurationError(f"task = {task!r} is unknown; expected one of {list(_TASK_ROWS)}")
-    return task
+    return task  # type: ignore[return-value]  # one of _TASK_ROWS' keys
 
 
-def _gain_bounds(kc_bounds) -> tuple[float, float]:
+def _gain_bounds(kc_bounds: ArrayLike) -> tuple[float, float]:
     try:
-        lo, hi = (float(b) for b in kc_bounds)
+        lo, hi = (float(b) for b in kc_bounds)  # type: ignore[union-attr, arg-type]
     except (TypeError, ValueError):
         raise ConfigurationError(
             f"kc_bounds = {kc_bounds!r}; expected two numbers (lower, upper) [N m/rad]"
@@ -476,19 +481,19 @@ def _gain_bounds(kc_bounds) -> tuple[float, float]:
 # ------------------------------------------------------------------------------- optimiser
 def optimize_stiffness(
     arm: Arm,
-    q0,
+    q0: ArrayLike,
     *,
-    kc_bounds=(1000.0, 5000.0),
+    kc_bounds: tuple[float, float] = (1000.0, 5000.0),
     pso: PSOSettings | None = None,
     seed: int = 0,
     progress: bool = True,
     objective: Objective | None = None,
-    axis=(0.0, 0.0, 1.0),
+    axis: ArrayLike = (0.0, 0.0, 1.0),
     task: Task = "pose",
-    kc0=None,
-    torsional=None,
-    bending=None,
-    links=None,
+    kc0: ArrayLike | None = None,
+    torsional: ArrayLike | None = None,
+    bending: ArrayLike | None = None,
+    links: Mapping[int, TubeSection] | None = None,
 ) -> StiffnessOptimum:
     """Maximise the task flexibility over posture and gains with a null-space PSO, Eqs. (20-24).
 
@@ -532,10 +537,12 @@ def optimize_stiffness(
     w, c1, c2, zeta = pso.inertia, pso.c1, pso.c2, pso.constraint_factor
     spread, vtol = pso.posture_spread, pso.velocity_tol
     task = _check_task(task)
-    axis = as_vector(axis, "axis", 3)
-    if np.linalg.norm(axis) == 0:
-        raise ConfigurationError(f"axis = {axis} is zero; expected a direction in the tool frame")
-    axis = axis / np.linalg.norm(axis)
+    direction = as_vector(axis, "axis", 3)
+    if np.linalg.norm(direction) == 0:
+        raise ConfigurationError(
+            f"axis = {direction} is zero; expected a direction in the tool frame"
+        )
+    unit = direction / np.linalg.norm(direction)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
         raise ConfigurationError(f"seed = {seed!r}; expected an integer")
     if objective is not None and not callable(objective):
@@ -546,11 +553,11 @@ def optimize_stiffness(
         kc0 = np.broadcast_to(np.asarray(kc0, dtype=float), (n,)).copy()
         if not np.all(np.isfinite(kc0)) or np.any(kc0 <= 0):
             raise ConfigurationError(f"kc0 = {kc0} N m/rad; expected finite gains > 0")
-    model_kw = {"torsional": torsional, "bending": bending, "links": links}
+    model_kw: dict[str, Any] = {"torsional": torsional, "bending": bending, "links": links}
 
     def evaluate(Q: np.ndarray, KC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         C = compliance_batch(arm, Q, KC, **model_kw)
-        flex = np.atleast_1d(task_flexibility(C.total, axis))
+        flex = np.atleast_1d(task_flexibility(C.total, unit))
         if objective is None:
             return flex, flex
         values = np.asarray(objective(arm, Q, KC, C), dtype=float)
@@ -632,7 +639,7 @@ def optimize_stiffness(
     best = int(np.argmin(swarm.pbest_cost))
     q_opt = swarm.pbest_pos[best, :n].copy()
     kc_opt = swarm.pbest_pos[best, n:].copy()
-    flex_initial = float(task_flexibility(compliance(arm, q0, kc0, **model_kw).total, axis))
+    flex_initial = float(task_flexibility(compliance(arm, q0, kc0, **model_kw).total, unit))
     return StiffnessOptimum(
         q=q_opt,
         kc=kc_opt,
@@ -648,7 +655,7 @@ def optimize_stiffness(
         iterations_run=len(history),
         converged=converged,
         n_rejected=rejected,
-        axis=axis,
+        axis=unit,
         task=task,
     )
 
@@ -656,14 +663,14 @@ def optimize_stiffness(
 # ------------------------------------------------------------------------------- analysis
 def gain_sensitivity(
     arm: Arm,
-    q,
-    kc,
+    q: ArrayLike,
+    kc: ArrayLike,
     *,
-    axis=(0.0, 0.0, 1.0),
+    axis: ArrayLike = (0.0, 0.0, 1.0),
     rel_step: float = 1e-4,
-    torsional=None,
-    bending=None,
-    links=None,
+    torsional: ArrayLike | None = None,
+    bending: ArrayLike | None = None,
+    links: Mapping[int, TubeSection] | None = None,
 ) -> GainSensitivity:
     """Per-joint sensitivity of ||R|| (Eq. 19) to each gain at (q, kc), central differences.
 
@@ -690,18 +697,18 @@ def gain_sensitivity(
 
 
 # ------------------------------------------------------------------------------- figures
-def _save_figure(fig, path) -> Path:
+def _save_figure(fig: Figure, path: str | Path) -> Path:
     """Write a matplotlib Figure to `path` atomically (temporary file + os.replace)."""
     return atomic_savefig(fig, path, dpi=150)
 
 
-def _new_figure(size: tuple[float, float]):
+def _new_figure(size: tuple[float, float]) -> Figure:
     """A Figure on the Agg canvas, outside pyplot's global figure registry."""
     return new_figure(size)
 
 
 def plot_convergence(
-    opt: StiffnessOptimum, path, *, references: Mapping[str, float] | None = None
+    opt: StiffnessOptimum, path: str | Path, *, references: Mapping[str, float] | None = None
 ) -> Path:
     """Fig. 8(a): the swarm's best task flexibility per iteration, written to `path`.
 
@@ -755,17 +762,17 @@ def _section(C_ff: np.ndarray, plane: np.ndarray, angles: np.ndarray) -> np.ndar
 
 def plot_posture(
     arm: Arm,
-    q_before,
-    q_after,
-    kc_before,
-    kc_after,
-    path,
+    q_before: ArrayLike,
+    q_after: ArrayLike,
+    kc_before: ArrayLike,
+    kc_after: ArrayLike,
+    path: str | Path,
     *,
-    axis=(0.0, 0.0, 1.0),
+    axis: ArrayLike = (0.0, 0.0, 1.0),
     force: float | None = None,
-    torsional=None,
-    bending=None,
-    links=None,
+    torsional: ArrayLike | None = None,
+    bending: ArrayLike | None = None,
+    links: Mapping[int, TubeSection] | None = None,
 ) -> Path:
     """Fig. 8(b): the arm before and after optimisation with its flexibility ellipsoids.
 
@@ -788,11 +795,13 @@ def plot_posture(
     Returns:
         The path written.
     """
-    model_kw = {"torsional": torsional, "bending": bending, "links": links}
-    axis = as_vector(axis, "axis", 3)
-    if np.linalg.norm(axis) == 0:
-        raise ConfigurationError(f"axis = {axis} is zero; expected a direction in the tool frame")
-    axis = axis / np.linalg.norm(axis)
+    model_kw: dict[str, Any] = {"torsional": torsional, "bending": bending, "links": links}
+    direction = as_vector(axis, "axis", 3)
+    if np.linalg.norm(direction) == 0:
+        raise ConfigurationError(
+            f"axis = {direction} is zero; expected a direction in the tool frame"
+        )
+    unit = direction / np.linalg.norm(direction)
     postures = [arm.check_q(q_before, "q_before"), arm.check_q(q_after, "q_after")]
     blocks, totals, ells, tools = [], [], [], []
     for q, kc in zip(postures, (kc_before, kc_after), strict=True):
@@ -819,7 +828,7 @@ def plot_posture(
         surface = np.einsum("ij,jkl->ikl", axes_world * (ell.radii * force), sphere)
         surface += tool.translation[:, None, None]
         ax.plot_wireframe(*surface, color=color, lw=0.4, alpha=0.6)
-        task = tool.rotation @ axis * 0.25 * reach
+        task = tool.rotation @ unit * 0.25 * reach
         ax.quiver(*tool.translation, *task, color=color, lw=1.2, arrow_length_ratio=0.15)
     every = np.vstack([*skeletons, *(t.translation for t in tools)])
     centre, half = every.mean(axis=0), 0.55 * np.ptp(every, axis=0).max() + 0.05
@@ -836,22 +845,22 @@ def plot_posture(
 
     # the section plane: the task axis and the lateral direction of largest flexibility
     C_after = blocks[1]
-    lateral = np.linalg.svd(np.eye(3) - np.outer(axis, axis))[0][:, :2]
+    lateral = np.linalg.svd(np.eye(3) - np.outer(unit, unit))[0][:, :2]
     lat_flex = [1.0 / np.linalg.norm(np.linalg.solve(C_after, d)) for d in lateral.T]
     side = lateral[:, int(np.argmax(lat_flex))]
-    plane = np.column_stack([side, axis])
+    plane = np.column_stack([side, unit])
     angles = np.linspace(0.0, 2.0 * np.pi, 361)
     ax2 = fig.add_subplot(1, 3, 2)
     for C_ff, C, (color, label, ls) in zip(blocks, totals, styles, strict=True):
         xy = _section(C_ff, plane, angles) * 1e3
-        r_task = task_flexibility(C, axis) * 1e3
+        r_task = float(task_flexibility(C, unit)) * 1e3
         ax2.plot(*xy.T, ls, color=color, lw=2, label=f"{label}: ||R|| = {r_task:.3f} mm/N")
         ax2.plot([0, 0], [0, r_task], color=color, lw=1)
         ax2.plot(0, r_task, "o", color=color)
     ax2.set_aspect("equal")
     ax2.grid(alpha=0.3)
     ax2.set_xlabel(f"tool {np.round(side, 2).tolist()} (softer lateral) [mm/N]")
-    ax2.set_ylabel(f"task axis, tool {np.round(axis, 2).tolist()} [mm/N]")
+    ax2.set_ylabel(f"task axis, tool {np.round(unit, 2).tolist()} [mm/N]")
     ax2.set_title("compliance ellipsoids cut by the task plane (Eq. 19)")
     ax2.legend(loc="lower right", fontsize=8)
 

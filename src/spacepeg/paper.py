@@ -8,6 +8,8 @@ Equivalent Stiffness Optimization" (an open-access journal article).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 N_JOINTS = 7
@@ -98,12 +100,12 @@ FORCE_DESIRED = np.array([0.0, 0.0, 30.0, 0.0, 0.0, 0.0])
 SENSOR_RANGE = 100.0
 """Force sensor range [N]."""
 
-PSO = {"n_particles": 50, "inertia": 0.8, "c1": 0.5, "c2": 0.5, "iterations": 100}
+PSO: dict[str, Any] = {"n_particles": 50, "inertia": 0.8, "c1": 0.5, "c2": 0.5, "iterations": 100}
 """Particle swarm settings of experiment 2."""
 
-SMC = {"k_pf": 0.35, "K": 2.0, "eta": 1.2, "Lambda": 0.1, "epsilon": 0.5}
+SMC: dict[str, float] = {"k_pf": 0.35, "K": 2.0, "eta": 1.2, "Lambda": 0.1, "epsilon": 0.5}
 """Sliding-mode impedance parameters of experiment 3 (Eqs. 26-28)."""
-CRITIC = {
+CRITIC: dict[str, Any] = {
     "layers": (3, 6, 1),
     "weight_range": 10.0,
     "gamma": 1.1,

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
 
 from . import paper
 from ._geometry import joint_axis, rotation_z_to
@@ -62,7 +63,7 @@ crossed-roller output bearing of the same units, of order 1e5-1e6 N m/rad (catal
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 
 
-def _stiffness(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
+def _stiffness(value: ArrayLike, name: str, shape: tuple[int, ...]) -> np.ndarray:
     """Broadcast a scalar or trailing-shape array to `shape`; entries > 0, +inf (rigid) allowed."""
     arr = np.asarray(value, dtype=float)
     allowed = [shape[k:] for k in range(len(shape) + 1)]
@@ -208,7 +209,7 @@ class Compliance:
         except np.linalg.LinAlgError as exc:
             raise ConfigurationError("C_A is singular: the arm is rigid along some twist") from exc
 
-    def expressed_in(self, rotation) -> Compliance:
+    def expressed_in(self, rotation: ArrayLike) -> Compliance:
         """Every part re-expressed in axes `rotation` (3, 3) or (p, 3, 3), same origin.
 
         With the tool's world rotation this is the LOCAL_WORLD_ALIGNED compliance
@@ -289,7 +290,7 @@ def _link_end(arm: Arm, i: int, chain: list[int], dh: bool) -> tuple[int, pin.SE
     """(parent joint, placement in it, geometric length [m]) of link i's end frame (1-based)."""
     if not 1 <= i <= arm.n:
         raise ConfigurationError(f"link index {i} is out of range; expected 1..{arm.n}")
-    if dh:
+    if dh and arm.dh is not None:
         return (*_named(arm, f"frame{i}"), float(arm.dh.a[i - 1]))
     joint = next((j for j in chain if arm.model.joints[j].idx_v == i - 1), None)
     if joint is None:
@@ -316,7 +317,7 @@ def link_length(arm: Arm, i: int) -> float:
     return _link_end(arm, i, _chain(arm), _is_dh(arm))[2]
 
 
-def link_end_frame(arm: Arm, q, i: int) -> pin.SE3:
+def link_end_frame(arm: Arm, q: ArrayLike, i: int) -> pin.SE3:
     """World placement of link i's cantilever end frame at q [rad] (see the module notes)."""
     q = arm.check_q(q)
     joint, placement, _ = _link_end(arm, i, _chain(arm), _is_dh(arm))
@@ -326,11 +327,13 @@ def link_end_frame(arm: Arm, q, i: int) -> pin.SE3:
 
 def default_links(arm: Arm) -> dict[int, TubeSection]:
     """The DH table's tube links (the paper's links 3 and 4, aluminium, length a_i), else {}."""
+    if arm.dh is None:
+        return {}
     tubes = getattr(arm.dh, "tube_sections", None) or {}
     return {i: TubeSection(od, wall, float(arm.dh.a[i - 1])) for i, (od, wall) in tubes.items()}
 
 
-def _links(arm: Arm, links) -> dict[int, TubeSection]:
+def _links(arm: Arm, links: Mapping[int, TubeSection] | None) -> dict[int, TubeSection]:
     if links is None:
         return default_links(arm)
     if not isinstance(links, Mapping):
@@ -379,11 +382,13 @@ def _plan(arm: Arm, links: dict[int, TubeSection]) -> _Plan:
     )
 
 
-def _joint_stiffness(torsional, bending, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _joint_stiffness(
+    torsional: ArrayLike | None, bending: ArrayLike | None, n: int
+) -> tuple[np.ndarray, np.ndarray]:
     """(K_T, K_B), shape (n,) each, from the arguments of `compliance` (None: the defaults)."""
     return JointStiffness(
-        DEFAULT_TORSIONAL if torsional is None else torsional,
-        DEFAULT_BENDING if bending is None else bending,
+        DEFAULT_TORSIONAL if torsional is None else np.asarray(torsional, dtype=float),
+        DEFAULT_BENDING if bending is None else np.asarray(bending, dtype=float),
     ).vectors(n)
 
 
@@ -406,14 +411,22 @@ def _paper_jacobians(arm: Arm, plan: _Plan, frames: list[pin.SE3]) -> PaperJacob
     return PaperJacobians(theta=theta, alpha=alpha, beta=beta, x=x, y=y, z=z)
 
 
-def paper_jacobians(arm: Arm, q) -> PaperJacobians:
+def paper_jacobians(arm: Arm, q: ArrayLike) -> PaperJacobians:
     """J_theta, J_alpha, J_beta (Eq. 5) and J_x, J_y, J_z (Eq. 10) at q [rad], each (6, n)."""
     q = arm.check_q(q)
     plan = _plan(arm, {})
     return _paper_jacobians(arm, plan, _frames(arm, plan, q))
 
 
-def compliance(arm: Arm, q, kc, *, torsional=None, bending=None, links=None) -> Compliance:
+def compliance(
+    arm: Arm,
+    q: ArrayLike,
+    kc: ArrayLike,
+    *,
+    torsional: ArrayLike | None = None,
+    bending: ArrayLike | None = None,
+    links: Mapping[int, TubeSection] | None = None,
+) -> Compliance:
     """C_J (Eq. 8), C_L (Eqs. 9-14), C_C (Eq. 16) and C_A (Eq. 17) at one posture.
 
     Args:
@@ -450,7 +463,15 @@ def compliance(arm: Arm, q, kc, *, torsional=None, bending=None, links=None) -> 
 
 
 # ------------------------------------------------------------------------------- batch
-def compliance_batch(arm: Arm, Q, KC, *, torsional=None, bending=None, links=None) -> Compliance:
+def compliance_batch(
+    arm: Arm,
+    Q: ArrayLike,
+    KC: ArrayLike,
+    *,
+    torsional: ArrayLike | None = None,
+    bending: ArrayLike | None = None,
+    links: Mapping[int, TubeSection] | None = None,
+) -> Compliance:
     """`compliance` at p postures at once; every field has shape (p, 6, 6).
 
     One vectorised forward kinematics for all postures (numpy, from the model's constant joint
@@ -517,7 +538,7 @@ def compliance_batch(arm: Arm, Q, KC, *, torsional=None, bending=None, links=Non
 
 
 # ------------------------------------------------------------------------------- indices
-def _position_block(C, name: str = "C") -> np.ndarray:
+def _position_block(C: Compliance | ArrayLike, name: str = "C") -> np.ndarray:
     C = C.total if isinstance(C, Compliance) else as_float_array(C, name)
     if C.ndim not in (2, 3) or C.shape[-2:] != (6, 6):
         raise ConfigurationError(f"{name} has shape {C.shape}; expected (6, 6) or (p, 6, 6)")
@@ -526,7 +547,9 @@ def _position_block(C, name: str = "C") -> np.ndarray:
     return C[..., :3, :3]
 
 
-def task_flexibility(C, axis=(0.0, 0.0, 1.0)):
+def task_flexibility(
+    C: Compliance | ArrayLike, axis: ArrayLike = (0.0, 0.0, 1.0)
+) -> float | NDArray[np.float64]:
     """||R|| of Eq. (19): the radius of the C_ff ellipsoid along `axis` [m/N].
 
     r = 1 / sqrt(sum_i (u_i . a)^2 / lambda_i^2) with lambda_i, u_i the singular values and
@@ -553,11 +576,12 @@ def task_flexibility(C, axis=(0.0, 0.0, 1.0)):
     return float(r) if r.ndim == 0 else r
 
 
-def compliance_ellipsoid(C) -> Ellipsoid:
+def compliance_ellipsoid(C: Compliance | ArrayLike) -> Ellipsoid:
     """Semi-axes and directions of the position compliance ellipsoid of Eq. (19), for drawing."""
     Cff = _position_block(C)
     if Cff.ndim != 2:
-        raise ConfigurationError(f"C has shape {np.shape(C)}; expected one (6, 6) compliance")
+        shape = (*Cff.shape[:-2], 6, 6)
+        raise ConfigurationError(f"C has shape {shape}; expected one (6, 6) compliance")
     U, radii, _ = np.linalg.svd(Cff)
     if np.linalg.det(U) < 0:
         U[:, 2] *= -1

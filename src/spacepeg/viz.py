@@ -25,16 +25,23 @@ import contextlib
 import io
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ._io import atomic_write_text
 from ._validate import as_array, as_vector, positive_scalar
 from .errors import ConfigurationError, ViewerError
 from .meshcat_server import HOST, MeshcatServer, check_zmq_url, probe_server
 from .model import Arm
+
+if TYPE_CHECKING:
+    from .contact import Environment, HoleGeometry
+    from .stiffness import Compliance
 
 __all__ = [
     "ELLIPSOID_SCALE",
@@ -62,7 +69,7 @@ _GHOST_COLOR = (0.2, 0.8, 0.4, 0.35)
 _PLATE_RGB, _CHAMFER_RGB, _BORE_RGB = (0.55, 0.6, 0.66), (0.3, 0.3, 0.33), (0.1, 0.1, 0.12)
 
 
-def _translation(p) -> np.ndarray:
+def _translation(p: ArrayLike) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = p
     return T
@@ -79,7 +86,9 @@ def _rotation_y_to(d: np.ndarray) -> np.ndarray:
     return np.eye(3) + K + K @ K / (1.0 + c)
 
 
-def _arrow(position: np.ndarray, force: np.ndarray, scale: float):
+def _arrow(
+    position: np.ndarray, force: np.ndarray, scale: float
+) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """Placements of the arrow's shaft and head: [(name, rigid (4, 4), scale (3,))]."""
     magnitude = float(np.linalg.norm(force))
     length = magnitude * scale
@@ -99,11 +108,11 @@ def _arrow(position: np.ndarray, force: np.ndarray, scale: float):
     ]
 
 
-def _on_top(mg, geometry, material):
+def _on_top(mg: Any, geometry: Any, material: Any) -> Any:
     """A meshcat mesh drawn after everything else, the ghost's transparent links included."""
 
     class OnTop(mg.Mesh):
-        def lower(self):
+        def lower(self) -> dict:
             data = super().lower()
             data["object"]["renderOrder"] = 10  # three.js sorts by it before depth
             return data
@@ -111,7 +120,7 @@ def _on_top(mg, geometry, material):
     return OnTop(geometry, material)
 
 
-def plate_mesh(hole, segments: int = 96) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def plate_mesh(hole: HoleGeometry, segments: int = 96) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Triangle mesh of the plate with its chamfered through-hole, in world coordinates.
 
     The chamfer is drawn sharp, from radius ``hole.radius + hole.chamfer`` at the surface to
@@ -158,7 +167,7 @@ def plate_mesh(hole, segments: int = 96) -> tuple[np.ndarray, np.ndarray, np.nda
     return np.vstack(vertices), np.vstack(faces), np.vstack(colours)
 
 
-def _check_log(log, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def _check_log(log: object, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """t (N,), q (N, n) and the contact wrench (N, 6) or None of a duck-typed log."""
     for name in ("t", "q"):
         if not hasattr(log, name):
@@ -166,12 +175,12 @@ def _check_log(log, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
                 f"log = {type(log).__name__} has no field {name!r}; expected a SimulationLog "
                 "or an object with t (N,) and q (N, n)"
             )
-    t = as_vector(log.t, "log.t")
+    t = as_vector(getattr(log, "t"), "log.t")  # noqa: B009 - checked by hasattr above
     if t.size == 0:
         raise ConfigurationError("log.t has 0 samples; expected at least 1")
     if np.any(np.diff(t) < 0):
         raise ConfigurationError("log.t decreases; expected non-decreasing times [s]")
-    q = as_array(log.q, "log.q", (t.size, n))
+    q = as_array(getattr(log, "q"), "log.q", (t.size, n))  # noqa: B009
     wrench = getattr(log, "contact_wrench", None)
     if wrench is not None:
         wrench = as_array(wrench, "log.contact_wrench", (t.size, 6))
@@ -197,7 +206,7 @@ class Viewer:
         self,
         arm: Arm,
         *,
-        environment=None,
+        environment: Environment | None = None,
         open: bool = False,
         zmq_url: str | None = None,
         timeout: float = 30.0,
@@ -260,7 +269,7 @@ class Viewer:
 
     # ------------------------------------------------------------------ server
     @property
-    def vis(self):
+    def vis(self) -> Any:
         """The ``meshcat.Visualizer`` at the scene root ``/meshcat``."""
         return self.viz.viewer
 
@@ -268,7 +277,7 @@ class Viewer:
         """The viewer's web URL, e.g. ``http://127.0.0.1:7000/static/``."""
         return self.vis.url()
 
-    def jupyter_cell(self, height: int = 400):
+    def jupyter_cell(self, height: int = 400) -> Any:
         """An IPython HTML iframe of the live viewer, for a notebook cell's last line."""
         return self.vis.jupyter_cell(height=height)
 
@@ -286,7 +295,7 @@ class Viewer:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _send(self, fn, *args):
+    def _send(self, fn: Callable[..., Any], *args: Any) -> Any:
         """Call a meshcat method, turning a ZMQ timeout into ViewerError."""
         import zmq
 
@@ -296,7 +305,7 @@ class Viewer:
             raise ViewerError(f"meshcat did not answer: {exc}", url=self.zmq_url) from exc
 
     # ------------------------------------------------------------------ camera
-    def look_at(self, target, position) -> None:
+    def look_at(self, target: ArrayLike, position: ArrayLike) -> None:
         """Point the camera from `position` at `target` (world [m], shape (3,) each).
 
         meshcat 0.3.2's orbit controls always aim at the scene origin, so the scene (the
@@ -306,7 +315,7 @@ class Viewer:
         target = as_vector(target, "target", 3)
         offset = as_vector(position, "position", 3) - target
         if np.linalg.norm(offset) < 1e-6:
-            raise ConfigurationError(f"position = {position}; expected away from the target")
+            raise ConfigurationError(f"position = {position!r}; expected away from the target")
         self.camera = (target, target + offset)
         shift = _translation(-target)
         for node in ("/meshcat", "/Grid", "/Axes"):
@@ -315,7 +324,14 @@ class Viewer:
         local = [float(offset[0]), float(offset[2]), float(-offset[1])]
         self._send(self.vis["/Cameras/default/rotated/<object>"].set_property, "position", local)
 
-    def frame(self, q=None, *, direction=None, margin: float = 1.08, aspect: float = 4 / 3) -> None:
+    def frame(
+        self,
+        q: ArrayLike | None = None,
+        *,
+        direction: ArrayLike | None = None,
+        margin: float = 1.08,
+        aspect: float = 4 / 3,
+    ) -> None:
         """Aim the camera so that the arm at q (and the plate, if drawn) fills the view.
 
         Args:
@@ -330,7 +346,7 @@ class Viewer:
         points = np.vstack([self._geometry_points(q), *self._extra_points])
         d = _VIEW_DIRECTION if direction is None else as_vector(direction, "direction", 3)
         if np.linalg.norm(d) < 1e-9:
-            raise ConfigurationError(f"direction = {direction}; expected a non-zero vector")
+            raise ConfigurationError(f"direction = {direction!r}; expected a non-zero vector")
         margin, aspect = positive_scalar(margin, "margin"), positive_scalar(aspect, "aspect")
         forward = -d / np.linalg.norm(d)
         right = np.cross(forward, [0.0, 0.0, 1.0])
@@ -369,7 +385,7 @@ class Viewer:
         distance = max(float((center - position) @ forward), 0.1)
         self.look_at(position + distance * forward, position)
 
-    def _geometry_points(self, q) -> np.ndarray:
+    def _geometry_points(self, q: np.ndarray) -> np.ndarray:
         """Corners of the visual geometries' local bounding boxes at q, world [m], (k, 3)."""
         model, data = self.arm.model, self.viz.data
         geoms, gdata = self.viz.visual_model, self.viz.visual_data
@@ -389,7 +405,7 @@ class Viewer:
         return np.vstack(points)
 
     # ------------------------------------------------------------------ drawing
-    def display(self, q) -> None:
+    def display(self, q: ArrayLike) -> None:
         """Draw the arm at joint angles q [rad], shape (n,).
 
         Raises:
@@ -399,7 +415,7 @@ class Viewer:
         self._send(self.viz.display, q)
         self.q = q
 
-    def show_environment(self, environment) -> None:
+    def show_environment(self, environment: Environment) -> None:
         """Draw the plate with its chamfered hole (replacing any drawn before).
 
         Args:
@@ -421,8 +437,8 @@ class Viewer:
 
     def show_ellipsoid(
         self,
-        q,
-        C,
+        q: ArrayLike,
+        C: Compliance | ArrayLike,
         *,
         scale: float = ELLIPSOID_SCALE,
         name: str = "compliance",
@@ -470,7 +486,9 @@ class Viewer:
         self._send(node.set_transform, T)
         return radii
 
-    def compare(self, q_a, q_b, *, ghost_color=_GHOST_COLOR) -> None:
+    def compare(
+        self, q_a: ArrayLike, q_b: ArrayLike, *, ghost_color: ArrayLike = _GHOST_COLOR
+    ) -> None:
         """Draw two postures together: q_a as the arm, q_b as a transparent ghost [rad].
 
         Args:
@@ -491,7 +509,7 @@ class Viewer:
             self._send(ghost.loadViewerModel, _GHOST_ROOT, None, None, list(rgba))
             self._ghost = ghost
         self.display(q_a)
-        self._send(self._ghost.display, q_b)
+        self._send(ghost.display if self._ghost is None else self._ghost.display, q_b)
         self.show_ghost(True)
 
     def show_ghost(self, visible: bool) -> None:
@@ -499,20 +517,20 @@ class Viewer:
         if self._ghost is not None:
             self._send(self.vis[_GHOST_ROOT].set_property, "visible", bool(visible))
 
-    def show_force(self, q, force, *, scale: float = FORCE_SCALE) -> None:
+    def show_force(self, q: ArrayLike, force: ArrayLike, *, scale: float = FORCE_SCALE) -> None:
         """Draw a force [N], world axes, shape (3,) or a wrench (6,), as an arrow at the tool.
 
         The arrow starts at the tool origin, is `scale` [m/N] long per newton and is drawn
         over everything (no depth test) so that the peg does not hide it.
         """
-        force = as_vector(force, "force")
-        if force.size not in (3, 6):
-            raise ConfigurationError(f"force has shape {force.shape}; expected (3,) or (6,)")
+        f = as_vector(force, "force")
+        if f.size not in (3, 6):
+            raise ConfigurationError(f"force has shape {f.shape}; expected (3,) or (6,)")
         scale = positive_scalar(scale, "scale")
         if not self._force_drawn:
             self._load_arrow()
         position = self.arm.tool_pose(q).translation
-        for part, T, s in _arrow(position, force[:3], scale):
+        for part, T, s in _arrow(position, f[:3], scale):
             self._send(self.vis[_FORCE_NODE][part].set_transform, T @ np.diag([*s, 1.0]))
 
     def _load_arrow(self) -> None:
@@ -527,7 +545,7 @@ class Viewer:
         self._force_drawn = True
 
     # ------------------------------------------------------------------ playback
-    def play(self, log, *, speed: float = 1.0, stride: int | None = None,
+    def play(self, log: object, *, speed: float = 1.0, stride: int | None = None,
              force_scale: float = FORCE_SCALE) -> None:  # fmt: skip
         """Play a log back in the live viewer, in real time divided by `speed`.
 
@@ -559,7 +577,7 @@ class Viewer:
             if delay > 0:
                 time.sleep(delay)
 
-    def animate(self, log, *, fps: float = 25.0, repetitions: int = 1,
+    def animate(self, log: object, *, fps: float = 25.0, repetitions: int = 1,
                 force_scale: float = FORCE_SCALE) -> None:  # fmt: skip
         """Start a playback of the log in the browser and return at once (unlike `play`).
 
@@ -570,7 +588,7 @@ class Viewer:
             repetitions=int(repetitions),
         )  # fmt: skip
 
-    def animation(self, log, *, fps: float = 30.0, force_scale: float = FORCE_SCALE):
+    def animation(self, log: object, *, fps: float = 30.0, force_scale: float = FORCE_SCALE) -> Any:
         """A ``meshcat.animation.Animation`` of the log, sampled at `fps` frames per second.
 
         Each frame holds the arm's link placements and, with a contact wrench, the force arrow
@@ -609,8 +627,8 @@ class Viewer:
         """The current scene (with its animation, if set) as one self-contained HTML page."""
         return self._send(self.vis.static_html)
 
-    def export_html(self, log, path, *, fps: float = 30.0, force_scale: float = FORCE_SCALE,
-                    repetitions: int = 1) -> Path:  # fmt: skip
+    def export_html(self, log: object, path: str | Path, *, fps: float = 30.0,
+                    force_scale: float = FORCE_SCALE, repetitions: int = 1) -> Path:  # fmt: skip
         """Write a played-back log as a self-contained HTML page; returns the path.
 
         The page plays the animation `repetitions` times and stays on the last sample. It is
@@ -648,7 +666,7 @@ class Viewer:
         return _write_atomic(path, html)
 
 
-def _check_path(path) -> Path:
+def _check_path(path: str | Path) -> Path:
     """An HTML file to write: not a folder, in a folder that exists."""
     path = Path(path)
     if path.is_dir():
@@ -663,7 +681,14 @@ def _write_atomic(path: Path, text: str) -> Path:
     return atomic_write_text(path, text)
 
 
-def export_html(arm: Arm, log, path, *, environment=None, fps: float = 30.0) -> Path:
+def export_html(
+    arm: Arm,
+    log: object,
+    path: str | Path,
+    *,
+    environment: Environment | None = None,
+    fps: float = 30.0,
+) -> Path:
     """Write a played-back experiment as a self-contained HTML page, for ``spacepeg view``.
 
     Starts a local meshcat server for the duration of the call.
@@ -686,7 +711,8 @@ def export_html(arm: Arm, log, path, *, environment=None, fps: float = 30.0) -> 
         return viewer.export_html(log, path, fps=fps)
 
 
-def show(arm: Arm, q=None, *, environment=None, compliance=None, open: bool = False,
+def show(arm: Arm, q: ArrayLike | None = None, *, environment: Environment | None = None,
+         compliance: Compliance | ArrayLike | None = None, open: bool = False,
          zmq_url: str | None = None) -> Viewer:  # fmt: skip
     """A `Viewer` of the arm at q [rad] (default: paper.Q_INI1 for the paper's arm, else neutral).
 
