@@ -406,10 +406,11 @@ def hertz_penetration(force: float, stiffness: float) -> float:
 def hunt_crossley_force(stiffness, delta, delta_dot, damping):
     """Hunt-Crossley normal force max(0, K delta^1.5 (1 + 1.5 alpha delta_dot)) [N].
 
+    All arguments are scalars or broadcastable arrays.
+
     Args:
         stiffness: K [N/m^1.5]. delta: penetration [m] (no force for delta <= 0).
         delta_dot: penetration rate [m/s], > 0 approaching. damping: alpha [s/m].
-        All scalars or broadcastable arrays.
     """
     d = np.maximum(delta, 0.0)
     return np.maximum(stiffness * d * np.sqrt(d) * (1.0 + 1.5 * damping * delta_dot), 0.0)

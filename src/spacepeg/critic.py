@@ -57,8 +57,8 @@ class CriticParams:
             contact force -> d_e one period later) cannot chatter whatever the seed; and |W x|
             <= 0.45 |x|_inf keeps tanh unsaturated for inputs up to about twice their nominal
             scale (docs/controllers.md compares r = 0.15, 1/3 and 1).
-        bias_range: the fixed hidden biases b are uniform in [-r, r] [-] (must be > 0: the
-            even features below vanish identically at b = 0).
+        bias_range: the fixed hidden biases b are uniform in [-r, r], dimensionless (must be
+            > 0: the even features below vanish identically at b = 0).
         gamma: disturbance attenuation level gamma of Eq. (29) [-] (paper: 1.1).
         A: state weight A of Eq. (29) [-] (paper: 1).
         B: control weight B of Eq. (29) [-] (paper: 1).

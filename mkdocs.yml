@@ -1,0 +1,63 @@
+site_name: spacepeg
+site_description: Compliant peg-in-hole assembly with space manipulators, on Pinocchio.
+docs_dir: docs
+site_dir: site
+strict: true
+theme:
+  name: material
+  features:
+    - navigation.sections
+markdown_extensions:
+  - tables
+  - admonition
+  - toc:
+      permalink: true
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: google
+            # the docstrings document related arguments together ("q, v: ... [rad, rad/s]")
+            # and carry their types in the signatures
+            docstring_options:
+              warn_unknown_params: false
+              warn_missing_types: false
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            members_order: source
+            show_signature_annotations: true
+            separate_signature: true
+            merge_init_into_class: true
+            filters: ["!^_"]
+nav:
+  - Home: index.md
+  - Theory:
+      - How the paper's gaps were filled: paper-deviations.md
+      - Stiffness (Section 2.2): stiffness.md
+      - Optimisation (Section 3.2): optimization.md
+      - Environment and contact: environment.md
+      - Controllers (Section 4): controllers.md
+      - Free-floating base: floating.md
+      - Results: results.md
+  - Reference:
+      - spacepeg.paper: reference/paper.md
+      - spacepeg.dh: reference/dh.md
+      - spacepeg.model: reference/model.md
+      - spacepeg.stiffness: reference/stiffness.md
+      - spacepeg.optimize: reference/optimize.md
+      - spacepeg.trajectory: reference/trajectory.md
+      - spacepeg.contact: reference/contact.md
+      - spacepeg.servo: reference/servo.md
+      - spacepeg.control: reference/control.md
+      - spacepeg.critic: reference/critic.md
+      - spacepeg.simulate: reference/simulate.md
+      - spacepeg.experiments: reference/experiments.md
+      - spacepeg.campaign: reference/campaign.md
+      - spacepeg.floating: reference/floating.md
+      - spacepeg.viz: reference/viz.md
+      - spacepeg.meshcat_server: reference/meshcat_server.md
+      - spacepeg.errors: reference/errors.md
