@@ -335,3 +335,14 @@ def test_compiled_implicit_maps_are_the_inverse(rng, plant):
         A = M + h * D + h * h * K
         np.testing.assert_allclose(G, np.linalg.solve(A, M), rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(H, h * np.linalg.inv(A), rtol=1e-10, atol=1e-12 * h)
+
+
+@pytest.mark.slow
+def test_progress_bar_ends_at_100_percent_in_simulated_seconds(plant, fixture, capsys):
+    # the centred peg falls in and the run stops well before the plan's end
+    log = simulate_assembly(plant, fixture(), _scenario((0.0, 0.0)), progress=True)
+    err = capsys.readouterr().err
+    last = err.replace("\r", "\n").strip().splitlines()[-1]
+    assert log.t[-1] < 0.9 * paper.PLANNING_TIME  # the run did end early
+    simulated = len(log.t) * (log.t[1] - log.t[0])
+    assert "100%" in last and f"{simulated:.1f}/{simulated:.1f} s simulated" in last, last

@@ -469,7 +469,7 @@ def simulate_assembly(
     if progress:
         from tqdm.auto import tqdm
 
-        # in simulated seconds; it ends at 100 % when the run stops early (done before T)
+        # in simulated seconds, out of the plan's T
         fmt = "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}]"
         bar = tqdm(total=steps * dt, desc="simulate", bar_format=fmt, leave=False)
     last = steps
@@ -538,8 +538,8 @@ def simulate_assembly(
         if supervisor.phase == "done" and t - supervisor.t_done > 0.5:
             last = k + 1
             break
-    if bar is not None:
-        bar.n = bar.total
+    if bar is not None:  # a run that stopped early ends at 100 % of what it simulated
+        bar.total = bar.n = last * dt
         bar.refresh()
         bar.close()
     sl = slice(0, last)
