@@ -493,6 +493,9 @@ def test_module_export_html_of_a_simulation_log(paper_arm, tmp_path):
     before = children()
     path = export_html(paper_arm, log, tmp_path / "sim.html")
     assert children() <= before  # its server is gone
+    # written through _io: the mode of an ordinary file (mkstemp's own is 0600), no temp left
+    assert oct(path.stat().st_mode & 0o777) == "0o644"
+    assert [p.name for p in tmp_path.iterdir()] == ["sim.html"]
     commands = scene(path.read_text(encoding="utf-8"))
     assert last(commands, "set_object", "/meshcat/spacepeg/environment/plate")  # log.environment
     assert last(commands, "set_animation", "")["animations"]
