@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .errors import ConfigurationError
 
 
-def as_float_array(value: object, name: str) -> np.ndarray:
+def as_float_array(value: object, name: str) -> NDArray[np.float64]:
     """`value` as a float array; anything that is not numbers (strings, ragged lists, None)
     raises `ConfigurationError` naming `name`, not numpy's bare ValueError or TypeError."""
     try:
@@ -20,7 +21,7 @@ def as_float_array(value: object, name: str) -> np.ndarray:
         raise ConfigurationError(f"{name} = {shown} is not an array of numbers ({exc})") from None
 
 
-def as_vector(value: object, name: str, size: int | None = None) -> np.ndarray:
+def as_vector(value: object, name: str, size: int | None = None) -> NDArray[np.float64]:
     """Return `value` as a finite float vector, optionally of length `size`."""
     arr = as_float_array(value, name)
     if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
@@ -32,7 +33,7 @@ def as_vector(value: object, name: str, size: int | None = None) -> np.ndarray:
     return arr
 
 
-def as_array(value: object, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
+def as_array(value: object, name: str, shape: tuple[int | None, ...]) -> NDArray[np.float64]:
     """Return `value` as a finite float array whose shape matches `shape` (None: any)."""
     arr = as_float_array(value, name)
     ok = arr.ndim == len(shape) and all(
@@ -46,7 +47,7 @@ def as_array(value: object, name: str, shape: tuple[int | None, ...]) -> np.ndar
     return arr
 
 
-def positive(value: object, name: str, size: int | None = None) -> np.ndarray:
+def positive(value: object, name: str, size: int | None = None) -> NDArray[np.float64]:
     """Broadcast a scalar or vector to shape (size,) and require every entry > 0 and finite."""
     arr = as_float_array(value, name)
     if arr.ndim == 0 and size is not None:

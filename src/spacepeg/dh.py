@@ -170,13 +170,13 @@ class DHTable:
         """Number of joints."""
         return int(self.a.shape[0])
 
-    def _default_inertia(self, i: int, mass: float) -> np.ndarray:
+    def _default_inertia(self, i: int, mass: float) -> NDArray[np.float64]:
         if i + 1 in self.tube_sections:
             outer, _wall = self.tube_sections[i + 1]
             return cylinder_inertia(mass, outer / 2, max(abs(self.a[i]), 1e-3), axis=0)
         return cylinder_inertia(mass, HOUSING_RADIUS, HOUSING_LENGTH, axis=2)
 
-    def link_transform(self, i: int, q_i: float) -> np.ndarray:
+    def link_transform(self, i: int, q_i: float) -> NDArray[np.float64]:
         """Transform from DH frame i-1 to frame i (0-based row i) at joint angle q_i [rad]."""
         return dh_transform(
             q_i + self.theta_offset[i],
@@ -186,7 +186,7 @@ class DHTable:
             modified=self.convention == "modified",
         )
 
-    def forward(self, q: ArrayLike) -> np.ndarray:
+    def forward(self, q: ArrayLike) -> NDArray[np.float64]:
         """Plain-numpy forward kinematics: DH frame n in frame 0, shape (4, 4)."""
         q = as_vector(q, "q", self.n)
         T = np.eye(4)
@@ -211,7 +211,9 @@ def paper_dh_table() -> DHTable:
     )
 
 
-def _origin(xyz: ArrayLike = (0.0, 0.0, 0.0), rotation: np.ndarray | None = None) -> np.ndarray:
+def _origin(
+    xyz: ArrayLike = (0.0, 0.0, 0.0), rotation: np.ndarray | None = None
+) -> NDArray[np.float64]:
     T = np.eye(4)
     if rotation is not None:
         T[:3, :3] = rotation
@@ -219,12 +221,12 @@ def _origin(xyz: ArrayLike = (0.0, 0.0, 0.0), rotation: np.ndarray | None = None
     return T
 
 
-def _rx(angle: float) -> np.ndarray:
+def _rx(angle: float) -> NDArray[np.float64]:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def _rz(angle: float) -> np.ndarray:
+def _rz(angle: float) -> NDArray[np.float64]:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from . import paper
 from ._geometry import joint_axis, rotation_z_to
@@ -71,7 +71,7 @@ class OperationalSpace:
     bias: np.ndarray
 
     @property
-    def null_space(self) -> np.ndarray:
+    def null_space(self) -> NDArray[np.float64]:
         """Dynamically consistent null-space projector of torques, I - J^T Jbar^T, (n, n)."""
         n = self.jacobian.shape[1]
         return np.eye(n) - self.jacobian.T @ self.dyn_inverse.T
@@ -266,12 +266,12 @@ class Arm:
         return self.model.nv
 
     @property
-    def lower(self) -> np.ndarray:
+    def lower(self) -> NDArray[np.float64]:
         """Lower joint limits [rad], shape (n,)."""
         return np.asarray(self.model.lowerPositionLimit).copy()
 
     @property
-    def upper(self) -> np.ndarray:
+    def upper(self) -> NDArray[np.float64]:
         """Upper joint limits [rad], shape (n,)."""
         return np.asarray(self.model.upperPositionLimit).copy()
 
@@ -280,7 +280,9 @@ class Arm:
         """Mass of the moving bodies [kg] (a fixed base's own mass is not part of the model)."""
         return float(sum(self.model.inertias[i].mass for i in range(1, self.model.njoints)))
 
-    def check_q(self, q: ArrayLike, name: str = "q", *, limits: bool = False) -> np.ndarray:
+    def check_q(
+        self, q: ArrayLike, name: str = "q", *, limits: bool = False
+    ) -> NDArray[np.float64]:
         """Validate a joint vector [rad]; with `limits`, also the joint limits."""
         q = as_vector(q, name, self.n)
         if limits and (np.any(q < self.lower - 1e-9) or np.any(q > self.upper + 1e-9)):
@@ -319,7 +321,7 @@ class Arm:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.model.getFrameId(frame)].copy()
 
-    def jacobian(self, q: ArrayLike, frame: str = "local") -> np.ndarray:
+    def jacobian(self, q: ArrayLike, frame: str = "local") -> NDArray[np.float64]:
         """Tool Jacobian, shape (6, n), rows [linear; angular].
 
         Args:
@@ -329,37 +331,41 @@ class Arm:
         """
         return self._jacobian(self.check_q(q), self._frame(frame))
 
-    def jacobian_derivative(self, q: ArrayLike, v: ArrayLike, frame: str = "local") -> np.ndarray:
+    def jacobian_derivative(
+        self, q: ArrayLike, v: ArrayLike, frame: str = "local"
+    ) -> NDArray[np.float64]:
         """Time derivative of `jacobian(q, frame)` along joint velocity v [rad/s], shape (6, n)."""
         ref = self._frame(frame)
         return self._jacobian_derivative(self.check_q(q), as_vector(v, "v", self.n), ref)
 
-    def tool_velocity(self, q: ArrayLike, v: ArrayLike, frame: str = "local") -> np.ndarray:
+    def tool_velocity(
+        self, q: ArrayLike, v: ArrayLike, frame: str = "local"
+    ) -> NDArray[np.float64]:
         """Tool twist [m/s; rad/s] in the given frame, shape (6,)."""
         return self.jacobian(q, frame) @ as_vector(v, "v", self.n)
 
     # ---------------------------------------------------------------- dynamics
-    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike) -> NDArray[np.float64]:
         """Joint-space inertia M(q), shape (n, n)."""
         return self._mass_matrix(self.check_q(q))
 
-    def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
+    def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
         """Coriolis matrix C(q, v) with C v the velocity torques and M_dot - 2C skew, (n, n)."""
         q, v = self.check_q(q), as_vector(v, "v", self.n)
         return pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
 
     # the public methods' bodies without input checks, for callers that checked already
-    def _jacobian(self, q: np.ndarray, ref: pin.ReferenceFrame) -> np.ndarray:
+    def _jacobian(self, q: np.ndarray, ref: pin.ReferenceFrame) -> NDArray[np.float64]:
         return pin.computeFrameJacobian(self.model, self.data, q, self.tool_id, ref).copy()
 
     def _jacobian_derivative(
         self, q: np.ndarray, v: np.ndarray, ref: pin.ReferenceFrame
-    ) -> np.ndarray:
+    ) -> NDArray[np.float64]:
         pin.computeJointJacobiansTimeVariation(self.model, self.data, q, v)
         pin.updateFramePlacement(self.model, self.data, self.tool_id)
         return pin.getFrameJacobianTimeVariation(self.model, self.data, self.tool_id, ref).copy()
 
-    def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
+    def _mass_matrix(self, q: np.ndarray) -> NDArray[np.float64]:
         M = pin.crba(self.model, self.data, q)
         return np.triu(M) + np.triu(M, 1).T
 
@@ -386,7 +392,7 @@ class Arm:
 
     def forward_dynamics(
         self, q: ArrayLike, v: ArrayLike, tau: ArrayLike, f_tool: ArrayLike | None = None
-    ) -> np.ndarray:
+    ) -> NDArray[np.float64]:
         """Joint accelerations [rad/s^2] under torques tau [N m] and a tool wrench (ABA)."""
         q, v = self.check_q(q), as_vector(v, "v", self.n)
         tau = as_vector(tau, "tau", self.n)
@@ -397,7 +403,7 @@ class Arm:
 
     def inverse_dynamics(
         self, q: ArrayLike, v: ArrayLike, a: ArrayLike, f_tool: ArrayLike | None = None
-    ) -> np.ndarray:
+    ) -> NDArray[np.float64]:
         """Joint torques [N m] for accelerations a under a tool wrench (RNEA)."""
         q, v, a = self.check_q(q), as_vector(v, "v", self.n), as_vector(a, "a", self.n)
         fext = self._external(q, f_tool)
@@ -421,7 +427,7 @@ class Arm:
 
     def base_wrench(
         self, q: ArrayLike, v: ArrayLike, a: ArrayLike, f_tool: ArrayLike | None = None
-    ) -> np.ndarray:
+    ) -> NDArray[np.float64]:
         """Wrench the arm exerts ON its base, in the base (= world) frame, about its origin.
 
         Sign convention: by Newton-Euler on the arm, base_wrench = -dh/dt + f_tool, where h is
@@ -453,7 +459,7 @@ class Arm:
         max_iterations: int = 200,
         damping: float = 1e-6,
         null_target: ArrayLike | None = None,
-    ) -> np.ndarray:
+    ) -> NDArray[np.float64]:
         """Damped least squares to a tool pose, starting from q0 [rad].
 
         Args:

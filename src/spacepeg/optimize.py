@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from ._io import atomic_savefig, new_figure
 from ._validate import as_vector, count, nonnegative_scalar
@@ -280,7 +280,9 @@ class LateralStiffnessPenalty:
                 )
             object.__setattr__(self, key, value)
 
-    def __call__(self, arm: Arm, Q: np.ndarray, KC: np.ndarray, C: Compliance) -> np.ndarray:
+    def __call__(
+        self, arm: Arm, Q: np.ndarray, KC: np.ndarray, C: Compliance
+    ) -> NDArray[np.float64]:
         """The penalised index of each of the p postures, shape (p,) [m/N]."""
         value = np.asarray(task_flexibility(C.total, self.axis), dtype=float)
         for direction in self.lateral:
@@ -332,13 +334,13 @@ def _task_residuals(
     return E, J
 
 
-def _projector(J: np.ndarray) -> np.ndarray:
+def _projector(J: np.ndarray) -> NDArray[np.float64]:
     """N(J) = I - J^+ J of Eq. (23) for a stack J (p, m, n), rank-revealing."""
     n = J.shape[-1]
     return np.eye(n) - np.linalg.pinv(J, rcond=_RANK_RCOND) @ J
 
 
-def null_space_projector(arm: Arm, Q: ArrayLike, *, task: Task = "pose") -> np.ndarray:
+def null_space_projector(arm: Arm, Q: ArrayLike, *, task: Task = "pose") -> NDArray[np.float64]:
     """Null-space projector N(J) = I - J^+ J of Eq. (23) at each posture, shape (p, n, n).
 
     Args:
@@ -400,7 +402,7 @@ def _self_motion_samples(
     count: int,
     rng: np.random.Generator,
     substeps: int = 8,
-) -> np.ndarray:
+) -> NDArray[np.float64]:
     """`count` postures on q0's self-motion manifold, each an arc of U(-spread, spread) [rad].
 
     Each walk follows a random direction projected into the null space, re-projected and
@@ -738,7 +740,7 @@ def plot_convergence(
     return _save_figure(fig, path)
 
 
-def _skeleton(arm: Arm, q: np.ndarray) -> np.ndarray:
+def _skeleton(arm: Arm, q: np.ndarray) -> NDArray[np.float64]:
     """Points of the arm's stick figure [m], (k, 3): DH frame origins, else joint origins."""
     frames = arm.dh_frames(q)
     if frames is not None:
@@ -750,7 +752,7 @@ def _skeleton(arm: Arm, q: np.ndarray) -> np.ndarray:
     return np.array(points)
 
 
-def _section(C_ff: np.ndarray, plane: np.ndarray, angles: np.ndarray) -> np.ndarray:
+def _section(C_ff: np.ndarray, plane: np.ndarray, angles: np.ndarray) -> NDArray[np.float64]:
     """The ellipsoid {x : x^T C_ff^-2 x = 1} of Eq. (19) cut by span(plane) (3, 2), (m, 2) [m/N].
 
     Along a unit direction d of the plane the radius is 1 / ||C_ff^-1 P d|| (the ||R|| of d).

@@ -63,7 +63,7 @@ crossed-roller output bearing of the same units, of order 1e5-1e6 N m/rad (catal
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 
 
-def _stiffness(value: ArrayLike, name: str, shape: tuple[int, ...]) -> np.ndarray:
+def _stiffness(value: ArrayLike, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
     """Broadcast a scalar or trailing-shape array to `shape`; entries > 0, +inf (rigid) allowed."""
     arr = np.asarray(value, dtype=float)
     allowed = [shape[k:] for k in range(len(shape) + 1)]
@@ -149,7 +149,7 @@ class TubeSection:
         """Polar moment of area I_p = 2 I [m^4] (the torsion constant of a circular tube)."""
         return 2.0 * self.second_moment
 
-    def compliance_matrix(self) -> np.ndarray:
+    def compliance_matrix(self) -> NDArray[np.float64]:
         """Eq. (9): the tip's [dx, dy, dz, d_alpha, d_beta, d_theta] per tip [f; tau], (6, 6).
 
         In the end frame at the free tip, [m/N, m/(N m); rad/N, rad/(N m)]; symmetric.
@@ -202,7 +202,7 @@ class Compliance:
     total: np.ndarray
 
     @property
-    def stiffness(self) -> np.ndarray:
+    def stiffness(self) -> NDArray[np.float64]:
         """Equivalent stiffness C_A^-1 [N/m, N/rad; N m/m, N m/rad], shape like `total`."""
         try:
             return np.linalg.inv(self.total)
@@ -538,7 +538,7 @@ def compliance_batch(
 
 
 # ------------------------------------------------------------------------------- indices
-def _position_block(C: Compliance | ArrayLike, name: str = "C") -> np.ndarray:
+def _position_block(C: Compliance | ArrayLike, name: str = "C") -> NDArray[np.float64]:
     C = C.total if isinstance(C, Compliance) else as_float_array(C, name)
     if C.ndim not in (2, 3) or C.shape[-2:] != (6, 6):
         raise ConfigurationError(f"{name} has shape {C.shape}; expected (6, 6) or (p, 6, 6)")

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from ._io import atomic_write_text
 from ._validate import as_array, as_vector, positive_scalar
@@ -69,13 +69,13 @@ _GHOST_COLOR = (0.2, 0.8, 0.4, 0.35)
 _PLATE_RGB, _CHAMFER_RGB, _BORE_RGB = (0.55, 0.6, 0.66), (0.3, 0.3, 0.33), (0.1, 0.1, 0.12)
 
 
-def _translation(p: ArrayLike) -> np.ndarray:
+def _translation(p: ArrayLike) -> NDArray[np.float64]:
     T = np.eye(4)
     T[:3, 3] = p
     return T
 
 
-def _rotation_y_to(d: np.ndarray) -> np.ndarray:
+def _rotation_y_to(d: np.ndarray) -> NDArray[np.float64]:
     """A rotation taking +y (three.js's cylinder axis) to the unit vector d."""
     y = np.array([0.0, 1.0, 0.0])
     c = float(y @ d)
@@ -143,7 +143,7 @@ def plate_mesh(hole: HoleGeometry, segments: int = 96) -> tuple[np.ndarray, np.n
     top, bottom = hole.surface_z, hole.surface_z - hole.thickness
     a, chamfer = hole.radius, hole.chamfer
 
-    def ring(xy: np.ndarray, z: float) -> np.ndarray:
+    def ring(xy: np.ndarray, z: float) -> NDArray[np.float64]:
         return np.column_stack([xy + np.asarray(hole.center), np.full(len(xy), z)])
 
     # (first ring, second ring, colour): the strip's outward normal is the ring tangent (with
@@ -360,14 +360,14 @@ class Viewer:
         # camera sits where the tightest planes of each pair meet (exact for a perspective
         # camera): in the (side, forward) plane, P_s - t P_f = max(X_s - t X_f) and
         # -P_s - t P_f = max(-X_s - t X_f).
-        P_f, P_side = [], []
+        fronts, P_side = [], []
         for axis, t in ((right, tan_h), (up, tan_v)):
             xs, xf = points @ axis, points @ forward
             A, B = np.max(xs - t * xf), np.max(-xs - t * xf)
-            P_f.append(-(A + B) / (2 * t))
+            fronts.append(-(A + B) / (2 * t))
             P_side.append((A - B) / 2)
-        tight = int(np.argmin(P_f))  # the limiting axis, the other one has room
-        P_f = P_f[tight]
+        tight = int(np.argmin(fronts))  # the limiting axis, the other one has room
+        P_f = fronts[tight]
         loose = (up, right)[tight]
         xs, depth = points @ loose, points @ forward - P_f
 
@@ -385,7 +385,7 @@ class Viewer:
         distance = max(float((center - position) @ forward), 0.1)
         self.look_at(position + distance * forward, position)
 
-    def _geometry_points(self, q: np.ndarray) -> np.ndarray:
+    def _geometry_points(self, q: np.ndarray) -> NDArray[np.float64]:
         """Corners of the visual geometries' local bounding boxes at q, world [m], (k, 3)."""
         model, data = self.arm.model, self.viz.data
         geoms, gdata = self.viz.visual_model, self.viz.visual_data
@@ -444,7 +444,7 @@ class Viewer:
         name: str = "compliance",
         color: int = 0x2CA02C,
         opacity: float = 0.45,
-    ) -> np.ndarray:
+    ) -> NDArray[np.float64]:
         """Draw the position compliance ellipsoid of Eq. (19) at the tool of the arm at q.
 
         Args:
