@@ -267,3 +267,18 @@ def test_write_urdf_into_a_missing_folder_raises(tmp_path):
     with pytest.raises(ConfigurationError, match=r"folder .*nowhere does not exist"):
         write_urdf(build_urdf(paper_dh_table()), tmp_path / "nowhere" / "arm.urdf")
     assert not (tmp_path / "nowhere").exists()
+
+
+def test_write_urdf_uses_a_unique_temporary_name_and_refuses_folders(tmp_path):
+    urdf = build_urdf(paper_dh_table())
+    # the old fixed temporary name: another writer's file there must survive
+    other = tmp_path / ".arm.urdf.tmp"
+    other.write_text("another writer's")
+    path = write_urdf(urdf, tmp_path / "arm.urdf")
+    assert other.read_text() == "another writer's"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".arm.urdf.tmp", "arm.urdf"]
+    assert oct(path.stat().st_mode & 0o777) == "0o644"
+    with pytest.raises(ConfigurationError, match="is a folder"):
+        write_urdf(urdf, tmp_path)
+    with pytest.raises(ConfigurationError, match="does not exist"):
+        write_urdf(urdf, tmp_path / "missing" / "arm.urdf")
