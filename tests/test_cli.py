@@ -81,13 +81,26 @@ def test_reproduce_writes_results(tmp_path):
     keys = {"q_deg", "kc", "flexibility", "flexibility_initial", "pose_error_mm"}
     assert set(doc["optimization"]) >= keys
     assert set(doc["experiments"]) == {"1", "2", "3"}
+    from dataclasses import asdict, fields
+
+    from spacepeg.control import SlidingModeParams
+    from spacepeg.critic import CriticParams
+    from spacepeg.experiments import METRICS, ExperimentMetrics
+    from spacepeg.optimize import PSOSettings
+
+    names = {f.name for f in fields(ExperimentMetrics)}
     for metrics in doc["experiments"].values():
-        assert set(metrics) == {
-            "peak_contact_force", "sudden_change", "peak_base_force",
-            "force_rms_error_search", "hole_found_time", "inserted",
-        }  # fmt: skip
+        assert set(metrics) == names
+    assert doc["metrics"] == {k: {"label": m.label, "unit": m.unit} for k, m in METRICS.items()}
     assert doc["paper"]["1"]["sudden_change"] == 114.0
-    assert (folder / "table3.md").read_text().startswith("# Table 3")
+    # the metadata is the settings objects the runs used, whose defaults are the paper's
+    parameters = doc["meta"]["parameters"]
+    assert parameters["pso"] == asdict(PSOSettings.paper())
+    assert parameters["smc"]["k_pf"] == SlidingModeParams().k_pf == 0.35
+    assert parameters["critic"]["learning_rate"] == CriticParams().learning_rate == 0.3
+    table = (folder / "table3.md").read_text()
+    assert table.startswith("# Table 3")
+    assert "| 1 |" in table and "/ᵃ: no reduction: experiment 1 is the reference" in table
     for fig in (
         "fig6_contact_exp1",
         "fig7_base_exp1",

@@ -634,3 +634,16 @@ def test_stream_error_is_the_batch_criterion_under_each_weight_vector():
     critic.weights = critic.weight_trajectory[0]
     first = np.mean([0.5 * critic.hji_residual(*x) ** 2 for x in critic.samples])
     assert err[0] == pytest.approx(first, rel=1e-12)
+
+
+def test_controller_defaults_are_the_papers_section_5_2_values():
+    """One source: the parameter classes read `paper.SMC` / `paper.CRITIC`."""
+    from spacepeg.control import DisturbanceObserverParams, ImpedanceParams
+
+    smc = SlidingModeParams()
+    assert {k: getattr(smc, k) for k in paper.SMC} == paper.SMC
+    assert ImpedanceParams().k_pf == DisturbanceObserverParams().k_pf == paper.SMC["k_pf"]
+    critic = CriticParams()
+    assert critic.hidden == paper.CRITIC["layers"][1] and critic.max_updates == 1000
+    for key in ("weight_range", "gamma", "learning_rate", "learning_rate_step"):
+        assert getattr(critic, key) == paper.CRITIC[key], key
