@@ -300,23 +300,25 @@ def _parser() -> argparse.ArgumentParser:
     seed_help = "seed of every random draw: hole offset, model errors, critic (default 0)"
 
     p = sub.add_parser("reproduce", help="the optimisation, the three experiments and Table 3")
-    p.add_argument("--out", default="results", help="output folder (default: results/)")
-    p.add_argument("--seed", type=_seed, default=0, help=seed_help)
+    p.add_argument(
+        "--out", default="results", metavar="DIR", help="output folder (default: results/)"
+    )
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help=seed_help)
     p.add_argument("--view", action="store_true", help="then show experiment 3 in meshcat")
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("optimize", help="the particle-swarm optimisation of Eqs. 20-24")
-    p.add_argument("--seed", type=_seed, default=0,
+    p.add_argument("--seed", type=_seed, default=0, metavar="N",
                    help="seed of the swarm's random draws (default 0)")  # fmt: skip
-    p.add_argument("--out", default=None,
+    p.add_argument("--out", default=None, metavar="DIR",
                    help="write optimum.json and Fig. 8(a), 8(b) into this folder")  # fmt: skip
     p.set_defaults(func=_cmd_optimize)
 
     p = sub.add_parser("simulate", help="one experiment of Section 5.2")
-    p.add_argument("--experiment", type=int, choices=(1, 2, 3), required=True,
+    p.add_argument("--experiment", type=int, choices=(1, 2, 3), required=True, metavar="N",
                    help="1: baseline at q_ini1, 2: impedance at the optimum, "
                    "3: sliding-mode impedance with zero-sum compensation")  # fmt: skip
-    p.add_argument("--seed", type=_seed, default=0, help=seed_help)
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help=seed_help)
     p.add_argument("--offset", type=float, nargs=2, metavar=("X", "Y"), default=None,
                    help="true hole offset from x_dst [m] (default: from the seed)")  # fmt: skip
     p.add_argument("--optimum", default=None, metavar="FILE",
@@ -324,27 +326,29 @@ def _parser() -> argparse.ArgumentParser:
                    "by 'spacepeg optimize --out' (default: optimise with the seed 0)")  # fmt: skip
     p.add_argument("--no-compensation", action="store_true",
                    help="experiment 3 without the zero-sum term")  # fmt: skip
-    p.add_argument("--out", default=None,
+    p.add_argument("--out", default=None, metavar="DIR",
                    help="write the figures, metrics.json and experimentN.npz (time series) "
                    "into this folder")  # fmt: skip
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("campaign", help="the experiments over many seeded hole offsets")
-    p.add_argument("--seeds", type=_positive_int, default=20,
+    p.add_argument("--seeds", type=_positive_int, default=20, metavar="N",
                    help="number of seeds (default 20)")  # fmt: skip
-    p.add_argument("--first-seed", type=_seed, default=0,
+    p.add_argument("--first-seed", type=_seed, default=0, metavar="N",
                    help="the first seed; seeds run from it upwards (default 0)")  # fmt: skip
-    p.add_argument("--workers", type=_positive_int, default=None,
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
                    help="worker processes (default: all CPUs)")  # fmt: skip
     p.add_argument("--ablation", action="store_true",
                    help="also run experiment 3 without the zero-sum compensation")  # fmt: skip
-    p.add_argument("--out", default="results", help="output folder (default: results/)")
+    p.add_argument(
+        "--out", default="results", metavar="DIR", help="output folder (default: results/)"
+    )
     p.set_defaults(func=_cmd_campaign)
 
     p = sub.add_parser("view", help="play an experiment back in meshcat (127.0.0.1)")
-    p.add_argument("--experiment", type=int, choices=(1, 2, 3), default=3,
+    p.add_argument("--experiment", type=int, choices=(1, 2, 3), default=3, metavar="N",
                    help="the experiment to play (default 3)")  # fmt: skip
-    p.add_argument("--seed", type=_seed, default=0, help=seed_help)
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help=seed_help)
     p.add_argument("--html", default=None, metavar="FILE",
                    help="write a self-contained HTML file, not a live view")  # fmt: skip
     p.set_defaults(func=_cmd_view)
