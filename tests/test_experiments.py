@@ -165,6 +165,7 @@ def test_metrics_line_and_json_use_the_vocabulary_and_round_trip():
     for name, (label, _unit) in METRICS.items():
         assert label in line, name
     assert "contact peak, whole run 41.50 N" in line and "hole found at 2.50 s" in line
+    assert "contact force RMS error in search n/a" in line and "inserted True" in line
     back = ExperimentMetrics.from_json(m.as_json())
     assert back.as_json() == m.as_json() and np.isnan(back.force_rms_error_search)
 

@@ -163,8 +163,12 @@ class ExperimentMetrics:
         for f in dataclasses.fields(self):
             label, unit = METRICS[f.name]
             v = getattr(self, f.name)
-            text = str(v) if isinstance(v, bool) else f"{v:.2f}"
-            parts.append(f"{label} {text}{' ' + unit if unit else ''}")
+            if isinstance(v, bool | int):  # a yes/no or a count: no unit, no decimals
+                parts.append(f"{label} {v}")
+            elif not np.isfinite(v):  # undefined in this run (e.g. no search phase)
+                parts.append(f"{label} n/a")
+            else:
+                parts.append(f"{label} {v:.2f}{' ' + unit if unit else ''}")
         return ", ".join(parts)
 
 
