@@ -212,7 +212,12 @@ def test_no_server_at_the_url_raises_viewer_error(paper_arm):
 
 
 def test_a_dead_server_raises_viewer_error(paper_arm):
-    with Viewer(paper_arm, timeout=1.0) as v:
+    import zmq
+
+    # the default start-up timeout (a loaded machine may need seconds to start the server);
+    # only the wait for an answer is shortened, on the viewer's own socket
+    with Viewer(paper_arm) as v:
+        v.vis.window.zmq_socket.setsockopt(zmq.RCVTIMEO, 1000)
         v.server.process.kill()
         v.server.process.wait()
         with pytest.raises(ViewerError, match="did not answer"):
