@@ -22,11 +22,15 @@ from spacepeg.contact import Environment
 from spacepeg.viz import FORCE_SCALE, Viewer
 
 CHROMIUM = Path("/usr/bin/chromium")
-pytestmark = pytest.mark.skipif(
-    not CHROMIUM.exists(),
-    reason="needs headless Chromium at /usr/bin/chromium (Debian package 'chromium'; "
-    ".ci/run installs it)",
-)
+pytestmark = [
+    pytest.mark.skipif(
+        not CHROMIUM.exists(),
+        reason="needs headless Chromium at /usr/bin/chromium (Debian package 'chromium'; "
+        ".ci/run installs it)",
+    ),
+    # end to end through a real browser: the full tier
+    pytest.mark.slow,
+]
 
 WIDTH, HEIGHT = 800, 600
 TOP, BOTTOM = np.array([135.0, 206.0, 250.0]), np.array([25.0, 25.0, 112.0])
