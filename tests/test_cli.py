@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
 import json
+import re
 import subprocess
 import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
+import spacepeg
 from spacepeg.cli import main
 
 
@@ -80,19 +85,30 @@ def test_reproduce_writes_results(tmp_path):
     keys = {"q_deg", "kc", "flexibility", "flexibility_initial", "pose_error_mm"}
     assert set(doc["optimization"]) >= keys
     assert set(doc["experiments"]) == {"1", "2", "3"}
+    from dataclasses import asdict, fields
+
+    from spacepeg.control import SlidingModeParams
+    from spacepeg.critic import CriticParams
+    from spacepeg.experiments import METRICS, ExperimentMetrics
+    from spacepeg.optimize import PSOSettings
+
+    names = {f.name for f in fields(ExperimentMetrics)}
     for metrics in doc["experiments"].values():
-        assert set(metrics) == {
-            "peak_contact_force", "sudden_change", "peak_base_force",
-            "force_rms_error_search", "hole_found_time", "inserted", "transition_peak",
-            "transition_base_force", "contact_loss", "peak_after_found", "jammed", "jam_retries",
-            "peak_base_attitude_error", "peak_base_displacement", "peak_base_rate",
-        }  # fmt: skip
+        assert set(metrics) == names
         # the paper's base is fixed: the bus motion is undefined there
         assert metrics["peak_base_attitude_error"] is None
+    assert doc["metrics"] == {k: {"label": m.label, "unit": m.unit} for k, m in METRICS.items()}
     assert doc["meta"]["scenario"] == "paper"
     assert 3.8 <= doc["experiments"]["1"]["hole_found_time"] <= 4.2
     assert doc["paper"]["1"]["sudden_change"] == 114.0
-    assert (folder / "table3.md").read_text().startswith("# Table 3")
+    # the metadata is the settings objects the runs used, whose defaults are the paper's
+    parameters = doc["meta"]["parameters"]
+    assert parameters["pso"] == asdict(PSOSettings.paper())
+    assert parameters["smc"]["k_pf"] == SlidingModeParams().k_pf == 0.35
+    assert parameters["critic"]["learning_rate"] == CriticParams().learning_rate == 0.3
+    table = (folder / "table3.md").read_text()
+    assert table.startswith("# Table 3")
+    assert "| 1 |" in table and "/ᵃ: no reduction: experiment 1 is the reference" in table
     for fig in (
         "fig6_contact_exp1",
         "fig7_base_exp1",
@@ -107,9 +123,109 @@ def test_reproduce_writes_results(tmp_path):
     assert not list(folder.glob(".*.tmp")), "temporary files left behind"
 
 
+@pytest.mark.slow
 def test_view_exports_a_static_html_page(tmp_path):
     page = tmp_path / "exp2.html"
     out = _run("view", "--experiment", "2", "--html", str(page))
     assert out.returncode == 0, out.stderr[-2000:]
     text = page.read_text()
     assert len(text) > 100_000 and "meshcat" in text.lower()
+
+
+def _one_line_exit_2(out, needle):
+    assert out.returncode == 2, (out.stdout[-500:], out.stderr[-2000:])
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    assert "Traceback" not in out.stderr and needle in lines[0], out.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["urdf", "--out", "/proc/forbidden"], "cannot write"),
+        (["urdf", "--out", "{tmp}"], "is a folder"),
+        (["urdf", "--out", "{tmp}/missing/arm.urdf"], "does not exist"),
+        (["view", "--html", "/proc/forbidden/v.html"], "does not exist"),
+        (["view", "--html", "{tmp}"], "is a folder"),
+        (["optimize", "--out", "{tmp}/file"], "not writable"),
+        (["simulate", "--experiment", "2", "--out", "{tmp}/file"], "not writable"),
+        (["simulate", "--experiment", "2", "--optimum", "{tmp}/none.json"], "cannot load"),
+        (["simulate", "--experiment", "2", "--optimum", "{tmp}/file"], "cannot load"),
+        (["campaign", "--out", "{tmp}/file"], "not writable"),
+    ],
+)
+def test_output_faults_are_one_line_exit_2_and_leave_no_file(tmp_path, args, needle, capsys):
+    (tmp_path / "file").write_text("not a folder")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code = main([a.replace("{tmp}", str(tmp_path)) for a in args])  # any exception fails here
+    out, err = capsys.readouterr()
+    assert code == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("spacepeg: error:") and needle in lines[0], err
+    # refused before any simulation or optimisation: nothing printed on stdout
+    assert out == "", out
+    assert sorted(p.name for p in tmp_path.iterdir()) == before, "a partial file was left"
+
+
+def test_urdf_into_a_forbidden_place_exits_2_as_a_process():
+    """The fault as a user meets it: the installed command's exit code and stderr."""
+    _one_line_exit_2(_run("urdf", "--out", "/proc/forbidden"), "cannot write /proc/forbidden")
+
+
+def test_version_and_help_of_every_option():
+    out = _run("--version")
+    assert out.returncode == 0 and out.stdout.strip() == f"spacepeg {spacepeg.__version__}"
+    from spacepeg.cli import _parser
+
+    parser = _parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    helps = {a.dest: a.help for a in sub._choices_actions}
+    for name, p in sub.choices.items():
+        assert helps.get(name), f"subcommand {name} has no help"
+        for action in p._actions:
+            assert action.help, f"spacepeg {name} {action.option_strings} has no help"
+
+
+def test_readme_command_table_matches_the_cli():
+    """Every option of every subcommand is in the README's command table, and no other."""
+    from spacepeg.cli import _parser
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    rows = [line for line in readme.splitlines() if line.startswith("| `spacepeg ")]
+    parser = _parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, p in sub.choices.items():
+        row = next((r for r in rows if f"`spacepeg {name}" in r), None)
+        assert row is not None, f"spacepeg {name} is missing from the README"
+        cell = row.split("|")[1]
+        shown = set(re.findall(r"--[a-z-]+", cell.split(f"spacepeg {name}", 1)[1].split("`")[0]))
+        options = {o for a in p._actions for o in a.option_strings if o.startswith("--")}
+        options.discard("--help")
+        assert shown == options, f"spacepeg {name}: README {sorted(shown)}, CLI {sorted(options)}"
+        for a in p._actions:
+            if a.option_strings and not a.required and a.option_strings[-1] in shown:
+                assert f"[{a.option_strings[-1]}" in cell, f"{name} {a.option_strings} is optional"
+
+
+@pytest.mark.slow
+def test_optimize_out_and_simulate_optimum_round_trip(tmp_path):
+    from spacepeg import paper
+    from spacepeg.experiments import load_experiment, paper_arm
+    from spacepeg.optimize import PSOSettings, StiffnessOptimum, optimize_stiffness
+
+    opt = optimize_stiffness(
+        paper_arm(), paper.Q_INI1, kc_bounds=paper.KC_BOUNDS,
+        pso=PSOSettings(n_particles=6, iterations=3), seed=1, progress=False,
+    )  # fmt: skip
+    path = opt.save(tmp_path / "optimum.json")
+    folder = tmp_path / "exp2"
+    code = main(["simulate", "--experiment", "2", "--optimum", str(path), "--out", str(folder)])
+    assert code == 0
+    result = load_experiment(folder / "experiment2.npz")
+    np.testing.assert_array_equal(result.q0, StiffnessOptimum.load(path).q)
+    np.testing.assert_array_equal(result.kc, opt.kc)
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert metrics == result.metrics.as_json()
+    assert {p.name for p in folder.iterdir()} == {
+        "fig9_contact_exp2.png", "fig10_base_exp2.png", "metrics.json", "experiment2.npz",
+    }  # fmt: skip

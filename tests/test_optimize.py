@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import logging
 
 import numpy as np
@@ -13,6 +15,8 @@ from spacepeg.errors import ConfigurationError
 from spacepeg.model import Arm
 from spacepeg.optimize import (
     LateralStiffnessPenalty,
+    PSOSettings,
+    StiffnessOptimum,
     gain_sensitivity,
     lateral_stiffness_penalty,
     null_space_projector,
@@ -22,9 +26,8 @@ from spacepeg.optimize import (
 )
 from spacepeg.stiffness import compliance, compliance_batch, task_flexibility
 
-PSO = {k: paper.PSO[k] for k in ("n_particles", "iterations", "c1", "c2")}
-PSO["inertia"] = paper.PSO["inertia"]
-SMALL = {"n_particles": 12, "iterations": 15}
+PSO = {"pso": PSOSettings.paper()}
+SMALL = {"pso": PSOSettings(n_particles=12, iterations=15)}
 
 
 def flexibility(arm: Arm, q, kc, axis=(0.0, 0.0, 1.0)) -> float:
@@ -40,6 +43,7 @@ def paper_run(paper_arm):
 
 
 # ------------------------------------------------------------------------------- paper settings
+@pytest.mark.slow
 def test_paper_run_beats_the_papers_own_solution(paper_arm, paper_run):
     ours = paper_run.flexibility
     theirs = flexibility(paper_arm, paper.Q_INI2, paper.KC_PAPER_OPTIMUM)
@@ -48,6 +52,7 @@ def test_paper_run_beats_the_papers_own_solution(paper_arm, paper_run):
     assert ours / theirs > 1.1
 
 
+@pytest.mark.slow
 def test_paper_run_is_over_four_times_the_initial_flexibility(paper_arm, paper_run):
     initial = flexibility(paper_arm, paper.Q_INI1, paper.KC_INITIAL)
     assert paper_run.flexibility_initial == pytest.approx(initial, rel=1e-12)
@@ -57,6 +62,7 @@ def test_paper_run_is_over_four_times_the_initial_flexibility(paper_arm, paper_r
     assert flexibility(paper_arm, paper.Q_INI2, paper.KC_PAPER_OPTIMUM) / initial >= 4.0
 
 
+@pytest.mark.slow
 def test_paper_run_keeps_the_tool_pose(paper_arm, paper_run):
     position, orientation = paper_run.pose_error
     assert position <= 1e-4
@@ -67,6 +73,7 @@ def test_paper_run_keeps_the_tool_pose(paper_arm, paper_run):
     assert drift > 4e-3
 
 
+@pytest.mark.slow
 def test_paper_run_result_fields(paper_arm, paper_run):
     r = paper_run
     n = paper_arm.n
@@ -82,6 +89,7 @@ def test_paper_run_result_fields(paper_arm, paper_run):
     assert np.all((r.q >= paper_arm.lower) & (r.q <= paper_arm.upper))
 
 
+@pytest.mark.slow
 def test_paper_run_is_a_constrained_optimum_in_the_gains(paper_arm, paper_run):
     """KKT in the gains: no admissible gain change raises ||R|| to first order."""
     r = paper_run
@@ -96,6 +104,7 @@ def test_paper_run_is_a_constrained_optimum_in_the_gains(paper_arm, paper_run):
     assert s.derivative[6] == 0.0
 
 
+@pytest.mark.slow
 def test_index_is_not_monotone_in_the_gains(paper_arm, paper_run):
     """Joint 3's gain has an interior optimum: the lower bound is not automatically best."""
     r = paper_run
@@ -107,6 +116,7 @@ def test_index_is_not_monotone_in_the_gains(paper_arm, paper_run):
         assert flexibility(paper_arm, r.q, kc) < 0.99 * r.flexibility
 
 
+@pytest.mark.slow
 def test_five_seeds_agree_within_one_percent(paper_arm, paper_run):
     values = [paper_run.flexibility]
     for seed in range(1, 5):
@@ -140,8 +150,9 @@ def test_same_seed_same_result_and_no_global_side_effects(paper_arm, tmp_path, m
 
 def test_zero_velocities_terminate_the_run(paper_arm):
     r = optimize_stiffness(
-        paper_arm, paper.Q_INI1, inertia=0.0, c1=0.0, c2=0.0, progress=False, **SMALL
-    )
+        paper_arm, paper.Q_INI1, progress=False,
+        pso=PSOSettings(n_particles=12, iterations=15, inertia=0.0, c1=0.0, c2=0.0),
+    )  # fmt: skip
     assert r.converged and r.iterations_run == 1 and r.history.shape == (1,)
 
 
@@ -238,7 +249,7 @@ def test_known_optimum_of_a_planar_arm(planar_arm):
 
     r = optimize_stiffness(
         arm, PLANAR_Q0, kc_bounds=(lo, hi), task="position", axis=PLANAR_AXIS,
-        n_particles=20, iterations=50, seed=0, progress=False,
+        pso=PSOSettings(n_particles=20, iterations=50), seed=0, progress=False,
     )  # fmt: skip
     assert r.flexibility == pytest.approx(f_grid, rel=1e-4)
     assert np.rad2deg(abs(r.q.sum() - q_grid.sum())) < 0.2
@@ -300,12 +311,6 @@ def test_gain_sensitivity_of_a_pure_control_compliance(paper_arm):
         ({"kc_bounds": (0.0, 5000.0)}, "kc_bounds"),
         ({"kc_bounds": (np.nan, 5000.0)}, "kc_bounds"),
         ({"kc_bounds": (1000.0,)}, "kc_bounds"),
-        ({"n_particles": 0}, "n_particles = 0"),
-        ({"iterations": 0}, "iterations = 0"),
-        ({"n_particles": 2.5}, "n_particles = 2.5"),
-        ({"inertia": np.nan}, "inertia"),
-        ({"c1": -0.5}, "c1 = -0.5"),
-        ({"constraint_factor": 0.0}, "constraint_factor"),
         ({"axis": (0.0, 0.0, 0.0)}, "axis"),
         ({"task": "orientation"}, "orientation"),
         ({"kc0": -1.0}, "kc0"),
@@ -316,6 +321,34 @@ def test_gain_sensitivity_of_a_pure_control_compliance(paper_arm):
 def test_bad_settings_raise(paper_arm, kwargs, match):
     with pytest.raises(ConfigurationError, match=match):
         optimize_stiffness(paper_arm, paper.Q_INI1, progress=False, **{**SMALL, **kwargs})
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"n_particles": 0}, "n_particles = 0"),
+        ({"iterations": 0}, "iterations = 0"),
+        ({"n_particles": 2.5}, "n_particles = 2.5"),
+        ({"inertia": np.nan}, "inertia"),
+        ({"c1": -0.5}, "c1 = -0.5"),
+        ({"constraint_factor": 0.0}, "constraint_factor"),
+        ({"velocity_tol": -1.0}, "velocity_tol"),
+    ],
+)
+def test_bad_swarm_settings_raise(kwargs, match):
+    with pytest.raises(ConfigurationError, match=match):
+        PSOSettings(**kwargs)
+
+
+def test_pso_settings_paper_are_section_5_2():
+    s = PSOSettings.paper()
+    assert (s.n_particles, s.iterations, s.inertia, s.c1, s.c2) == (50, 100, 0.8, 0.5, 0.5)
+    assert s == PSOSettings()  # the defaults are the paper's
+
+
+def test_pso_must_be_settings(paper_arm):
+    with pytest.raises(ConfigurationError, match="PSOSettings"):
+        optimize_stiffness(paper_arm, paper.Q_INI1, pso={"n_particles": 3}, progress=False)
 
 
 @pytest.mark.parametrize(
@@ -332,6 +365,7 @@ def test_bad_q0_raises(paper_arm, q0, match):
 
 
 # ------------------------------------------------------------------------------- figures
+@pytest.mark.slow
 def test_figures_are_written_atomically(paper_arm, paper_run, tmp_path):
     ref = {"paper's solution": flexibility(paper_arm, paper.Q_INI2, paper.KC_PAPER_OPTIMUM)}
     a = plot_convergence(paper_run, tmp_path / "conv.png", references=ref)
@@ -345,3 +379,25 @@ def test_figures_are_written_atomically(paper_arm, paper_run, tmp_path):
         plot_convergence(paper_run, tmp_path / "conv.nope")
     with pytest.raises(ConfigurationError, match="does not exist"):
         plot_convergence(paper_run, tmp_path / "missing" / "conv.png")
+
+
+def test_stiffness_optimum_json_round_trip(paper_arm, tmp_path):
+    opt = optimize_stiffness(paper_arm, paper.Q_INI1, seed=2, progress=False, **SMALL)
+    path = opt.save(tmp_path / "optimum.json")
+    assert json.loads(path.read_text())["format"] == "spacepeg.StiffnessOptimum"
+    back = StiffnessOptimum.load(path)
+    for f in dataclasses.fields(StiffnessOptimum):
+        a, b = getattr(back, f.name), getattr(opt, f.name)
+        if isinstance(b, np.ndarray):
+            assert a.dtype == np.float64
+            np.testing.assert_array_equal(a, b, err_msg=f.name)
+        else:
+            assert a == b and type(a) is type(b), f.name
+
+
+def test_stiffness_optimum_load_rejects_other_files(tmp_path):
+    (tmp_path / "a.json").write_text("{")
+    (tmp_path / "b.json").write_text('{"q": [0.0]}')
+    for name in ("a.json", "b.json", "missing.json"):
+        with pytest.raises(ConfigurationError, match="cannot load a stiffness optimum"):
+            StiffnessOptimum.load(tmp_path / name)

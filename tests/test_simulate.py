@@ -53,6 +53,7 @@ def reference_run(plant, fixture):
     return _run(plant, fixture(), (0.004, 0.002))
 
 
+@pytest.mark.slow
 def test_phases_in_order_and_inserted(reference_run):
     log = reference_run
     seen = [p for i, p in enumerate(log.phase) if i == 0 or p != log.phase[i - 1]]
@@ -65,6 +66,7 @@ def test_phases_in_order_and_inserted(reference_run):
     assert depth.max() >= log.environment.hole.insertion_depth - 0.5e-3
 
 
+@pytest.mark.slow
 def test_fixture_holds_30N_in_steady_state(plant, fixture):
     # hole far outside the spiral: the peg rests on the plate; a long settle shows the hold
     log = _run(plant, fixture(), (0.03, 0.0), settle_time=2.0, t_end=5.0)
@@ -74,6 +76,7 @@ def test_fixture_holds_30N_in_steady_state(plant, fixture):
     assert np.all(np.abs(fz - 30.0) <= 2.0), (fz.min(), fz.max())
 
 
+@pytest.mark.slow
 def test_halving_the_step_changes_the_peak_by_less_than_2_percent(plant, fixture):
     peaks = []
     default = PLANT_DEFAULTS["substep_factor"].default
@@ -85,6 +88,7 @@ def test_halving_the_step_changes_the_peak_by_less_than_2_percent(plant, fixture
     assert abs(peaks[1] - peaks[0]) / peaks[1] < 0.02, peaks
 
 
+@pytest.mark.slow
 def test_centred_peg_falls_in_without_landing(plant, fixture):
     """Hole where the plan expects it: the peg drops into the bore, never resting on the plate."""
     log = _run(plant, fixture(), (0.0, 0.0))
@@ -97,6 +101,7 @@ def test_centred_peg_falls_in_without_landing(plant, fixture):
     assert log.tool_position[log.phase == "settle", 2].min() < surface - 1e-3
 
 
+@pytest.mark.slow
 def test_offset_beyond_capture_lands_on_plate(plant, fixture):
     env = Environment.default(center=NOMINAL + np.array([0.006, 0.0]))
     assert 0.006 > env.hole.capture_range
@@ -110,6 +115,7 @@ def test_offset_beyond_capture_lands_on_plate(plant, fixture):
     assert np.all(state.normals[:, 2] > np.cos(np.pi / 4) + 1e-3), state.normals
 
 
+@pytest.mark.slow
 def test_search_runs_out_cleanly(plant, fixture):
     """A hole beyond the spiral's reach plus the capture range: the spiral runs to its end,
     the peg presses there for `exhausted_hold`, and the run ends before the time limit."""
@@ -119,6 +125,7 @@ def test_search_runs_out_cleanly(plant, fixture):
     assert log.t[-1] < TaskSettings().time_limit - 1.0
 
 
+@pytest.mark.slow
 def test_deterministic(plant, fixture):
     a = _run(plant, fixture(), (0.004, 0.002), t_end=3.2)
     b = _run(plant, fixture(), (0.004, 0.002), t_end=3.2)
@@ -126,6 +133,7 @@ def test_deterministic(plant, fixture):
     np.testing.assert_array_equal(a.contact_wrench, b.contact_wrench)
 
 
+@pytest.mark.slow
 def test_base_wrench_is_momentum_balance(reference_run, plant):
     """Base force = -dp/dt + contact force, p the arm's linear momentum (from the log)."""
     log, data = reference_run, plant.model.createData()
@@ -167,6 +175,7 @@ class _Wild:
         )
 
 
+@pytest.mark.slow
 def test_divergence_raises_with_time_and_state(plant):
     with pytest.raises(SimulationDiverged, match="diverged at t") as info:
         _run(plant, _Wild(), (0.0, 0.0), t_end=3.0)
@@ -207,6 +216,7 @@ def test_invalid_settings(plant, change, match):
 # --- the hot loop's fast paths ---------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_simulator_contact_path_is_contact_bit_for_bit(reference_run, rng):
     """The loop's unchecked `_contact_load` returns `contact`'s wrench and the sum of the
     normal stiffnesses 1.5 F / delta that sets the sub-steps, exactly, on the poses of a run."""
@@ -241,6 +251,7 @@ def test_simulator_solve_is_numpy_solve(rng):
         np.testing.assert_array_equal(_solve(a, b), np.linalg.solve(a, b))
 
 
+@pytest.mark.slow
 def test_halving_the_step_changes_the_peak_after_the_hole_is_found_by_less_than_2_percent(
     plant, fixture
 ):
@@ -285,6 +296,7 @@ def test_supervisor_presses_only_after_contact_and_releases_in_the_hole(plant):
     assert released.force[2] == pytest.approx(0.0, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_frozen_integrator_matches_full_pinocchio_sub_steps(plant, fixture, reference_run):
     """Holding M, b, J over each 1 ms step (the default) reproduces the integrator that calls
     Pinocchio at every sub-step: same phases, tool path to a micrometre, same peaks."""
@@ -353,3 +365,16 @@ def test_compiled_implicit_maps_are_the_inverse(rng, plant):
         A = M + h * D + h * h * K
         np.testing.assert_allclose(G, np.linalg.solve(A, M), rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(H, h * np.linalg.inv(A), rtol=1e-10, atol=1e-12 * h)
+
+
+@pytest.mark.slow
+def test_progress_bar_ends_at_100_percent_in_simulated_seconds(plant, fixture, capsys):
+    # the centred peg falls in and the run stops well before the plan's end
+    env = Environment.default(center=NOMINAL)
+    log = simulate_assembly(FixedBasePlant(plant, env, paper.Q_INI1), fixture(), TaskSettings(),
+                            ForceSensor(), progress=True)  # fmt: skip
+    err = capsys.readouterr().err
+    last = err.replace("\r", "\n").strip().splitlines()[-1]
+    assert log.t[-1] < 0.9 * paper.PLANNING_TIME  # the run did end early
+    simulated = len(log.t) * (log.t[1] - log.t[0])
+    assert "100%" in last and f"{simulated:.1f}/{simulated:.1f} s simulated" in last, last

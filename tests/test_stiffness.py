@@ -479,3 +479,9 @@ def test_compiled_posture_compliance_is_the_numpy_reference(arm: Arm) -> None:
         ref = _compliance_of_frames(plan, Rf[None], tf[None], kc[None], KT, KB)
         for got, want in zip(out, (ref.joint[0], ref.link[0], ref.control[0]), strict=True):
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("C", [np.eye(3), np.eye(6)[None, :3, :3], [["a"] * 6] * 6])
+def test_task_flexibility_takes_only_6x6_compliances(C):
+    with pytest.raises(ConfigurationError, match="C "):
+        task_flexibility(C)

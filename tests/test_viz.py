@@ -12,7 +12,6 @@ import re
 import socket
 import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -213,7 +212,12 @@ def test_no_server_at_the_url_raises_viewer_error(paper_arm):
 
 
 def test_a_dead_server_raises_viewer_error(paper_arm):
-    with Viewer(paper_arm, timeout=1.0) as v:
+    import zmq
+
+    # the default start-up timeout (a loaded machine may need seconds to start the server);
+    # only the wait for an answer is shortened, on the viewer's own socket
+    with Viewer(paper_arm) as v:
+        v.vis.window.zmq_socket.setsockopt(zmq.RCVTIMEO, 1000)
         v.server.process.kill()
         v.server.process.wait()
         with pytest.raises(ViewerError, match="did not answer"):
@@ -388,11 +392,33 @@ def test_play_ends_on_the_last_sample_with_the_force_arrow(viewer, paper_arm):
     assert np.linalg.norm(shaft[:3, 1]) == pytest.approx(length)
 
 
-def test_play_runs_in_log_time_over_speed(viewer):
+class _FakeClock:
+    """A clock that advances only when slept on: the pacing of `play`, free of machine load."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+        self.slept: list[float] = []
+
+    def perf_counter(self) -> float:
+        return self.now
+
+    monotonic = perf_counter
+
+    def sleep(self, seconds: float) -> None:
+        self.slept.append(seconds)
+        self.now += seconds
+
+
+def test_play_runs_in_log_time_over_speed(viewer, monkeypatch):
+    import spacepeg.viz
+
     log = make_log(n=31, duration=0.3)
-    start = time.perf_counter()
+    clock = _FakeClock()
+    monkeypatch.setattr(spacepeg.viz, "time", clock)
     viewer.play(log, speed=2.0, stride=3)
-    assert time.perf_counter() - start >= 0.3 / 2.0 - 0.01
+    # samples 0, 3, ..., 30 each shown at t / speed: 10 sleeps of 0.015 s, ending at 0.15 s
+    assert clock.now == pytest.approx(0.3 / 2.0, abs=1e-12)
+    np.testing.assert_allclose(clock.slept, np.full(10, 0.015), atol=1e-12)
 
 
 def test_animation_holds_every_link_and_the_arrow(viewer, paper_arm):
@@ -472,6 +498,9 @@ def test_module_export_html_of_a_simulation_log(paper_arm, tmp_path):
     before = children()
     path = export_html(paper_arm, log, tmp_path / "sim.html")
     assert children() <= before  # its server is gone
+    # written through _io: the mode of an ordinary file (mkstemp's own is 0600), no temp left
+    assert oct(path.stat().st_mode & 0o777) == "0o644"
+    assert [p.name for p in tmp_path.iterdir()] == ["sim.html"]
     commands = scene(path.read_text(encoding="utf-8"))
     assert last(commands, "set_object", "/meshcat/spacepeg/environment/plate")  # log.environment
     assert last(commands, "set_animation", "")["animations"]

@@ -59,7 +59,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contact import _INV_PHI, REFINE_GAIN, REFINE_STEPS, Environment
+from .contact import INV_PHI, REFINE_GAIN, REFINE_STEPS, Environment
 
 __all__ = [
     "N_CONSTS",
@@ -119,7 +119,7 @@ _MARGIN = 1e-9
 
 
 def _pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    c, k, peg, hole = env._c, env._c.k, env.peg, env.hole
+    c, k, peg, hole = env.derived, env.derived.k, env.peg, env.hole
     consts = np.empty(N_CONSTS)
     consts[CX], consts[CY] = c.cx, c.cy
     consts[SURFACE_Z], consts[BOTTOM], consts[HALF] = hole.surface_z, c.bottom, hole.plate_half_size
@@ -146,8 +146,8 @@ def pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The kernel's inputs of an Environment: (consts, rim, edge), read-only arrays.
 
     consts: (N_CONSTS,) float64, indexed by this module's constants (CX, ..., V_EPS). rim:
-    (n_rim, 3) rim sphere centres in the tool frame [m] (env._c.rim). edge: (n_edge, 3) entry
-    edge sphere centres in the world [m] (env._c.edge).
+    (n_rim, 3) rim sphere centres in the tool frame [m] (env.derived.rim). edge: (n_edge, 3) entry
+    edge sphere centres in the world [m] (env.derived.edge).
 
     Cached per Environment object: a few recent ones, keyed by id and held alive so that the
     id cannot be reused while its entry exists.
@@ -230,7 +230,7 @@ def _golden(consts, R, px, py, pz, x0, f0, half, is_rim):
     """contact._golden over the rim (is_rim) or the edge depth: the best (x, f(x))."""
     zx, zy, zz = R[0, 2], R[1, 2], R[2, 2]
     a, b = x0 - half, x0 + half
-    x1, x2 = b - _INV_PHI * (b - a), a + _INV_PHI * (b - a)
+    x1, x2 = b - INV_PHI * (b - a), a + INV_PHI * (b - a)
     if is_rim:
         f1, f2 = _rim_depth_at(consts, R, px, py, pz, x1), _rim_depth_at(consts, R, px, py, pz, x2)
     else:
@@ -244,14 +244,14 @@ def _golden(consts, R, px, py, pz, x0, f0, half, is_rim):
             bx, bf = x2, f2
         if f1 < f2:
             a, x1, f1 = x1, x2, f2
-            x2 = a + _INV_PHI * (b - a)
+            x2 = a + INV_PHI * (b - a)
             if is_rim:
                 f2 = _rim_depth_at(consts, R, px, py, pz, x2)
             else:
                 f2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
         else:
             b, x2, f2 = x2, x1, f1
-            x1 = b - _INV_PHI * (b - a)
+            x1 = b - INV_PHI * (b - a)
             if is_rim:
                 f1 = _rim_depth_at(consts, R, px, py, pz, x1)
             else:

@@ -5,13 +5,25 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .errors import ConfigurationError
 
 
-def as_vector(value: object, name: str, size: int | None = None) -> np.ndarray:
+def as_float_array(value: object, name: str) -> NDArray[np.float64]:
+    """`value` as a float array; anything that is not numbers (strings, ragged lists, None)
+    raises `ConfigurationError` naming `name`, not numpy's bare ValueError or TypeError."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        shown = repr(value)
+        shown = shown if len(shown) <= 80 else shown[:77] + "..."
+        raise ConfigurationError(f"{name} = {shown} is not an array of numbers ({exc})") from None
+
+
+def as_vector(value: object, name: str, size: int | None = None) -> NDArray[np.float64]:
     """Return `value` as a finite float vector, optionally of length `size`."""
-    arr = np.asarray(value, dtype=float)
+    arr = as_float_array(value, name)
     if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
         want = f"shape ({size},)" if size is not None else "a 1-D vector"
         raise ConfigurationError(f"{name} has shape {arr.shape}; expected {want}")
@@ -21,9 +33,9 @@ def as_vector(value: object, name: str, size: int | None = None) -> np.ndarray:
     return arr
 
 
-def as_array(value: object, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
+def as_array(value: object, name: str, shape: tuple[int | None, ...]) -> NDArray[np.float64]:
     """Return `value` as a finite float array whose shape matches `shape` (None: any)."""
-    arr = np.asarray(value, dtype=float)
+    arr = as_float_array(value, name)
     ok = arr.ndim == len(shape) and all(
         s is None or s == a for s, a in zip(shape, arr.shape, strict=False)
     )
@@ -35,15 +47,27 @@ def as_array(value: object, name: str, shape: tuple[int | None, ...]) -> np.ndar
     return arr
 
 
-def positive(value: object, name: str, size: int | None = None) -> np.ndarray:
+def positive(value: object, name: str, size: int | None = None) -> NDArray[np.float64]:
     """Broadcast a scalar or vector to shape (size,) and require every entry > 0 and finite."""
-    arr = np.asarray(value, dtype=float)
+    arr = as_float_array(value, name)
     if arr.ndim == 0 and size is not None:
         arr = np.full(size, float(arr))
     arr = as_vector(arr, name, size) if arr.ndim else arr
     if np.any(arr <= 0):
         raise ConfigurationError(f"{name} = {arr} must be strictly positive")
     return arr
+
+
+def finite_scalar(value: object, name: str, *, minimum: float | None = None) -> float:
+    """A finite scalar, >= `minimum` if given."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(f"{name} = {value!r} is not a number") from exc
+    if not math.isfinite(x) or (minimum is not None and x < minimum):
+        want = "a finite number" + (f" >= {minimum}" if minimum is not None else "")
+        raise ConfigurationError(f"{name} = {x} must be {want}")
+    return x
 
 
 def positive_scalar(value: object, name: str) -> float:
@@ -54,4 +78,24 @@ def positive_scalar(value: object, name: str) -> float:
         raise ConfigurationError(f"{name} = {value!r} is not a number") from exc
     if not np.isfinite(x) or x <= 0:
         raise ConfigurationError(f"{name} = {x} must be a finite number > 0")
+    return x
+
+
+def count(value: object, name: str, minimum: int) -> int:
+    """An integer (not a bool) >= `minimum`."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ConfigurationError(f"{name} = {value!r}; expected an integer >= {minimum}")
+    return int(value)
+
+
+def nonnegative_scalar(value: object, name: str, *, strict: bool = False) -> float:
+    """A finite scalar >= 0 (> 0 if `strict`)."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{name} = {value!r} is not a number") from None
+    if not math.isfinite(x) or x < 0 or (strict and x == 0):
+        raise ConfigurationError(
+            f"{name} = {x}; expected a finite number {'>' if strict else '>='} 0"
+        )
     return x

@@ -8,12 +8,19 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
+from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
 from .errors import ConfigurationError, SpacepegError
+
+if TYPE_CHECKING:
+    from .experiments import ExperimentMetrics, ExperimentResult
+    from .model import Arm
+    from .optimize import StiffnessOptimum
 
 __all__ = ["main"]
 
@@ -21,11 +28,11 @@ __all__ = ["main"]
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (exit code 2) instead of usage plus message."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _integer(name: str, minimum: int):
+def _integer(name: str, minimum: int) -> Callable[[str], int]:
     """An argparse type: an integer >= `minimum`, its error naming the value."""
 
     def parse(text: str) -> int:
@@ -46,19 +53,19 @@ _positive_int = _integer("count", 1)
 
 def _output_folder(path: str | Path) -> Path:
     """Create `path` if needed and prove it is writable before any long work starts."""
-    folder = Path(path)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
-            pass
-    except OSError as exc:
-        raise ConfigurationError(
-            f"output folder {folder} is not writable: {exc.strerror}"
-        ) from None
-    return folder
+    from ._io import check_output_folder
+
+    return check_output_folder(path)
 
 
-def _optimum_json(opt) -> dict:
+def _output_file(path: str | Path) -> Path:
+    """Prove the file `path` can be written (not a folder, writable folder) before any work."""
+    from ._io import check_output_file
+
+    return check_output_file(path)
+
+
+def _optimum_json(opt: StiffnessOptimum) -> dict:
     return {
         "q_deg": np.rad2deg(opt.q).round(6).tolist(),
         "kc": np.asarray(opt.kc).round(3).tolist(),
@@ -69,20 +76,8 @@ def _optimum_json(opt) -> dict:
     }
 
 
-def _print_metrics(n: int, m) -> None:
-    print(
-        f"experiment {n}: peak contact {m.peak_contact_force:7.1f} N, transition peak "
-        f"{m.transition_peak:6.1f} N (sudden change {m.sudden_change:6.1f} N, contact loss "
-        f"{m.contact_loss:5.1f} N), transition base force {m.transition_base_force:7.1f} N, "
-        f"peak base force {m.peak_base_force:7.1f} N, hole found at {m.hole_found_time:.2f} s, "
-        f"inserted {m.inserted}, jammed {m.jammed} after {m.jam_retries} retries"
-    )
-    if np.isfinite(m.peak_base_attitude_error):  # a floating base
-        print(
-            f"  floating base: peak attitude error {m.peak_base_attitude_error:.3f} deg, "
-            f"peak displacement {m.peak_base_displacement * 1e3:.2f} mm, "
-            f"peak rate {m.peak_base_rate:.3f} deg/s"
-        )
+def _print_metrics(n: int, m: ExperimentMetrics) -> None:
+    print(f"experiment {n}: {m.line()}")
 
 
 # ------------------------------------------------------------------------------- commands
@@ -96,21 +91,19 @@ def _cmd_model(args: argparse.Namespace) -> int:
 def _cmd_urdf(args: argparse.Namespace) -> int:
     from .dh import build_urdf, paper_dh_table, write_urdf
 
-    path = write_urdf(build_urdf(paper_dh_table()), Path(args.out))
-    print(f"wrote {path}")
+    path = _output_file(args.out)
+    print(f"wrote {write_urdf(build_urdf(paper_dh_table()), path)}")
     return 0
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
     from . import paper
-    from .experiments import _paper_arm
-    from .optimize import optimize_stiffness, plot_convergence, plot_posture
+    from .experiments import paper_arm
+    from .optimize import PSOSettings, optimize_stiffness, plot_convergence, plot_posture
 
     folder = _output_folder(args.out) if args.out else None
-    pso = paper.PSO
     opt = optimize_stiffness(
-        _paper_arm(), paper.Q_INI1, kc_bounds=paper.KC_BOUNDS, n_particles=pso["n_particles"],
-        iterations=pso["iterations"], inertia=pso["inertia"], c1=pso["c1"], c2=pso["c2"],
+        paper_arm(), paper.Q_INI1, kc_bounds=paper.KC_BOUNDS, pso=PSOSettings.paper(),
         seed=args.seed, progress=True,
     )  # fmt: skip
     info = _optimum_json(opt)
@@ -122,48 +115,61 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         f" x the initial {opt.flexibility_initial:.4e}); pose error {info['pose_error_mm']:.2e} mm"
     )
     if folder is not None:
-        plot_convergence(opt, folder / "fig8a_convergence.png")
-        plot_posture(_paper_arm(), paper.Q_INI1, opt.q, paper.KC_INITIAL, opt.kc,
-                     folder / "fig8b_posture.png")  # fmt: skip
-        print(f"figures in {folder}")
+        written = [
+            opt.save(folder / "optimum.json"),
+            plot_convergence(opt, folder / "fig8a_convergence.png"),
+            plot_posture(paper_arm(), paper.Q_INI1, opt.q, paper.KC_INITIAL, opt.kc,
+                         folder / "fig8b_posture.png"),
+        ]  # fmt: skip
+        print("wrote " + ", ".join(str(p) for p in written))
     return 0
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from ._io import atomic_write_json
     from .experiments import plot_experiment, run_experiment
+    from .optimize import StiffnessOptimum
 
+    optimum = StiffnessOptimum.load(args.optimum) if args.optimum else None
+    if optimum is not None and args.experiment == 1:
+        raise ConfigurationError(
+            "--optimum is used by experiments 2 and 3; experiment 1 runs at q_ini1"
+        )
     folder = _output_folder(args.out) if args.out else None
     if args.paper and args.offset is not None:
         raise ConfigurationError("--paper and --offset exclude each other; give one")
     result = run_experiment(
         args.experiment, seed=args.seed, hole_offset="paper" if args.paper else args.offset,
-        compensation=not args.no_compensation, progress=True, base=args.base,
+        optimum=optimum, compensation=not args.no_compensation, progress=True, base=args.base,
     )  # fmt: skip
     offset = np.round(result.hole_offset * 1e3, 2).tolist()
     print(f"hole offset from x_dst: {offset} mm")
     _print_metrics(args.experiment, result.metrics)
     if folder is not None:
-        for path in plot_experiment(result, folder):
+        n = args.experiment
+        written = plot_experiment(result, folder)
+        written.append(atomic_write_json(folder / "metrics.json", result.metrics.as_json()))
+        written.append(result.save(folder / f"experiment{n}.npz"))
+        for path in written:
             print(f"wrote {path}")
     return 0
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from .experiments import _paper_arm, run_experiment
+    from .experiments import paper_arm, run_experiment
 
+    path = _output_file(args.html) if args.html else None
     result = run_experiment(args.experiment, seed=args.seed, progress=True)
-    arm = _paper_arm()
-    if args.html:
+    arm = paper_arm()
+    if path is not None:
         from .viz import export_html
 
-        path = Path(args.html)
-        _output_folder(path.parent if str(path.parent) else ".")
         print(f"wrote {export_html(arm, result.log, path)}")
         return 0
     return _live_view(arm, result)
 
 
-def _live_view(arm, result) -> int:
+def _live_view(arm: Arm, result: ExperimentResult) -> int:
     import time
 
     from . import paper
@@ -187,15 +193,18 @@ def _live_view(arm, result) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from . import __version__, paper
-    from ._io import atomic_write_json, atomic_write_text
+    from ._io import atomic_write_json, atomic_write_text, strict_json
+    from .control import SlidingModeParams
+    from .critic import CriticParams
     from .experiments import (
+        METRICS,
         TRANSITION_WINDOW,
         paper_optimum,
         plot_experiment,
         run_experiment,
         table3,
     )
-    from .optimize import plot_convergence, plot_posture
+    from .optimize import PSOSettings, plot_convergence, plot_posture
 
     folder = _output_folder(args.out)
     print("optimising posture and joint gains (Eqs. 20-24) ...")
@@ -230,9 +239,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         figures.append(results[3].critic.plot(folder / "critic_training.png"))
     document = {
         "optimization": info,
+        "metrics": {name: {"label": m.label, "unit": m.unit} for name, m in METRICS.items()},
         "experiments": {str(n): r.metrics.as_json() for n, r in results.items()},
         "ablation": {"3_without_compensation": ablation.metrics.as_json()},
-        "table3": _finite(table.rows),
+        "table3": strict_json(table.rows),
         "paper": paper.TABLE3,
         "meta": {
             "version": __version__,
@@ -240,8 +250,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             "scenario": args.scenario,
             "hole_offset_mm": (results[1].hole_offset * 1e3).round(4).tolist(),
             "transition_window_s": TRANSITION_WINDOW,
+            # the settings objects the runs used (their defaults come from `paper`)
             "parameters": {
-                "pso": paper.PSO, "smc": paper.SMC, "critic": {**paper.CRITIC},
+                "pso": asdict(PSOSettings.paper()), "smc": asdict(SlidingModeParams()),
+                "critic": asdict(CriticParams()),
                 "kc_bounds": list(paper.KC_BOUNDS), "force_desired_N": 30.0,
                 "control_rate_hz": paper.CONTROL_RATE,
                 "measurement_rate_hz": paper.MEASUREMENT_RATE,
@@ -250,7 +262,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         },
     }  # fmt: skip
     atomic_write_json(folder / "results.json", document)
-    atomic_write_text(folder / "table3.md", "# Table 3: ours (paper)\n\n" + table.markdown() + "\n")
+    atomic_write_text(
+        folder / "table3.md",
+        "# Table 3: ours (the paper's in brackets)\n\n" + table.markdown() + "\n",
+    )
     print(f"\nwrote {folder / 'results.json'}, {folder / 'table3.md'} and {len(figures)} figures")
     if args.view:
         return _live_view(_arm(), results[3])
@@ -258,7 +273,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
-    from ._io import atomic_write_json, atomic_write_text
+    from ._io import atomic_write_json, atomic_write_text, strict_json
     from .campaign import default_workers, plot_campaign, run_campaign
 
     folder = _output_folder(args.out)
@@ -269,43 +284,40 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     result = run_campaign(seeds, ablation=args.ablation, workers=workers)
     table = result.markdown()
     print(table)
-    atomic_write_json(folder / "campaign.json", _finite(result.as_json()))
-    title = f"# Campaign over seeds {seeds.start}-{seeds.stop - 1} (mean ± standard deviation)"
+    atomic_write_json(folder / "campaign.json", strict_json(result.as_json()))
+    title = f"# Campaign over seeds {seeds.start}-{seeds.stop - 1}"
     atomic_write_text(folder / "campaign.md", f"{title}\n\n{table}\n")
     plot_campaign(result, folder / "campaign.png")
     print(f"wrote {folder / 'campaign.json'}, campaign.md and campaign.png")
     return 0
 
 
-def _arm():
-    from .experiments import _paper_arm
+def _arm() -> Arm:
+    from .experiments import paper_arm
 
-    return _paper_arm()
-
-
-def _finite(obj):
-    """Replace NaN/inf floats by None, recursively, for strict JSON."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj
+    return paper_arm()
 
 
 # ------------------------------------------------------------------------------- parser
 def _parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     parser = _Parser(
         prog="spacepeg",
         description="Peg-in-hole assembly with a space manipulator: equivalent stiffness "
-        "optimisation and sliding-mode impedance control.",
+        "optimisation and sliding-mode impedance control. x_dst is the paper's destination "
+        "of the tool above the hole (Section 5.1), known to +-5 mm.",
     )
+    parser.add_argument("--version", action="version", version=f"spacepeg {__version__}",
+                        help="print the version and exit")  # fmt: skip
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    seed_help = "seed of every random draw: hole offset, model errors, critic (default 0)"
 
     p = sub.add_parser("reproduce", help="the optimisation, the three experiments and Table 3")
-    p.add_argument("--out", default="results", help="output folder (default: results/)")
-    p.add_argument("--seed", type=_seed, default=0, help="seed of every random draw (default 0)")
+    p.add_argument(
+        "--out", default="results", metavar="DIR", help="output folder (default: results/)"
+    )
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help=seed_help)
     p.add_argument("--scenario", choices=("paper", "seed"), default="paper",
                    help="hole offset: the paper's (found at ~4 s, default) or drawn from the seed"
                    " in the +-5 mm square")  # fmt: skip
@@ -313,13 +325,17 @@ def _parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("optimize", help="the particle-swarm optimisation of Eqs. 20-24")
-    p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("--out", default=None, help="write Fig. 8(a) and 8(b) into this folder")
+    p.add_argument("--seed", type=_seed, default=0, metavar="N",
+                   help="seed of the swarm's random draws (default 0)")  # fmt: skip
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="write optimum.json and Fig. 8(a), 8(b) into this folder")  # fmt: skip
     p.set_defaults(func=_cmd_optimize)
 
     p = sub.add_parser("simulate", help="one experiment of Section 5.2")
-    p.add_argument("--experiment", type=int, choices=(1, 2, 3), required=True)
-    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--experiment", type=int, choices=(1, 2, 3), required=True, metavar="N",
+                   help="1: baseline at q_ini1, 2: impedance at the optimum, "
+                   "3: sliding-mode impedance with zero-sum compensation")  # fmt: skip
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help=seed_help)
     p.add_argument("--offset", type=float, nargs=2, metavar=("X", "Y"), default=None,
                    help="true hole offset from x_dst, in metres (e.g. 0.003 -0.002); default:"
                    " drawn from the seed in the +-5 mm square")  # fmt: skip
@@ -327,30 +343,44 @@ def _parser() -> argparse.ArgumentParser:
                    help="the paper's scenario (hole found at ~4 s)")  # fmt: skip
     p.add_argument("--no-compensation", action="store_true",
                    help="experiment 3 without the zero-sum term")  # fmt: skip
+    p.add_argument("--optimum", default=None, metavar="FILE",
+                   help="posture and gains of experiments 2, 3 from an optimum.json written "
+                   "by 'spacepeg optimize --out' (default: optimise with the seed 0)")  # fmt: skip
     p.add_argument("--base", choices=("fixed", "floating"), default="fixed",
                    help="fixed (the paper's, default) or floating (a free 500 kg bus)")  # fmt: skip
-    p.add_argument("--out", default=None, help="write the experiment's figures here")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="write the figures, metrics.json and experimentN.npz (time series) "
+                   "into this folder")  # fmt: skip
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("campaign", help="the experiments over many seeded hole offsets")
-    p.add_argument("--seeds", type=_positive_int, default=20, help="number of seeds (20)")
-    p.add_argument("--first-seed", type=_seed, default=0)
-    p.add_argument("--workers", type=_positive_int, default=None, help="processes (all CPUs)")
-    p.add_argument("--ablation", action="store_true", help="also experiment 3 without comp.")
-    p.add_argument("--out", default="results", help="output folder (default: results/)")
+    p.add_argument("--seeds", type=_positive_int, default=20, metavar="N",
+                   help="number of seeds (default 20)")  # fmt: skip
+    p.add_argument("--first-seed", type=_seed, default=0, metavar="N",
+                   help="the first seed; seeds run from it upwards (default 0)")  # fmt: skip
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
+                   help="worker processes (default: all CPUs)")  # fmt: skip
+    p.add_argument("--ablation", action="store_true",
+                   help="also run experiment 3 without the zero-sum compensation")  # fmt: skip
+    p.add_argument(
+        "--out", default="results", metavar="DIR", help="output folder (default: results/)"
+    )
     p.set_defaults(func=_cmd_campaign)
 
     p = sub.add_parser("view", help="play an experiment back in meshcat (127.0.0.1)")
-    p.add_argument("--experiment", type=int, choices=(1, 2, 3), default=3)
-    p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("--html", default=None, help="export a self-contained static HTML file")
+    p.add_argument("--experiment", type=int, choices=(1, 2, 3), default=3, metavar="N",
+                   help="the experiment to play (default 3)")  # fmt: skip
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help=seed_help)
+    p.add_argument("--html", default=None, metavar="FILE",
+                   help="write a self-contained HTML file, not a live view")  # fmt: skip
     p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("model", help="print the paper's arm: joints, masses, tool pose at q_ini1")
     p.set_defaults(func=_cmd_model)
 
     p = sub.add_parser("urdf", help="write the URDF generated from the paper's DH table")
-    p.add_argument("--out", default="space_manipulator.urdf", help="output file")
+    p.add_argument("--out", default="space_manipulator.urdf", metavar="FILE",
+                   help="output file (default: space_manipulator.urdf)")  # fmt: skip
     p.set_defaults(func=_cmd_urdf)
     return parser
 

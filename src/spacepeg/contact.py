@@ -60,13 +60,12 @@ v_t of the contact point, so |F_t| < mu F_n.
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import brentq
 
-from ._validate import as_array, as_vector, positive_scalar
+from ._validate import as_array, as_vector, count, finite_scalar, positive_scalar
 from .errors import ConfigurationError
 
 __all__ = [
@@ -96,7 +95,7 @@ REFINE_GAIN = 1e-9
 """Least depth gain [m] for which a sphere is moved to the maximum of its circle's penetration."""
 REFINE_STEPS = 16
 """Golden-section steps of that refinement: bracket 2 spacings x 0.618^16 (~3e-4 rad)."""
-_INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
+INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
 _S2 = math.sqrt(2.0)
 _EMPTY3, _EMPTY, _ZERO6 = np.zeros((0, 3)), np.zeros(0), np.zeros(6)
 for _a in (_EMPTY3, _EMPTY, _ZERO6):
@@ -106,27 +105,6 @@ try:  # what np.einsum calls (optimize=False), without its Python wrapper: same 
     from numpy._core.multiarray import c_einsum as _einsum
 except ImportError:  # pragma: no cover - numpy < 2
     _einsum = np.einsum
-
-
-def _real(value: object, name: str) -> float:
-    """A finite float, or ConfigurationError naming `name`."""
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"{name} = {value!r} is not a number") from exc
-    if not math.isfinite(x):
-        raise ConfigurationError(f"{name} = {x}; expected a finite number")
-    return x
-
-
-def _count(value: object, name: str) -> int:
-    try:
-        n = operator.index(value)  # type: ignore[arg-type]
-    except TypeError as exc:
-        raise ConfigurationError(f"{name} = {value!r} is not an integer") from exc
-    if n < 3:
-        raise ConfigurationError(f"{name} = {n}; expected an integer >= 3")
-    return n
 
 
 def _set(obj: object, **values: object) -> None:
@@ -147,7 +125,7 @@ class Material:
     poisson: float
 
     def __post_init__(self) -> None:
-        nu = _real(self.poisson, "poisson")
+        nu = finite_scalar(self.poisson, "poisson")
         e = positive_scalar(self.youngs_modulus, "youngs_modulus")
         if not -1.0 < nu < 0.5:
             raise ConfigurationError(f"poisson = {nu}; expected -1 < poisson < 0.5")
@@ -208,7 +186,11 @@ class HoleGeometry:
 
     def __post_init__(self) -> None:
         c = as_vector(self.center, "center", 2)
-        _set(self, center=(float(c[0]), float(c[1])), surface_z=_real(self.surface_z, "surface_z"))
+        _set(
+            self,
+            center=(float(c[0]), float(c[1])),
+            surface_z=finite_scalar(self.surface_z, "surface_z"),
+        )
         for name in ("clearance", "chamfer", "thickness", "plate_half_size", "insertion_depth",
                      "peg_radius", "edge_radius"):  # fmt: skip
             _set(self, **{name: positive_scalar(getattr(self, name), name)})
@@ -301,14 +283,17 @@ class Environment:
     def __post_init__(self) -> None:
         if not isinstance(self.peg, PegGeometry) or not isinstance(self.hole, HoleGeometry):
             raise ConfigurationError("peg, hole must be a PegGeometry and a HoleGeometry")
-        mu, e = _real(self.friction, "friction"), _real(self.restitution, "restitution")
+        mu, e = (
+            finite_scalar(self.friction, "friction"),
+            finite_scalar(self.restitution, "restitution"),
+        )
         if mu < 0 or not 0.0 < e <= 1.0:
             raise ConfigurationError(f"friction = {mu}, restitution = {e}; expected mu >= 0 and"
                                      " 0 < e <= 1")  # fmt: skip
         v_eps = positive_scalar(self.friction_velocity, "friction_velocity")
         v_ref = positive_scalar(self.restitution_speed, "restitution_speed")
         _set(self, friction=mu, restitution=e, friction_velocity=v_eps, restitution_speed=v_ref)
-        _set(self, n_rim=_count(self.n_rim, "n_rim"), n_edge=_count(self.n_edge, "n_edge"))
+        _set(self, n_rim=count(self.n_rim, "n_rim", 3), n_edge=count(self.n_edge, "n_edge", 3))
         peg, hole = self.peg, self.hole
         if abs(hole.peg_radius - peg.radius) > 1e-12:
             raise ConfigurationError(
@@ -350,6 +335,12 @@ class Environment:
     def with_center(self, xy: tuple[float, float]) -> Environment:
         """A copy with the hole axis moved to `xy` [m] (world XY)."""
         return replace(self, hole=replace(self.hole, center=xy))
+
+    @property
+    def derived(self) -> _Cache:
+        """The constants derived once from the geometry and materials (stiffnesses, sphere
+        centres, ...), for the compiled contact kernels. Read-only."""
+        return self._c
 
     @property
     def damping(self) -> float:
@@ -425,7 +416,7 @@ def hertz_stiffness(
     Radii of curvature [m] are negative for a concave surface and inf for a plane; the sum of
     curvatures must be > 0.
     """
-    inv = 1.0 / _real(radius_a, "radius_a") + 1.0 / float(radius_b)
+    inv = 1.0 / finite_scalar(radius_a, "radius_a") + 1.0 / float(radius_b)
     if not inv > 0.0:
         raise ConfigurationError(
             f"1/radius_a + 1/radius_b = {inv} 1/m (radii {radius_a}, {radius_b} m); expected > 0"
@@ -435,7 +426,7 @@ def hertz_stiffness(
 
 def hertz_penetration(force: float, stiffness: float) -> float:
     """Static Hertz penetration delta = (F / K)^(2/3) [m] under a load F >= 0 [N], K [N/m^1.5]."""
-    f = _real(force, "force")
+    f = finite_scalar(force, "force")
     if f < 0:
         raise ConfigurationError(f"force = {f} N; expected >= 0")
     return (f / positive_scalar(stiffness, "stiffness")) ** (2.0 / 3.0)
@@ -444,10 +435,11 @@ def hertz_penetration(force: float, stiffness: float) -> float:
 def hunt_crossley_force(stiffness, delta, delta_dot, damping):
     """Hunt-Crossley normal force max(0, K delta^1.5 (1 + 1.5 alpha delta_dot)) [N].
 
+    All arguments are scalars or broadcastable arrays.
+
     Args:
         stiffness: K [N/m^1.5]. delta: penetration [m] (no force for delta <= 0).
         delta_dot: penetration rate [m/s], > 0 approaching. damping: alpha [s/m].
-        All scalars or broadcastable arrays.
     """
     d = np.maximum(delta, 0.0)
     return np.maximum(stiffness * d * np.sqrt(d) * (1.0 + 1.5 * damping * delta_dot), 0.0)
@@ -458,7 +450,7 @@ def restitution_from_damping(damping: float, impact_speed: float) -> float:
 
     Solves x - ln(1 + x) = -e x - ln(1 - e x), x = 1.5 alpha v_in (module docstring).
     """
-    alpha = _real(damping, "damping")
+    alpha = finite_scalar(damping, "damping")
     if alpha < 0:
         raise ConfigurationError(f"damping = {alpha} s/m; expected >= 0")
     x = 1.5 * alpha * positive_scalar(impact_speed, "impact_speed")
@@ -472,7 +464,7 @@ def restitution_from_damping(damping: float, impact_speed: float) -> float:
 
 def damping_from_restitution(restitution: float, impact_speed: float) -> float:
     """Hunt-Crossley alpha [s/m] whose free impact at `impact_speed` [m/s] rebounds with e."""
-    e = _real(restitution, "restitution")
+    e = finite_scalar(restitution, "restitution")
     if not 0.0 < e <= 1.0:
         raise ConfigurationError(f"restitution = {e}; expected 0 < e <= 1")
     v = positive_scalar(impact_speed, "impact_speed")
@@ -509,7 +501,7 @@ def _golden(f, x0: float, f0: float, half: float) -> tuple[float, float]:
     (`_kernels._golden_rim` / `_golden_edge`) takes the same steps in the same order.
     """
     a, b = x0 - half, x0 + half
-    x1, x2 = b - _INV_PHI * (b - a), a + _INV_PHI * (b - a)
+    x1, x2 = b - INV_PHI * (b - a), a + INV_PHI * (b - a)
     f1, f2 = f(x1), f(x2)
     bx, bf = x0, f0
     for _ in range(REFINE_STEPS):
@@ -519,11 +511,11 @@ def _golden(f, x0: float, f0: float, half: float) -> tuple[float, float]:
             bx, bf = x2, f2
         if f1 < f2:
             a, x1, f1 = x1, x2, f2
-            x2 = a + _INV_PHI * (b - a)
+            x2 = a + INV_PHI * (b - a)
             f2 = f(x2)
         else:
             b, x2, f2 = x2, x1, f1
-            x1 = b - _INV_PHI * (b - a)
+            x1 = b - INV_PHI * (b - a)
             f1 = f(x1)
     if f1 > bf:
         bx, bf = x1, f1

@@ -34,8 +34,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from . import paper
 from ._kernels import right_pinv
-from ._validate import as_array, as_vector
+from ._validate import as_array, as_vector, nonnegative_scalar, positive_scalar
 from .critic import ZeroSumCritic
 from .errors import ConfigurationError
 from .model import Arm, OperationalSpace
@@ -64,20 +65,6 @@ PSEUDO_INVERSES = ("cholesky", "svd")
 _TASK_AXIS = 2  # the insertion direction: tool z (translation)
 _IK_ITERATIONS = 3
 _IK_TOLERANCE = 1e-10  # [m, rad] |log6| at which the joint reference counts as converged
-
-
-def _positive(value: float, name: str) -> float:
-    x = float(value)
-    if not np.isfinite(x) or x <= 0:
-        raise ConfigurationError(f"{name} = {value!r} must be a finite number > 0")
-    return x
-
-
-def _non_negative(value: float, name: str) -> float:
-    x = float(value)
-    if not np.isfinite(x) or x < 0:
-        raise ConfigurationError(f"{name} = {value!r} must be a finite number >= 0")
-    return x
 
 
 # ------------------------------------------------------------------------------- parameters
@@ -115,10 +102,10 @@ class ServoParams:
             raise ConfigurationError(
                 f"pseudo_inverse = {self.pseudo_inverse!r}; expected one of {PSEUDO_INVERSES}"
             )
-        _positive(self.damping_ratio, "damping_ratio")
-        _positive(self.null_stiffness, "null_stiffness [N m/rad]")
-        _positive(self.null_damping, "null_damping [N m s/rad]")
-        _positive(self.posture_gain, "posture_gain [1/s]")
+        positive_scalar(self.damping_ratio, "damping_ratio")
+        positive_scalar(self.null_stiffness, "null_stiffness [N m/rad]")
+        positive_scalar(self.null_damping, "null_damping [N m s/rad]")
+        positive_scalar(self.posture_gain, "posture_gain [1/s]")
 
 
 @dataclass(frozen=True)
@@ -130,11 +117,11 @@ class ImpedanceParams:
         servo: the joint-servo mapping shared by all controllers.
     """
 
-    k_pf: float = 0.35
+    k_pf: float = paper.SMC["k_pf"]
     servo: ServoParams = field(default_factory=ServoParams)
 
     def __post_init__(self) -> None:
-        _non_negative(self.k_pf, "k_pf")
+        nonnegative_scalar(self.k_pf, "k_pf")
 
 
 @dataclass(frozen=True)
@@ -152,19 +139,20 @@ class SlidingModeParams:
         servo: the joint-servo mapping shared by all controllers.
     """
 
-    k_pf: float = 0.35
-    K: float = 2.0
-    eta: float = 1.2
-    Lambda: float = 0.1
-    epsilon: float = 0.5
+    # Section 5.2's values, defined once in `paper.SMC`
+    k_pf: float = paper.SMC["k_pf"]
+    K: float = paper.SMC["K"]
+    eta: float = paper.SMC["eta"]
+    Lambda: float = paper.SMC["Lambda"]
+    epsilon: float = paper.SMC["epsilon"]
     servo: ServoParams = field(default_factory=ServoParams)
 
     def __post_init__(self) -> None:
-        _non_negative(self.k_pf, "k_pf")
-        _positive(self.K, "K")
-        _positive(self.eta, "eta")
-        _positive(self.Lambda, "Lambda")
-        _positive(self.epsilon, "epsilon")
+        nonnegative_scalar(self.k_pf, "k_pf")
+        positive_scalar(self.K, "K")
+        positive_scalar(self.eta, "eta")
+        positive_scalar(self.Lambda, "Lambda")
+        positive_scalar(self.epsilon, "epsilon")
 
 
 @dataclass(frozen=True)
@@ -179,13 +167,13 @@ class DisturbanceObserverParams:
         servo: the joint-servo mapping shared by all controllers.
     """
 
-    k_pf: float = 0.35
+    k_pf: float = paper.SMC["k_pf"]
     observer_gain: float = 20.0
     servo: ServoParams = field(default_factory=ServoParams)
 
     def __post_init__(self) -> None:
-        _non_negative(self.k_pf, "k_pf")
-        _positive(self.observer_gain, "observer_gain [1/s]")
+        nonnegative_scalar(self.k_pf, "k_pf")
+        positive_scalar(self.observer_gain, "observer_gain [1/s]")
 
 
 # ------------------------------------------------------------------------------- functions
@@ -402,7 +390,7 @@ class TaskImpedance:
             )
         if not np.all(np.isfinite(obs.reference.pose.homogeneous)):
             raise ConfigurationError("reference.pose contains NaN or inf; expected finite values")
-        _positive(obs.dt, "obs.dt [s]")
+        positive_scalar(obs.dt, "obs.dt [s]")
         if not np.isfinite(obs.t):
             raise ConfigurationError(f"obs.t = {obs.t!r} must be finite")
         return q, v, wrench
@@ -425,7 +413,7 @@ class TaskImpedance:
         def jacobian(q: np.ndarray) -> np.ndarray:
             return pin.computeFrameJacobian(model, data, q, tool_id, local)
 
-        q = self.q_ref.copy()
+        q = self.q_ref.copy()  # type: ignore[union-attr]  # set by reset
         J = jacobian(q)
         pull = min(1.0, self.servo.posture_gain * dt)
         q = q + (np.eye(arm.n) - pinv(J) @ J) @ (pull * (self.q0 - q))
@@ -482,7 +470,9 @@ class ImpedanceController(TaskImpedance):
         self.params = params if params is not None else ImpedanceParams()
         super().__init__(arm, impedance_stiffness, self.params.servo, self.params.k_pf)
 
-    def _slow_force(self, state, obs):
+    def _slow_force(
+        self, state: TaskState, obs: Observation
+    ) -> tuple[np.ndarray, np.ndarray, dict]:
         ops = state.ops
         feedforward = ops.inertia @ state.accel_d + ops.coriolis @ state.twist_d
         return feedforward + self._force_terms(state), np.zeros(self.arm.n), {}
@@ -545,7 +535,7 @@ class SlidingModeImpedanceController(TaskImpedance):
         """
         super().reset(q0)
         if self.critic is not None:
-            self.critic.reset(task_mass=self.task_mass(self.q0))
+            self.critic.reset(task_mass=self.task_mass(q0))
 
     def task_mass(self, q: np.ndarray) -> float:
         """Effective tool inertia along z, 1/(M_x^-1)_zz [kg], of the controller's model at q.
@@ -556,7 +546,9 @@ class SlidingModeImpedanceController(TaskImpedance):
         ops = self.arm.operational_space(q, np.zeros(self.arm.n))
         return float(1.0 / np.linalg.inv(ops.inertia)[_TASK_AXIS, _TASK_AXIS])
 
-    def _slow_force(self, state, obs):
+    def _slow_force(
+        self, state: TaskState, obs: Observation
+    ) -> tuple[np.ndarray, np.ndarray, dict]:
         p, ops = self.params, state.ops
         s = sliding_variable(state.error, state.error_rate, p.Lambda)
         xr_dot = state.twist_d + p.Lambda * state.error
@@ -696,7 +688,9 @@ class DisturbanceObserverImpedance(ImpedanceController):
             w_hat = np.linalg.lstsq(jt, self.disturbance, rcond=None)[0]
             self.disturbance = self.disturbance - jt @ np.where(clipped, w_hat, 0.0)
 
-    def _slow_force(self, state, obs):
+    def _slow_force(
+        self, state: TaskState, obs: Observation
+    ) -> tuple[np.ndarray, np.ndarray, dict]:
         force, _, extra = super()._slow_force(state, obs)
         self._observe(obs)
         extra = {

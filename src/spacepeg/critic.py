@@ -29,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validate import positive_scalar
+from . import paper
+from ._validate import finite_scalar, positive_scalar
 from .errors import ConfigurationError
 
 __all__ = ["CriticParams", "ZeroSumCritic"]
@@ -56,8 +57,8 @@ class CriticParams:
             contact force -> d_e one period later) cannot chatter whatever the seed; and |W x|
             <= 0.45 |x|_inf keeps tanh unsaturated for inputs up to about twice their nominal
             scale (docs/controllers.md compares r = 0.15, 1/3 and 1).
-        bias_range: the fixed hidden biases b are uniform in [-r, r] [-] (must be > 0: the
-            even features below vanish identically at b = 0).
+        bias_range: the fixed hidden biases b are uniform in [-r, r], dimensionless (must be
+            > 0: the even features below vanish identically at b = 0).
         gamma: disturbance attenuation level gamma of Eq. (29) [-] (paper: 1.1).
         A: state weight A of Eq. (29) [-] (paper: 1).
         B: control weight B of Eq. (29) [-] (paper: 1).
@@ -81,19 +82,20 @@ class CriticParams:
             `SlidingModeImpedanceController` passes its model's value at each reset.
     """
 
-    hidden: int = 6
-    weight_range: float = 10.0
+    # the values Section 5.2 gives are defined once, in `paper.CRITIC`
+    hidden: int = paper.CRITIC["layers"][1]
+    weight_range: float = paper.CRITIC["weight_range"]
     weight_bound: float = 10.0
     nlms_epsilon: float = 1e-8
     input_weight_range: float = 0.15
     bias_range: float = 1.0
-    gamma: float = 1.1
+    gamma: float = paper.CRITIC["gamma"]
     A: float = 1.0
     B: float = 1.0
-    learning_rate: float = 0.3
-    learning_rate_step: float = 0.001
-    learning_rate_min: float = 0.005
-    max_updates: int = 1000
+    learning_rate: float = paper.CRITIC["learning_rate"]
+    learning_rate_step: float = paper.CRITIC["learning_rate_step"]
+    learning_rate_min: float = paper.CRITIC["learning_rate_min"]
+    max_updates: int = paper.CRITIC["updates"]
     s_scale: float = 0.01
     force_scale: float = 10.0
     task_mass: float = 8.1
@@ -138,13 +140,6 @@ class CriticParams:
             )
 
 
-def _finite(value: float, name: str) -> float:
-    x = float(value)
-    if not np.isfinite(x):
-        raise ConfigurationError(f"{name} = {value!r} must be finite")
-    return x
-
-
 class ZeroSumCritic:
     """The critic network of Eqs. (36)-(43), trained online once per control step.
 
@@ -186,7 +181,7 @@ class ZeroSumCritic:
         self.input_weights = rng.uniform(-p.input_weight_range, p.input_weight_range, (p.hidden, 3))
         self.biases = rng.uniform(-p.bias_range, p.bias_range, p.hidden)
         self.weights = rng.uniform(-p.weight_range, p.weight_range, p.hidden)
-        mass = p.task_mass if task_mass is None else _finite(task_mass, "task_mass")
+        mass = p.task_mass if task_mass is None else finite_scalar(task_mass, "task_mass")
         if mass <= 0:
             raise ConfigurationError(f"task_mass = {mass} kg must be > 0")
         self.task_mass = mass
@@ -231,9 +226,9 @@ class ZeroSumCritic:
         p = self.params
         return np.array(
             [
-                _finite(s, "s") / p.s_scale,
-                _finite(u, "u") / p.force_scale,
-                _finite(d, "d_e") / p.force_scale,
+                finite_scalar(s, "s") / p.s_scale,
+                finite_scalar(u, "u") / p.force_scale,
+                finite_scalar(d, "d_e") / p.force_scale,
             ]
         )
 
@@ -267,13 +262,15 @@ class ZeroSumCritic:
 
     def normalised_rate(self, s_dot: float) -> float:
         """ds_n/dt_n = tau s_dot / s_scale for s_dot [m/s^2]."""
-        return _finite(s_dot, "s_dot") * self.time_scale / self.params.s_scale
+        return finite_scalar(s_dot, "s_dot") * self.time_scale / self.params.s_scale
 
     def hamiltonian(self, s: float, u: float, d: float, s_dot: float) -> float:
         """H_hat = Phi + dL_hat/ds * s_dot, Eq. (40), in normalised units; s_dot [m/s^2]."""
         return self.utility(s, u, d) + self.gradient(s, u, d) * self.normalised_rate(s_dot)
 
-    def _hji_terms(self, s: float, u: float, d: float, s_dot: float):
+    def _hji_terms(
+        self, s: float, u: float, d: float, s_dot: float
+    ) -> tuple[float, float, np.ndarray]:
         """(A s_n^2, drift f, d sigma / d s_n) of a sample: H* = a + L' f - kappa/4 L'^2."""
         x = self.normalise(s, u, d)
         drift = self.normalised_rate(s_dot) - x[1] - x[2]
@@ -284,7 +281,9 @@ class ZeroSumCritic:
         """1/B - 1/gamma^2, the weight of L'^2 in the HJI residual."""
         return 1.0 / self.params.B - 1.0 / self.params.gamma**2
 
-    def _hji(self, s: float, u: float, d: float, s_dot: float, w: np.ndarray):
+    def _hji(
+        self, s: float, u: float, d: float, s_dot: float, w: np.ndarray
+    ) -> tuple[float, np.ndarray]:
         """(H*, dH*/dw) of `hji_residual` for the weights w."""
         a, drift, g = self._hji_terms(s, u, d, s_dot)
         slope, kappa = float(w @ g), self._kappa
@@ -353,7 +352,7 @@ class ZeroSumCritic:
         Returns:
             u* of Eq. (43) at (s, u_prev, d) after the update [N].
         """
-        s, d, t = _finite(s, "s"), _finite(d, "d_e"), _finite(t, "t")
+        s, d, t = finite_scalar(s, "s"), finite_scalar(d, "d_e"), finite_scalar(t, "t")
         if self._previous is not None:
             t0, s0 = self._previous
             if t <= t0:

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import yourdfpy
+from numpy.typing import ArrayLike, NDArray
 
 from . import paper
 from ._validate import as_array, as_vector
@@ -47,7 +48,9 @@ HOUSING_LENGTH = 0.15
 """Length of a joint housing [m]."""
 
 
-def dh_transform(theta: float, d: float, a: float, alpha: float, *, modified: bool = False):
+def dh_transform(
+    theta: float, d: float, a: float, alpha: float, *, modified: bool = False
+) -> NDArray[np.float64]:
     """Homogeneous transform of one DH row, shape (4, 4).
 
     Standard: Rz(theta) Tz(d) Tx(a) Rx(alpha). Modified: Rx(alpha) Tx(a) Rz(theta) Tz(d).
@@ -73,7 +76,9 @@ def dh_transform(theta: float, d: float, a: float, alpha: float, *, modified: bo
     )
 
 
-def cylinder_inertia(mass: float, radius: float, length: float, axis: int = 2, inner_radius=0.0):
+def cylinder_inertia(
+    mass: float, radius: float, length: float, axis: int = 2, inner_radius: float = 0.0
+) -> NDArray[np.float64]:
     """Inertia tensor [kg m^2] of a uniform (hollow) cylinder about its centre, shape (3, 3).
 
     Args:
@@ -165,13 +170,13 @@ class DHTable:
         """Number of joints."""
         return int(self.a.shape[0])
 
-    def _default_inertia(self, i: int, mass: float) -> np.ndarray:
+    def _default_inertia(self, i: int, mass: float) -> NDArray[np.float64]:
         if i + 1 in self.tube_sections:
             outer, _wall = self.tube_sections[i + 1]
             return cylinder_inertia(mass, outer / 2, max(abs(self.a[i]), 1e-3), axis=0)
         return cylinder_inertia(mass, HOUSING_RADIUS, HOUSING_LENGTH, axis=2)
 
-    def link_transform(self, i: int, q_i: float) -> np.ndarray:
+    def link_transform(self, i: int, q_i: float) -> NDArray[np.float64]:
         """Transform from DH frame i-1 to frame i (0-based row i) at joint angle q_i [rad]."""
         return dh_transform(
             q_i + self.theta_offset[i],
@@ -181,7 +186,7 @@ class DHTable:
             modified=self.convention == "modified",
         )
 
-    def forward(self, q) -> np.ndarray:
+    def forward(self, q: ArrayLike) -> NDArray[np.float64]:
         """Plain-numpy forward kinematics: DH frame n in frame 0, shape (4, 4)."""
         q = as_vector(q, "q", self.n)
         T = np.eye(4)
@@ -206,7 +211,9 @@ def paper_dh_table() -> DHTable:
     )
 
 
-def _origin(xyz=(0.0, 0.0, 0.0), rotation: np.ndarray | None = None) -> np.ndarray:
+def _origin(
+    xyz: ArrayLike = (0.0, 0.0, 0.0), rotation: np.ndarray | None = None
+) -> NDArray[np.float64]:
     T = np.eye(4)
     if rotation is not None:
         T[:3, :3] = rotation
@@ -214,12 +221,12 @@ def _origin(xyz=(0.0, 0.0, 0.0), rotation: np.ndarray | None = None) -> np.ndarr
     return T
 
 
-def _rx(angle: float) -> np.ndarray:
+def _rx(angle: float) -> NDArray[np.float64]:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def _rz(angle: float) -> np.ndarray:
+def _rz(angle: float) -> NDArray[np.float64]:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
@@ -227,7 +234,9 @@ def _rz(angle: float) -> np.ndarray:
 _ALONG_X = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # cylinder z -> x
 
 
-def _segment_visual(name: str, start, end, radius: float, material) -> list[yourdfpy.Visual]:
+def _segment_visual(
+    name: str, start: ArrayLike, end: ArrayLike, radius: float, material: yourdfpy.Material
+) -> list[yourdfpy.Visual]:
     """A cylinder from `start` to `end` (in the link frame) of the given radius."""
     start, end = np.asarray(start, float), np.asarray(end, float)
     axis = end - start
@@ -247,7 +256,9 @@ def _segment_visual(name: str, start, end, radius: float, material) -> list[your
     ]
 
 
-def _inertial(mass: float, com, inertia, frame: np.ndarray) -> yourdfpy.Inertial:
+def _inertial(
+    mass: float, com: ArrayLike, inertia: ArrayLike, frame: np.ndarray
+) -> yourdfpy.Inertial:
     """Inertial of a body given in DH frame i, expressed in the link frame (frame = T_link_i)."""
     R, p = frame[:3, :3], frame[:3, 3]
     return yourdfpy.Inertial(
@@ -262,7 +273,7 @@ def build_urdf(
     peg_radius: float = 0.020,
     tool_offset: float = paper.TOOL_OFFSET,
     base_mass: float = paper.BASE_MASS,
-    base_com=paper.BASE_COM,
+    base_com: ArrayLike = paper.BASE_COM,
 ) -> yourdfpy.URDF:
     """The URDF of a DH arm with a cylindrical peg and a ``tool`` frame at the peg tip.
 
@@ -305,6 +316,9 @@ def build_urdf(
     joints = []
     parent = "base_link"
     standard = table.convention == "standard"
+    # DHTable.__post_init__ fills every optional column
+    assert table.lower is not None and table.upper is not None and table.masses is not None
+    assert table.coms is not None and table.inertias is not None
     for i in range(table.n):
         k = i + 1
         a, d, alpha = table.a[i], table.d[i], table.alpha[i]
@@ -399,7 +413,9 @@ def build_urdf(
     )
 
 
-def _revolute(name, parent, child, origin, limit) -> yourdfpy.Joint:
+def _revolute(
+    name: str, parent: str, child: str, origin: np.ndarray, limit: yourdfpy.Limit
+) -> yourdfpy.Joint:
     return yourdfpy.Joint(
         name=name,
         type="revolute",
@@ -411,21 +427,21 @@ def _revolute(name, parent, child, origin, limit) -> yourdfpy.Joint:
     )
 
 
-def _fixed(name, parent, child, origin) -> yourdfpy.Joint:
+def _fixed(name: str, parent: str, child: str, origin: np.ndarray) -> yourdfpy.Joint:
     return yourdfpy.Joint(name=name, type="fixed", parent=parent, child=child, origin=origin)
 
 
 def write_urdf(urdf: yourdfpy.URDF, path: str | Path) -> Path:
-    """Write `urdf` to `path` atomically (a temporary file renamed into place)."""
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise ConfigurationError(
-            f"cannot write URDF to {path}: folder {path.parent} does not exist"
-        )
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        urdf.write_xml_file(str(tmp))
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    """Write `urdf` to `path` atomically (a temporary file with a unique name, renamed).
+
+    Raises:
+        ConfigurationError: `path` is a folder, or its folder is missing or not writable.
+    """
+    import io
+
+    from ._io import atomic_write_bytes, check_output_file
+
+    path = check_output_file(path)
+    buf = io.BytesIO()
+    urdf.write_xml().write(buf, xml_declaration=True, pretty_print=True)
+    return atomic_write_bytes(path, buf.getvalue())

@@ -12,11 +12,17 @@ offset for a given seed; the impedance stiffness is K_m = C_A^-1 of its own post
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import io
+import json
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import paper
 from ._validate import as_vector
@@ -30,17 +36,22 @@ from .critic import ZeroSumCritic
 from .errors import ConfigurationError
 from .floating import SpacecraftBase
 from .model import Arm
-from .optimize import StiffnessOptimum, optimize_stiffness
+from .optimize import PSOSettings, StiffnessOptimum, optimize_stiffness
 from .plant import FixedBasePlant, FreeFloatingPlant, Plant, perturbed_arm
 from .sensor import ForceSensor
+from .servo import Controller
 from .simulate import SimulationLog, simulate_assembly
 from .stiffness import compliance
 from .task import TaskSettings
 from .trajectory import APPROACH_DURATION, spiral_search
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
 __all__ = [
     "BASES",
     "EXPERIMENTS",
+    "METRICS",
     "TRANSITION_WINDOW",
     "ExperimentMetrics",
     "ExperimentResult",
@@ -48,6 +59,9 @@ __all__ = [
     "draw_hole_offset",
     "experiment_metrics",
     "hole_offset_range",
+    "load_experiment",
+    "metric_header",
+    "paper_arm",
     "paper_hole_offset",
     "paper_optimum",
     "plot_experiment",
@@ -70,6 +84,62 @@ FIGURES = {1: (6, 7), 2: (9, 10), 3: (11, 12)}
 
 TRANSITION_WINDOW = 0.5
 """Length of the transition window after the hole is found [s] (docs/results.md)."""
+
+
+class Metric(NamedTuple):
+    """How one `ExperimentMetrics` field is named for a reader.
+
+    Attributes:
+        label: the words used for it in the CLI, table3.md, results.json and the campaign table.
+        unit: its unit ("" for a yes/no), shown in brackets in every header.
+    """
+
+    label: str
+    unit: str
+
+
+METRICS: dict[str, Metric] = {
+    "peak_contact_force": Metric("contact peak, whole run", "N"),
+    "sudden_change": Metric("sudden change (transition peak - F_d)", "N"),
+    "peak_base_force": Metric("base force peak, whole run", "N"),
+    "force_rms_error_search": Metric("contact force RMS error in search", "N"),
+    "hole_found_time": Metric("hole found at", "s"),
+    "inserted": Metric("inserted", ""),
+    "transition_peak": Metric(
+        f"transition contact peak (hole found to +{TRANSITION_WINDOW:g} s)", "N"
+    ),
+    "transition_base_force": Metric(
+        f"transition base force peak (hole found to +{TRANSITION_WINDOW:g} s)", "N"
+    ),
+    "contact_loss": Metric(
+        f"transition contact minimum (hole found to +{TRANSITION_WINDOW:g} s)", "N"
+    ),
+    "peak_after_found": Metric("contact peak after hole found", "N"),
+    "jammed": Metric("jammed", ""),
+    "jam_retries": Metric("jam retries", ""),
+    "peak_base_attitude_error": Metric("base attitude error peak", "deg"),
+    "peak_base_displacement": Metric("base displacement peak", "m"),
+    "peak_base_rate": Metric("base angular rate peak", "deg/s"),
+}
+"""The one vocabulary of the metrics: `ExperimentMetrics` field name -> label and unit.
+
+Every place that shows a metric derives its words from here, so a new field of
+`ExperimentMetrics` needs one entry and nothing else."""
+
+
+def metric_header(name: str) -> str:
+    """``"label [unit]"`` of the `ExperimentMetrics` field `name` (``"label"`` if unitless).
+
+    Raises:
+        ConfigurationError: `name` is not in `METRICS`.
+    """
+    try:
+        label, unit = METRICS[name]
+    except KeyError:
+        raise ConfigurationError(
+            f"metric {name!r} is unknown; expected one of {', '.join(METRICS)}"
+        ) from None
+    return f"{label} [{unit}]" if unit else label
 
 
 @dataclass(frozen=True)
@@ -127,6 +197,34 @@ class ExperimentMetrics:
             k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()
         }
 
+    @classmethod
+    def from_json(cls, data: dict) -> ExperimentMetrics:
+        """The inverse of `as_json` (None becomes NaN), field by field."""
+        values: dict[str, Any] = {}
+        for f in dataclasses.fields(cls):
+            v = data[f.name]
+            if f.type in ("bool", bool):
+                values[f.name] = bool(v)
+            elif f.type in ("int", int):
+                values[f.name] = int(v)
+            else:
+                values[f.name] = np.nan if v is None else float(v)
+        return cls(**values)
+
+    def line(self) -> str:
+        """One line of every metric with its label and unit, for the command line."""
+        parts = []
+        for f in dataclasses.fields(self):
+            label, unit = METRICS[f.name]
+            v = getattr(self, f.name)
+            if isinstance(v, bool | int):  # a yes/no or a count: no unit, no decimals
+                parts.append(f"{label} {v}")
+            elif not np.isfinite(v):  # undefined in this run (e.g. no search phase)
+                parts.append(f"{label} n/a")
+            else:
+                parts.append(f"{label} {v:.2f}{' ' + unit if unit else ''}")
+        return ", ".join(parts)
+
 
 @dataclass(frozen=True)
 class ExperimentResult:
@@ -164,6 +262,114 @@ class ExperimentResult:
     critic: ZeroSumCritic | None = None
     scenario: str = "seed"
     base: str = "fixed"
+
+    def save(self, path: str | Path) -> Path:
+        """Write the run to `path` as a NumPy ``.npz`` archive, atomically.
+
+        ``numpy.load(path)`` opens it directly (no pickle). Its arrays:
+
+        * ``metrics``, ``parameters``: JSON text (0-d str arrays) of `ExperimentMetrics`
+          (`ExperimentMetrics.as_json`, NaN as null) and of n, seed, compensation,
+          q0 [rad], kc [N m/rad], hole_offset [m];
+        * ``log.<field>``: every array field of the `SimulationLog` (t [s], q [rad],
+          v [rad/s], tool_position [m], tool_rotation, plan_position [m], contact_wrench and
+          base_wrench [N; N m], phase, substeps), sampled at the measurement rate, (N, ...);
+        * ``log.internals.<name>``: the controller's numeric internals, (N, ...);
+        * ``log.scalars``: JSON text of hole_found_time [s] (null if not found), inserted,
+          search_exhausted.
+
+        The trained critic is not stored. Returns the path written.
+        """
+        from ._io import atomic_write_bytes, check_output_file
+
+        path = check_output_file(path)
+        parameters = {
+            "n": int(self.n),
+            "seed": int(self.seed),
+            "compensation": bool(self.compensation),
+            "q0": np.asarray(self.q0, float).tolist(),
+            "kc": np.asarray(self.kc, float).tolist(),
+            "hole_offset": np.asarray(self.hole_offset, float).tolist(),
+            "scenario": self.scenario,
+            "base": self.base,
+        }
+        arrays: dict[str, np.ndarray] = {
+            "metrics": np.array(json.dumps(self.metrics.as_json())),
+            "parameters": np.array(json.dumps(parameters)),
+        }
+        scalars = {}
+        for f in dataclasses.fields(self.log):
+            value = getattr(self.log, f.name)
+            if isinstance(value, np.ndarray):
+                arrays[f"log.{f.name}"] = value
+            elif f.name == "internals":
+                for key, column in value.items():
+                    column = np.asarray(column)
+                    if column.dtype.kind in "biuf":
+                        arrays[f"log.internals.{key}"] = column
+            elif value is None or isinstance(value, (bool, int, float, np.generic)):
+                # the environment is rebuilt from the hole offset on loading
+                scalars[f.name] = value.item() if isinstance(value, np.generic) else value
+        arrays["log.scalars"] = np.array(json.dumps(scalars))
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
+        return atomic_write_bytes(path, buf.getvalue())
+
+
+def load_experiment(path: str | Path) -> ExperimentResult:
+    """Read an `ExperimentResult` written by `ExperimentResult.save`.
+
+    The log's environment is rebuilt from the hole offset (`Environment.default`, as
+    `run_experiment` builds it); ``critic`` is None.
+
+    Raises:
+        ConfigurationError: `path` is missing or not an experiment archive.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        metrics = ExperimentMetrics.from_json(json.loads(str(data.pop("metrics"))))
+        parameters = json.loads(str(data.pop("parameters")))
+        scalars = json.loads(str(data.pop("log.scalars")))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ConfigurationError(
+            f"cannot load experiment from {path}: {exc}; expected a file written by "
+            "ExperimentResult.save"
+        ) from None
+    offset = np.asarray(parameters["hole_offset"], float)
+    internals = {
+        k.removeprefix("log.internals."): v
+        for k, v in data.items()
+        if k.startswith("log.internals.")
+    }
+    log_fields: dict[str, Any] = {}
+    for f in dataclasses.fields(SimulationLog):
+        if f.name == "internals":
+            log_fields[f.name] = internals
+        elif f.name == "environment":
+            log_fields[f.name] = Environment.default(center=paper.X_DST_POSITION[:2] + offset)
+        elif f.name in scalars:
+            log_fields[f.name] = scalars[f.name]
+        elif f"log.{f.name}" in data:
+            log_fields[f.name] = data[f"log.{f.name}"]
+    log = SimulationLog(**log_fields)
+    return ExperimentResult(
+        n=int(parameters["n"]),
+        t=log.t,
+        contact_wrench=log.contact_wrench,
+        base_wrench=log.base_wrench,
+        phase=log.phase,
+        metrics=metrics,
+        q0=np.asarray(parameters["q0"], float),
+        kc=np.asarray(parameters["kc"], float),
+        hole_offset=offset,
+        seed=int(parameters["seed"]),
+        compensation=bool(parameters["compensation"]),
+        log=log,
+        scenario=str(parameters.get("scenario", "seed")),
+        base=str(parameters.get("base", "fixed")),
+    )
 
 
 def draw_hole_offset(seed: int, half_side: float = paper.X_DST_UNCERTAINTY) -> np.ndarray:
@@ -231,23 +437,19 @@ def paper_hole_offset(settings: TaskSettings | None = None) -> np.ndarray:
 
 
 @functools.cache
-def _paper_arm() -> Arm:
+def paper_arm() -> Arm:
+    """The paper's arm (`Arm.paper`), built once and shared: do not modify it."""
     return Arm.paper()
 
 
 @functools.cache
 def paper_optimum(seed: int = 0) -> StiffnessOptimum:
     """The optimiser's result with the paper's settings (Section 5.2), computed once per seed."""
-    pso = paper.PSO
     return optimize_stiffness(
-        _paper_arm(),
+        paper_arm(),
         paper.Q_INI1,
         kc_bounds=paper.KC_BOUNDS,
-        n_particles=pso["n_particles"],
-        iterations=pso["iterations"],
-        inertia=pso["inertia"],
-        c1=pso["c1"],
-        c2=pso["c2"],
+        pso=PSOSettings.paper(),
         seed=seed,
         progress=False,
     )
@@ -323,7 +525,7 @@ def run_experiment(
     n: int,
     *,
     seed: int = 0,
-    hole_offset=None,
+    hole_offset: ArrayLike | None = None,
     optimum: StiffnessOptimum | None = None,
     compensation: bool = True,
     progress: bool = False,
@@ -370,7 +572,7 @@ def run_experiment(
     else:
         offset, scenario = as_vector(hole_offset, "hole_offset", 2), "given"
     _check_offset(offset, Environment.default())
-    arm = _paper_arm()
+    arm = paper_arm()
     if n == 1:
         q0, kc = paper.Q_INI1.copy(), paper.KC_INITIAL.copy()
     else:
@@ -379,6 +581,7 @@ def run_experiment(
     stiffness = compliance(arm, q0, kc).stiffness
     model = perturbed_arm(arm, paper.MODEL_ERROR, seed=seed)
     critic = None
+    controller: Controller
     if n == 1:
         controller = DisturbanceObserverImpedance(model, stiffness)
     elif n == 2:
@@ -427,29 +630,50 @@ class Table3:
     rows: dict
 
     def markdown(self) -> str:
-        """The table as Markdown."""
+        """The table as Markdown, its headers from `METRICS`, with a footnote for every "/"."""
+        sudden, base = metric_header("sudden_change"), metric_header("transition_base_force")
+        contact = metric_header("transition_peak")
         head = (
-            f"| experiment | transition peak, hole found to +{TRANSITION_WINDOW:g} s [N] (paper) "
-            "| sudden change = transition peak - F_d [N] | reduction vs 1 (paper) | transition "
-            "base force peak [N] (paper) | reduction vs 1 (paper) |\n|---|---|---|---|---|---|"
+            f"| experiment | {contact} (paper) | {sudden} | reduction of the sudden change "
+            f"vs 1 (paper) | {base} (paper) | reduction of the base force vs 1 (paper) |"
+            "\n|---|---|---|---|---|---|"
         )
         lines = [head]
+        notes: dict[str, str] = {}
+
+        def pct(x: float | None, why: str) -> str:
+            if x is None or not np.isfinite(x):
+                mark = "/" + "ᵃᵇ"[list(_FOOTNOTES).index(why)]
+                notes[mark] = _FOOTNOTES[why]
+                return mark
+            return f"{100 * x:.0f}%"
+
         for key, r in self.rows.items():
-
-            def pct(x):
-                return "/" if x is None or not np.isfinite(x) else f"{100 * x:.0f}%"
-
+            ours = "reference" if key == "1" else "undefined"
             lines.append(
                 f"| {key} | {r['transition_peak']:.1f} ({r['paper_sudden_change']:.0f}) | "
-                f"{r['sudden_change']:.1f} | {pct(r['reduction_sudden'])} "
-                f"({pct(r['paper_reduction_sudden'])}) | {r['transition_base_force']:.1f} "
-                f"({r['paper_peak_base_force']:.0f}) | {pct(r['reduction_base'])} "
-                f"({pct(r['paper_reduction_base'])}) |"
+                f"{r['sudden_change']:.1f} | {pct(r['reduction_sudden'], ours)} "
+                f"({pct(r['paper_reduction_sudden'], 'reference')}) | "
+                f"{r['transition_base_force']:.1f} ({r['paper_peak_base_force']:.0f}) | "
+                f"{pct(r['reduction_base'], 'reference')} "
+                f"({pct(r['paper_reduction_base'], 'reference')}) |"
             )
+        if notes:
+            lines.append("")
+            lines += [f"{mark}: {notes[mark]}  " for mark in sorted(notes)]
         return "\n".join(lines)
 
 
-def table3(results, force: float = 30.0) -> Table3:
+_FOOTNOTES = {
+    "reference": "no reduction: experiment 1 is the reference the reductions are taken against.",
+    "undefined": "undefined: experiment 1's contact peak after the hole is found stays below "
+    "F_d = 30 N (its sudden change is not positive), so the ratio has no meaning.",
+}
+
+
+def table3(
+    results: Mapping[int, ExperimentResult] | Sequence[ExperimentResult], force: float = 30.0
+) -> Table3:
     """Table 3 from experiments 1-3: transition peaks and reductions against experiment 1.
 
     The paper's event is the transition at the end of the search (`ExperimentMetrics`): its
@@ -462,7 +686,9 @@ def table3(results, force: float = 30.0) -> Table3:
     Args:
         results: a mapping {1: ExperimentResult, 2: ..., 3: ...} or a sequence of them.
     """
-    by_n = results if isinstance(results, dict) else {r.n: r for r in results}
+    by_n: Mapping[int, ExperimentResult] = (
+        results if isinstance(results, Mapping) else {r.n: r for r in results}
+    )
     if 1 not in by_n:
         raise ConfigurationError("table3 needs experiment 1 as the reference")
     ref = by_n[1].metrics
@@ -501,14 +727,14 @@ def plot_experiment(result: ExperimentResult, folder: str | Path) -> list[Path]:
     t, w, fb = result.t, result.contact_wrench, result.base_wrench
     paths = []
     f = np.linalg.norm(w[:, :3], axis=1)
-    contact = [("|f| contact", f, None), ("f_z (plate normal)", w[:, 2], None)]
+    contact: list[_Curve] = [("|f| contact", f, None), ("f_z (plate normal)", w[:, 2], None)]
     lines = [(30.0, "k", "--", "F_d = 30 N"), (paper.SENSOR_RANGE, "r", ":", "sensor range 100 N")]
     paths.append(
         _timeline(t, result.phase, contact, lines, "contact force [N]",
                   f"Fig. {a}: contact force, experiment {result.n}",
                   folder / f"fig{a}_contact_exp{result.n}.png")
     )  # fmt: skip
-    base = [(f"F_{lab}", fb[:, i], None) for i, lab in enumerate("xyz")]
+    base: list[_Curve] = [(f"F_{lab}", fb[:, i], None) for i, lab in enumerate("xyz")]
     base.append(("|F|", np.linalg.norm(fb[:, :3], axis=1), "k"))
     paths.append(
         _timeline(t, result.phase, base, [], "base force [N]",
@@ -518,14 +744,27 @@ def plot_experiment(result: ExperimentResult, folder: str | Path) -> list[Path]:
     return paths
 
 
-def _timeline(t, phase, curves, lines, ylabel, title, path) -> Path:
+_Curve = tuple[str, np.ndarray, "str | None"]
+"""(label, values (N,), colour or None) of one line of a figure."""
+
+
+def _timeline(
+    t: np.ndarray,
+    phase: np.ndarray,
+    curves: list[_Curve],
+    lines: list[tuple[float, str, str, str]],
+    ylabel: str,
+    title: str,
+    path: Path,
+) -> Path:
     """One force-against-time figure with the phases shaded, written atomically."""
     from ._io import atomic_savefig, new_figure
 
     fig = new_figure((7, 3.2))
     ax = fig.subplots()
     for label, values, colour in curves:
-        ax.plot(t, values, lw=0.8, label=label, **({"color": colour} if colour else {}))
+        colour_kw: dict[str, Any] = {"color": colour} if colour else {}
+        ax.plot(t, values, lw=0.8, label=label, **colour_kw)
     for level, colour, style, label in lines:
         ax.axhline(level, color=colour, ls=style, lw=0.7, label=label)
     _shade_phases(ax, t, phase)
@@ -543,7 +782,7 @@ _PHASE_COLOURS = {
 }
 
 
-def _shade_phases(ax, t, phase) -> None:
+def _shade_phases(ax: Axes, t: np.ndarray, phase: np.ndarray) -> None:
     for name, colour in _PHASE_COLOURS.items():
         mask = phase == name
         if mask.any():

@@ -16,12 +16,13 @@ import tempfile
 import time
 import weakref
 from pathlib import Path
+from typing import IO
 from urllib.parse import urlsplit
 
 from ._validate import positive_scalar
-from .errors import ConfigurationError, SpacepegError
+from .errors import ConfigurationError, ViewerError
 
-__all__ = ["HOST", "MeshcatServer", "ViewerError"]
+__all__ = ["HOST", "MeshcatServer", "ViewerError", "check_zmq_url", "probe_server"]
 
 HOST = "127.0.0.1"
 """The only address the meshcat servers started here listen on."""
@@ -54,19 +55,7 @@ bridge.run()
 """
 
 
-class ViewerError(SpacepegError):
-    """The meshcat server did not start, does not answer, or died.
-
-    Attributes:
-        url: the server's ZMQ URL, if known.
-    """
-
-    def __init__(self, message: str, *, url: str | None = None) -> None:
-        self.url = url
-        super().__init__(message if url is None else f"{message} (meshcat server {url})")
-
-
-def _stop(process: subprocess.Popen, stderr) -> None:
+def _stop(process: subprocess.Popen, stderr: IO[bytes]) -> None:
     if process.poll() is None:
         process.terminate()
         try:
@@ -74,7 +63,8 @@ def _stop(process: subprocess.Popen, stderr) -> None:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
-    process.stdout.close()
+    if process.stdout is not None:
+        process.stdout.close()
     stderr.close()
 
 
@@ -118,13 +108,15 @@ class MeshcatServer:
         urls: dict[str, str] = {}
         buffer = b""
         deadline = time.monotonic() + timeout
+        stdout = self.process.stdout
+        assert stdout is not None  # started with stdout=PIPE
         with selectors.DefaultSelector() as sel:
-            sel.register(self.process.stdout, selectors.EVENT_READ)
+            sel.register(stdout, selectors.EVENT_READ)
             while len(urls) < 2:
                 left = deadline - time.monotonic()
                 if left <= 0 or not sel.select(left):
                     raise ViewerError(f"the meshcat server printed no URLs within {timeout} s")
-                chunk = os.read(self.process.stdout.fileno(), 4096)
+                chunk = os.read(stdout.fileno(), 4096)
                 if not chunk:
                     code = self.process.wait()
                     self._stderr.seek(0)
@@ -154,7 +146,7 @@ class MeshcatServer:
         self.close()
 
 
-def _check_zmq_url(zmq_url: str) -> str:
+def check_zmq_url(zmq_url: str) -> str:
     """A loopback ``tcp://`` URL or an ``ipc://`` one; else ConfigurationError."""
     url = str(zmq_url)
     parts = urlsplit(url)
@@ -172,11 +164,11 @@ def _check_zmq_url(zmq_url: str) -> str:
     return url
 
 
-def _probe(zmq_url: str, timeout: float) -> None:
+def probe_server(zmq_url: str, timeout: float) -> None:
     """Raise ViewerError unless a meshcat server answers at zmq_url within timeout [s]."""
     import zmq
 
-    sock = zmq.Context.instance().socket(zmq.REQ)
+    sock: zmq.Socket = zmq.Context.instance().socket(zmq.REQ)
     sock.setsockopt(zmq.LINGER, 0)
     sock.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
     try:

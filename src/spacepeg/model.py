@@ -12,16 +12,27 @@ Jacobians and operational-space dynamics. Conventions:
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
 
 from . import paper
+from ._geometry import joint_axis, rotation_z_to
 from ._validate import as_vector
 from .errors import ConfigurationError, ModelError, UnreachablePoseError
+
+if TYPE_CHECKING:
+    from .dh import DHTable
 
 __all__ = ["PAPER_URDF", "Arm", "OperationalSpace", "example_robot_urdf"]
 
@@ -60,7 +71,7 @@ class OperationalSpace:
     bias: np.ndarray
 
     @property
-    def null_space(self) -> np.ndarray:
+    def null_space(self) -> NDArray[np.float64]:
         """Dynamically consistent null-space projector of torques, I - J^T Jbar^T, (n, n)."""
         n = self.jacobian.shape[1]
         return np.eye(n) - self.jacobian.T @ self.dyn_inverse.T
@@ -81,7 +92,7 @@ def example_robot_urdf(relative: str) -> Path:
         ) from exc
     for f in dist.files or []:
         if str(f).replace("\\", "/").endswith("example-robot-data/robots/" + relative):
-            return Path(dist.locate_file(f)).resolve()
+            return Path(str(dist.locate_file(f))).resolve()
     raise ModelError(f"example-robot-data has no file robots/{relative}")
 
 
@@ -115,7 +126,7 @@ class Arm:
         *,
         visual_model: pin.GeometryModel | None = None,
         collision_model: pin.GeometryModel | None = None,
-        dh=None,
+        dh: DHTable | None = None,
         urdf_path: Path | None = None,
         gravity: bool = False,
     ) -> None:
@@ -181,9 +192,14 @@ class Arm:
             str(p) for p in (package_dirs if package_dirs is not None else path.resolve().parents)
         ]
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            with _captured_stderr() as native:
+                model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
-            raise ModelError(f"Pinocchio could not parse URDF {path}: {exc}") from exc
+            detail = " ".join(native.text.split())
+            raise ModelError(
+                f"Pinocchio could not parse URDF {path}: {exc}"
+                + (f" (urdfdom: {detail[:300]})" if detail else "")
+            ) from exc
         visual = collision = None
         try:
             visual = pin.buildGeomFromUrdf(
@@ -250,12 +266,12 @@ class Arm:
         return self.model.nv
 
     @property
-    def lower(self) -> np.ndarray:
+    def lower(self) -> NDArray[np.float64]:
         """Lower joint limits [rad], shape (n,)."""
         return np.asarray(self.model.lowerPositionLimit).copy()
 
     @property
-    def upper(self) -> np.ndarray:
+    def upper(self) -> NDArray[np.float64]:
         """Upper joint limits [rad], shape (n,)."""
         return np.asarray(self.model.upperPositionLimit).copy()
 
@@ -264,14 +280,21 @@ class Arm:
         """Mass of the moving bodies [kg] (a fixed base's own mass is not part of the model)."""
         return float(sum(self.model.inertias[i].mass for i in range(1, self.model.njoints)))
 
-    def check_q(self, q, name: str = "q", *, limits: bool = False) -> np.ndarray:
+    def check_q(
+        self, q: ArrayLike, name: str = "q", *, limits: bool = False
+    ) -> NDArray[np.float64]:
         """Validate a joint vector [rad]; with `limits`, also the joint limits."""
         q = as_vector(q, name, self.n)
         if limits and (np.any(q < self.lower - 1e-9) or np.any(q > self.upper + 1e-9)):
             bad = np.flatnonzero((q < self.lower - 1e-9) | (q > self.upper + 1e-9))
+            names = list(self.model.names)[1:]
+            where = "; ".join(
+                f"joint {i + 1} ({names[i]}) = {q[i]:.4f} rad, expected within "
+                f"[{self.lower[i]:.4f}, {self.upper[i]:.4f}]"
+                for i in bad
+            )
             raise ConfigurationError(
-                f"{name} = {np.round(q, 4)} rad violates the joint limits at joints "
-                f"{(bad + 1).tolist()}: expected within [{self.lower[bad]}, {self.upper[bad]}]"
+                f"{name} violates the joint limits at joints {(bad + 1).tolist()}: {where}"
             )
         return q
 
@@ -282,13 +305,13 @@ class Arm:
             raise ModelError(f"Jacobian frame {frame!r} is unknown", valid=list(_FRAMES)) from None
 
     # ---------------------------------------------------------------- kinematics
-    def tool_pose(self, q) -> pin.SE3:
+    def tool_pose(self, q: ArrayLike) -> pin.SE3:
         """World placement of the tool frame at joint angles q [rad]."""
         q = self.check_q(q)
         pin.forwardKinematics(self.model, self.data, q)
         return pin.updateFramePlacement(self.model, self.data, self.tool_id).copy()
 
-    def frame_pose(self, q, frame: str) -> pin.SE3:
+    def frame_pose(self, q: ArrayLike, frame: str) -> pin.SE3:
         """World placement of any named frame at q."""
         if not self.model.existFrame(frame):
             raise ModelError(
@@ -298,7 +321,7 @@ class Arm:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.model.getFrameId(frame)].copy()
 
-    def jacobian(self, q, frame: str = "local") -> np.ndarray:
+    def jacobian(self, q: ArrayLike, frame: str = "local") -> NDArray[np.float64]:
         """Tool Jacobian, shape (6, n), rows [linear; angular].
 
         Args:
@@ -308,39 +331,45 @@ class Arm:
         """
         return self._jacobian(self.check_q(q), self._frame(frame))
 
-    def jacobian_derivative(self, q, v, frame: str = "local") -> np.ndarray:
+    def jacobian_derivative(
+        self, q: ArrayLike, v: ArrayLike, frame: str = "local"
+    ) -> NDArray[np.float64]:
         """Time derivative of `jacobian(q, frame)` along joint velocity v [rad/s], shape (6, n)."""
         ref = self._frame(frame)
         return self._jacobian_derivative(self.check_q(q), as_vector(v, "v", self.n), ref)
 
-    def tool_velocity(self, q, v, frame: str = "local") -> np.ndarray:
+    def tool_velocity(
+        self, q: ArrayLike, v: ArrayLike, frame: str = "local"
+    ) -> NDArray[np.float64]:
         """Tool twist [m/s; rad/s] in the given frame, shape (6,)."""
         return self.jacobian(q, frame) @ as_vector(v, "v", self.n)
 
     # ---------------------------------------------------------------- dynamics
-    def mass_matrix(self, q) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike) -> NDArray[np.float64]:
         """Joint-space inertia M(q), shape (n, n)."""
         return self._mass_matrix(self.check_q(q))
 
-    def coriolis_matrix(self, q, v) -> np.ndarray:
+    def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
         """Coriolis matrix C(q, v) with C v the velocity torques and M_dot - 2C skew, (n, n)."""
         q, v = self.check_q(q), as_vector(v, "v", self.n)
         return pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
 
     # the public methods' bodies without input checks, for callers that checked already
-    def _jacobian(self, q: np.ndarray, ref: pin.ReferenceFrame) -> np.ndarray:
+    def _jacobian(self, q: np.ndarray, ref: pin.ReferenceFrame) -> NDArray[np.float64]:
         return pin.computeFrameJacobian(self.model, self.data, q, self.tool_id, ref).copy()
 
-    def _jacobian_derivative(self, q: np.ndarray, v: np.ndarray, ref) -> np.ndarray:
+    def _jacobian_derivative(
+        self, q: np.ndarray, v: np.ndarray, ref: pin.ReferenceFrame
+    ) -> NDArray[np.float64]:
         pin.computeJointJacobiansTimeVariation(self.model, self.data, q, v)
         pin.updateFramePlacement(self.model, self.data, self.tool_id)
         return pin.getFrameJacobianTimeVariation(self.model, self.data, self.tool_id, ref).copy()
 
-    def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
+    def _mass_matrix(self, q: np.ndarray) -> NDArray[np.float64]:
         M = pin.crba(self.model, self.data, q)
         return np.triu(M) + np.triu(M, 1).T
 
-    def operational_space(self, q, v) -> OperationalSpace:
+    def operational_space(self, q: ArrayLike, v: ArrayLike) -> OperationalSpace:
         """M_x, C_x of Eq. (3) in the tool frame at (q [rad], v [rad/s])."""
         q, v = self.check_q(q), as_vector(v, "v", self.n)
         J = self._jacobian(q, pin.LOCAL)
@@ -361,7 +390,9 @@ class Arm:
             bias=mu @ v,
         )
 
-    def forward_dynamics(self, q, v, tau, f_tool=None) -> np.ndarray:
+    def forward_dynamics(
+        self, q: ArrayLike, v: ArrayLike, tau: ArrayLike, f_tool: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Joint accelerations [rad/s^2] under torques tau [N m] and a tool wrench (ABA)."""
         q, v = self.check_q(q), as_vector(v, "v", self.n)
         tau = as_vector(tau, "tau", self.n)
@@ -370,7 +401,9 @@ class Arm:
             return pin.aba(self.model, self.data, q, v, tau).copy()
         return pin.aba(self.model, self.data, q, v, tau, fext).copy()
 
-    def inverse_dynamics(self, q, v, a, f_tool=None) -> np.ndarray:
+    def inverse_dynamics(
+        self, q: ArrayLike, v: ArrayLike, a: ArrayLike, f_tool: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Joint torques [N m] for accelerations a under a tool wrench (RNEA)."""
         q, v, a = self.check_q(q), as_vector(v, "v", self.n), as_vector(a, "a", self.n)
         fext = self._external(q, f_tool)
@@ -378,7 +411,7 @@ class Arm:
             return pin.rnea(self.model, self.data, q, v, a).copy()
         return pin.rnea(self.model, self.data, q, v, a, fext).copy()
 
-    def _external(self, q, f_tool):
+    def _external(self, q: np.ndarray, f_tool: ArrayLike | None) -> list[pin.Force] | None:
         """A tool wrench (world axes, about the tool origin) as Pinocchio's per-joint forces."""
         if f_tool is None:
             return None
@@ -392,7 +425,9 @@ class Arm:
         fext[joint] = self.data.oMi[joint].actInv(f_world)
         return fext
 
-    def base_wrench(self, q, v, a, f_tool=None) -> np.ndarray:
+    def base_wrench(
+        self, q: ArrayLike, v: ArrayLike, a: ArrayLike, f_tool: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Wrench the arm exerts ON its base, in the base (= world) frame, about its origin.
 
         Sign convention: by Newton-Euler on the arm, base_wrench = -dh/dt + f_tool, where h is
@@ -418,13 +453,13 @@ class Arm:
     def ik(
         self,
         pose: pin.SE3,
-        q0,
+        q0: ArrayLike,
         *,
         tol: float = 1e-10,
         max_iterations: int = 200,
         damping: float = 1e-6,
-        null_target=None,
-    ) -> np.ndarray:
+        null_target: ArrayLike | None = None,
+    ) -> NDArray[np.float64]:
         """Damped least squares to a tool pose, starting from q0 [rad].
 
         Args:
@@ -459,7 +494,7 @@ class Arm:
             q = np.clip(q + dq, self.lower, self.upper)
         raise UnreachablePoseError(err, max_iterations)
 
-    def pose_error(self, q, target: pin.SE3) -> tuple[float, float]:
+    def pose_error(self, q: ArrayLike, target: pin.SE3) -> tuple[float, float]:
         """Position [m] and orientation [rad] distance of the tool at q from `target`."""
         pose = self.tool_pose(q)
         dR = pose.rotation.T @ target.rotation
@@ -467,7 +502,7 @@ class Arm:
         return float(np.linalg.norm(pose.translation - target.translation)), angle
 
     # ---------------------------------------------------------------- frames for stiffness
-    def axis_frames(self, q) -> list[pin.SE3]:
+    def axis_frames(self, q: ArrayLike) -> list[pin.SE3]:
         """World placements of a frame carrying each joint's axis as its z-axis, n items.
 
         For a DH arm these are DH frames 0..n-1 (frame i-1 carries joint i). For any other arm,
@@ -480,11 +515,11 @@ class Arm:
             return [self.data.oMf[self.model.getFrameId(nm)].copy() for nm in names]
         out = []
         for j in range(1, self.model.njoints):
-            axis = _joint_axis(self.model.joints[j])
-            out.append(self.data.oMi[j] * pin.SE3(_rotation_z_to(axis), np.zeros(3)))
+            axis = joint_axis(self.model.joints[j])
+            out.append(self.data.oMi[j] * pin.SE3(rotation_z_to(axis), np.zeros(3)))
         return out
 
-    def dh_frames(self, q) -> list[pin.SE3] | None:
+    def dh_frames(self, q: ArrayLike) -> list[pin.SE3] | None:
         """World placements of DH frames 0..n for a DH arm, else None."""
         if self.dh is None:
             return None
@@ -493,7 +528,7 @@ class Arm:
         names = ["base_link"] + [f"frame{i}" for i in range(1, self.n + 1)]
         return [self.data.oMf[self.model.getFrameId(nm)].copy() for nm in names]
 
-    def describe(self, q=None) -> str:
+    def describe(self, q: ArrayLike | None = None) -> str:
         """A human-readable summary: joints, masses, tool pose at q [rad].
 
         The default q is Q_INI1 for the paper's arm, otherwise the middle of the joint limits.
@@ -517,20 +552,30 @@ class Arm:
         return "\n".join(lines)
 
 
-def _joint_axis(joint) -> np.ndarray:
-    name = joint.shortname()
-    for key, axis in (("RX", (1, 0, 0)), ("RY", (0, 1, 0)), ("RZ", (0, 0, 1))):
-        if name.endswith(key):
-            return np.array(axis, float)
-    if "Unaligned" in name:
-        return np.asarray(joint.extract().axis, float)
-    raise ModelError(f"joint type {name} is not revolute; spacepeg handles revolute arms")
+class _Captured:
+    text = ""
 
 
-def _rotation_z_to(axis: np.ndarray) -> np.ndarray:
-    """A rotation whose z column is `axis` (unit)."""
-    z = axis / np.linalg.norm(axis)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
+@contextlib.contextmanager
+def _captured_stderr() -> Iterator[_Captured]:
+    """Capture what native code (urdfdom) writes to file descriptor 2 while the block runs.
+
+    urdfdom prints its parse errors to the process's stderr from C++, past Python's sys.stderr;
+    the text goes into the ModelError instead.
+    """
+    captured = _Captured()
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no usable fd 2 (an embedded interpreter): capture nothing
+        yield captured
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            captured.text = sink.read().decode(errors="replace")

@@ -35,19 +35,21 @@ import contextlib
 import os
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
 
 from ._io import atomic_savefig, new_figure
-from ._validate import as_vector
+from ._validate import as_vector, count, nonnegative_scalar
 from .errors import ConfigurationError
 from .model import Arm
 from .stiffness import (
     Compliance,
+    TubeSection,
     compliance,
     compliance_batch,
     compliance_ellipsoid,
@@ -58,6 +60,7 @@ __all__ = [
     "GainSensitivity",
     "LateralStiffnessPenalty",
     "Objective",
+    "PSOSettings",
     "StiffnessOptimum",
     "gain_sensitivity",
     "lateral_stiffness_penalty",
@@ -66,6 +69,9 @@ __all__ = [
     "plot_convergence",
     "plot_posture",
 ]
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 Objective = Callable[[Arm, np.ndarray, np.ndarray, Compliance], np.ndarray]
 """``objective(arm, Q (p, n) [rad], KC (p, n) [N m/rad], C) -> (p,)`` values to MAXIMISE, where
@@ -80,6 +86,54 @@ _POSE_TOL = 1e-12
 """Gauss-Newton stops below this task residual: |log6| [m, rad] or position [m]."""
 _POSE_ACCEPT = 1e-10
 """A corrected posture farther than this from the task [m, rad] is rejected."""
+
+
+# ------------------------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class PSOSettings:
+    """The swarm's settings of `optimize_stiffness` (Eqs. 22-24).
+
+    Attributes:
+        n_particles: swarm size (>= 1). Particle 0 starts at (q0, kc0).
+        iterations: maximum number of iterations (>= 1).
+        inertia: omega of Eq. (22) [-], >= 0.
+        c1: cognitive factor of Eq. (22) [-], >= 0.
+        c2: social factor of Eq. (22) [-], >= 0.
+        constraint_factor: zeta of Eq. (24) [-], > 0.
+        posture_spread: the initial postures lie along the self-motion manifold within this
+            arc length of q0 in joint space [rad], >= 0.
+        velocity_tol: stop when every posture velocity [rad] and every gain velocity divided by
+            (upper - lower) is below this [-], >= 0.
+
+    Raises:
+        ConfigurationError: a setting outside its range (the message names it).
+    """
+
+    n_particles: int = 50
+    iterations: int = 100
+    inertia: float = 0.8
+    c1: float = 0.5
+    c2: float = 0.5
+    constraint_factor: float = 1.0
+    posture_spread: float = 0.5
+    velocity_tol: float = 1e-9
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "n_particles", count(self.n_particles, "n_particles", 1))
+        set_(self, "iterations", count(self.iterations, "iterations", 1))
+        for name in ("inertia", "c1", "c2", "posture_spread", "velocity_tol"):
+            set_(self, name, nonnegative_scalar(getattr(self, name), name))
+        zeta = nonnegative_scalar(self.constraint_factor, "constraint_factor", strict=True)
+        set_(self, "constraint_factor", zeta)
+
+    @classmethod
+    def paper(cls) -> PSOSettings:
+        """The settings of Section 5.2 (`paper.PSO`): 50 particles, 100 iterations,
+        omega = 0.8, c1 = c2 = 0.5."""
+        from . import paper
+
+        return cls(**paper.PSO)
 
 
 # ------------------------------------------------------------------------------- results
@@ -133,6 +187,51 @@ class StiffnessOptimum:
         """flexibility / flexibility_initial [-]."""
         return self.flexibility / self.flexibility_initial
 
+    def save(self, path: str | Path) -> Path:
+        """Write every field to `path` as JSON (arrays as lists, SI units), atomically.
+
+        The file holds one object whose keys are the field names; `StiffnessOptimum.load`
+        reads it back to equal values. Returns the path written.
+        """
+        from ._io import atomic_write_json, check_output_file, strict_json
+
+        path = check_output_file(path)
+        doc = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            doc[f.name] = np.asarray(v).tolist() if isinstance(v, np.ndarray | tuple) else v
+        doc = {"format": "spacepeg.StiffnessOptimum", "version": 1, **doc}
+        return atomic_write_json(path, strict_json(doc))
+
+    @classmethod
+    def load(cls, path: str | Path) -> StiffnessOptimum:
+        """Read a `StiffnessOptimum` written by `save`.
+
+        Raises:
+            ConfigurationError: `path` is missing, not JSON, or lacks a field.
+        """
+        import json
+
+        path = Path(path)
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            if doc.get("format") != "spacepeg.StiffnessOptimum":
+                raise ValueError("no 'format': 'spacepeg.StiffnessOptimum' entry")
+            values = {}
+            for f in fields(cls):
+                v = doc[f.name]
+                if f.name == "pose_error":
+                    v = (float(v[0]), float(v[1]))
+                elif isinstance(v, list):
+                    v = np.asarray([np.nan if x is None else x for x in v], dtype=float)
+                values[f.name] = v
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise ConfigurationError(
+                f"cannot load a stiffness optimum from {path}: {exc}; expected a file "
+                "written by StiffnessOptimum.save"
+            ) from None
+        return cls(**values)
+
 
 @dataclass(frozen=True)
 class GainSensitivity:
@@ -181,7 +280,9 @@ class LateralStiffnessPenalty:
                 )
             object.__setattr__(self, key, value)
 
-    def __call__(self, arm: Arm, Q: np.ndarray, KC: np.ndarray, C: Compliance) -> np.ndarray:
+    def __call__(
+        self, arm: Arm, Q: np.ndarray, KC: np.ndarray, C: Compliance
+    ) -> NDArray[np.float64]:
         """The penalised index of each of the p postures, shape (p,) [m/N]."""
         value = np.asarray(task_flexibility(C.total, self.axis), dtype=float)
         for direction in self.lateral:
@@ -191,7 +292,7 @@ class LateralStiffnessPenalty:
 
 
 def lateral_stiffness_penalty(
-    max_lateral: float, *, weight: float = 10.0, axis=(0.0, 0.0, 1.0)
+    max_lateral: float, *, weight: float = 10.0, axis: ArrayLike = (0.0, 0.0, 1.0)
 ) -> LateralStiffnessPenalty:
     """An optional secondary criterion for `optimize_stiffness`: keep lateral stiffness.
 
@@ -233,13 +334,13 @@ def _task_residuals(
     return E, J
 
 
-def _projector(J: np.ndarray) -> np.ndarray:
+def _projector(J: np.ndarray) -> NDArray[np.float64]:
     """N(J) = I - J^+ J of Eq. (23) for a stack J (p, m, n), rank-revealing."""
     n = J.shape[-1]
     return np.eye(n) - np.linalg.pinv(J, rcond=_RANK_RCOND) @ J
 
 
-def null_space_projector(arm: Arm, Q, *, task: Task = "pose") -> np.ndarray:
+def null_space_projector(arm: Arm, Q: ArrayLike, *, task: Task = "pose") -> NDArray[np.float64]:
     """Null-space projector N(J) = I - J^+ J of Eq. (23) at each posture, shape (p, n, n).
 
     Args:
@@ -301,7 +402,7 @@ def _self_motion_samples(
     count: int,
     rng: np.random.Generator,
     substeps: int = 8,
-) -> np.ndarray:
+) -> NDArray[np.float64]:
     """`count` postures on q0's self-motion manifold, each an arc of U(-spread, spread) [rad].
 
     Each walk follows a random direction projected into the null space, re-projected and
@@ -348,7 +449,7 @@ def _quiet_pyswarms_logging() -> Iterator[None]:
             os.environ.pop("LOG_CFG", None)
 
 
-def _pyswarms():
+def _pyswarms() -> tuple[Any, Any, Any]:
     """(Swarm, compute_pbest, a new Star topology), imported and built without side effects."""
     with _quiet_pyswarms_logging():
         from pyswarms.backend import compute_pbest
@@ -359,33 +460,15 @@ def _pyswarms():
 
 
 # ------------------------------------------------------------------------------- checks
-def _check_task(task) -> str:
+def _check_task(task: object) -> Task:
     if task not in _TASK_ROWS:
         raise ConfigurationError(f"task = {task!r} is unknown; expected one of {list(_TASK_ROWS)}")
-    return task
+    return task  # type: ignore[return-value]  # one of _TASK_ROWS' keys
 
 
-def _count(value, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ConfigurationError(f"{name} = {value!r}; expected an integer >= {minimum}")
-    return int(value)
-
-
-def _nonnegative(value, name: str, *, strict: bool = False) -> float:
+def _gain_bounds(kc_bounds: ArrayLike) -> tuple[float, float]:
     try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{name} = {value!r} is not a number") from None
-    if not np.isfinite(x) or x < 0 or (strict and x == 0):
-        raise ConfigurationError(
-            f"{name} = {x}; expected a finite number {'>' if strict else '>='} 0"
-        )
-    return x
-
-
-def _gain_bounds(kc_bounds) -> tuple[float, float]:
-    try:
-        lo, hi = (float(b) for b in kc_bounds)
+        lo, hi = (float(b) for b in kc_bounds)  # type: ignore[union-attr, arg-type]
     except (TypeError, ValueError):
         raise ConfigurationError(
             f"kc_bounds = {kc_bounds!r}; expected two numbers (lower, upper) [N m/rad]"
@@ -400,40 +483,31 @@ def _gain_bounds(kc_bounds) -> tuple[float, float]:
 # ------------------------------------------------------------------------------- optimiser
 def optimize_stiffness(
     arm: Arm,
-    q0,
+    q0: ArrayLike,
     *,
-    kc_bounds=(1000.0, 5000.0),
-    n_particles: int = 50,
-    iterations: int = 100,
-    inertia: float = 0.8,
-    c1: float = 0.5,
-    c2: float = 0.5,
-    constraint_factor: float = 1.0,
+    kc_bounds: tuple[float, float] = (1000.0, 5000.0),
+    pso: PSOSettings | None = None,
     seed: int = 0,
     progress: bool = True,
     objective: Objective | None = None,
-    axis=(0.0, 0.0, 1.0),
+    axis: ArrayLike = (0.0, 0.0, 1.0),
     task: Task = "pose",
-    kc0=None,
-    posture_spread: float = 0.5,
-    velocity_tol: float = 1e-9,
-    torsional=None,
-    bending=None,
-    links=None,
+    kc0: ArrayLike | None = None,
+    torsional: ArrayLike | None = None,
+    bending: ArrayLike | None = None,
+    links: Mapping[int, TubeSection] | None = None,
 ) -> StiffnessOptimum:
     """Maximise the task flexibility over posture and gains with a null-space PSO, Eqs. (20-24).
 
-    The defaults are the paper's experiment 2 (`paper.PSO`, gain bounds `paper.KC_BOUNDS`).
+    The defaults are the paper's experiment 2 (`PSOSettings.paper`, gain bounds
+    `paper.KC_BOUNDS`).
 
     Args:
         arm: the arm; its tool frame defines the task.
         q0: starting joint angles [rad], shape (n,), inside the joint limits; the tool pose at
             q0 is kept (to ~1e-12 m, rad) by every particle.
         kc_bounds: (lower, upper) gain bounds [N m/rad], 0 < lower <= upper.
-        n_particles: swarm size (>= 1). Particle 0 starts at (q0, kc0).
-        iterations: maximum number of iterations (>= 1).
-        inertia: omega of Eq. (22) [-]. c1, c2: cognitive and social factors [-].
-        constraint_factor: zeta of Eq. (24) [-], > 0.
+        pso: the swarm's settings; None for `PSOSettings()` (the paper's, Section 5.2).
         seed: seeds the run's own random generator (initial swarm and Eq. 22's lambda, eta).
         progress: show a tqdm progress bar.
         objective: None for the paper's index (||R|| of C_A along `axis`), or a callable
@@ -444,10 +518,6 @@ def optimize_stiffness(
         kc0: the reference gains [N m/rad], scalar or (n,); default the upper bound on every
             joint (the paper's K_C = 5000 E_7). They give `flexibility_initial`; particle 0 starts
             with them clipped to the bounds.
-        posture_spread: the initial postures lie along the self-motion manifold within this
-            arc length of q0 in joint space [rad].
-        velocity_tol: stop when every posture velocity [rad] and every gain velocity divided by
-            (upper - lower) is below this [-].
         torsional, bending, links: the compliance model (see `stiffness.compliance`).
 
     Returns:
@@ -461,19 +531,20 @@ def optimize_stiffness(
     n = arm.n
     q0 = arm.check_q(q0, "q0", limits=True)
     lo, hi = _gain_bounds(kc_bounds)
-    p = _count(n_particles, "n_particles", 1)
-    iterations = _count(iterations, "iterations", 1)
-    w = _nonnegative(inertia, "inertia")
-    c1 = _nonnegative(c1, "c1")
-    c2 = _nonnegative(c2, "c2")
-    zeta = _nonnegative(constraint_factor, "constraint_factor", strict=True)
-    spread = _nonnegative(posture_spread, "posture_spread")
-    vtol = _nonnegative(velocity_tol, "velocity_tol")
+    if pso is None:
+        pso = PSOSettings()
+    elif not isinstance(pso, PSOSettings):
+        raise ConfigurationError(f"pso = {pso!r}; expected a PSOSettings or None")
+    p, iterations = pso.n_particles, pso.iterations
+    w, c1, c2, zeta = pso.inertia, pso.c1, pso.c2, pso.constraint_factor
+    spread, vtol = pso.posture_spread, pso.velocity_tol
     task = _check_task(task)
-    axis = as_vector(axis, "axis", 3)
-    if np.linalg.norm(axis) == 0:
-        raise ConfigurationError(f"axis = {axis} is zero; expected a direction in the tool frame")
-    axis = axis / np.linalg.norm(axis)
+    direction = as_vector(axis, "axis", 3)
+    if np.linalg.norm(direction) == 0:
+        raise ConfigurationError(
+            f"axis = {direction} is zero; expected a direction in the tool frame"
+        )
+    unit = direction / np.linalg.norm(direction)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
         raise ConfigurationError(f"seed = {seed!r}; expected an integer")
     if objective is not None and not callable(objective):
@@ -484,11 +555,11 @@ def optimize_stiffness(
         kc0 = np.broadcast_to(np.asarray(kc0, dtype=float), (n,)).copy()
         if not np.all(np.isfinite(kc0)) or np.any(kc0 <= 0):
             raise ConfigurationError(f"kc0 = {kc0} N m/rad; expected finite gains > 0")
-    model_kw = {"torsional": torsional, "bending": bending, "links": links}
+    model_kw: dict[str, Any] = {"torsional": torsional, "bending": bending, "links": links}
 
     def evaluate(Q: np.ndarray, KC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         C = compliance_batch(arm, Q, KC, **model_kw)
-        flex = np.atleast_1d(task_flexibility(C.total, axis))
+        flex = np.atleast_1d(task_flexibility(C.total, unit))
         if objective is None:
             return flex, flex
         values = np.asarray(objective(arm, Q, KC, C), dtype=float)
@@ -570,7 +641,7 @@ def optimize_stiffness(
     best = int(np.argmin(swarm.pbest_cost))
     q_opt = swarm.pbest_pos[best, :n].copy()
     kc_opt = swarm.pbest_pos[best, n:].copy()
-    flex_initial = float(task_flexibility(compliance(arm, q0, kc0, **model_kw).total, axis))
+    flex_initial = float(task_flexibility(compliance(arm, q0, kc0, **model_kw).total, unit))
     return StiffnessOptimum(
         q=q_opt,
         kc=kc_opt,
@@ -586,7 +657,7 @@ def optimize_stiffness(
         iterations_run=len(history),
         converged=converged,
         n_rejected=rejected,
-        axis=axis,
+        axis=unit,
         task=task,
     )
 
@@ -594,14 +665,14 @@ def optimize_stiffness(
 # ------------------------------------------------------------------------------- analysis
 def gain_sensitivity(
     arm: Arm,
-    q,
-    kc,
+    q: ArrayLike,
+    kc: ArrayLike,
     *,
-    axis=(0.0, 0.0, 1.0),
+    axis: ArrayLike = (0.0, 0.0, 1.0),
     rel_step: float = 1e-4,
-    torsional=None,
-    bending=None,
-    links=None,
+    torsional: ArrayLike | None = None,
+    bending: ArrayLike | None = None,
+    links: Mapping[int, TubeSection] | None = None,
 ) -> GainSensitivity:
     """Per-joint sensitivity of ||R|| (Eq. 19) to each gain at (q, kc), central differences.
 
@@ -615,7 +686,7 @@ def gain_sensitivity(
     kc = as_vector(kc, "kc", arm.n)
     if np.any(kc <= 0):
         raise ConfigurationError(f"kc = {kc} N m/rad; expected gains > 0")
-    h = _nonnegative(rel_step, "rel_step", strict=True) * kc
+    h = nonnegative_scalar(rel_step, "rel_step", strict=True) * kc
     steps = np.diag(h)
     KC = np.vstack([kc, kc + steps, kc - steps])
     C = compliance_batch(
@@ -628,18 +699,18 @@ def gain_sensitivity(
 
 
 # ------------------------------------------------------------------------------- figures
-def _save_figure(fig, path) -> Path:
+def _save_figure(fig: Figure, path: str | Path) -> Path:
     """Write a matplotlib Figure to `path` atomically (temporary file + os.replace)."""
     return atomic_savefig(fig, path, dpi=150)
 
 
-def _new_figure(size: tuple[float, float]):
+def _new_figure(size: tuple[float, float]) -> Figure:
     """A Figure on the Agg canvas, outside pyplot's global figure registry."""
     return new_figure(size)
 
 
 def plot_convergence(
-    opt: StiffnessOptimum, path, *, references: Mapping[str, float] | None = None
+    opt: StiffnessOptimum, path: str | Path, *, references: Mapping[str, float] | None = None
 ) -> Path:
     """Fig. 8(a): the swarm's best task flexibility per iteration, written to `path`.
 
@@ -669,7 +740,7 @@ def plot_convergence(
     return _save_figure(fig, path)
 
 
-def _skeleton(arm: Arm, q: np.ndarray) -> np.ndarray:
+def _skeleton(arm: Arm, q: np.ndarray) -> NDArray[np.float64]:
     """Points of the arm's stick figure [m], (k, 3): DH frame origins, else joint origins."""
     frames = arm.dh_frames(q)
     if frames is not None:
@@ -681,7 +752,7 @@ def _skeleton(arm: Arm, q: np.ndarray) -> np.ndarray:
     return np.array(points)
 
 
-def _section(C_ff: np.ndarray, plane: np.ndarray, angles: np.ndarray) -> np.ndarray:
+def _section(C_ff: np.ndarray, plane: np.ndarray, angles: np.ndarray) -> NDArray[np.float64]:
     """The ellipsoid {x : x^T C_ff^-2 x = 1} of Eq. (19) cut by span(plane) (3, 2), (m, 2) [m/N].
 
     Along a unit direction d of the plane the radius is 1 / ||C_ff^-1 P d|| (the ||R|| of d).
@@ -693,24 +764,26 @@ def _section(C_ff: np.ndarray, plane: np.ndarray, angles: np.ndarray) -> np.ndar
 
 def plot_posture(
     arm: Arm,
-    q_before,
-    q_after,
-    kc_before,
-    kc_after,
-    path,
+    q_before: ArrayLike,
+    q_after: ArrayLike,
+    kc_before: ArrayLike,
+    kc_after: ArrayLike,
+    path: str | Path,
     *,
-    axis=(0.0, 0.0, 1.0),
+    axis: ArrayLike = (0.0, 0.0, 1.0),
     force: float | None = None,
-    torsional=None,
-    bending=None,
-    links=None,
+    torsional: ArrayLike | None = None,
+    bending: ArrayLike | None = None,
+    links: Mapping[int, TubeSection] | None = None,
 ) -> Path:
     """Fig. 8(b): the arm before and after optimisation with its flexibility ellipsoids.
 
     Left, in 3-D: the stick figures and, at the tool, Eq. (19)'s position-compliance ellipsoid
     of C_ff drawn as the tool's deflection [m] under a force of `force` [N] in every direction.
-    Right: both ellipsoids cut by the plane of the task axis and the tool's softer lateral axis,
-    in mm/N, with the task flexibility ||R|| marked on the task axis.
+    Middle: both ellipsoids cut by the plane of the task axis and the tool's softer lateral
+    axis, in mm/N, with the task flexibility ||R|| marked on the task axis. Right: the change of
+    each joint angle [deg] and both gain sets, since postures a fraction of a degree apart
+    overlap in the 3-D view.
 
     Args:
         arm: the arm. q_before, q_after: joint angles [rad], (n,). kc_before, kc_after: gains
@@ -724,15 +797,18 @@ def plot_posture(
     Returns:
         The path written.
     """
-    model_kw = {"torsional": torsional, "bending": bending, "links": links}
-    axis = as_vector(axis, "axis", 3)
-    if np.linalg.norm(axis) == 0:
-        raise ConfigurationError(f"axis = {axis} is zero; expected a direction in the tool frame")
-    axis = axis / np.linalg.norm(axis)
+    model_kw: dict[str, Any] = {"torsional": torsional, "bending": bending, "links": links}
+    direction = as_vector(axis, "axis", 3)
+    if np.linalg.norm(direction) == 0:
+        raise ConfigurationError(
+            f"axis = {direction} is zero; expected a direction in the tool frame"
+        )
+    unit = direction / np.linalg.norm(direction)
     postures = [arm.check_q(q_before, "q_before"), arm.check_q(q_after, "q_after")]
-    blocks, ells, tools = [], [], []
+    blocks, totals, ells, tools = [], [], [], []
     for q, kc in zip(postures, (kc_before, kc_after), strict=True):
         C = compliance(arm, q, kc, **model_kw).total
+        totals.append(C)
         blocks.append(C[:3, :3])
         ells.append(compliance_ellipsoid(C))
         tools.append(arm.tool_pose(q))
@@ -741,10 +817,10 @@ def plot_posture(
     if force is None:
         force = 0.15 * reach / max(e.radii[0] for e in ells)
     else:
-        force = _nonnegative(force, "force", strict=True)
+        force = nonnegative_scalar(force, "force", strict=True)
 
-    fig = _new_figure((11.0, 5.2))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    fig = _new_figure((15.0, 5.2))
+    ax = fig.add_subplot(1, 3, 1, projection="3d")
     u, s = np.meshgrid(np.linspace(0, 2 * np.pi, 36), np.linspace(0, np.pi, 18))
     sphere = np.stack([np.cos(u) * np.sin(s), np.sin(u) * np.sin(s), np.cos(s)])
     styles = (("0.35", "before", "--"), ("C3", "after", "-"))
@@ -754,7 +830,7 @@ def plot_posture(
         surface = np.einsum("ij,jkl->ikl", axes_world * (ell.radii * force), sphere)
         surface += tool.translation[:, None, None]
         ax.plot_wireframe(*surface, color=color, lw=0.4, alpha=0.6)
-        task = tool.rotation @ axis * 0.25 * reach
+        task = tool.rotation @ unit * 0.25 * reach
         ax.quiver(*tool.translation, *task, color=color, lw=1.2, arrow_length_ratio=0.15)
     every = np.vstack([*skeletons, *(t.translation for t in tools)])
     centre, half = every.mean(axis=0), 0.55 * np.ptp(every, axis=0).max() + 0.05
@@ -766,27 +842,49 @@ def plot_posture(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.set_title(f"posture; ellipsoids = deflection under {force:.0f} N; arrow = task axis")
+    ax.set_title(f"posture; ellipsoid: deflection under {force:.0f} N", fontsize=10)
     ax.legend(loc="upper left", fontsize=8)
 
     # the section plane: the task axis and the lateral direction of largest flexibility
     C_after = blocks[1]
-    lateral = np.linalg.svd(np.eye(3) - np.outer(axis, axis))[0][:, :2]
+    lateral = np.linalg.svd(np.eye(3) - np.outer(unit, unit))[0][:, :2]
     lat_flex = [1.0 / np.linalg.norm(np.linalg.solve(C_after, d)) for d in lateral.T]
     side = lateral[:, int(np.argmax(lat_flex))]
-    plane = np.column_stack([side, axis])
+    plane = np.column_stack([side, unit])
     angles = np.linspace(0.0, 2.0 * np.pi, 361)
-    ax2 = fig.add_subplot(1, 2, 2)
-    for C_ff, (color, label, ls) in zip(blocks, styles, strict=True):
+    ax2 = fig.add_subplot(1, 3, 2)
+    for C_ff, C, (color, label, ls) in zip(blocks, totals, styles, strict=True):
         xy = _section(C_ff, plane, angles) * 1e3
-        r_task = task_flexibility(C_ff, axis) * 1e3
+        r_task = float(task_flexibility(C, unit)) * 1e3
         ax2.plot(*xy.T, ls, color=color, lw=2, label=f"{label}: ||R|| = {r_task:.3f} mm/N")
         ax2.plot([0, 0], [0, r_task], color=color, lw=1)
         ax2.plot(0, r_task, "o", color=color)
     ax2.set_aspect("equal")
     ax2.grid(alpha=0.3)
     ax2.set_xlabel(f"tool {np.round(side, 2).tolist()} (softer lateral) [mm/N]")
-    ax2.set_ylabel(f"task axis, tool {np.round(axis, 2).tolist()} [mm/N]")
+    ax2.set_ylabel(f"task axis, tool {np.round(unit, 2).tolist()} [mm/N]")
     ax2.set_title("compliance ellipsoids cut by the task plane (Eq. 19)")
     ax2.legend(loc="lower right", fontsize=8)
+
+    # the postures may differ by a fraction of a degree (the stick figures then overlap):
+    # the joint changes and both gain sets, joint by joint
+    ax3 = fig.add_subplot(1, 3, 3)
+    joints = np.arange(1, arm.n + 1)
+    dq = np.rad2deg(postures[1] - postures[0])
+    ax3.bar(joints, dq, color="C3", width=0.6, label="q after - q before [deg]")
+    ax3.axhline(0.0, color="k", lw=0.6)
+    ax3.set_xticks(joints)
+    ax3.set_xlabel("joint")
+    ax3.set_ylabel("joint change [deg]")
+    ax3.set_title(f"posture change (largest {np.abs(dq).max():.3g} deg) and gains")
+    gains = ax3.twinx()
+    k_b = np.broadcast_to(np.asarray(kc_before, float), (arm.n,))
+    k_a = np.broadcast_to(np.asarray(kc_after, float), (arm.n,))
+    gains.plot(joints, k_b, "s--", color="0.35", ms=4, lw=1, label="K_C before")
+    gains.plot(joints, k_a, "o-", color="C0", ms=4, lw=1, label="K_C after")
+    gains.set_ylabel("K_C [N m/rad]")
+    gains.set_ylim(0.0, 1.1 * max(k_b.max(), k_a.max()))
+    handles = ax3.get_legend_handles_labels()
+    more = gains.get_legend_handles_labels()
+    ax3.legend(handles[0] + more[0], handles[1] + more[1], loc="lower left", fontsize=8)
     return _save_figure(fig, path)

@@ -165,7 +165,9 @@ def simulate_assembly(
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=steps, desc="simulate", unit="ms", leave=False)
+        # in simulated seconds, out of the plan's T
+        fmt = "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}]"
+        bar = tqdm(total=steps * dt, desc="simulate", bar_format=fmt, leave=False)
     last = steps
     for k in range(steps):
         t = k * dt
@@ -196,11 +198,13 @@ def simulate_assembly(
             log_bp[k], log_bR[k] = state.base.translation, state.base.rotation
             log_bv[k] = state.base_twist
         if bar is not None and k % 100 == 0:
-            bar.update(100)
+            bar.update(100 * dt)
         if supervisor.phase == "done" and t - supervisor.t_done > 0.5:
             last = k + 1
             break
-    if bar is not None:
+    if bar is not None:  # a run that stopped early ends at 100 % of what it simulated
+        bar.total = bar.n = last * dt
+        bar.refresh()
         bar.close()
     sl = slice(0, last)
     # the controller's internals are held between its calls: each command's over its steps

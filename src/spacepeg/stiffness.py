@@ -25,12 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
 
 from . import paper
+from ._geometry import joint_axis, rotation_z_to
 from ._stiffness_kernel import frame_placements, posture_compliance
-from ._validate import as_array, as_vector
+from ._validate import as_array, as_float_array, as_vector
 from .errors import ConfigurationError, ModelError
-from .model import Arm, _joint_axis, _rotation_z_to
+from .model import Arm
 
 __all__ = [
     "DEFAULT_BENDING",
@@ -62,7 +64,7 @@ crossed-roller output bearing of the same units, of order 1e5-1e6 N m/rad (catal
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 
 
-def _stiffness(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
+def _stiffness(value: ArrayLike, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
     """Broadcast a scalar or trailing-shape array to `shape`; entries > 0, +inf (rigid) allowed."""
     arr = np.asarray(value, dtype=float)
     allowed = [shape[k:] for k in range(len(shape) + 1)]
@@ -148,7 +150,7 @@ class TubeSection:
         """Polar moment of area I_p = 2 I [m^4] (the torsion constant of a circular tube)."""
         return 2.0 * self.second_moment
 
-    def compliance_matrix(self) -> np.ndarray:
+    def compliance_matrix(self) -> NDArray[np.float64]:
         """Eq. (9): the tip's [dx, dy, dz, d_alpha, d_beta, d_theta] per tip [f; tau], (6, 6).
 
         In the end frame at the free tip, [m/N, m/(N m); rad/N, rad/(N m)]; symmetric.
@@ -201,14 +203,14 @@ class Compliance:
     total: np.ndarray
 
     @property
-    def stiffness(self) -> np.ndarray:
+    def stiffness(self) -> NDArray[np.float64]:
         """Equivalent stiffness C_A^-1 [N/m, N/rad; N m/m, N m/rad], shape like `total`."""
         try:
             return np.linalg.inv(self.total)
         except np.linalg.LinAlgError as exc:
             raise ConfigurationError("C_A is singular: the arm is rigid along some twist") from exc
 
-    def expressed_in(self, rotation) -> Compliance:
+    def expressed_in(self, rotation: ArrayLike) -> Compliance:
         """Every part re-expressed in axes `rotation` (3, 3) or (p, 3, 3), same origin.
 
         With the tool's world rotation this is the LOCAL_WORLD_ALIGNED compliance
@@ -291,7 +293,7 @@ def _link_end(arm: Arm, i: int, chain: list[int], dh: bool) -> tuple[int, pin.SE
     """(parent joint, placement in it, geometric length [m]) of link i's end frame (1-based)."""
     if not 1 <= i <= arm.n:
         raise ConfigurationError(f"link index {i} is out of range; expected 1..{arm.n}")
-    if dh:
+    if dh and arm.dh is not None:
         return (*_named(arm, f"frame{i}"), float(arm.dh.a[i - 1]))
     joint = next((j for j in chain if arm.model.joints[j].idx_v == i - 1), None)
     if joint is None:
@@ -309,7 +311,7 @@ def _link_end(arm: Arm, i: int, chain: list[int], dh: bool) -> tuple[int, pin.SE
             f"link {i} has length {length} m (joint {i} and the next joint or the tool share an "
             "origin); expected a segment > 0 to carry a cantilever"
         )
-    R = _rotation_z_to(seg / length)[:, [2, 0, 1]]  # x along the segment, right-handed
+    R = rotation_z_to(seg / length)[:, [2, 0, 1]]  # x along the segment, right-handed
     return joint, pin.SE3(R, seg), length
 
 
@@ -318,7 +320,7 @@ def link_length(arm: Arm, i: int) -> float:
     return _link_end(arm, i, _chain(arm), _is_dh(arm))[2]
 
 
-def link_end_frame(arm: Arm, q, i: int) -> pin.SE3:
+def link_end_frame(arm: Arm, q: ArrayLike, i: int) -> pin.SE3:
     """World placement of link i's cantilever end frame at q [rad] (see the module notes)."""
     q = arm.check_q(q)
     joint, placement, _ = _link_end(arm, i, _chain(arm), _is_dh(arm))
@@ -328,11 +330,13 @@ def link_end_frame(arm: Arm, q, i: int) -> pin.SE3:
 
 def default_links(arm: Arm) -> dict[int, TubeSection]:
     """The DH table's tube links (the paper's links 3 and 4, aluminium, length a_i), else {}."""
+    if arm.dh is None:
+        return {}
     tubes = getattr(arm.dh, "tube_sections", None) or {}
     return {i: TubeSection(od, wall, float(arm.dh.a[i - 1])) for i, (od, wall) in tubes.items()}
 
 
-def _links(arm: Arm, links) -> dict[int, TubeSection]:
+def _links(arm: Arm, links: Mapping[int, TubeSection] | None) -> dict[int, TubeSection]:
     if links is None:
         return default_links(arm)
     if not isinstance(links, Mapping):
@@ -355,7 +359,7 @@ def _plan(arm: Arm, links: dict[int, TubeSection]) -> _Plan:
     A, t = np.empty((3, len(chain), 3, 3)), np.empty((len(chain), 3))
     frames = []
     for k, j in enumerate(chain):
-        M, axis = model.jointPlacements[j], _joint_axis(model.joints[j])
+        M, axis = model.jointPlacements[j], joint_axis(model.joints[j])
         K = pin.skew(axis)
         A[:, k] = M.rotation, M.rotation @ K, M.rotation @ K @ K
         t[k] = M.translation
@@ -363,7 +367,7 @@ def _plan(arm: Arm, links: dict[int, TubeSection]) -> _Plan:
             i = model.joints[j].idx_v
             frames.append(_named(arm, "base_link" if i == 0 else f"frame{i}"))
         else:
-            frames.append((j, pin.SE3(_rotation_z_to(axis), np.zeros(3))))
+            frames.append((j, pin.SE3(rotation_z_to(axis), np.zeros(3))))
     frames += [_link_end(arm, i, chain, dh)[:2] for i in links]
     frames.append(_named(arm, arm.tool_frame))
     C = np.array([s.compliance_matrix() for s in links.values()]).reshape(-1, 6, 6)
@@ -414,7 +418,9 @@ def _cached_plan(arm: Arm, links) -> _Plan:
     return plan
 
 
-def _joint_stiffness(torsional, bending, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _joint_stiffness(
+    torsional: ArrayLike | None, bending: ArrayLike | None, n: int
+) -> tuple[np.ndarray, np.ndarray]:
     """(K_T, K_B), shape (n,) each, from the arguments of `compliance` (None: the defaults,
     read-only arrays made once per n)."""
     if torsional is None and bending is None:
@@ -425,8 +431,8 @@ def _joint_stiffness(torsional, bending, n: int) -> tuple[np.ndarray, np.ndarray
                 a.setflags(write=False)
         return hit
     return JointStiffness(
-        DEFAULT_TORSIONAL if torsional is None else torsional,
-        DEFAULT_BENDING if bending is None else bending,
+        DEFAULT_TORSIONAL if torsional is None else np.asarray(torsional, dtype=float),
+        DEFAULT_BENDING if bending is None else np.asarray(bending, dtype=float),
     ).vectors(n)
 
 
@@ -447,14 +453,22 @@ def _paper_jacobians(arm: Arm, plan: _Plan, frames: list[pin.SE3]) -> PaperJacob
     return PaperJacobians(theta=theta, alpha=alpha, beta=beta, x=x, y=y, z=z)
 
 
-def paper_jacobians(arm: Arm, q) -> PaperJacobians:
+def paper_jacobians(arm: Arm, q: ArrayLike) -> PaperJacobians:
     """J_theta, J_alpha, J_beta (Eq. 5) and J_x, J_y, J_z (Eq. 10) at q [rad], each (6, n)."""
     q = arm.check_q(q)
     plan = _plan(arm, {})
     return _paper_jacobians(arm, plan, _frames(arm, plan, q))
 
 
-def compliance(arm: Arm, q, kc, *, torsional=None, bending=None, links=None) -> Compliance:
+def compliance(
+    arm: Arm,
+    q: ArrayLike,
+    kc: ArrayLike,
+    *,
+    torsional: ArrayLike | None = None,
+    bending: ArrayLike | None = None,
+    links: Mapping[int, TubeSection] | None = None,
+) -> Compliance:
     """C_J (Eq. 8), C_L (Eqs. 9-14), C_C (Eq. 16) and C_A (Eq. 17) at one posture.
 
     Args:
@@ -492,7 +506,15 @@ def compliance(arm: Arm, q, kc, *, torsional=None, bending=None, links=None) -> 
 
 
 # ------------------------------------------------------------------------------- batch
-def compliance_batch(arm: Arm, Q, KC, *, torsional=None, bending=None, links=None) -> Compliance:
+def compliance_batch(
+    arm: Arm,
+    Q: ArrayLike,
+    KC: ArrayLike,
+    *,
+    torsional: ArrayLike | None = None,
+    bending: ArrayLike | None = None,
+    links: Mapping[int, TubeSection] | None = None,
+) -> Compliance:
     """`compliance` at p postures at once; every field has shape (p, 6, 6).
 
     One vectorised forward kinematics for all postures (numpy, from the model's constant joint
@@ -568,16 +590,18 @@ def _compliance_of_frames(plan: _Plan, Rf, tf, KC, KT, KB) -> Compliance:
 
 
 # ------------------------------------------------------------------------------- indices
-def _position_block(C, name: str = "C") -> np.ndarray:
-    C = C.total if isinstance(C, Compliance) else np.asarray(C, dtype=float)
-    if C.ndim not in (2, 3) or C.shape[-2:] not in ((6, 6), (3, 3)):
+def _position_block(C: Compliance | ArrayLike, name: str = "C") -> NDArray[np.float64]:
+    C = C.total if isinstance(C, Compliance) else as_float_array(C, name)
+    if C.ndim not in (2, 3) or C.shape[-2:] != (6, 6):
         raise ConfigurationError(f"{name} has shape {C.shape}; expected (6, 6) or (p, 6, 6)")
     if not np.all(np.isfinite(C)):
         raise ConfigurationError(f"{name} contains NaN or inf; expected finite values")
     return C[..., :3, :3]
 
 
-def task_flexibility(C, axis=(0.0, 0.0, 1.0)):
+def task_flexibility(
+    C: Compliance | ArrayLike, axis: ArrayLike = (0.0, 0.0, 1.0)
+) -> float | NDArray[np.float64]:
     """||R|| of Eq. (19): the radius of the C_ff ellipsoid along `axis` [m/N].
 
     r = 1 / sqrt(sum_i (u_i . a)^2 / lambda_i^2) with lambda_i, u_i the singular values and
@@ -604,11 +628,12 @@ def task_flexibility(C, axis=(0.0, 0.0, 1.0)):
     return float(r) if r.ndim == 0 else r
 
 
-def compliance_ellipsoid(C) -> Ellipsoid:
+def compliance_ellipsoid(C: Compliance | ArrayLike) -> Ellipsoid:
     """Semi-axes and directions of the position compliance ellipsoid of Eq. (19), for drawing."""
     Cff = _position_block(C)
     if Cff.ndim != 2:
-        raise ConfigurationError(f"C has shape {np.shape(C)}; expected one (6, 6) compliance")
+        shape = (*Cff.shape[:-2], 6, 6)
+        raise ConfigurationError(f"C has shape {shape}; expected one (6, 6) compliance")
     U, radii, _ = np.linalg.svd(Cff)
     if np.linalg.det(U) < 0:
         U[:, 2] *= -1
