@@ -1,51 +1,194 @@
-"""Campaigns: the same seeds give the same numbers on any number of workers."""
+"""Campaigns on dask: the same seeds give the same rows on any number of workers, resumed or not,
+and a campaign killed at any point leaves only whole rows behind."""
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 
-from spacepeg.campaign import plot_campaign, run_campaign
+from spacepeg.campaign import (
+    CAMPAIGN_COLUMNS,
+    METRICS,
+    RunSpec,
+    campaign_specs,
+    load_campaign,
+    plot_campaign,
+    run_campaign,
+    run_specs,
+)
 from spacepeg.errors import ConfigurationError
+
+SEEDS, EXPERIMENTS = [3, 4], (2, 3)
 
 
 @pytest.fixture(scope="module")
-def serial():
-    return run_campaign([3, 4], experiments=(2,), workers=1, progress=False)
+def client():
+    from dask.distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                     dashboard_address=None) as cluster,
+        Client(cluster) as c,
+    ):  # fmt: skip
+        yield c
 
 
-def test_workers_do_not_change_the_numbers(serial):
-    parallel = run_campaign([3, 4], experiments=(2,), workers=2, progress=False)
-    # as_json: NaN (no search phase) becomes None, which compares equal
-    assert [r.metrics.as_json() for r in serial.runs] == [
-        r.metrics.as_json() for r in parallel.runs
-    ]
-    assert [r.hole_offset for r in serial.runs] == [r.hole_offset for r in parallel.runs]
+@pytest.fixture(scope="module")
+def two_workers(client, tmp_path_factory):
+    path = tmp_path_factory.mktemp("two") / "c.parquet"
+    return run_campaign(SEEDS, EXPERIMENTS, path=path, client=client, progress=False)
 
 
-def test_summary_is_the_statistics_of_the_runs(serial):
-    values = serial.values("2", "peak_base_force")
-    stats = serial.summary()["2"]["peak_base_force"]
+def _same_rows(a, b) -> None:
+    """Every column but the wall time equal, bit for bit (NaN where NaN)."""
+    import pandas as pd
+
+    pd.testing.assert_frame_equal(
+        a.to_frame().drop(columns=["wall_time"]), b.to_frame().drop(columns=["wall_time"]),
+        check_exact=True,
+    )  # fmt: skip
+
+
+def _raw_rows(path: Path) -> list[tuple[str, int]]:
+    parts = [p for p in path.glob("*.parquet") if not p.name.startswith(".")]
+    table = pa.concat_tables([pq.read_table(p) for p in parts])
+    return list(zip(table["experiment"].to_pylist(), table["seed"].to_pylist(), strict=True))
+
+
+def test_rows_have_every_column_and_metric(two_workers):
+    frame = two_workers.to_frame()
+    assert tuple(frame.columns) == CAMPAIGN_COLUMNS
+    assert set(METRICS) <= set(frame.columns)
+    assert len(frame) == len(SEEDS) * len(EXPERIMENTS)
+    assert (frame["error"] == "").all()
+    assert (frame["wall_time"] > 0).all()
+    # experiment 3's controller terms are measured, experiment 2's are not
+    assert frame.loc[frame.experiment == "3", "term_ks_rms"].notna().all()
+    assert frame.loc[frame.experiment == "2", "term_ks_rms"].isna().all()
+
+
+def test_one_worker_two_workers_and_resumed_give_identical_rows(two_workers, client, tmp_path):
+    one = run_campaign(SEEDS, EXPERIMENTS, path=tmp_path / "one.parquet", workers=1,
+                       progress=False)  # fmt: skip
+    _same_rows(one, two_workers)
+
+    # interrupted after k = 1 finished run, then resumed
+    path, seen = tmp_path / "resumed.parquet", []
+
+    def stop(row):
+        seen.append(row)
+        raise KeyboardInterrupt
+
+    specs = campaign_specs(SEEDS, EXPERIMENTS)
+    with pytest.raises(KeyboardInterrupt):
+        run_specs(specs, path, client=client, batch=1, progress=False, on_run=stop)
+    partial = load_campaign(path)
+    assert len(partial.frame) == 1
+    with pytest.raises(ConfigurationError, match="resume"):
+        run_specs(specs, path, client=client, progress=False)
+    resumed = run_specs(specs, path, client=client, resume=True, progress=False)
+    _same_rows(resumed, two_workers)
+    rows = _raw_rows(path)
+    assert len(rows) == len(set(rows)) == len(specs)
+
+
+def test_resume_refuses_other_parameters(client, tmp_path):
+    spec = RunSpec("2", 3, 2)
+    run_specs([spec], tmp_path / "c.parquet", client=client, progress=False)
+    other = RunSpec("2", 3, 2, design=(tuple(np.zeros(7)), tuple(np.full(7, 5000.0))))
+    with pytest.raises(ConfigurationError, match="parameter hash"):
+        run_specs([other], tmp_path / "c.parquet", client=client, resume=True, progress=False)
+
+
+def test_hidden_partial_files_are_never_read(two_workers, tmp_path):
+    import shutil
+
+    path = tmp_path / "copy.parquet"
+    shutil.copytree(two_workers.path, path)
+    # what a kill during a write leaves: a truncated hidden temporary file
+    data = next(path.glob("part-*.parquet")).read_bytes()
+    (path / ".part-x.parquet.tmp").write_bytes(data[: len(data) // 2])
+    (path / ".part-y.parquet").write_bytes(data[: len(data) // 2])
+    _same_rows(load_campaign(path), two_workers)
+
+
+def test_a_killed_campaign_resumes_and_reads(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    out = tmp_path / "killed"
+    argv = [sys.executable, "-m", "spacepeg", "campaign", "--seeds", "4", "--first-seed", "3",
+            "--workers", "1", "--batch", "1", "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(argv, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    dataset = out / "campaign.parquet"
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:
+            if len(list(dataset.glob("part-*.parquet"))) >= 2:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the campaign finished before it could be killed"
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the CLI and its dask workers, mid-campaign
+        proc.wait()
+    partial = load_campaign(dataset)
+    assert 2 <= len(partial.frame) < 12
+    done = subprocess.run([*argv, "--resume"], env=env, capture_output=True, text=True,
+                          timeout=600)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    result = load_campaign(dataset)
+    assert len(result.frame) == 12
+    rows = _raw_rows(dataset)
+    assert len(rows) == len(set(rows)) == 12
+    assert (out / "campaign.md").read_text().count("| 1 |") == 1
+    # the runs before the kill are the same as the ones the resumed campaign would make
+    merged = result.to_frame().set_index(["experiment", "seed"])
+    before = partial.to_frame().set_index(["experiment", "seed"])
+    cols = [m for m in METRICS if m in before.columns]
+    assert merged.loc[before.index, cols].equals(before[cols])
+
+
+def test_summary_is_the_statistics_of_the_rows(two_workers):
+    values = two_workers.values("2", "peak_base_force")
+    stats = two_workers.summary()["2"]["peak_base_force"]
     assert stats["mean"] == pytest.approx(values.mean())
     assert stats["std"] == pytest.approx(values.std(ddof=1))
-    assert stats["n"] == 2
-    assert "| 2 |" in serial.markdown()
+    assert stats["median"] == pytest.approx(np.median(values))
+    assert stats["n"] == 2 and stats["unit"] == "N"
+    table = two_workers.markdown()
+    assert "| 2 |" in table and "peak_base_force [N]" in table
 
 
-def test_plot_is_written(serial, tmp_path):
-    path = plot_campaign(serial, tmp_path / "c.png")
+def test_plot_is_written(two_workers, tmp_path):
+    path = plot_campaign(two_workers, tmp_path / "c.png")
     assert path.stat().st_size > 5000
 
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [({"seeds": []}, "non-empty"), ({"seeds": [-1]}, "seeds"), ({"experiments": (5,)}, "unknown"),
-     ({"workers": 0}, "workers")],
+     ({"workers": 0}, "workers"), ({"base": "floating-x"}, "base")],
 )  # fmt: skip
-def test_bad_input(kwargs, match):
+def test_bad_input(kwargs, match, tmp_path):
     with pytest.raises(ConfigurationError, match=match):
-        run_campaign(**{"progress": False, **kwargs})
+        run_campaign(**{"progress": False, "path": tmp_path / "c", **kwargs})
 
 
-def test_values_are_finite_where_defined(serial):
-    assert np.all(np.isfinite(serial.values("2", "peak_contact_force")))
+def test_unreachable_scheduler_is_a_configuration_error(tmp_path, monkeypatch):
+    monkeypatch.setattr("spacepeg.campaign.CONNECT_TIMEOUT", "1s")
+    with pytest.raises(ConfigurationError, match="scheduler"):
+        run_campaign([0], (2,), path=tmp_path / "c", scheduler="tcp://127.0.0.1:9",
+                     progress=False)  # fmt: skip
+
+
+def test_load_of_a_missing_dataset_names_it(tmp_path):
+    with pytest.raises(ConfigurationError, match="does not exist"):
+        load_campaign(tmp_path / "nothing")

@@ -131,3 +131,28 @@ def test_critic_residual_falls_in_the_closed_loop_and_its_weights_stay_bounded(r
     assert error[-1] < 0.99 * error[0], (error[0], error[-1])
     bound = critic.params.weight_bound
     assert np.abs(np.array(critic.weight_trajectory)).max() <= bound
+
+
+def test_design_overrides_the_posture_and_gains(results):
+    # experiment 2 at its own optimum through `design`: the same run, bit for bit
+    same = run_experiment(2, seed=0, design=(results[2].q0, results[2].kc))
+    np.testing.assert_array_equal(same.contact_wrench, results[2].contact_wrench)
+    # experiment 2's controller at experiment 1's design: "stiffness only" against experiment 2
+    at_ini = run_experiment(2, seed=0, design=(paper.Q_INI1, paper.KC_INITIAL))
+    np.testing.assert_array_equal(at_ini.q0, paper.Q_INI1)
+    np.testing.assert_array_equal(at_ini.kc, paper.KC_INITIAL)
+    assert at_ini.critic is None
+    assert not np.array_equal(at_ini.contact_wrench, results[2].contact_wrench)
+    with pytest.raises(ConfigurationError, match="design has 1 parts"):
+        run_experiment(2, design=(paper.Q_INI1,))
+    with pytest.raises(ConfigurationError, match="design kc"):
+        run_experiment(2, design=(paper.Q_INI1, -paper.KC_INITIAL))
+
+
+def test_sliding_mode_parameters_reach_the_controller(results):
+    from spacepeg.control import SlidingModeParams
+
+    same = run_experiment(3, seed=0, sliding_mode=SlidingModeParams())
+    np.testing.assert_array_equal(same.contact_wrench, results[3].contact_wrench)
+    thin = run_experiment(3, seed=0, sliding_mode=SlidingModeParams(epsilon=0.005))
+    assert not np.array_equal(thin.contact_wrench, results[3].contact_wrench)

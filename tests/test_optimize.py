@@ -345,3 +345,16 @@ def test_figures_are_written_atomically(paper_arm, paper_run, tmp_path):
         plot_convergence(paper_run, tmp_path / "conv.nope")
     with pytest.raises(ConfigurationError, match="does not exist"):
         plot_convergence(paper_run, tmp_path / "missing" / "conv.png")
+
+
+def test_the_axial_reading_is_optimised_and_reported(paper_arm):
+    opt = optimize_stiffness(paper_arm, paper.Q_INI1, seed=1, progress=False, reading="axial",
+                             **SMALL)  # fmt: skip
+    C = compliance(paper_arm, opt.q, opt.kc).total
+    assert opt.reading == "axial"
+    assert opt.flexibility == pytest.approx(task_flexibility(C, reading="axial"), rel=1e-12)
+    C0 = compliance(paper_arm, paper.Q_INI1, paper.KC_INITIAL).total
+    assert opt.flexibility_initial == pytest.approx(task_flexibility(C0, reading="axial"))
+    assert opt.flexibility > opt.flexibility_initial
+    with pytest.raises(ConfigurationError, match="reading"):
+        optimize_stiffness(paper_arm, paper.Q_INI1, progress=False, reading="x", **SMALL)

@@ -452,3 +452,24 @@ def test_prismatic_joint_carrying_the_tool_is_a_model_error() -> None:
     finger = Arm.from_urdf(path, "panda_leftfinger")
     with pytest.raises(ModelError, match="panda_finger_joint1"):
         compliance(finger, np.zeros(finger.n), 5000.0)
+
+
+def test_axial_reading_is_the_displacement_under_a_unit_force() -> None:
+    # a rotated diagonal C_ff: the z-displacement under a unit z-force is e_z^T C_ff e_z
+    rng = np.random.default_rng(7)
+    R = np.linalg.qr(rng.standard_normal((3, 3)))[0]
+    C = np.zeros((6, 6))
+    C[:3, :3] = R @ np.diag([1e-4, 3e-4, 6e-4]) @ R.T
+    C[3:, 3:] = np.eye(3)
+    force = np.array([0.0, 0.0, 1.0])
+    assert task_flexibility(C, reading="axial") == pytest.approx((C[:3, :3] @ force)[2])
+    # the radius is at most the axial reading (Cauchy-Schwarz), equal on a principal axis
+    assert task_flexibility(C) < task_flexibility(C, reading="axial")
+    principal = R[:, 1]
+    assert task_flexibility(C, principal) == pytest.approx(3e-4, rel=1e-12)
+    assert task_flexibility(C, principal, reading="axial") == pytest.approx(3e-4, rel=1e-12)
+    batch = np.stack([C, 2 * C])
+    axial = task_flexibility(C, reading="axial")
+    np.testing.assert_allclose(task_flexibility(batch, reading="axial"), [axial, 2 * axial])
+    with pytest.raises(ConfigurationError, match="reading = 'diameter' is unknown"):
+        task_flexibility(C, reading="diameter")

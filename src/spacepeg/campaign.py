@@ -1,190 +1,654 @@
-"""Robustness campaigns: the experiments over many seeded hole offsets and model errors.
+"""Robustness campaigns on dask.distributed, their results streamed to a Parquet dataset.
 
-Each run is fully determined by its (experiment, seed) pair — the hole offset, the controller
-model's 5 % errors and the critic's weights are drawn from the seed alone — so a campaign gives
-the same numbers on any number of worker processes.
+Each run is fully determined by its `RunSpec` — the hole offset, the controller model's 5 %
+errors and the critic's weights are drawn from the seed alone — so a campaign gives the same
+numbers on any number of workers, local or remote.
+
+One task per (experiment, seed) goes to a dask cluster: by default a local cluster of worker
+processes bound to 127.0.0.1 (no dashboard), or an existing one given by its scheduler address
+(``scheduler=`` or the ``SPACEPEG_SCHEDULER`` variable). Finished runs are written as they
+arrive, a batch at a time, as Parquet part files of a dataset folder (``<out>.parquet/``). Each
+part is written to a hidden temporary file and renamed into place, and readers skip hidden
+files, so a campaign killed at any point leaves only whole rows behind, and ``resume=True``
+runs only the (experiment, seed) pairs that are missing.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
+import logging
 import os
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, fields
+import time
+import uuid
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigurationError
-from .experiments import EXPERIMENTS, ExperimentMetrics, paper_optimum, run_experiment
-from .optimize import StiffnessOptimum
+from .errors import ConfigurationError, SpacepegError
+from .experiments import EXPERIMENTS, ExperimentMetrics
 
-__all__ = ["CampaignResult", "CampaignRun", "plot_campaign", "run_campaign"]
+__all__ = [
+    "CAMPAIGN_COLUMNS",
+    "CampaignResult",
+    "RunSpec",
+    "campaign_specs",
+    "load_campaign",
+    "plot_campaign",
+    "run_campaign",
+    "run_specs",
+]
 
-METRICS = [f.name for f in fields(ExperimentMetrics) if f.name != "inserted"]
+CONNECT_TIMEOUT = "20s"
+"""How long to wait for an existing scheduler before giving up."""
+
+SCHEDULER_VARIABLE = "SPACEPEG_SCHEDULER"
+"""The environment variable naming an existing dask scheduler (e.g. tcp://10.0.0.5:8786)."""
+
+METRICS = [f.name for f in fields(ExperimentMetrics)]
+"""Every `ExperimentMetrics` field: one Parquet column each, whatever fields it grows."""
+
+_UNITS = {"hole_found_time": "s"}
 
 
+def metric_unit(name: str) -> str:
+    """The unit of a metric column for table headers ("N", "s", "share" or "count")."""
+    kinds = {f.name: str(f.type) for f in fields(ExperimentMetrics)}
+    if name in _UNITS:
+        return _UNITS[name]
+    if kinds.get(name) == "bool":
+        return "share"
+    if kinds.get(name) == "int":
+        return "count"
+    return "s" if name.endswith("_time") else "N"
+
+
+# --------------------------------------------------------------------------- one run
 @dataclass(frozen=True)
-class CampaignRun:
-    """One run of a campaign.
+class RunSpec:
+    """Everything that defines one run.
 
     Attributes:
-        experiment: 1, 2, 3, or "3-no-compensation" for the ablation.
-        seed: the run's seed. hole_offset: the true hole offset [m], (2,).
-        metrics: its `ExperimentMetrics`.
+        label: the experiment label of the row ("1", "2", "3", "3-no-compensation", or a
+            study arm such as "2-at-q_ini1").
+        seed: draws the hole offset (unless given), the model errors and the critic's weights.
+        experiment: the controller: 1 (observer impedance), 2 (impedance), 3 (sliding mode).
+        compensation: experiment 3 with the zero-sum term (False: the ablation).
+        design: (q0 [rad], kc [N m/rad]) as tuples of 7 floats, overriding the experiment's
+            posture and gains (`run_experiment`'s ``design``); None keeps them.
+        epsilon: the boundary layer of experiment 3's tanh(s/epsilon) [m/s]; None: the paper's.
+        hole_offset: the true hole offset (x, y) [m]; None draws it from the seed.
+        base: "fixed" (the paper's set-up) or another base kind `run_experiment` accepts.
     """
 
-    experiment: str
+    label: str
     seed: int
-    hole_offset: tuple[float, float]
-    metrics: ExperimentMetrics
+    experiment: int
+    compensation: bool = True
+    design: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    epsilon: float | None = None
+    hole_offset: tuple[float, float] | None = None
+    base: str = "fixed"
+
+    def parameters(self) -> dict:
+        """The run's parameters apart from its seed (what `params_hash` covers)."""
+        out = asdict(self)
+        out.pop("seed")
+        out.pop("label")
+        return out
 
 
+def _paper_constants() -> dict:
+    from . import paper
+
+    return {
+        "smc": paper.SMC, "critic": dict(paper.CRITIC), "pso": paper.PSO,
+        "kc_bounds": list(paper.KC_BOUNDS), "model_error": paper.MODEL_ERROR,
+        "x_dst_uncertainty": paper.X_DST_UNCERTAINTY, "sensor_range": paper.SENSOR_RANGE,
+    }  # fmt: skip
+
+
+def params_hash(spec: RunSpec) -> str:
+    """16 hex digits of SHA-256 over the run's parameters, the paper's constants and the version."""
+    from . import __version__
+
+    text = json.dumps(
+        {"run": spec.parameters(), "paper": _paper_constants(), "version": __version__},
+        sort_keys=True,
+        default=float,
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _schema():
+    import pyarrow as pa
+
+    kinds = {"bool": pa.bool_(), "int": pa.int64(), "str": pa.string()}
+    metric_fields = [
+        pa.field(f.name, kinds.get(str(f.type), pa.float64())) for f in fields(ExperimentMetrics)
+    ]
+    return pa.schema(
+        [
+            pa.field("experiment", pa.string()),
+            pa.field("seed", pa.int64()),
+            pa.field("hole_offset_x", pa.float64()),
+            pa.field("hole_offset_y", pa.float64()),
+            *metric_fields,
+            pa.field("base", pa.string()),
+            pa.field("controller", pa.int64()),
+            pa.field("compensation", pa.bool_()),
+            pa.field("epsilon", pa.float64()),
+            pa.field("flexibility_radius", pa.float64()),
+            pa.field("flexibility_axial", pa.float64()),
+            *[pa.field(name, pa.float64()) for name in TERM_COLUMNS],
+            pa.field("version", pa.string()),
+            pa.field("params_hash", pa.string()),
+            pa.field("wall_time", pa.float64()),
+            pa.field("error", pa.string()),
+        ]
+    )
+
+
+TERM_COLUMNS = (
+    "term_ks_rms",
+    "term_switch_rms",
+    "term_switch_rms_eps0.05",
+    "term_switch_rms_eps0.005",
+    "term_compensation_rms",
+    "critic_u_gain_s",
+    "critic_u_gain_d",
+    "critic_u_r2",
+    "critic_drift_gain_d",
+)
+"""Experiment 3's controller terms along the tool z-axis, NaN for the other controllers.
+
+RMS over the contact phases (settle, search, insertion) [N] of K s_z, eta tanh(s_z/epsilon)
+(at the run's epsilon and, on the same trajectory, at 0.05 and 0.005 m/s) and of the critic's
+compensation F_u = -u*. The least-squares fit u* = a + g_s s_z + g_d d_e over the critic's
+control steps: g_s [N s/m] (the damping F_u adds is -g_s), g_d [-] (the force feedback it adds
+on d_e is -g_d) and its R^2. critic_drift_gain_d [-]: the slope on d_n of the drift
+f = ds_n/dt_n - u_n - d_n the critic identifies, fitted on (1, s_n, d_n): about k_pf if d_e
+enters s_dot with the gain (1 + k_pf) while the critic's model gives it 1.
+"""
+
+CAMPAIGN_COLUMNS = tuple(_schema().names)
+"""The Parquet columns, in order: experiment, seed, hole_offset_x/y [m], every
+`ExperimentMetrics` field, base, controller, compensation, epsilon [m/s], the design's
+flexibility under both readings [m/N], `TERM_COLUMNS`, version, params_hash, wall_time [s] and
+error (empty unless the run raised)."""
+
+
+def _flexibilities(q0, kc) -> tuple[float, float]:
+    from .experiments import _paper_arm
+    from .stiffness import compliance, task_flexibility
+
+    C = compliance(_paper_arm(), np.asarray(q0, float), np.asarray(kc, float)).total
+    return task_flexibility(C, reading="radius"), task_flexibility(C, reading="axial")
+
+
+def _lstsq(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    resid = y - X @ coef
+    total = float(np.sum((y - y.mean()) ** 2))
+    return coef, (1.0 - float(resid @ resid) / total) if total > 0 else float("nan")
+
+
+def controller_terms(result, epsilon: float | None = None) -> dict[str, float]:
+    """`TERM_COLUMNS` of one `ExperimentResult` (NaN unless it is experiment 3)."""
+    from . import paper
+
+    out = dict.fromkeys(TERM_COLUMNS, float("nan"))
+    log = result.log
+    if result.n != 3 or "s_z" not in log.internals:
+        return out
+    smc = paper.SMC
+    eps = smc["epsilon"] if epsilon is None else epsilon
+    contact = log.phase_mask("settle", "search", "insertion")
+    s = np.asarray(log.internals["s_z"], float)[contact]
+    if s.size == 0:
+        return out
+
+    def rms(x):
+        return float(np.sqrt(np.mean(np.square(x))))
+
+    out["term_ks_rms"] = rms(smc["K"] * s)
+    out["term_switch_rms"] = rms(smc["eta"] * np.tanh(s / eps))
+    out["term_switch_rms_eps0.05"] = rms(smc["eta"] * np.tanh(s / 0.05))
+    out["term_switch_rms_eps0.005"] = rms(smc["eta"] * np.tanh(s / 0.005))
+    critic = result.critic
+    if critic is None or len(critic.samples) < 4:
+        return out
+    out["term_compensation_rms"] = rms(np.asarray(log.internals["compensation_force"])[contact])
+    S = np.array(critic.samples, float)  # (s, u_prev, d_e, s_dot) per update
+    s_k, u_next, d_k = S[:-1, 0], S[1:, 1], S[:-1, 2]  # u* of step k is u_prev of step k + 1
+    X = np.column_stack([np.ones_like(s_k), s_k, d_k])
+    coef, r2 = _lstsq(X, u_next)
+    out["critic_u_gain_s"], out["critic_u_gain_d"], out["critic_u_r2"] = coef[1], coef[2], r2
+    p = critic.params
+    drift = (
+        S[:, 3] * critic.time_scale / p.s_scale - S[:, 1] / p.force_scale - S[:, 2] / p.force_scale
+    )
+    Xn = np.column_stack([np.ones(len(S)), S[:, 0] / p.s_scale, S[:, 2] / p.force_scale])
+    out["critic_drift_gain_d"] = float(_lstsq(Xn, drift)[0][2])
+    return out
+
+
+def _execute(spec: RunSpec) -> dict:
+    """Run one spec (in a dask worker) and return its Parquet row."""
+    from . import __version__
+    from .control import SlidingModeParams
+    from .experiments import run_experiment
+
+    start = time.perf_counter()
+    row: dict = {"experiment": spec.label, "seed": int(spec.seed)}
+    kwargs: dict = {}
+    if spec.base != "fixed":
+        kwargs["base"] = spec.base
+    if spec.epsilon is not None:
+        kwargs["sliding_mode"] = SlidingModeParams(epsilon=spec.epsilon)
+    error = ""
+    try:
+        r = run_experiment(
+            spec.experiment, seed=spec.seed, hole_offset=spec.hole_offset,
+            compensation=spec.compensation, design=spec.design, **kwargs,
+        )  # fmt: skip
+        metrics = asdict(r.metrics)
+        offset = [float(x) for x in r.hole_offset]
+        terms = controller_terms(r, spec.epsilon)
+        flex = _flexibilities(r.q0, r.kc)
+    except SpacepegError as exc:  # a diverged run is a result too: NaN metrics and the reason
+        error = f"{type(exc).__name__}: {exc}"
+        kinds = {f.name: str(f.type) for f in fields(ExperimentMetrics)}
+        fill = {"bool": False, "int": -1}
+        metrics = {k: fill.get(t, float("nan")) for k, t in kinds.items()}
+        offset = list(spec.hole_offset) if spec.hole_offset is not None else [np.nan, np.nan]
+        terms = dict.fromkeys(TERM_COLUMNS, float("nan"))
+        flex = _flexibilities(*spec.design) if spec.design is not None else (np.nan, np.nan)
+    row.update(hole_offset_x=offset[0], hole_offset_y=offset[1], **metrics)
+    row.update(
+        base=spec.base, controller=int(spec.experiment),
+        compensation=bool(spec.compensation) and spec.experiment == 3,
+        epsilon=float("nan") if spec.epsilon is None else float(spec.epsilon),
+        flexibility_radius=float(flex[0]), flexibility_axial=float(flex[1]), **terms,
+        version=__version__, params_hash=params_hash(spec),
+        wall_time=time.perf_counter() - start, error=error,
+    )  # fmt: skip
+    return row
+
+
+# --------------------------------------------------------------------------- storage
+def _dataset(path: str | Path) -> Path:
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ConfigurationError(f"campaign path {path} is a file; expected a dataset folder")
+    return path
+
+
+def _read_table(path: Path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    parts = sorted(p for p in path.glob("*.parquet") if not p.name.startswith((".", "_")))
+    schema = _schema()
+    if not parts:
+        return schema.empty_table()
+    tables = []
+    for part in parts:
+        table = pq.read_table(part)
+        if not table.schema.equals(schema, check_metadata=False):
+            raise ConfigurationError(
+                f"{part} has columns {table.schema.names}; expected {schema.names} (written by "
+                "another version of spacepeg: use a new output folder)"
+            )
+        tables.append(table)
+    return pa.concat_tables(tables)
+
+
+def _write_part(path: Path, rows: list[dict]) -> Path:
+    """Write `rows` as one Parquet part of the dataset, atomically (hidden temp, rename)."""
+    import io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from ._io import atomic_write_bytes
+
+    buf = io.BytesIO()
+    pq.write_table(pa.Table.from_pylist(rows, schema=_schema()), buf)
+    name = f"part-{time.time_ns():020d}-{uuid.uuid4().hex[:8]}.parquet"
+    return atomic_write_bytes(path / name, buf.getvalue())
+
+
+# --------------------------------------------------------------------------- results
 @dataclass(frozen=True)
 class CampaignResult:
-    """All runs of a campaign and their statistics.
+    """The rows of a campaign's Parquet dataset, one per run.
 
     Attributes:
-        runs: every `CampaignRun`, ordered by experiment then seed.
-        optimum: the posture and gains used by experiments 2 and 3.
+        frame: a pandas DataFrame, one row per (experiment, seed), sorted by both; columns
+            `CAMPAIGN_COLUMNS` (hole offsets [m], metrics [N] / [s], wall time [s]).
+        path: the dataset folder it was read from (None if built in memory).
     """
 
-    runs: tuple[CampaignRun, ...]
-    optimum: StiffnessOptimum
+    frame: object
+    path: Path | None = None
+
+    def to_frame(self):
+        """A copy of the rows as a pandas DataFrame."""
+        return self.frame.copy()
 
     def experiments(self) -> list[str]:
         """The experiment labels present, in order."""
-        return list(dict.fromkeys(r.experiment for r in self.runs))
+        return list(dict.fromkeys(self.frame["experiment"]))
 
     def values(self, experiment: str, metric: str) -> np.ndarray:
-        """One metric over the seeds of one experiment."""
-        return np.array(
-            [getattr(r.metrics, metric) for r in self.runs if r.experiment == experiment], float
-        )
+        """One column over the seeds of one experiment, in seed order."""
+        rows = self.frame[self.frame["experiment"] == experiment]
+        if metric not in rows.columns:
+            raise ConfigurationError(
+                f"metric {metric!r} is unknown; expected one of {list(self.frame.columns)}"
+            )
+        return rows[metric].to_numpy(dtype=float)
 
     def summary(self) -> dict:
-        """Per experiment: each metric's mean, std, min, max (NaN-aware) and the inserted share."""
+        """Per experiment: each metric's mean, std, median, min, max, n (finite values only)."""
         out = {}
         for e in self.experiments():
-            stats = {}
+            stats: dict = {"runs": int((self.frame["experiment"] == e).sum())}
             for m in METRICS:
                 v = self.values(e, m)
                 ok = v[np.isfinite(v)]
                 stats[m] = {
+                    "unit": metric_unit(m),
                     "mean": float(ok.mean()) if ok.size else None,
                     "std": float(ok.std(ddof=1)) if ok.size > 1 else None,
+                    "median": float(np.median(ok)) if ok.size else None,
                     "min": float(ok.min()) if ok.size else None,
                     "max": float(ok.max()) if ok.size else None,
                     "n": int(ok.size),
                 }
-            stats["inserted"] = float(np.mean(self.values(e, "inserted")))
+            stats["failed"] = int((self.frame[self.frame["experiment"] == e]["error"] != "").sum())
             out[e] = stats
         return out
 
     def as_json(self) -> dict:
-        """The runs and the summary, JSON-ready."""
-        return {
-            "summary": self.summary(),
-            "runs": [
-                {"experiment": r.experiment, "seed": r.seed,
-                 "hole_offset_mm": [1e3 * x for x in r.hole_offset], **r.metrics.as_json()}
-                for r in self.runs
-            ],
-        }  # fmt: skip
+        """The summary, JSON-ready (derived from the rows)."""
+        return {"runs": len(self.frame), "summary": self.summary()}
 
     def markdown(self) -> str:
-        """Mean +- standard deviation of each metric per experiment, as a Markdown table."""
+        """Mean ± standard deviation (median) of each metric per experiment, units in headers."""
         summary = self.summary()
-        head = "| experiment | " + " | ".join(METRICS) + " | inserted |"
-        lines = [head, "|" + "---|" * (len(METRICS) + 2)]
+        head = " | ".join(f"{m} [{metric_unit(m)}]" for m in METRICS)
+        lines = [f"| experiment | runs | {head} |", "|" + "---|" * (len(METRICS) + 2)]
         for e, stats in summary.items():
             cells = []
             for m in METRICS:
                 s = stats[m]
-                cells.append(
-                    "n/a" if s["mean"] is None else f"{s['mean']:.2f} ± {s['std'] or 0.0:.2f}"
-                )
-            lines.append(f"| {e} | " + " | ".join(cells) + f" | {100 * stats['inserted']:.0f}% |")
+                if s["mean"] is None:
+                    cells.append("n/a")
+                elif metric_unit(m) == "share":
+                    cells.append(f"{100 * s['mean']:.0f}%")
+                else:
+                    cells.append(f"{s['mean']:.2f} ± {s['std'] or 0.0:.2f} ({s['median']:.2f})")
+            lines.append(f"| {e} | {stats['runs']} | " + " | ".join(cells) + " |")
         return "\n".join(lines)
 
 
-def _one(job) -> CampaignRun:
-    experiment, seed, optimum = job
-    n, compensation = (3, False) if experiment == "3-no-compensation" else (int(experiment), True)
-    r = run_experiment(n, seed=seed, optimum=optimum, compensation=compensation)
-    return CampaignRun(
-        str(experiment), int(seed), tuple(float(x) for x in r.hole_offset), r.metrics
-    )
+def _frame(table):
+    frame = table.to_pandas()
+    frame = frame.drop_duplicates(["experiment", "seed"], keep="first")
+    return frame.sort_values(["experiment", "seed"], kind="stable").reset_index(drop=True)
 
 
-def run_campaign(
-    seeds=range(20),
-    experiments=(1, 2, 3),
+def load_campaign(path: str | Path) -> CampaignResult:
+    """Read a campaign's Parquet dataset folder (whole rows only) as a `CampaignResult`."""
+    path = _dataset(path)
+    if not path.is_dir():
+        raise ConfigurationError(f"campaign {path} does not exist; expected a dataset folder")
+    return CampaignResult(_frame(_read_table(path)), path)
+
+
+# --------------------------------------------------------------------------- dask
+@contextlib.contextmanager
+def _dask_client(client, workers: int | None, scheduler: str | None) -> Iterator[object]:
+    """The given client, one connected to `scheduler`, or a local cluster of processes."""
+    if client is not None:
+        yield client
+        return
+    from dask.distributed import Client, LocalCluster
+
+    address = scheduler or os.environ.get(SCHEDULER_VARIABLE) or None
+    if address:
+        try:
+            c = Client(address, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigurationError(
+                f"cannot reach the dask scheduler at {address!r}: {exc}; expected a running "
+                "`dask scheduler` (tcp://HOST:8786)"
+            ) from None
+        with c:
+            yield c
+        return
+    n = default_workers() if workers is None else int(workers)
+    with (
+        LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+            dashboard_address=None, silence_logs=logging.ERROR,
+        ) as cluster,
+        Client(cluster) as c,
+    ):  # fmt: skip
+        yield c
+
+
+def run_specs(
+    specs: Sequence[RunSpec],
+    path: str | Path,
     *,
-    ablation: bool = False,
-    workers: int = 1,
-    optimum: StiffnessOptimum | None = None,
+    client=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
     progress: bool = True,
+    batch: int = 8,
+    flush_seconds: float = 10.0,
+    on_run: Callable[[dict], None] | None = None,
 ) -> CampaignResult:
-    """Run the experiments for every seed.
+    """Run `specs` on dask, streaming their rows into the Parquet dataset folder `path`.
 
     Args:
-        seeds: the seeds (each draws its hole offset and model errors), non-negative ints.
-        experiments: any of 1, 2, 3.
-        ablation: also run experiment 3 without compensation ("3-no-compensation").
-        workers: processes to use (1: in this process). The results do not depend on it.
-        optimum: posture and gains of experiments 2 and 3 (default: `paper_optimum()`).
-        progress: a tqdm bar over the runs.
+        specs: the runs; (label, seed) pairs must be unique.
+        path: the dataset folder (created). Without `resume` it must hold no runs yet.
+        client: a `dask.distributed.Client` to use; None starts (and stops) a cluster.
+        workers: processes of the local cluster (default: one per CPU).
+        scheduler: address of an existing scheduler instead (default: $SPACEPEG_SCHEDULER).
+        resume: skip the (label, seed) pairs already in `path`; their parameter hashes must
+            match the specs'.
+        progress: a tqdm bar counting finished runs.
+        batch: rows per Parquet part (a part is also written every `flush_seconds` [s]).
+        on_run: called with each finished row (in this process), e.g. to stop early.
+
+    Returns:
+        The whole dataset, read back from `path`.
+
+    Raises:
+        ConfigurationError: bad input, or a `resume` against other parameters.
+        KeyboardInterrupt: after writing every finished run (the rest are cancelled).
     """
-    seeds = [int(s) for s in seeds]
-    if not seeds or any(s < 0 for s in seeds):
-        raise ConfigurationError(f"seeds {seeds} must be a non-empty list of integers >= 0")
-    bad = [e for e in experiments if e not in EXPERIMENTS]
-    if bad:
-        raise ConfigurationError(f"experiments {bad} are unknown; expected 1, 2 or 3")
-    if int(workers) < 1:
+    if workers is not None and int(workers) < 1:
         raise ConfigurationError(f"workers = {workers} must be >= 1")
-    optimum = optimum if optimum is not None else paper_optimum()
-    labels = [str(e) for e in experiments] + (["3-no-compensation"] if ablation else [])
-    jobs = [(e, s, optimum) for e in labels for s in seeds]
+    if int(batch) < 1:
+        raise ConfigurationError(f"batch = {batch} must be >= 1")
+    keys = [(s.label, int(s.seed)) for s in specs]
+    if len(set(keys)) != len(keys):
+        raise ConfigurationError("specs repeat an (experiment, seed) pair; expected unique pairs")
+    path = _dataset(path)
+    path.mkdir(parents=True, exist_ok=True)
+    existing = _read_table(path)
+    done: dict[tuple[str, int], str] = {}
+    if existing.num_rows:
+        if not resume:
+            raise ConfigurationError(
+                f"{path} already holds {existing.num_rows} runs; expected an empty folder "
+                "(or resume=True / --resume to continue it)"
+            )
+        cols = existing.select(["experiment", "seed", "params_hash"]).to_pydict()
+        done = dict(zip(zip(cols["experiment"], cols["seed"], strict=True),
+                        cols["params_hash"], strict=True))  # fmt: skip
+    todo = []
+    for spec in specs:
+        key = (spec.label, int(spec.seed))
+        if key in done:
+            if done[key] != params_hash(spec):
+                raise ConfigurationError(
+                    f"run {key} in {path} has parameter hash {done[key]}; expected "
+                    f"{params_hash(spec)} (other parameters or version: use a new folder)"
+                )
+        else:
+            todo.append(spec)
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(jobs), desc="campaign", unit="run")
-    runs = []
-    if workers == 1:
-        for job in jobs:
-            runs.append(_one(job))
-            if bar is not None:
-                bar.update(1)
-    else:
-        with ProcessPoolExecutor(max_workers=int(workers)) as pool:
-            for run in pool.map(_one, jobs):
-                runs.append(run)
-                if bar is not None:
-                    bar.update(1)
-    if bar is not None:
-        bar.close()
-    return CampaignResult(tuple(runs), optimum)
+        bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="campaign", unit="run")
+    buffer: list[dict] = []
+    last = time.monotonic()
+
+    def flush() -> None:
+        nonlocal last
+        if buffer:
+            _write_part(path, buffer)
+            buffer.clear()
+        last = time.monotonic()
+
+    try:
+        if todo:
+            with _dask_client(client, workers, scheduler) as c:
+                from dask.distributed import as_completed
+
+                futures = [
+                    c.submit(_execute, s, key=f"spacepeg-{params_hash(s)}-{s.label}-{s.seed}",
+                             pure=False)
+                    for s in todo
+                ]  # fmt: skip
+                try:
+                    for future in as_completed(futures):
+                        row = future.result()
+                        buffer.append(row)
+                        if bar is not None:
+                            bar.update(1)
+                        if len(buffer) >= batch or time.monotonic() - last > flush_seconds:
+                            flush()
+                        if on_run is not None:
+                            on_run(row)
+                finally:
+                    c.cancel(futures)
+    finally:
+        flush()
+        if bar is not None:
+            bar.close()
+    return load_campaign(path)
+
+
+def campaign_specs(
+    seeds: Iterable[int] = range(20),
+    experiments: Iterable[int] = (1, 2, 3),
+    *,
+    ablation: bool = False,
+    optimum=None,
+    base: str = "fixed",
+) -> list[RunSpec]:
+    """The runs of a campaign: every experiment (and the ablation) for every seed."""
+    from .experiments import paper_optimum
+
+    seeds = [int(s) for s in seeds]
+    if not seeds or any(s < 0 for s in seeds):
+        raise ConfigurationError(f"seeds {seeds} must be a non-empty list of integers >= 0")
+    experiments = list(experiments)
+    bad = [e for e in experiments if e not in EXPERIMENTS]
+    if bad:
+        raise ConfigurationError(f"experiments {bad} are unknown; expected 1, 2 or 3")
+    _check_base(base)
+    opt = optimum if optimum is not None else paper_optimum()
+    design = (tuple(float(x) for x in opt.q), tuple(float(x) for x in opt.kc))
+    arms = [(str(e), int(e), True) for e in experiments]
+    if ablation:
+        arms.append(("3-no-compensation", 3, False))
+    return [
+        RunSpec(label, s, n, compensation=comp, design=None if n == 1 else design, base=base)
+        for label, n, comp in arms
+        for s in seeds
+    ]
+
+
+def _check_base(base: str) -> None:
+    import inspect
+
+    from .experiments import run_experiment
+
+    if base != "fixed" and "base" not in inspect.signature(run_experiment).parameters:
+        raise ConfigurationError(f"base = {base!r} is not available; expected 'fixed'")
+
+
+def run_campaign(
+    seeds: Iterable[int] = range(20),
+    experiments: Iterable[int] = (1, 2, 3),
+    *,
+    path: str | Path = "campaign/campaign.parquet",
+    ablation: bool = False,
+    client=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    optimum=None,
+    base: str = "fixed",
+    progress: bool = True,
+    on_run: Callable[[dict], None] | None = None,
+) -> CampaignResult:
+    """Run the experiments for every seed on dask, streaming rows to a Parquet dataset.
+
+    Args:
+        seeds: the seeds (each draws its hole offset and model errors), non-negative ints.
+        experiments: any of 1, 2, 3.
+        path: the Parquet dataset folder the rows stream into.
+        ablation: also run experiment 3 without compensation ("3-no-compensation").
+        client: a `dask.distributed.Client`; None starts a local cluster of `workers`
+            processes, or connects to `scheduler` / $SPACEPEG_SCHEDULER.
+        workers: local worker processes (default one per CPU). The results do not depend on it.
+        scheduler: an existing dask scheduler's address, e.g. "tcp://10.0.0.5:8786".
+        resume: skip the (experiment, seed) pairs already in `path`.
+        optimum: posture and gains of experiments 2 and 3 (default: `paper_optimum()`).
+        base: the base kind ("fixed").
+        progress: a tqdm bar over the finished runs.
+        on_run: called with each finished row.
+
+    Returns:
+        The `CampaignResult` read back from `path`.
+    """
+    specs = campaign_specs(seeds, experiments, ablation=ablation, optimum=optimum, base=base)
+    return run_specs(
+        specs, path, client=client, workers=workers, scheduler=scheduler, resume=resume,
+        progress=progress, on_run=on_run,
+    )  # fmt: skip
 
 
 def plot_campaign(result: CampaignResult, path: str | Path) -> Path:
-    """Box plots of the sudden change and the base force peak per experiment (PNG, atomic)."""
+    """Box plots of the sudden change, the base force peak and the search RMS (PNG, atomic)."""
     from ._io import atomic_savefig, new_figure
 
     labels = result.experiments()
     fig = new_figure((10, 3.4))
     axes = fig.subplots(1, 3)
-    for ax, metric, unit in zip(
-        axes,
-        ("sudden_change", "peak_base_force", "force_rms_error_search"),
-        ("N", "N", "N"),
-        strict=True,
+    for ax, metric in zip(
+        axes, ("sudden_change", "peak_base_force", "force_rms_error_search"), strict=True
     ):
         data = [v[np.isfinite(v)] for v in (result.values(e, metric) for e in labels)]
         ax.boxplot(data, tick_labels=[e.replace("-no-compensation", "\nno comp.") for e in labels])
-        ax.set(title=metric.replace("_", " "), ylabel=f"[{unit}]", xlabel="experiment")
-    n = len({r.seed for r in result.runs})
+        ax.set(title=metric.replace("_", " "), ylabel=f"[{metric_unit(metric)}]",
+               xlabel="experiment")  # fmt: skip
+    n = result.frame["seed"].nunique()
     fig.suptitle(f"{n} seeded hole offsets and model errors")
     return atomic_savefig(fig, path)
 

@@ -238,21 +238,32 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
     from ._io import atomic_write_json, atomic_write_text
-    from .campaign import default_workers, plot_campaign, run_campaign
+    from .campaign import campaign_specs, plot_campaign, run_specs
 
     folder = _output_folder(args.out)
-    workers = args.workers or default_workers()
     seeds = range(args.first_seed, args.first_seed + args.seeds)
+    specs = campaign_specs(seeds, ablation=args.ablation)
+    where = args.scheduler or "a local cluster"
     print(f"{args.seeds} seeds x experiments 1-3{' + ablation' if args.ablation else ''} "
-          f"on {workers} worker(s) ...")  # fmt: skip
-    result = run_campaign(seeds, ablation=args.ablation, workers=workers)
+          f"on {where} ...")  # fmt: skip
+    dataset = folder / "campaign.parquet"
+    try:
+        result = run_specs(
+            specs, dataset, workers=args.workers, scheduler=args.scheduler,
+            resume=args.resume, batch=args.batch,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"spacepeg: interrupted; finished runs are kept in {dataset} (continue with "
+              "--resume)", file=sys.stderr)  # fmt: skip
+        return 130
     table = result.markdown()
     print(table)
     atomic_write_json(folder / "campaign.json", _finite(result.as_json()))
-    title = f"# Campaign over seeds {seeds.start}-{seeds.stop - 1} (mean ± standard deviation)"
+    title = (f"# Campaign over seeds {seeds.start}-{seeds.stop - 1}: mean ± standard deviation "
+             "(median), from campaign.parquet")  # fmt: skip
     atomic_write_text(folder / "campaign.md", f"{title}\n\n{table}\n")
     plot_campaign(result, folder / "campaign.png")
-    print(f"wrote {folder / 'campaign.json'}, campaign.md and campaign.png")
+    print(f"wrote {dataset}, campaign.json, campaign.md and campaign.png in {folder}")
     return 0
 
 
@@ -303,12 +314,20 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="write the experiment's figures here")
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("campaign", help="the experiments over many seeded hole offsets")
+    p = sub.add_parser("campaign", help="the experiments over many seeded hole offsets (dask)")
     p.add_argument("--seeds", type=_positive_int, default=20, help="number of seeds (20)")
     p.add_argument("--first-seed", type=_seed, default=0)
-    p.add_argument("--workers", type=_positive_int, default=None, help="processes (all CPUs)")
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="local worker processes (default: one per CPU)")  # fmt: skip
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="use this dask scheduler, e.g. tcp://10.0.0.5:8786 (default: "
+                   "$SPACEPEG_SCHEDULER, else a local cluster)")  # fmt: skip
     p.add_argument("--ablation", action="store_true", help="also experiment 3 without comp.")
-    p.add_argument("--out", default="results", help="output folder (default: results/)")
+    p.add_argument(
+        "--resume", action="store_true", help="skip the runs already in OUT/campaign.parquet"
+    )
+    p.add_argument("--batch", type=_positive_int, default=8, help="runs per Parquet part (8)")
+    p.add_argument("--out", default="campaign", help="output folder (default: campaign/)")
     p.set_defaults(func=_cmd_campaign)
 
     p = sub.add_parser("view", help="play an experiment back in meshcat (127.0.0.1)")

@@ -25,6 +25,7 @@ from .control import (
     DisturbanceObserverImpedance,
     ImpedanceController,
     SlidingModeImpedanceController,
+    SlidingModeParams,
 )
 from .critic import ZeroSumCritic
 from .errors import ConfigurationError
@@ -179,6 +180,8 @@ def run_experiment(
     optimum: StiffnessOptimum | None = None,
     compensation: bool = True,
     progress: bool = False,
+    design=None,
+    sliding_mode: SlidingModeParams | None = None,
 ) -> ExperimentResult:
     """Run experiment `n` (1, 2 or 3) of Section 5.2.
 
@@ -190,6 +193,11 @@ def run_experiment(
         optimum: the posture and gains of experiments 2 and 3; None uses `paper_optimum()`.
         compensation: experiment 3 with (True) or without (False) the zero-sum term.
         progress: show a progress bar over simulated time.
+        design: (q0 [rad] shape (7,), kc [N m/rad] shape (7,)) overriding the posture and
+            gains of any experiment; None keeps the experiment's own (Q_INI1 with K_C = 5000
+            for experiment 1, `optimum` for 2 and 3). Experiment 2 at (Q_INI1, K_C = 5000)
+            isolates the stiffness optimisation from the controller.
+        sliding_mode: experiment 3's `SlidingModeParams` (None: the paper's, `paper.SMC`).
     """
     if n not in EXPERIMENTS:
         raise ConfigurationError(f"experiment {n!r} is unknown; expected one of 1, 2, 3")
@@ -199,7 +207,14 @@ def run_experiment(
         draw_hole_offset(seed) if hole_offset is None else as_vector(hole_offset, "hole_offset", 2)
     )
     arm = _paper_arm()
-    if n == 1:
+    if design is not None:
+        if len(design) != 2:
+            raise ConfigurationError(f"design has {len(design)} parts; expected (q0, kc)")
+        q0 = arm.check_q(design[0], "design q0", limits=True)
+        kc = as_vector(design[1], "design kc", arm.n)
+        if np.any(kc <= 0):
+            raise ConfigurationError(f"design kc = {kc} N m/rad; expected gains > 0")
+    elif n == 1:
         q0, kc = paper.Q_INI1.copy(), paper.KC_INITIAL.copy()
     else:
         opt = optimum if optimum is not None else paper_optimum()
@@ -213,7 +228,9 @@ def run_experiment(
         controller = ImpedanceController(model, stiffness)
     else:
         critic = ZeroSumCritic(seed=seed) if compensation else None
-        controller = SlidingModeImpedanceController(model, stiffness, critic=critic)
+        controller = SlidingModeImpedanceController(
+            model, stiffness, params=sliding_mode, critic=critic
+        )
     env = Environment.default(center=paper.X_DST_POSITION[:2] + offset)
     log = simulate_assembly(arm, controller, Scenario(q0=q0, environment=env), progress=progress)
     return ExperimentResult(

@@ -47,6 +47,7 @@ from ._validate import as_vector
 from .errors import ConfigurationError
 from .model import Arm
 from .stiffness import (
+    FLEXIBILITY_READINGS,
     Compliance,
     compliance,
     compliance_batch,
@@ -109,6 +110,8 @@ class StiffnessOptimum:
         n_rejected: posture updates rejected because the pose correction failed.
         axis: the task direction in the tool frame, unit, shape (3,).
         task: "pose" (6-D task: position and orientation kept) or "position" (3-D).
+        reading: the index's reading, "radius" (Eq. 19 literally) or "axial" (e_z^T C_ff e_z),
+            of `stiffness.task_flexibility`; it defines `flexibility` and the optimised index.
     """
 
     q: np.ndarray
@@ -127,6 +130,7 @@ class StiffnessOptimum:
     n_rejected: int
     axis: np.ndarray
     task: str
+    reading: str = "radius"
 
     @property
     def ratio(self) -> float:
@@ -414,6 +418,7 @@ def optimize_stiffness(
     objective: Objective | None = None,
     axis=(0.0, 0.0, 1.0),
     task: Task = "pose",
+    reading: str = "radius",
     kc0=None,
     posture_spread: float = 0.5,
     velocity_tol: float = 1e-9,
@@ -441,6 +446,8 @@ def optimize_stiffness(
         axis: the task direction in the tool frame for ||R|| (default the tool z-axis).
         task: "pose" keeps the tool's position and orientation (6-D task, the paper's), or
             "position" keeps its position only (3-D task, larger null space).
+        reading: the reading of the index, "radius" (||R|| of Eq. 19 literally, the default)
+            or "axial" (e_z^T C_ff e_z, the paper's gloss); see `stiffness.task_flexibility`.
         kc0: the reference gains [N m/rad], scalar or (n,); default the upper bound on every
             joint (the paper's K_C = 5000 E_7). They give `flexibility_initial`; particle 0 starts
             with them clipped to the bounds.
@@ -470,6 +477,10 @@ def optimize_stiffness(
     spread = _nonnegative(posture_spread, "posture_spread")
     vtol = _nonnegative(velocity_tol, "velocity_tol")
     task = _check_task(task)
+    if reading not in FLEXIBILITY_READINGS:
+        raise ConfigurationError(
+            f"reading = {reading!r} is unknown; expected one of {', '.join(FLEXIBILITY_READINGS)}"
+        )
     axis = as_vector(axis, "axis", 3)
     if np.linalg.norm(axis) == 0:
         raise ConfigurationError(f"axis = {axis} is zero; expected a direction in the tool frame")
@@ -488,7 +499,7 @@ def optimize_stiffness(
 
     def evaluate(Q: np.ndarray, KC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         C = compliance_batch(arm, Q, KC, **model_kw)
-        flex = np.atleast_1d(task_flexibility(C.total, axis))
+        flex = np.atleast_1d(task_flexibility(C.total, axis, reading=reading))
         if objective is None:
             return flex, flex
         values = np.asarray(objective(arm, Q, KC, C), dtype=float)
@@ -570,7 +581,9 @@ def optimize_stiffness(
     best = int(np.argmin(swarm.pbest_cost))
     q_opt = swarm.pbest_pos[best, :n].copy()
     kc_opt = swarm.pbest_pos[best, n:].copy()
-    flex_initial = float(task_flexibility(compliance(arm, q0, kc0, **model_kw).total, axis))
+    flex_initial = float(
+        task_flexibility(compliance(arm, q0, kc0, **model_kw).total, axis, reading=reading)
+    )
     return StiffnessOptimum(
         q=q_opt,
         kc=kc_opt,
@@ -588,6 +601,7 @@ def optimize_stiffness(
         n_rejected=rejected,
         axis=axis,
         task=task,
+        reading=reading,
     )
 
 

@@ -34,6 +34,7 @@ from .model import Arm, _joint_axis, _rotation_z_to
 __all__ = [
     "DEFAULT_BENDING",
     "DEFAULT_TORSIONAL",
+    "FLEXIBILITY_READINGS",
     "Compliance",
     "Ellipsoid",
     "JointStiffness",
@@ -525,25 +526,44 @@ def _position_block(C, name: str = "C") -> np.ndarray:
     return C[..., :3, :3]
 
 
-def task_flexibility(C, axis=(0.0, 0.0, 1.0)):
-    """||R|| of Eq. (19): the radius of the C_ff ellipsoid along `axis` [m/N].
+FLEXIBILITY_READINGS = ("radius", "axial")
+"""The two readings of the task-direction index of Eq. (19) (docs/optimization.md)."""
 
-    r = 1 / sqrt(sum_i (u_i . a)^2 / lambda_i^2) with lambda_i, u_i the singular values and
-    (left) singular vectors of C_ff, the top-left 3x3 of C; that is 1 / ||C_ff^-T a||.
+
+def task_flexibility(C, axis=(0.0, 0.0, 1.0), *, reading: str = "radius"):
+    """The task-direction flexibility of Eq. (19) [m/N], under one of its two readings.
+
+    * ``"radius"`` (the default, Eq. 19 literally): ||R||, the radius of the C_ff ellipsoid
+      along `axis`, r = 1 / sqrt(sum_i (u_i . a)^2 / lambda_i^2) with lambda_i, u_i the singular
+      values and (left) singular vectors of C_ff, the top-left 3x3 of C; that is
+      1 / ||C_ff^-T a||.
+    * ``"axial"`` (the paper's gloss, "end position error under unit force in the task
+      direction"): a^T C_ff a, the displacement along a under a unit force along a.
+
+    They coincide when a is a principal axis of C_ff and rank designs differently otherwise.
 
     Args:
         C: a compliance (6, 6) or a batch (p, 6, 6) (or a `Compliance`: its total), tool frame.
         axis: the task direction in the tool frame, shape (3,), normalised here (default z).
+        reading: "radius" or "axial".
 
     Returns:
         A float, or shape (p,) for a batch.
     """
+    if reading not in FLEXIBILITY_READINGS:
+        raise ConfigurationError(
+            f"reading = {reading!r} is unknown; expected one of {', '.join(FLEXIBILITY_READINGS)}"
+        )
     Cff = _position_block(C)
     a = as_vector(axis, "axis", 3)
     norm = np.linalg.norm(a)
     if norm == 0:
         raise ConfigurationError(f"axis = {a} is zero; expected a direction")
-    b = np.broadcast_to((a / norm)[:, None], (*Cff.shape[:-2], 3, 1))
+    a = a / norm
+    if reading == "axial":
+        r = np.einsum("i,...ij,j->...", a, Cff, a)
+        return float(r) if r.ndim == 0 else r
+    b = np.broadcast_to(a[:, None], (*Cff.shape[:-2], 3, 1))
     try:
         u = np.linalg.solve(np.swapaxes(Cff, -1, -2), b)[..., 0]
     except np.linalg.LinAlgError as exc:
