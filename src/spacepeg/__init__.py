@@ -4,7 +4,8 @@ The paper's pipeline, one module each: `paper` (its data) -> `dh` (DH table -> U
 `model` (`Arm`, Pinocchio kinematics and dynamics) -> `stiffness` (Eqs. 4-19) -> `optimize`
 (Eqs. 20-24) -> `trajectory` and `contact` (Section 5 set-up) -> `control` (Eqs. 25-44) ->
 `simulate` (the closed loop) -> `experiments` (Table 3) -> `viz` and `cli`; beyond the
-paper, `campaign` (robustness runs) and `floating` (a free-floating spacecraft base).
+paper, `campaign` (robustness runs on dask, Parquet results), `study` (the paper's claims with
+confidence intervals) and `floating` (a free-floating spacecraft base).
 """
 
 from __future__ import annotations
@@ -109,6 +110,22 @@ _LAZY = {
     "plot_campaign": "campaign",
     "run_campaign": "campaign",
     "run_specs": "campaign",
+    "ARMS": "study",
+    "COMPARISONS": "study",
+    "VERDICT_RULE": "study",
+    "Claim": "study",
+    "PairedComparison": "study",
+    "StudyReport": "study",
+    "analyse": "study",
+    "flexibility_designs": "study",
+    "paired_comparison": "study",
+    "rank_correlation": "study",
+    "run_study": "study",
+    "study_specs": "study",
+    "verdict": "study",
+    "results_markdown": "study",
+    "plot_flexibility": "study",
+    "plot_comparisons": "study",
     "FloatingArm": "floating",
     "FloatingLog": "floating",
     "JointInterpolation": "floating",

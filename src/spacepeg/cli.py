@@ -267,6 +267,39 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from ._io import atomic_write_text
+    from .study import results_markdown, run_study
+
+    if args.report:
+        folder = Path(args.out)
+        if not (folder / "study.parquet").is_dir():
+            raise ConfigurationError(
+                f"{folder / 'study.parquet'} does not exist; expected a study folder "
+                "(spacepeg study --out DIR first)"
+            )
+        target = Path(args.results)
+        _output_folder(target.parent if str(target.parent) else ".")
+        atomic_write_text(target, results_markdown(folder, target))
+        print(f"wrote {target} from {folder / 'study.parquet'}")
+        return 0
+    folder = _output_folder(args.out)
+    command = "spacepeg study " + " ".join(sys.argv[2:] if args.argv is None else args.argv)
+    try:
+        report = run_study(
+            folder, seeds=args.seeds, designs=args.designs, offsets=args.offsets,
+            workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+            command=command.strip(),
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"spacepeg: interrupted; finished runs are kept in {folder / 'study.parquet'} "
+              "(continue with --resume)", file=sys.stderr)  # fmt: skip
+        return 130
+    print(report.claims_markdown())
+    print(f"wrote {folder}/study.parquet, claims.md, study.json, flexibility.png, comparisons.png")
+    return 0
+
+
 def _arm():
     from .experiments import _paper_arm
 
@@ -330,6 +363,24 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="campaign", help="output folder (default: campaign/)")
     p.set_defaults(func=_cmd_campaign)
 
+    p = sub.add_parser("study", help="the paper's claims over many paired seeds, with CIs")
+    p.add_argument("--seeds", type=_positive_int, default=200, help="seeds per arm (200)")
+    p.add_argument("--designs", type=_integer("designs", 2), default=30,
+                   help="stiffness designs of the flexibility hypothesis (30)")  # fmt: skip
+    p.add_argument("--offsets", type=_positive_int, default=20,
+                   help="hole offsets per design (20)")  # fmt: skip
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="local worker processes (default: one per CPU)")  # fmt: skip
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="a dask scheduler (default: $SPACEPEG_SCHEDULER, else local)")  # fmt: skip
+    p.add_argument("--resume", action="store_true", help="skip the runs already in DIR")
+    p.add_argument("--out", default="study", help="output folder DIR (default: study/)")
+    p.add_argument("--report", action="store_true",
+                   help="only regenerate the results page from DIR/study.parquet")  # fmt: skip
+    p.add_argument("--results", default="docs/results.md",
+                   help="the page --report writes (default: docs/results.md)")  # fmt: skip
+    p.set_defaults(func=_cmd_study)
+
     p = sub.add_parser("view", help="play an experiment back in meshcat (127.0.0.1)")
     p.add_argument("--experiment", type=int, choices=(1, 2, 3), default=3)
     p.add_argument("--seed", type=_seed, default=0)
@@ -348,6 +399,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
     args = _parser().parse_args(argv)
+    args.argv = argv
     try:
         return int(args.func(args) or 0)
     except SpacepegError as exc:

@@ -1,0 +1,923 @@
+"""The study: each of the paper's claims settled with paired, seeded confidence intervals.
+
+Built on the campaign (`campaign.run_specs`): every arm runs over the same seeds, so each
+seed's hole offset, model errors and critic weights are shared by all arms and every
+comparison is paired.
+
+* Arms: experiments 1, 2 and 3; 3 without compensation; "2-at-q_ini1" (experiment 2's
+  impedance controller at experiment 1's design (Q_INI1, K_C = 5000)): against experiment 2 it
+  isolates the stiffness optimisation; experiment 3 against 2 isolates the controller (sliding
+  mode + critic against impedance at the same optimum); "3-eps0.05" and "3-eps0.005" change
+  only the boundary layer epsilon of tanh(s/epsilon) (the paper's 0.5 stays the default).
+* The flexibility hypothesis: seeded stiffness designs (random gains within the bounds at
+  Q_INI1 and at postures along its self-motion) with experiment 2's impedance controller over
+  the same offsets; the rank correlation of the transition peak with the task-direction
+  flexibility under both readings of Eq. (19) (`stiffness.task_flexibility`).
+* Statistics: paired mean and median differences with percentile-bootstrap 95 % intervals
+  (seeded), the share of seeds improved, and the reduction of the mean against the reference.
+
+`analyse` needs only the Parquet rows, so `spacepeg study --report` rebuilds every table from
+the committed data.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import paper
+from .campaign import CampaignResult, RunSpec, load_campaign, run_specs
+from .errors import ConfigurationError
+
+__all__ = [
+    "ARMS",
+    "COMPARISONS",
+    "VERDICT_RULE",
+    "Claim",
+    "PairedComparison",
+    "StudyReport",
+    "analyse",
+    "flexibility_designs",
+    "paired_comparison",
+    "plot_comparisons",
+    "plot_flexibility",
+    "rank_correlation",
+    "results_markdown",
+    "run_study",
+    "study_specs",
+    "verdict",
+]
+
+FORCE_DESIRED = 30.0
+"""F_d [N], the offset of the paper's "sudden change" (peak - F_d)."""
+
+ARMS = {
+    "1": "experiment 1: observer impedance at q_ini1, K_C = 5000",
+    "2": "experiment 2: impedance at the optimum",
+    "3": "experiment 3: sliding mode + critic at the optimum",
+    "3-no-compensation": "experiment 3 without the zero-sum compensation",
+    "2-at-q_ini1": "experiment 2's impedance at q_ini1, K_C = 5000 (stiffness not optimised)",
+    "3-eps0.05": "experiment 3 with epsilon = 0.05 m/s",
+    "3-eps0.005": "experiment 3 with epsilon = 0.005 m/s",
+}
+"""The study's arms: label -> what runs."""
+
+COMPARISONS = {
+    "2 vs 1": ("2", "1", "optimum + impedance against the baseline (the paper's exp. 2 vs 1)"),
+    "3 vs 1": ("3", "1", "the paper's method against the baseline"),
+    "3 vs 2": ("3", "2", "controller only: sliding mode + critic against impedance"),
+    "2 vs 2-at-q_ini1": ("2", "2-at-q_ini1", "stiffness only: optimum against (q_ini1, 5000)"),
+    "3 vs 3-no-compensation": ("3", "3-no-compensation", "the zero-sum compensation"),
+    "3-eps0.05 vs 3": ("3-eps0.05", "3", "boundary layer 0.05 against 0.5 m/s"),
+    "3-eps0.005 vs 3": ("3-eps0.005", "3", "boundary layer 0.005 against 0.5 m/s"),
+}
+"""name -> (treated arm, reference arm, what it isolates); differences are treated - reference."""
+
+VERDICT_RULE = (
+    "Verdicts come from the 95 % bootstrap interval [lo, hi] of our figure. For a reduction "
+    "the paper quotes as p: 'contradicted' if hi < 0 (an increase), 'not shown' if the interval "
+    "contains 0, 'reproduces' if lo > 0 and hi >= p, 'same direction, smaller' if lo > 0 and "
+    "hi < p; without a figure (direction only) 'reproduces' replaces the last two. For a fall "
+    "from 1 to 2 to 3, the same rule on both mean differences (2 - 1 and 3 - 2; a fall is a "
+    "difference below 0), the worse verdict counting. For a level (a peak above 100 N): "
+    "'reproduces' if lo > 100 N, 'contradicted' if hi < 100 N, else 'not shown'."
+)
+
+
+# --------------------------------------------------------------------------- statistics
+@dataclass(frozen=True)
+class PairedComparison:
+    """Treated minus reference over the seeds both have finite values for.
+
+    Attributes:
+        n: the seeds compared.
+        mean, mean_ci: the mean difference and its 95 % interval [unit of the metric].
+        median, median_ci: the median of the differences and its 95 % interval.
+        share_improved: the share of seeds whose treated value is lower [-].
+        reduction, reduction_ci: 1 - mean(treated) / mean(reference) and its interval [-]
+            (the paper's arithmetic: on peak - F_d for the sudden change, raw peaks otherwise).
+        treated_mean, reference_mean: the two means.
+    """
+
+    n: int
+    mean: float
+    mean_ci: tuple[float, float]
+    median: float
+    median_ci: tuple[float, float]
+    share_improved: float
+    reduction: float
+    reduction_ci: tuple[float, float]
+    treated_mean: float
+    reference_mean: float
+
+    def as_json(self) -> dict:
+        """JSON-ready (NaN becomes None)."""
+        return _finite(self.__dict__)
+
+
+def _finite(obj):
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, float | np.floating):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def _interval(samples: np.ndarray) -> tuple[float, float]:
+    ok = samples[np.isfinite(samples)]
+    if ok.size == 0:
+        return (float("nan"), float("nan"))
+    lo, hi = np.percentile(ok, [2.5, 97.5])
+    return (float(lo), float(hi))
+
+
+def paired_comparison(
+    treated, reference, *, seed: int = 0, resamples: int = 2000
+) -> PairedComparison:
+    """Paired statistics of treated - reference with percentile-bootstrap 95 % intervals.
+
+    Args:
+        treated, reference: one value per seed, same seed order, shape (n,); pairs with a
+            NaN on either side are left out.
+        seed: seeds the bootstrap's resampling of the seeds.
+        resamples: bootstrap resamples (>= 100).
+    """
+    t, r = np.asarray(treated, float), np.asarray(reference, float)
+    if t.shape != r.shape or t.ndim != 1:
+        raise ConfigurationError(
+            f"treated {t.shape} and reference {r.shape} must be vectors of the same length"
+        )
+    if int(resamples) < 100:
+        raise ConfigurationError(f"resamples = {resamples} must be >= 100")
+    ok = np.isfinite(t) & np.isfinite(r)
+    t, r = t[ok], r[ok]
+    n = int(t.size)
+    if n == 0:
+        nan, pair = float("nan"), (float("nan"), float("nan"))
+        return PairedComparison(0, nan, pair, nan, pair, nan, nan, pair, nan, nan)
+    d = t - r
+    idx = np.random.default_rng(int(seed)).integers(0, n, (int(resamples), n))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        red = 1.0 - t[idx].mean(axis=1) / r[idx].mean(axis=1)
+        reduction = 1.0 - t.mean() / r.mean()
+    return PairedComparison(
+        n=n,
+        mean=float(d.mean()),
+        mean_ci=_interval(d[idx].mean(axis=1)),
+        median=float(np.median(d)),
+        median_ci=_interval(np.median(d[idx], axis=1)),
+        share_improved=float(np.mean(d < 0)),
+        reduction=float(reduction),
+        reduction_ci=_interval(red),
+        treated_mean=float(t.mean()),
+        reference_mean=float(r.mean()),
+    )
+
+
+def _ranks(x: np.ndarray) -> np.ndarray:
+    from scipy.stats import rankdata
+
+    return rankdata(x, axis=-1)
+
+
+def rank_correlation(x, y, *, seed: int = 0, resamples: int = 2000):
+    """Spearman's rank correlation of x and y and its bootstrap 95 % interval (pairs resampled).
+
+    Returns:
+        (rho, (lo, hi), n): NaN pairs are left out.
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    n = int(x.size)
+    if n < 3:
+        return float("nan"), (float("nan"), float("nan")), n
+
+    def rho(a, b):
+        ra, rb = _ranks(a), _ranks(b)
+        ra = ra - ra.mean(axis=-1, keepdims=True)
+        rb = rb - rb.mean(axis=-1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.sum(ra * rb, axis=-1) / np.sqrt(np.sum(ra**2, -1) * np.sum(rb**2, -1))
+
+    idx = np.random.default_rng(int(seed)).integers(0, n, (int(resamples), n))
+    return float(rho(x, y)), _interval(rho(x[idx], y[idx])), n
+
+
+def verdict(ci: tuple[float, float], paper_figure: float | None = None) -> str:
+    """`VERDICT_RULE` for a reduction (or, with ``paper_figure=None``, a direction).
+
+    Args:
+        ci: the 95 % interval (lo, hi) of our reduction [-] (positive: lower than the reference).
+        paper_figure: the paper's reduction p [-], or None for a claim of direction only.
+    """
+    lo, hi = ci
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "not shown"
+    if hi < 0:
+        return "contradicted"
+    if lo <= 0:
+        return "not shown"
+    if paper_figure is None or hi >= paper_figure:
+        return "reproduces"
+    return "same direction, smaller"
+
+
+def _level_verdict(ci: tuple[float, float], level: float) -> str:
+    lo, hi = ci
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "not shown"
+    if lo > level:
+        return "reproduces"
+    if hi < level:
+        return "contradicted"
+    return "not shown"
+
+
+_ORDER = ["reproduces", "same direction, smaller", "not shown", "contradicted"]
+
+
+def _worse(*verdicts: str) -> str:
+    return max(verdicts, key=_ORDER.index)
+
+
+# --------------------------------------------------------------------------- metrics
+def transition_columns(frame) -> dict[str, str]:
+    """The study's metrics present in `frame`: role -> column.
+
+    "transition" is the peak after the hole is found minus F_d (``sudden_change``),
+    "transition_base" the base force at that event (``transition_base_force`` where the
+    metrics have it, else the whole-run base peak), and the whole-run peaks of contact and base.
+    """
+    cols = set(frame.columns)
+    return {
+        "transition": "sudden_change",
+        "transition_base": "transition_base_force"
+        if "transition_base_force" in cols
+        else "peak_base_force",
+        "peak_contact": "peak_contact_force",
+        "peak_base": "peak_base_force",
+    }
+
+
+def _transition_peak(frame, label: str) -> np.ndarray:
+    rows = frame[frame["experiment"] == label].sort_values("seed")
+    if "transition_peak" in rows.columns:
+        return rows["transition_peak"].to_numpy(float)
+    return rows["sudden_change"].to_numpy(float) + FORCE_DESIRED
+
+
+def _paired(frame, treated: str, reference: str, column: str):
+    a = frame[frame["experiment"] == treated].set_index("seed")[column]
+    b = frame[frame["experiment"] == reference].set_index("seed")[column]
+    seeds = sorted(set(a.index) & set(b.index))
+    return a.loc[seeds].to_numpy(float), b.loc[seeds].to_numpy(float)
+
+
+# --------------------------------------------------------------------------- designs
+def flexibility_designs(
+    count: int = 30, *, seed: int = 0
+) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Seeded stiffness designs spanning the index: (label, q0 [rad] (7,), kc [N m/rad] (7,)).
+
+    Half keep Q_INI1, half lie along its self-motion (the tool pose kept, arcs up to 0.5 rad in
+    joint space, as the optimiser's initial swarm); every gain is uniform within
+    `paper.KC_BOUNDS`.
+    """
+    from .experiments import _paper_arm
+    from .optimize import _self_motion_samples
+
+    count = int(count)
+    if count < 2:
+        raise ConfigurationError(f"designs = {count} must be >= 2")
+    arm = _paper_arm()
+    rng = np.random.default_rng([int(seed), 13])
+    lo, hi = paper.KC_BOUNDS
+    n_ini = count // 2
+    pose0 = arm.tool_pose(paper.Q_INI1)
+    Q_self = _self_motion_samples(arm, paper.Q_INI1, pose0, "pose", 0.5, count - n_ini, rng)
+    K = rng.uniform(lo, hi, (count, arm.n))
+    out = [(f"flex-ini-{i:02d}", paper.Q_INI1.copy(), K[i]) for i in range(n_ini)]
+    out += [(f"flex-self-{i:02d}", Q_self[i - n_ini], K[i]) for i in range(n_ini, count)]
+    return out
+
+
+def _design(q, kc) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    return (tuple(float(x) for x in q), tuple(float(x) for x in kc))
+
+
+def study_specs(
+    seeds: int = 200, *, designs: int = 30, offsets: int = 20, first_seed: int = 0, optimum=None
+) -> list[RunSpec]:
+    """Every run of the study: `ARMS` over `seeds` seeds, then the designs over `offsets` seeds."""
+    from .experiments import paper_optimum
+
+    if int(seeds) < 1 or int(offsets) < 1:
+        raise ConfigurationError(f"seeds = {seeds}, offsets = {offsets}; expected both >= 1")
+    opt = optimum if optimum is not None else paper_optimum()
+    best = _design(opt.q, opt.kc)
+    ini = _design(paper.Q_INI1, paper.KC_INITIAL)
+    arms = [
+        ("1", 1, True, None, None),
+        ("2", 2, True, best, None),
+        ("3", 3, True, best, None),
+        ("3-no-compensation", 3, False, best, None),
+        ("2-at-q_ini1", 2, True, ini, None),
+        ("3-eps0.05", 3, True, best, 0.05),
+        ("3-eps0.005", 3, True, best, 0.005),
+    ]
+    run_seeds = range(int(first_seed), int(first_seed) + int(seeds))
+    specs = [
+        RunSpec(label, s, n, compensation=comp, design=design, epsilon=eps)
+        for label, n, comp, design, eps in arms
+        for s in run_seeds
+    ]
+    for label, q, kc in flexibility_designs(designs, seed=0):
+        specs += [
+            RunSpec(label, s, 2, design=_design(q, kc))
+            for s in range(int(first_seed), int(first_seed) + int(offsets))
+        ]
+    return specs
+
+
+# --------------------------------------------------------------------------- analysis
+@dataclass(frozen=True)
+class Claim:
+    """One row of the claims table.
+
+    Attributes:
+        claim: the paper's claim. paper: its figure, as text.
+        ours: our figure with its 95 % interval, on the transition metrics, as text.
+        verdict: `VERDICT_RULE` on the transition metrics.
+        ours_peaks, verdict_peaks: the same on the whole-run peaks.
+    """
+
+    claim: str
+    paper: str
+    ours: str
+    verdict: str
+    ours_peaks: str
+    verdict_peaks: str
+
+
+@dataclass(frozen=True)
+class StudyReport:
+    """Everything the study concludes, computed from its Parquet rows.
+
+    Attributes:
+        seeds: seeds per arm (the fewest any arm has).
+        comparisons: name -> role -> `PairedComparison` (roles of `transition_columns`).
+        claims: the claims table, one `Claim` per claim of the paper.
+        flexibility: reading -> {"rho", "ci", "n", "designs"} of the rank correlation between
+            each design's flexibility and its mean transition peak over the offsets.
+        terms: experiment 3's controller terms: column -> {"median", "q25", "q75", "n"}.
+        optimum: the optimiser's result under both readings and the paper's optimum's index.
+        arms: label -> per-role summary {"mean", "median", "n"}.
+    """
+
+    seeds: int
+    comparisons: dict
+    claims: list[Claim]
+    flexibility: dict
+    terms: dict
+    optimum: dict
+    arms: dict = field(default_factory=dict)
+
+    def claims_markdown(self) -> str:
+        """The claims table with its verdict rule, as Markdown."""
+        head = (
+            "| claim of the paper | paper | ours, transition (95 % CI) | verdict | ours, "
+            "whole-run peaks (95 % CI) | verdict |\n|---|---|---|---|---|---|"
+        )
+        rows = [
+            f"| {c.claim} | {c.paper} | {c.ours} | **{c.verdict}** | {c.ours_peaks} | "
+            f"{c.verdict_peaks} |"
+            for c in self.claims
+        ]
+        return "\n".join([head, *rows, "", f"Rule: {VERDICT_RULE}"])
+
+    def comparisons_markdown(self) -> str:
+        """Every paired comparison on every metric, as Markdown."""
+        head = (
+            "| comparison | metric | n | mean difference [N] (95 % CI) | median difference [N] "
+            "(95 % CI) | share improved | reduction of the mean (95 % CI) |\n"
+            "|---|---|---|---|---|---|---|"
+        )
+        lines = [head]
+        for name, roles in self.comparisons.items():
+            for role, c in roles.items():
+                lines.append(
+                    f"| {name} | {_ROLE_LABEL[role]} | {c.n} | {_ci(c.mean, c.mean_ci)} | "
+                    f"{_ci(c.median, c.median_ci)} | {_pct(c.share_improved)} | "
+                    f"{_ci(c.reduction, c.reduction_ci, pct=True)} |"
+                )
+        return "\n".join(lines)
+
+    def flexibility_markdown(self) -> str:
+        """The flexibility hypothesis' rank correlations and the optima under both readings."""
+        lines = [
+            "| reading of Eq. (19) | designs | Spearman rho: flexibility vs mean transition "
+            "peak (95 % CI) | rho vs mean whole-run contact peak (95 % CI) |",
+            "|---|---|---|---|",
+        ]
+        for reading in ("radius", "axial"):
+            f = self.flexibility.get(reading)
+            if f is None:
+                continue
+            lines.append(
+                f"| {_READING_LABEL[reading]} | {f['n']} | {_ci(f['rho'], f['ci'], digits=2)} | "
+                f"{_ci(f['rho_peak'], f['ci_peak'], digits=2)} |"
+            )
+        lines += ["", "| design | index, radius [m/N] | index, axial [m/N] |", "|---|---|---|"]
+        for name, v in self.optimum.items():
+            lines.append(f"| {name} | {v['radius']:.3e} | {v['axial']:.3e} |")
+        return "\n".join(lines)
+
+    def terms_markdown(self) -> str:
+        """Experiment 3's controller terms: median [interquartile range] over the seeds."""
+        lines = ["| quantity | median [IQR] over the seeds |", "|---|---|"]
+        for name, t in self.terms.items():
+            lines.append(
+                f"| {_TERM_LABEL.get(name, name)} | {_g(t['median'])} "
+                f"[{_g(t['q25'])}, {_g(t['q75'])}] |"
+            )
+        return "\n".join(lines)
+
+    def as_json(self) -> dict:
+        """JSON-ready."""
+        return _finite(
+            {
+                "seeds": self.seeds,
+                "comparisons": {
+                    k: {r: c.__dict__ for r, c in v.items()} for k, v in self.comparisons.items()
+                },
+                "claims": [c.__dict__ for c in self.claims],
+                "flexibility": self.flexibility,
+                "terms": self.terms,
+                "optimum": self.optimum,
+                "arms": self.arms,
+                "rule": VERDICT_RULE,
+            }
+        )
+
+
+_ROLE_LABEL = {
+    "transition": "sudden change (peak after found - F_d)",
+    "transition_base": "base force",
+    "peak_contact": "whole-run contact peak",
+    "peak_base": "whole-run base peak",
+}
+_READING_LABEL = {
+    "radius": "radius of the ellipsoid along z (Eq. 19 literally)",
+    "axial": "e_z^T C_ff e_z (the paper's gloss)",
+}
+_TERM_LABEL = {
+    "term_ks_rms": "RMS of K s_z [N]",
+    "term_switch_rms": "RMS of eta tanh(s_z/eps), eps = 0.5 m/s [N]",
+    "term_switch_rms_eps0.05": "same trajectory, eps = 0.05 m/s [N]",
+    "term_switch_rms_eps0.005": "same trajectory, eps = 0.005 m/s [N]",
+    "term_compensation_rms": "RMS of the critic's F_u = -u* [N]",
+    "critic_u_gain_s": "fit u* = a + g_s s_z + g_d d_e: g_s [N s/m] (F_u adds -g_s to K = 2 N s/m)",
+    "critic_u_gain_d": "g_d [-] (F_u's part -g_d d_e, beside the loop's -k_pf d_e, k_pf = 0.35)",
+    "critic_u_r2": "R^2 of that fit [-]",
+    "critic_drift_gain_d": "slope on d_n of the critic's identified drift f [-]",
+}
+
+
+_ARMS_HEAD = (
+    "| arm | what runs | sudden change [N] mean (median) | base force [N] mean (median) | "
+    "whole-run contact peak [N] mean | inserted |\n|---|---|---|---|---|---|"
+)
+
+
+def _g(x) -> str:
+    return "n/a" if x is None or not np.isfinite(x) else f"{x:.3g}"
+
+
+def _pct(x) -> str:
+    return "n/a" if x is None or not np.isfinite(x) else f"{100 * x:.0f}%"
+
+
+def _ci(x, ci, *, pct: bool = False, digits: int = 1) -> str:
+    if x is None or not np.isfinite(x):
+        return "n/a"
+    if pct:
+        return f"{100 * x:.0f}% [{100 * ci[0]:.0f}, {100 * ci[1]:.0f}]"
+    return f"{x:+.{digits}f} [{ci[0]:+.{digits}f}, {ci[1]:+.{digits}f}]"
+
+
+def _optimum_table() -> dict:
+    """The optimiser under both readings (the paper's PSO settings, seed 0) and fixed designs."""
+    from .experiments import _paper_arm, paper_optimum
+    from .optimize import optimize_stiffness
+    from .stiffness import compliance, task_flexibility
+
+    arm = _paper_arm()
+
+    def index(q, kc) -> dict:
+        C = compliance(arm, q, kc).total
+        return {r: float(task_flexibility(C, reading=r)) for r in ("radius", "axial")}
+
+    radius = paper_optimum()
+    pso = paper.PSO
+    axial = optimize_stiffness(
+        arm, paper.Q_INI1, kc_bounds=paper.KC_BOUNDS, n_particles=pso["n_particles"],
+        iterations=pso["iterations"], inertia=pso["inertia"], c1=pso["c1"], c2=pso["c2"],
+        seed=0, progress=False, reading="axial",
+    )  # fmt: skip
+    kc = lambda o: "diag(" + ", ".join(f"{x:.0f}" for x in o.kc) + ")"  # noqa: E731
+    return {
+        "q_ini1, K_C = 5000 (experiment 1)": index(paper.Q_INI1, paper.KC_INITIAL),
+        "the paper's optimum (q_ini2, its K_C)": index(paper.Q_INI2, paper.KC_PAPER_OPTIMUM),
+        f"our optimum under the radius reading, K_C = {kc(radius)}": index(radius.q, radius.kc),
+        f"our optimum under the axial reading, K_C = {kc(axial)}": index(axial.q, axial.kc),
+    }
+
+
+def analyse(result: CampaignResult, *, seed: int = 0, resamples: int = 2000) -> StudyReport:
+    """The study's statistics, claims table, flexibility correlations and controller terms.
+
+    Args:
+        result: the study's rows (`load_campaign` of DIR/study.parquet).
+        seed: seeds every bootstrap (comparison i uses the seed sequence [seed, i]).
+        resamples: bootstrap resamples.
+    """
+    frame = result.to_frame()
+    labels = set(frame["experiment"])
+    missing = [a for a in ARMS if a not in labels]
+    if missing:
+        raise ConfigurationError(f"the study's rows lack the arms {missing}; expected {list(ARMS)}")
+    roles = transition_columns(frame)
+    comparisons: dict = {}
+    for i, (name, (treated, reference, _)) in enumerate(COMPARISONS.items()):
+        comparisons[name] = {
+            role: paired_comparison(
+                *_paired(frame, treated, reference, column),
+                seed=int(np.random.SeedSequence([seed, i, j]).generate_state(1)[0]),
+                resamples=resamples,
+            )
+            for j, (role, column) in enumerate(roles.items())
+        }
+    seeds = int(min((frame["experiment"] == a).sum() for a in ARMS))
+    arms = {}
+    for a in ARMS:
+        rows = frame[frame["experiment"] == a]
+        arms[a] = {}
+        for role, column in roles.items():
+            v = rows[column].to_numpy(float)
+            v = v[np.isfinite(v)]
+            arms[a][role] = {
+                "mean": float(v.mean()) if v.size else None,
+                "median": float(np.median(v)) if v.size else None,
+                "n": int(v.size),
+            }
+        arms[a]["inserted"] = float(rows["inserted"].mean())
+    claims = _claims(frame, comparisons, seed, resamples)
+    return StudyReport(
+        seeds=seeds,
+        comparisons=comparisons,
+        claims=claims,
+        flexibility=_flexibility(frame, seed, resamples),
+        terms=_terms(frame),
+        optimum=_optimum_table(),
+        arms=arms,
+    )
+
+
+def _claims(frame, comparisons, seed: int, resamples: int) -> list[Claim]:
+    t1 = _transition_peak(frame, "1")
+    ok = t1[np.isfinite(t1)]
+    rng = np.random.default_rng([seed, 99])
+    if ok.size:
+        boot = ok[rng.integers(0, ok.size, (resamples, ok.size))].mean(axis=1)
+        ci = _interval(boot)
+        level = _level_verdict(ci, paper.SENSOR_RANGE)
+        share = f"; above 100 N in {_pct(np.mean(ok > paper.SENSOR_RANGE))} of seeds"
+        ours = f"mean {ok.mean():.1f} N [{ci[0]:.1f}, {ci[1]:.1f}]{share}"
+    else:
+        level, ours = "not shown", "n/a"
+    pk = frame[frame["experiment"] == "1"]["peak_contact_force"].to_numpy(float)
+    pk = pk[np.isfinite(pk)]
+    if pk.size:
+        ci_p = _interval(pk[rng.integers(0, pk.size, (resamples, pk.size))].mean(axis=1))
+        ours_p = f"mean {pk.mean():.1f} N [{ci_p[0]:.1f}, {ci_p[1]:.1f}]"
+        level_p = _level_verdict(ci_p, paper.SENSOR_RANGE)
+    else:
+        ours_p, level_p = "n/a", "not shown"
+    rows = [
+        Claim("experiment 1's contact peak is above the 100 N sensor range", "114 N",
+              ours, level, ours_p, level_p),
+    ]  # fmt: skip
+
+    def fall(role: str) -> tuple[str, str]:
+        a, b = comparisons["2 vs 1"][role], comparisons["3 vs 2"][role]
+        # a fall is a negative difference: the direction rule on -difference
+        v = _worse(verdict((-a.mean_ci[1], -a.mean_ci[0])), verdict((-b.mean_ci[1], -b.mean_ci[0])))
+        text = f"2 - 1: {_ci(a.mean, a.mean_ci)} N; 3 - 2: {_ci(b.mean, b.mean_ci)} N"
+        return text, v
+
+    def reduction(name: str, role: str, p: float | None) -> tuple[str, str]:
+        c = comparisons[name][role]
+        return _ci(c.reduction, c.reduction_ci, pct=True), verdict(c.reduction_ci, p)
+
+    spec = [
+        ("the sudden change falls from experiment 1 to 2 to 3", "84, 47, 8 N",
+         lambda r: fall(r), "transition", "peak_contact"),
+        ("the base force falls from experiment 1 to 2 to 3", "1086, 534, 500 N",
+         lambda r: fall(r), "transition_base", "peak_base"),
+        ("the sudden change is reduced by 90 % (3 vs 1)", "90 %",
+         lambda r: reduction("3 vs 1", r, 0.90), "transition", "peak_contact"),
+        ("the sudden change is reduced by 47 % (2 vs 1)", "47 %",
+         lambda r: reduction("2 vs 1", r, 0.47), "transition", "peak_contact"),
+        ("the base force is reduced by 54 % (3 vs 1)", "54 %",
+         lambda r: reduction("3 vs 1", r, 0.54), "transition_base", "peak_base"),
+        ("the base force is reduced by 51 % (2 vs 1)", "51 %",
+         lambda r: reduction("2 vs 1", r, 0.51), "transition_base", "peak_base"),
+        ("optimising the stiffness lowers the sudden change (2 vs 2 at q_ini1, K_C = 5000)",
+         "47 % (exp. 2 vs 1, credited to it)",
+         lambda r: reduction("2 vs 2-at-q_ini1", r, 0.47), "transition", "peak_contact"),
+        ("the zero-sum compensation lowers the sudden change (3 vs 3 without it)",
+         "direction only (no ablation in the paper)",
+         lambda r: reduction("3 vs 3-no-compensation", r, None), "transition", "peak_contact"),
+    ]  # fmt: skip
+    for claim, figure, fn, role, peak_role in spec:
+        ours, v = fn(role)
+        ours_p, v_p = fn(peak_role)
+        rows.append(Claim(claim, figure, ours, v, ours_p, v_p))
+    return rows
+
+
+def _flexibility(frame, seed: int, resamples: int) -> dict:
+    flex = frame[frame["experiment"].str.startswith("flex-")]
+    if flex.empty:
+        return {}
+    grouped = flex.groupby("experiment")
+    per_design = grouped.agg(
+        radius=("flexibility_radius", "first"),
+        axial=("flexibility_axial", "first"),
+        transition=("sudden_change", "mean"),
+        peak=("peak_contact_force", "mean"),
+        offsets=("seed", "count"),
+    )
+    out = {}
+    for i, reading in enumerate(("radius", "axial")):
+        rho, ci, n = rank_correlation(
+            per_design[reading], per_design["transition"], seed=seed * 1000 + i,
+            resamples=resamples,
+        )  # fmt: skip
+        rho_p, ci_p, _ = rank_correlation(
+            per_design[reading], per_design["peak"], seed=seed * 1000 + 10 + i,
+            resamples=resamples,
+        )  # fmt: skip
+        out[reading] = {"rho": rho, "ci": ci, "n": n, "rho_peak": rho_p, "ci_peak": ci_p}
+    out["designs"] = {
+        name: {k: float(v) for k, v in row.items()} for name, row in per_design.iterrows()
+    }
+    return out
+
+
+def _terms(frame) -> dict:
+    from .campaign import TERM_COLUMNS
+
+    rows = frame[frame["experiment"] == "3"]
+    out = {}
+    for name in TERM_COLUMNS:
+        v = rows[name].to_numpy(float)
+        v = v[np.isfinite(v)]
+        out[name] = {
+            "median": float(np.median(v)) if v.size else None,
+            "q25": float(np.percentile(v, 25)) if v.size else None,
+            "q75": float(np.percentile(v, 75)) if v.size else None,
+            "n": int(v.size),
+        }
+    return out
+
+
+# --------------------------------------------------------------------------- figures
+def plot_flexibility(report: StudyReport, path: str | Path) -> Path:
+    """The transition peak against the task flexibility under both readings (PNG, atomic)."""
+    from ._io import atomic_savefig, new_figure
+
+    designs = report.flexibility.get("designs", {})
+    fig = new_figure((10, 3.8))
+    axes = fig.subplots(1, 2, sharey=True)
+    for ax, reading in zip(axes, ("radius", "axial"), strict=True):
+        for kind, marker in (("flex-ini", "o"), ("flex-self", "s")):
+            pts = [(d[reading], d["transition"] + FORCE_DESIRED)
+                   for name, d in designs.items() if name.startswith(kind)]  # fmt: skip
+            if pts:
+                x, y = np.array(pts).T
+                where = "at q_ini1" if kind == "flex-ini" else "along the self-motion"
+                ax.scatter(x * 1e3, y, marker=marker, s=18, label=where)
+        f = report.flexibility.get(reading, {})
+        rho, ci = f.get("rho", np.nan), f.get("ci", (np.nan, np.nan))
+        ax.set(xlabel=f"task flexibility, {reading} reading [mm/N]",
+               title=f"Spearman rho = {rho:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]")  # fmt: skip
+    axes[0].set_ylabel("mean contact peak after the hole is found [N]")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Does a larger task flexibility lower the contact force at the transition?")
+    return atomic_savefig(fig, path)
+
+
+def plot_comparisons(report: StudyReport, path: str | Path) -> Path:
+    """Paired mean differences with their 95 % intervals, one panel per metric (PNG, atomic)."""
+    from ._io import atomic_savefig, new_figure
+
+    roles = list(_ROLE_LABEL)
+    names = list(report.comparisons)
+    fig = new_figure((11, 3.6))
+    axes = fig.subplots(1, len(roles), sharey=True)
+    for ax, role in zip(axes, roles, strict=True):
+        for k, name in enumerate(names):
+            c = report.comparisons[name][role]
+            if np.isfinite(c.mean):
+                ax.errorbar(c.mean, k, xerr=[[c.mean - c.mean_ci[0]], [c.mean_ci[1] - c.mean]],
+                            fmt="o", ms=4, capsize=3)  # fmt: skip
+        ax.axvline(0.0, color="k", lw=0.7)
+        ax.set(title=_ROLE_LABEL[role], xlabel="treated - reference [N]")
+        ax.title.set_fontsize(8)
+    axes[0].set_yticks(range(len(names)), names, fontsize=7)
+    axes[0].invert_yaxis()
+    fig.suptitle(f"Paired differences over {report.seeds} seeds (95 % bootstrap intervals)")
+    return atomic_savefig(fig, path)
+
+
+# --------------------------------------------------------------------------- the study
+def run_study(
+    out: str | Path = "study",
+    *,
+    seeds: int = 200,
+    designs: int = 30,
+    offsets: int = 20,
+    client=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    resamples: int = 2000,
+    command: str | None = None,
+) -> StudyReport:
+    """Run the study and write DIR/study.parquet, claims.md, study.json and the figures.
+
+    Args:
+        out: the output folder DIR.
+        seeds: seeds per arm (the issue asks >= 200). designs: stiffness designs of the
+            flexibility hypothesis (>= 30); offsets: seeds (hole offsets) per design (>= 20).
+        client, workers, scheduler, resume, progress: as `campaign.run_specs`.
+        resamples: bootstrap resamples.
+        command: the command line to record in study-run.json.
+    """
+    from ._io import atomic_write_json, atomic_write_text
+
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    specs = study_specs(seeds, designs=designs, offsets=offsets)
+    result = run_specs(specs, folder / "study.parquet", client=client, workers=workers,
+                       scheduler=scheduler, resume=resume, progress=progress)  # fmt: skip
+    wall = time.perf_counter() - start
+    frame = result.frame
+    run = {
+        "command": command,
+        "wall_time_s": wall,
+        "runs": len(frame),
+        "seeds": int(seeds),
+        "designs": int(designs),
+        "offsets": int(offsets),
+        "run_seconds_median": float(frame["wall_time"].median()),
+        "run_seconds_by_arm": {
+            a: float(frame.loc[frame["experiment"] == a, "wall_time"].median()) for a in ARMS
+        },
+        "resumed": bool(resume),
+        "machine": f"{platform.machine()}, {_cpus()} CPUs, Python {platform.python_version()}",
+    }
+    atomic_write_json(folder / "study-run.json", _finite(run))
+    report = analyse(result, resamples=resamples)
+    atomic_write_text(folder / "claims.md", _claims_document(report, run))
+    atomic_write_json(folder / "study.json", report.as_json())
+    plot_flexibility(report, folder / "flexibility.png")
+    plot_comparisons(report, folder / "comparisons.png")
+    return report
+
+
+def _cpus() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+
+def _claims_document(report: StudyReport, run: dict | None) -> str:
+    note = ""
+    if run:
+        note = (
+            f"\n\nFrom {run['runs']} runs ({report.seeds} seeds per arm, {run.get('designs')} "
+            f"designs x {run.get('offsets')} offsets); `{run.get('command') or 'run_study'}`, "
+            f"wall time {run['wall_time_s']:.0f} s on {run['machine']}."
+        )
+    return (
+        f"# The paper's claims, settled over {report.seeds} paired seeds\n\n"
+        + report.claims_markdown()
+        + note
+        + "\n"
+    )
+
+
+def load_run_info(folder: str | Path) -> dict | None:
+    """DIR/study-run.json (the command, wall time and machine of the study), if present."""
+    path = Path(folder) / "study-run.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def results_markdown(
+    folder: str | Path, results_path: str | Path = "docs/results.md", *, resamples: int = 2000
+) -> str:
+    """docs/results.md, written entirely from DIR/study.parquet (and DIR/study-run.json).
+
+    Args:
+        folder: the study's output folder DIR.
+        results_path: where the page will be written (its links to DIR are relative to it).
+        resamples: bootstrap resamples.
+    """
+    import os
+
+    folder = Path(folder)
+    link = Path(os.path.relpath(folder.resolve(), Path(results_path).resolve().parent)).as_posix()
+    result = load_campaign(folder / "study.parquet")
+    report = analyse(result, resamples=resamples)
+    run = load_run_info(folder)
+    arms = "\n".join(
+        f"| {a} | {ARMS[a]} | {_g(v['transition']['mean'])} ({_g(v['transition']['median'])}) | "
+        f"{_g(v['transition_base']['mean'])} ({_g(v['transition_base']['median'])}) | "
+        f"{_g(v['peak_contact']['mean'])} | {_pct(v['inserted'])} |"
+        for a, v in report.arms.items()
+    )
+    closing = "The study's command and wall time were not recorded."
+    if run:
+        closing = (
+            f"Generated by `spacepeg study --report` from `{run.get('command') or 'run_study'}`"
+            f" ({run['runs']} runs, wall time {run['wall_time_s']:.0f} s on {run['machine']}; "
+            f"median {run['run_seconds_median']:.2f} s per run)."
+        )
+    return f"""# Results: the paper's claims, measured
+
+Every number on this page is computed by `spacepeg study --report` from the study's Parquet
+rows ([{link}/study.parquet]({link}/study.parquet)): {report.seeds} seeds per arm, each seed's
+hole offset, model errors and critic weights shared by every arm, so every comparison is
+paired. How the paper's gaps were filled is in [paper-deviations.md](paper-deviations.md).
+
+## The claims
+
+{report.claims_markdown()}
+
+## The arms
+
+{_ARMS_HEAD}
+{arms}
+
+## Every paired comparison
+
+Treated minus reference; negative differences and positive reductions favour the treated arm.
+
+{report.comparisons_markdown()}
+
+![paired comparisons]({link}/comparisons.png)
+
+## The flexibility hypothesis
+
+Does a larger task-direction flexibility lower the contact force when the contact state
+changes? Each stiffness design (random gains within the bounds, at q_ini1 and along its
+self-motion) runs experiment 2's impedance controller over the same hole offsets; the table
+gives the rank correlation of each design's flexibility with its mean transition peak (a
+negative rho supports the paper), and the index of the optima under both readings.
+
+{report.flexibility_markdown()}
+
+![flexibility]({link}/flexibility.png)
+
+## What experiment 3's controller terms do
+
+Along the tool z-axis, over the contact phases of experiment 3's runs (the sensitivity runs
+at other epsilon are in the comparisons above). The critic's drift identification
+f = ds_n/dt_n - u_n - d_n gives d_e the gain 1, while the closed loop gives it (1 + k_pf)
+(`control.SlidingModeImpedanceController`: the force feedback k_pf (F_d - F_e) adds to the
+contact force), so the identified drift carries k_pf d_n. The critic keeps the gain 1 because
+Eq. (35) presumes u and d_e enter s_dot with one gain, and its saddle policies and their
+scales (`critic.CriticParams`) are built on that form. The last row fits the identified drift
+on (1, s_n, d_n): it would be k_pf = 0.35 if the rest of the drift did not move with d_e;
+through the contact it does, so the slope measures the confounded sum, not the gain alone.
+
+{report.terms_markdown()}
+
+---
+
+{closing}
+"""

@@ -1,0 +1,144 @@
+"""The study: its statistics against closed forms and brute force, its verdict rule, and a small
+study end to end (4 seeds, 4 designs) writing claims.md with every claim."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import spearmanr
+
+from spacepeg import paper
+from spacepeg.errors import ConfigurationError
+from spacepeg.study import (
+    ARMS,
+    COMPARISONS,
+    flexibility_designs,
+    paired_comparison,
+    rank_correlation,
+    study_specs,
+    verdict,
+)
+
+
+def test_paired_comparison_statistics():
+    rng = np.random.default_rng(3)
+    ref = rng.uniform(20, 80, 60)
+    treated = ref - 10 + rng.normal(0, 2, 60)
+    treated[5] = np.nan  # left out as a pair
+    c = paired_comparison(treated, ref, seed=1, resamples=4000)
+    ok = np.isfinite(treated)
+    d = treated[ok] - ref[ok]
+    assert c.n == 59
+    assert c.mean == pytest.approx(d.mean()) and c.median == pytest.approx(np.median(d))
+    assert c.share_improved == pytest.approx(np.mean(d < 0))
+    assert c.reduction == pytest.approx(1 - treated[ok].mean() / ref[ok].mean())
+    # the bootstrap interval of a mean is close to mean +- 1.96 standard errors
+    se = d.std(ddof=1) / np.sqrt(d.size)
+    assert c.mean_ci[0] == pytest.approx(d.mean() - 1.96 * se, abs=0.25 * se)
+    assert c.mean_ci[1] == pytest.approx(d.mean() + 1.96 * se, abs=0.25 * se)
+    assert c.median_ci[0] <= c.median <= c.median_ci[1]
+    assert c.reduction_ci[0] <= c.reduction <= c.reduction_ci[1]
+    # seeded: the same seed gives the same interval, another seed another one
+    assert paired_comparison(treated, ref, seed=1, resamples=4000) == c
+    assert paired_comparison(treated, ref, seed=2, resamples=4000).mean_ci != c.mean_ci
+
+
+def test_paired_comparison_bad_input():
+    with pytest.raises(ConfigurationError, match="same length"):
+        paired_comparison([1.0, 2.0], [1.0])
+    with pytest.raises(ConfigurationError, match="resamples"):
+        paired_comparison([1.0], [1.0], resamples=5)
+    assert paired_comparison([np.nan], [1.0]).n == 0
+
+
+def test_rank_correlation_is_spearmans():
+    rng = np.random.default_rng(4)
+    x = rng.uniform(size=40)
+    y = -x + rng.normal(0, 0.3, 40)
+    rho, (lo, hi), n = rank_correlation(x, y, seed=0)
+    assert n == 40
+    assert rho == pytest.approx(spearmanr(x, y).statistic, rel=1e-12)
+    assert lo < rho < hi < 0
+
+
+@pytest.mark.parametrize(
+    ("ci", "figure", "expected"),
+    [((0.5, 0.95), 0.9, "reproduces"), ((0.2, 0.6), 0.9, "same direction, smaller"),
+     ((-0.1, 0.6), 0.9, "not shown"), ((-0.5, -0.1), 0.9, "contradicted"),
+     ((0.1, 0.2), None, "reproduces"), ((np.nan, 0.2), None, "not shown")],
+)  # fmt: skip
+def test_verdict_rule(ci, figure, expected):
+    assert verdict(ci, figure) == expected
+
+
+def test_designs_keep_the_tool_pose_and_the_gain_bounds(paper_arm):
+    designs = flexibility_designs(6, seed=0)
+    assert len(designs) == 6 and len({d[0] for d in designs}) == 6
+    pose = paper_arm.tool_pose(paper.Q_INI1)
+    lo, hi = paper.KC_BOUNDS
+    for label, q, kc in designs:
+        assert np.all((kc >= lo) & (kc <= hi))
+        position, angle = paper_arm.pose_error(q, pose)
+        assert position < 1e-9 and angle < 1e-9, label
+    moved = [d for d in designs if d[0].startswith("flex-self")]
+    assert any(not np.allclose(q, paper.Q_INI1) for _, q, _ in moved)
+    again = flexibility_designs(6, seed=0)
+    assert all(np.array_equal(a[2], b[2]) for a, b in zip(designs, again, strict=True))
+
+
+def test_specs_pair_every_arm_over_the_same_seeds():
+    specs = study_specs(3, designs=2, offsets=2)
+    assert len(specs) == 3 * len(ARMS) + 2 * 2
+    by_arm = {}
+    for s in specs:
+        by_arm.setdefault(s.label, []).append(s.seed)
+    assert all(by_arm[a] == [0, 1, 2] for a in ARMS)
+    stiffness_only = next(s for s in specs if s.label == "2-at-q_ini1")
+    assert stiffness_only.experiment == 2
+    np.testing.assert_array_equal(stiffness_only.design[0], paper.Q_INI1)
+    for treated, reference, _ in COMPARISONS.values():
+        assert treated in ARMS and reference in ARMS
+
+
+@pytest.mark.slow
+def test_a_small_study_writes_every_claim(tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    from spacepeg.cli import main
+    from spacepeg.study import results_markdown, run_study
+
+    with (
+        LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                     dashboard_address=None) as cluster,
+        Client(cluster) as client,
+    ):  # fmt: skip
+        report = run_study(tmp_path, seeds=4, designs=4, offsets=2, client=client,
+                           progress=False)  # fmt: skip
+    claims = (tmp_path / "claims.md").read_text()
+    for phrase in ("above the 100 N sensor range", "sudden change falls", "base force falls",
+                   "reduced by 90 %", "reduced by 47 %", "reduced by 54 %", "reduced by 51 %",
+                   "optimising the stiffness", "zero-sum compensation", "Rule:"):  # fmt: skip
+        assert claims.count(phrase) >= 1, phrase
+    assert len(report.claims) == 9
+    assert all(c.verdict in {"reproduces", "same direction, smaller", "not shown",
+                             "contradicted"} for c in report.claims)  # fmt: skip
+    for name in ("flexibility.png", "comparisons.png", "study.json", "study-run.json"):
+        assert (tmp_path / name).stat().st_size > 100, name
+    assert report.flexibility["radius"]["n"] == 4
+    assert report.terms["term_ks_rms"]["n"] == 4
+    # --report rebuilds the page from the Parquet rows alone, with the same claims
+    page = tmp_path / "docs" / "results.md"
+    page.parent.mkdir()
+    assert main(["study", "--report", "--out", str(tmp_path), "--results", str(page)]) == 0
+    text = page.read_text()
+    assert report.claims_markdown() in text
+    assert "](../study.parquet)" in text
+    assert results_markdown(tmp_path, page, resamples=2000) == text
+
+
+def test_report_without_a_study_is_one_line(tmp_path, capsys):
+    from spacepeg.cli import main
+
+    assert main(["study", "--report", "--out", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "study.parquet does not exist" in err
