@@ -53,6 +53,7 @@ _LAZY = {
     "optimize_stiffness": "optimize",
     "plot_convergence": "optimize",
     "plot_posture": "optimize",
+    "self_motion_postures": "optimize",
     "PathPlan": "trajectory",
     "SpiralPlan": "trajectory",
     "Profile": "trajectory",

@@ -16,6 +16,7 @@ runs only the (experiment, seed) pairs that are missing.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import logging
@@ -181,11 +182,17 @@ flexibility under both readings [m/N], `TERM_COLUMNS`, version, params_hash, wal
 error (empty unless the run raised)."""
 
 
+@functools.cache
+def _arm():
+    from .model import Arm
+
+    return Arm.paper()
+
+
 def _flexibilities(q0, kc) -> tuple[float, float]:
-    from .experiments import _paper_arm
     from .stiffness import compliance, task_flexibility
 
-    C = compliance(_paper_arm(), np.asarray(q0, float), np.asarray(kc, float)).total
+    C = compliance(_arm(), np.asarray(q0, float), np.asarray(kc, float)).total
     return task_flexibility(C, reading="radius"), task_flexibility(C, reading="axial")
 
 

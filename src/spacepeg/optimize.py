@@ -66,6 +66,7 @@ __all__ = [
     "optimize_stiffness",
     "plot_convergence",
     "plot_posture",
+    "self_motion_postures",
 ]
 
 Objective = Callable[[Arm, np.ndarray, np.ndarray, Compliance], np.ndarray]
@@ -328,6 +329,25 @@ def _self_motion_samples(
         ok = res <= _POSE_ACCEPT
         Q[ok], J[ok] = trial[ok], J_trial[ok]
     return Q
+
+
+def self_motion_postures(
+    arm: Arm, q0, count: int, *, spread: float = 0.5, seed: int = 0, task: Task = "pose"
+) -> np.ndarray:
+    """`count` seeded postures on q0's self-motion manifold (the optimiser's initial swarm).
+
+    Each is a walk of arc length U(-spread, spread) [rad] along a random null-space direction
+    that keeps the tool pose at q0 (the position only with ``task="position"``).
+
+    Returns:
+        Joint angles [rad], shape (count, n).
+    """
+    q0 = arm.check_q(q0, "q0", limits=True)
+    count = _count(count, "count", 1)
+    spread = _nonnegative(spread, "spread")
+    task = _check_task(task)
+    rng = np.random.default_rng([int(seed), 17])
+    return _self_motion_samples(arm, q0, arm.tool_pose(q0), task, spread, count, rng)
 
 
 # ------------------------------------------------------------------------------- pyswarms

@@ -22,6 +22,7 @@ the committed data.
 
 from __future__ import annotations
 
+import functools
 import json
 import platform
 import time
@@ -293,22 +294,27 @@ def flexibility_designs(
     joint space, as the optimiser's initial swarm); every gain is uniform within
     `paper.KC_BOUNDS`.
     """
-    from .experiments import _paper_arm
-    from .optimize import _self_motion_samples
+    from .optimize import self_motion_postures
 
     count = int(count)
     if count < 2:
         raise ConfigurationError(f"designs = {count} must be >= 2")
-    arm = _paper_arm()
+    arm = _arm()
     rng = np.random.default_rng([int(seed), 13])
     lo, hi = paper.KC_BOUNDS
     n_ini = count // 2
-    pose0 = arm.tool_pose(paper.Q_INI1)
-    Q_self = _self_motion_samples(arm, paper.Q_INI1, pose0, "pose", 0.5, count - n_ini, rng)
+    Q_self = self_motion_postures(arm, paper.Q_INI1, count - n_ini, spread=0.5, seed=seed)
     K = rng.uniform(lo, hi, (count, arm.n))
     out = [(f"flex-ini-{i:02d}", paper.Q_INI1.copy(), K[i]) for i in range(n_ini)]
     out += [(f"flex-self-{i:02d}", Q_self[i - n_ini], K[i]) for i in range(n_ini, count)]
     return out
+
+
+@functools.cache
+def _arm():
+    from .model import Arm
+
+    return Arm.paper()
 
 
 def _design(q, kc) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -517,11 +523,11 @@ def _ci(x, ci, *, pct: bool = False, digits: int = 1) -> str:
 
 def _optimum_table() -> dict:
     """The optimiser under both readings (the paper's PSO settings, seed 0) and fixed designs."""
-    from .experiments import _paper_arm, paper_optimum
+    from .experiments import paper_optimum
     from .optimize import optimize_stiffness
     from .stiffness import compliance, task_flexibility
 
-    arm = _paper_arm()
+    arm = _arm()
 
     def index(q, kc) -> dict:
         C = compliance(arm, q, kc).total
