@@ -19,7 +19,9 @@ from spacepeg.campaign import (
     CAMPAIGN_COLUMNS,
     METRICS,
     RunSpec,
+    _write_part,
     campaign_specs,
+    compact,
     load_campaign,
     plot_campaign,
     run_campaign,
@@ -154,6 +156,20 @@ def test_a_killed_campaign_resumes_and_reads(tmp_path):
     before = partial.to_frame().set_index(["experiment", "seed"])
     cols = [m for m in METRICS if m in before.columns]
     assert merged.loc[before.index, cols].equals(before[cols])
+
+
+def test_compact_keeps_every_row_in_one_part(two_workers, tmp_path):
+    import shutil
+
+    path = tmp_path / "copy.parquet"
+    shutil.copytree(two_workers.path, path)
+    _write_part(path, two_workers.to_frame().head(1).to_dict("records"))  # a duplicate row
+    assert len(list(path.glob("part-*.parquet"))) >= 2
+    compact(path)
+    assert len(list(path.glob("part-*.parquet"))) == 1
+    rows = _raw_rows(path)
+    assert len(rows) == len(set(rows)) == len(two_workers.frame)
+    _same_rows(load_campaign(path), two_workers)
 
 
 def test_summary_is_the_statistics_of_the_rows(two_workers):

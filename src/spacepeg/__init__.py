@@ -107,6 +107,7 @@ _LAZY = {
     "CampaignResult": "campaign",
     "RunSpec": "campaign",
     "campaign_specs": "campaign",
+    "compact": "campaign",
     "load_campaign": "campaign",
     "plot_campaign": "campaign",
     "run_campaign": "campaign",

@@ -37,6 +37,7 @@ __all__ = [
     "CampaignResult",
     "RunSpec",
     "campaign_specs",
+    "compact",
     "load_campaign",
     "plot_campaign",
     "run_campaign",
@@ -327,6 +328,24 @@ def _write_part(path: Path, rows: list[dict]) -> Path:
     pq.write_table(pa.Table.from_pylist(rows, schema=_schema()), buf)
     name = f"part-{time.time_ns():020d}-{uuid.uuid4().hex[:8]}.parquet"
     return atomic_write_bytes(path / name, buf.getvalue())
+
+
+def compact(path: str | Path) -> Path:
+    """Rewrite a dataset folder as one part file (sorted rows), then remove the old parts.
+
+    The new part is written atomically before any old one is removed: a kill in between leaves
+    every row twice, and `load_campaign` keeps one of each (the rows are identical).
+    """
+    path = _dataset(path)
+    old = sorted(p for p in path.glob("*.parquet") if not p.name.startswith((".", "_")))
+    if len(old) <= 1:
+        return path
+    rows = _frame(_read_table(path)).to_dict("records")
+    new = _write_part(path, rows)
+    for part in old:
+        if part != new:
+            part.unlink()
+    return path
 
 
 # --------------------------------------------------------------------------- results

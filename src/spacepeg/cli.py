@@ -238,7 +238,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
     from ._io import atomic_write_json, atomic_write_text
-    from .campaign import campaign_specs, plot_campaign, run_specs
+    from .campaign import campaign_specs, compact, plot_campaign, run_specs
 
     folder = _output_folder(args.out)
     seeds = range(args.first_seed, args.first_seed + args.seeds)
@@ -256,6 +256,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
         print(f"spacepeg: interrupted; finished runs are kept in {dataset} (continue with "
               "--resume)", file=sys.stderr)  # fmt: skip
         return 130
+    compact(dataset)
     table = result.markdown()
     print(table)
     atomic_write_json(folder / "campaign.json", _finite(result.as_json()))

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from . import paper
-from .campaign import CampaignResult, RunSpec, load_campaign, run_specs
+from .campaign import CampaignResult, RunSpec, compact, load_campaign, run_specs
 from .errors import ConfigurationError
 
 __all__ = [
@@ -790,6 +790,7 @@ def run_study(
     specs = study_specs(seeds, designs=designs, offsets=offsets)
     result = run_specs(specs, folder / "study.parquet", client=client, workers=workers,
                        scheduler=scheduler, resume=resume, progress=progress)  # fmt: skip
+    compact(folder / "study.parquet")
     wall = time.perf_counter() - start
     frame = result.frame
     run = {
