@@ -208,3 +208,26 @@ def test_unreachable_scheduler_is_a_configuration_error(tmp_path, monkeypatch):
 def test_load_of_a_missing_dataset_names_it(tmp_path):
     with pytest.raises(ConfigurationError, match="does not exist"):
         load_campaign(tmp_path / "nothing")
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_the_finished_runs(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    out = tmp_path / "interrupted"
+    argv = [sys.executable, "-m", "spacepeg", "campaign", "--seeds", "6", "--workers", "2",
+            "--batch", "1", "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(argv, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    dataset = out / "campaign.parquet"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None:
+        if len(list(dataset.glob("part-*.parquet"))) >= 2:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C: the CLI and its workers
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    lines = [x for x in err.replace("\r", "\n").splitlines() if x and not x.startswith("campaign")]
+    assert len(lines) == 1 and "interrupted; finished runs are kept" in lines[0], lines
+    kept = load_campaign(dataset)
+    assert 2 <= len(kept.frame) < 18
+    assert (kept.frame["error"] == "").all()

@@ -459,14 +459,33 @@ def _dask_client(client, workers: int | None, scheduler: str | None) -> Iterator
             yield c
         return
     n = default_workers() if workers is None else int(workers)
-    with (
-        LocalCluster(
+    with _workers_ignore_ctrl_c():
+        cluster = LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
             dashboard_address=None, silence_logs=logging.ERROR,
-        ) as cluster,
-        Client(cluster) as c,
-    ):  # fmt: skip
+        )  # fmt: skip
+    with cluster, Client(cluster) as c:
         yield c
+
+
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c() -> Iterator[None]:
+    """Start processes with SIGINT ignored (inherited through exec), then restore it here.
+
+    A terminal's Ctrl-C goes to the whole process group. The local workers ignore it, so only
+    this process sees it: it writes the finished runs and stops the cluster in order.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def run_specs(
