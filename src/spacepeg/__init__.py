@@ -3,9 +3,10 @@
 The paper's pipeline, one module each: `paper` (its data) -> `dh` (DH table -> URDF) ->
 `model` (`Arm`, Pinocchio kinematics and dynamics) -> `stiffness` (Eqs. 4-19) -> `optimize`
 (Eqs. 20-24) -> `trajectory` and `contact` (Section 5 set-up) -> `control` (Eqs. 25-44) ->
-`simulate` (the closed loop) -> `experiments` (Table 3) -> `viz` and `cli`; beyond the
-paper, `campaign` (robustness runs on dask, Parquet results), `study` (the paper's claims with
-confidence intervals) and `floating` (a free-floating spacecraft base).
+`task`, `sensor`, `plant` and `simulate` (the closed loop) -> `experiments` (Table 3) -> `viz`
+and `cli`; beyond the paper, `campaign` (robustness runs on dask, Parquet results), `study`
+(the paper's claims with confidence intervals) and `floating` (a free-floating spacecraft
+base).
 """
 
 from __future__ import annotations
@@ -62,16 +63,21 @@ _LAZY = {
     "insertion_plan": "trajectory",
     "spiral_coverage_gap": "trajectory",
     "spiral_search": "trajectory",
+    "SEARCH_HALF_SIDE": "trajectory",
+    "SEARCH_RADIUS": "trajectory",
     "straight_line": "trajectory",
     "trapezoid_profile": "trajectory",
     "ContactState": "contact",
     "Environment": "contact",
+    "contact_load": "contact",
     "HoleGeometry": "contact",
     "Material": "contact",
     "PegGeometry": "contact",
     "hertz_penetration": "contact",
     "hertz_stiffness": "contact",
     "hunt_crossley_force": "contact",
+    "REFINE_GAIN": "contact",
+    "REFINE_STEPS": "contact",
     "Controller": "servo",
     "JointCommand": "servo",
     "Observation": "servo",
@@ -86,19 +92,26 @@ _LAZY = {
     "SlidingModeParams": "control",
     "CriticParams": "critic",
     "ZeroSumCritic": "critic",
-    "INTEGRATORS": "simulate",
-    "PHASES": "simulate",
-    "Scenario": "simulate",
+    "INTEGRATORS": "plant",
+    "FixedBasePlant": "plant",
+    "Plant": "plant",
+    "PlantState": "plant",
+    "perturbed_arm": "plant",
+    "ForceSensor": "sensor",
+    "PHASES": "task",
+    "Supervisor": "task",
+    "TaskSettings": "task",
     "SimulationLog": "simulate",
-    "Supervisor": "simulate",
-    "perturbed_arm": "simulate",
     "simulate_assembly": "simulate",
     "EXPERIMENTS": "experiments",
     "ExperimentMetrics": "experiments",
     "ExperimentResult": "experiments",
     "Table3": "experiments",
+    "TRANSITION_WINDOW": "experiments",
     "draw_hole_offset": "experiments",
     "experiment_metrics": "experiments",
+    "hole_offset_range": "experiments",
+    "paper_hole_offset": "experiments",
     "paper_optimum": "experiments",
     "plot_experiment": "experiments",
     "run_experiment": "experiments",

@@ -82,7 +82,8 @@ class RunSpec:
         design: (q0 [rad], kc [N m/rad]) as tuples of 7 floats, overriding the experiment's
             posture and gains (`run_experiment`'s ``design``); None keeps them.
         epsilon: the boundary layer of experiment 3's tanh(s/epsilon) [m/s]; None: the paper's.
-        hole_offset: the true hole offset (x, y) [m]; None draws it from the seed.
+        hole_offset: the true hole offset (x, y) [m]; None draws it from the seed; "paper" is
+            the paper's scenario (`experiments.paper_hole_offset`).
         base: "fixed" (the paper's set-up) or another base kind `run_experiment` accepts.
     """
 
@@ -92,7 +93,7 @@ class RunSpec:
     compensation: bool = True
     design: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     epsilon: float | None = None
-    hole_offset: tuple[float, float] | None = None
+    hole_offset: tuple[float, float] | str | None = None
     base: str = "fixed"
 
     def parameters(self) -> dict:
@@ -272,7 +273,8 @@ def _execute(spec: RunSpec) -> dict:
         kinds = {f.name: str(f.type) for f in fields(ExperimentMetrics)}
         fill = {"bool": False, "int": -1}
         metrics = {k: fill.get(t, float("nan")) for k, t in kinds.items()}
-        offset = list(spec.hole_offset) if spec.hole_offset is not None else [np.nan, np.nan]
+        given = spec.hole_offset is not None and not isinstance(spec.hole_offset, str)
+        offset = list(spec.hole_offset) if given else [np.nan, np.nan]
         terms = dict.fromkeys(TERM_COLUMNS, float("nan"))
         flex = _flexibilities(*spec.design) if spec.design is not None else (np.nan, np.nan)
     row.update(hole_offset_x=offset[0], hole_offset_y=offset[1], **metrics)
