@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from spacepeg.campaign import campaign_specs, run_specs
+from spacepeg.campaign import campaign_specs, local_cluster, run_specs
 from spacepeg.experiments import run_experiment
 
 
@@ -53,11 +53,10 @@ def _warm_up() -> None:
 
 
 def _cluster(workers: int):
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     start = time.perf_counter()
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None, silence_logs=40)  # fmt: skip
+    cluster = local_cluster(workers)
     client = Client(cluster)
     client.run(_warm_up)
     return cluster, client, time.perf_counter() - start

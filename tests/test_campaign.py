@@ -23,6 +23,7 @@ from spacepeg.campaign import (
     campaign_specs,
     compact,
     load_campaign,
+    local_cluster,
     plot_campaign,
     run_campaign,
     run_specs,
@@ -34,13 +35,9 @@ SEEDS, EXPERIMENTS = [3, 4], (2, 3)
 
 @pytest.fixture(scope="module")
 def client():
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
-    with (
-        LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                     dashboard_address=None) as cluster,
-        Client(cluster) as c,
-    ):  # fmt: skip
+    with local_cluster(2) as cluster, Client(cluster) as c:
         yield c
 
 

@@ -102,16 +102,13 @@ def test_specs_pair_every_arm_over_the_same_seeds():
 
 @pytest.mark.slow
 def test_a_small_study_writes_every_claim(tmp_path):
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
+    from spacepeg.campaign import local_cluster
     from spacepeg.cli import main
     from spacepeg.study import results_markdown, run_study
 
-    with (
-        LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                     dashboard_address=None) as cluster,
-        Client(cluster) as client,
-    ):  # fmt: skip
+    with local_cluster(2) as cluster, Client(cluster) as client:
         report = run_study(tmp_path, seeds=4, designs=4, offsets=2, client=client,
                            progress=False)  # fmt: skip
     claims = (tmp_path / "claims.md").read_text()

@@ -122,6 +122,7 @@ _LAZY = {
     "campaign_specs": "campaign",
     "compact": "campaign",
     "load_campaign": "campaign",
+    "local_cluster": "campaign",
     "plot_campaign": "campaign",
     "run_campaign": "campaign",
     "run_specs": "campaign",

@@ -39,6 +39,7 @@ __all__ = [
     "campaign_specs",
     "compact",
     "load_campaign",
+    "local_cluster",
     "plot_campaign",
     "run_campaign",
     "run_specs",
@@ -446,7 +447,7 @@ def _dask_client(client, workers: int | None, scheduler: str | None) -> Iterator
     if client is not None:
         yield client
         return
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     address = scheduler or os.environ.get(SCHEDULER_VARIABLE) or None
     if address:
@@ -460,14 +461,30 @@ def _dask_client(client, workers: int | None, scheduler: str | None) -> Iterator
         with c:
             yield c
         return
+    with local_cluster(workers) as cluster, Client(cluster) as c:
+        yield c
+
+
+def local_cluster(workers: int | None = None):
+    """A dask LocalCluster as campaigns use it: `workers` processes of one thread each.
+
+    Every server binds to 127.0.0.1; the dashboard is off and the scheduler's HTTP endpoints
+    take a free port; the workers ignore Ctrl-C (the client handles it).
+
+    Args:
+        workers: worker processes (default: one per CPU), >= 1.
+    """
+    from dask.distributed import LocalCluster
+
     n = default_workers() if workers is None else int(workers)
+    if n < 1:
+        raise ConfigurationError(f"workers = {workers} must be >= 1")
     with _workers_ignore_ctrl_c():
-        cluster = LocalCluster(
+        return LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
             dashboard_address=None, silence_logs=logging.ERROR,
+            scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
         )  # fmt: skip
-    with cluster, Client(cluster) as c:
-        yield c
 
 
 @contextlib.contextmanager
