@@ -28,6 +28,9 @@ def _run(*args, cwd=None):
         # x_dst off the plate, and a hole beyond the search's reach plus the capture range
         (["simulate", "--experiment", "3", "--offset", "1", "1"], "off the plate"),
         (["simulate", "--experiment", "3", "--offset", "0.02", "0.02"], "<= 12.43 mm"),
+        (["campaign", "--seeds", "0"], "count 0 must be >= 1"),
+        (["campaign", "--workers", "two"], "not an integer"),
+        (["study", "--designs", "1"], "designs 1 must be >= 2"),
     ],
 )
 def test_bad_arguments_are_one_line_and_exit_2(args, needle):
