@@ -34,6 +34,9 @@ def _run(*args, cwd=None):
         (["simulate", "--experiment", "3", "--offset", "1", "1"], "off the plate"),
         (["simulate", "--experiment", "3", "--offset", "0.02", "0.02"], "<= 12.43 mm"),
         (["simulate", "--experiment", "1", "--base", "moving"], "invalid choice"),
+        (["campaign", "--seeds", "0"], "count 0 must be >= 1"),
+        (["campaign", "--workers", "two"], "not an integer"),
+        (["study", "--designs", "1"], "designs 1 must be >= 2"),
     ],
 )
 def test_bad_arguments_are_one_line_and_exit_2(args, needle):

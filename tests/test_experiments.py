@@ -332,7 +332,7 @@ def _synthetic_result(tmp_path=None) -> ExperimentResult:
         base_wrench=rng.standard_normal((n, 6)), phase=np.array(["search"] * 20 + ["done"] * 30),
         substeps=rng.integers(1, 9, n), internals={"e_z": rng.standard_normal(n)},
         hole_found_time=0.021, inserted=True, search_exhausted=False,
-        environment=Environment.default(center=paper.X_DST_POSITION[:2] + [0.001, -0.002]),
+        environment=Environment.default(center=paper.X_DST_POSITION[:2] + np.array([1e-3, -2e-3])),
     )  # fmt: skip
     m = experiment_metrics(log)
     return ExperimentResult(
@@ -386,3 +386,28 @@ def test_load_experiment_rejects_other_files(tmp_path):
 def test_a_real_run_round_trips(results, tmp_path):
     saved = results[3]
     _assert_same(load_experiment(saved.save(tmp_path / "exp3.npz")), saved)
+
+
+def test_design_overrides_the_posture_and_gains(results):
+    # experiment 2 at its own optimum through `design`: the same run, bit for bit
+    same = run_experiment(2, seed=0, design=(results[2].q0, results[2].kc))
+    np.testing.assert_array_equal(same.contact_wrench, results[2].contact_wrench)
+    # experiment 2's controller at experiment 1's design: "stiffness only" against experiment 2
+    at_ini = run_experiment(2, seed=0, design=(paper.Q_INI1, paper.KC_INITIAL))
+    np.testing.assert_array_equal(at_ini.q0, paper.Q_INI1)
+    np.testing.assert_array_equal(at_ini.kc, paper.KC_INITIAL)
+    assert at_ini.critic is None
+    assert not np.array_equal(at_ini.contact_wrench, results[2].contact_wrench)
+    with pytest.raises(ConfigurationError, match="design has 1 parts"):
+        run_experiment(2, design=(paper.Q_INI1,))
+    with pytest.raises(ConfigurationError, match="design kc"):
+        run_experiment(2, design=(paper.Q_INI1, -paper.KC_INITIAL))
+
+
+def test_sliding_mode_parameters_reach_the_controller(results):
+    from spacepeg.control import SlidingModeParams
+
+    same = run_experiment(3, seed=0, sliding_mode=SlidingModeParams())
+    np.testing.assert_array_equal(same.contact_wrench, results[3].contact_wrench)
+    thin = run_experiment(3, seed=0, sliding_mode=SlidingModeParams(epsilon=0.005))
+    assert not np.array_equal(thin.contact_wrench, results[3].contact_wrench)

@@ -4,8 +4,9 @@ The paper's pipeline, one module each: `paper` (its data) -> `dh` (DH table -> U
 `model` (`Arm`, Pinocchio kinematics and dynamics) -> `stiffness` (Eqs. 4-19) -> `optimize`
 (Eqs. 20-24) -> `trajectory` and `contact` (Section 5 set-up) -> `control` (Eqs. 25-44) ->
 `task`, `sensor`, `plant` and `simulate` (the closed loop) -> `experiments` (Table 3) -> `viz`
-and `cli`; beyond the paper, `campaign` (robustness runs) and `floating` (a free-floating
-spacecraft base).
+and `cli`; beyond the paper, `campaign` (robustness runs on dask, Parquet results), `study`
+(the paper's claims with confidence intervals) and `floating` (a free-floating spacecraft
+base).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "DEFAULT_BENDING": "stiffness",
     "DEFAULT_TORSIONAL": "stiffness",
+    "FLEXIBILITY_READINGS": "stiffness",
     "Compliance": "stiffness",
     "Ellipsoid": "stiffness",
     "JointStiffness": "stiffness",
@@ -54,6 +56,7 @@ _LAZY = {
     "optimize_stiffness": "optimize",
     "plot_convergence": "optimize",
     "plot_posture": "optimize",
+    "self_motion_postures": "optimize",
     "PathPlan": "trajectory",
     "SpiralPlan": "trajectory",
     "Profile": "trajectory",
@@ -121,10 +124,32 @@ _LAZY = {
     "plot_experiment": "experiments",
     "run_experiment": "experiments",
     "table3": "experiments",
+    "CAMPAIGN_COLUMNS": "campaign",
     "CampaignResult": "campaign",
-    "CampaignRun": "campaign",
+    "RunSpec": "campaign",
+    "campaign_specs": "campaign",
+    "compact": "campaign",
+    "load_campaign": "campaign",
+    "local_cluster": "campaign",
     "plot_campaign": "campaign",
     "run_campaign": "campaign",
+    "run_specs": "campaign",
+    "ARMS": "study",
+    "COMPARISONS": "study",
+    "VERDICT_RULE": "study",
+    "Claim": "study",
+    "PairedComparison": "study",
+    "StudyReport": "study",
+    "analyse": "study",
+    "flexibility_designs": "study",
+    "paired_comparison": "study",
+    "rank_correlation": "study",
+    "run_study": "study",
+    "study_specs": "study",
+    "verdict": "study",
+    "results_markdown": "study",
+    "plot_flexibility": "study",
+    "plot_comparisons": "study",
     "FloatingArm": "floating",
     "FloatingLog": "floating",
     "JointInterpolation": "floating",

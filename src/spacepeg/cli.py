@@ -274,21 +274,66 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
     from ._io import atomic_write_json, atomic_write_text, strict_json
-    from .campaign import default_workers, plot_campaign, run_campaign
+    from .campaign import campaign_specs, compact, plot_campaign, run_specs
 
     folder = _output_folder(args.out)
-    workers = args.workers or default_workers()
     seeds = range(args.first_seed, args.first_seed + args.seeds)
+    specs = campaign_specs(seeds, ablation=args.ablation)
+    where = args.scheduler or "a local cluster"
     print(f"{args.seeds} seeds x experiments 1-3{' + ablation' if args.ablation else ''} "
-          f"on {workers} worker(s) ...")  # fmt: skip
-    result = run_campaign(seeds, ablation=args.ablation, workers=workers)
+          f"on {where} ...")  # fmt: skip
+    dataset = folder / "campaign.parquet"
+    try:
+        result = run_specs(
+            specs, dataset, workers=args.workers, scheduler=args.scheduler,
+            resume=args.resume, batch=args.batch,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"spacepeg: interrupted; finished runs are kept in {dataset} (continue with "
+              "--resume)", file=sys.stderr)  # fmt: skip
+        return 130
+    compact(dataset)
     table = result.markdown()
     print(table)
     atomic_write_json(folder / "campaign.json", strict_json(result.as_json()))
-    title = f"# Campaign over seeds {seeds.start}-{seeds.stop - 1}"
+    title = (f"# Campaign over seeds {seeds.start}-{seeds.stop - 1}: mean ± standard deviation "
+             "(median), from campaign.parquet")  # fmt: skip
     atomic_write_text(folder / "campaign.md", f"{title}\n\n{table}\n")
     plot_campaign(result, folder / "campaign.png")
-    print(f"wrote {folder / 'campaign.json'}, campaign.md and campaign.png")
+    print(f"wrote {dataset}, campaign.json, campaign.md and campaign.png in {folder}")
+    return 0
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from ._io import atomic_write_text
+    from .study import results_markdown, run_study
+
+    if args.report:
+        folder = Path(args.out)
+        if not (folder / "study.parquet").is_dir():
+            raise ConfigurationError(
+                f"{folder / 'study.parquet'} does not exist; expected a study folder "
+                "(spacepeg study --out DIR first)"
+            )
+        target = Path(args.results)
+        _output_folder(target.parent if str(target.parent) else ".")
+        atomic_write_text(target, results_markdown(folder, target))
+        print(f"wrote {target} from {folder / 'study.parquet'}")
+        return 0
+    folder = _output_folder(args.out)
+    command = "spacepeg study " + " ".join(sys.argv[2:] if args.argv is None else args.argv)
+    try:
+        report = run_study(
+            folder, seeds=args.seeds, designs=args.designs, offsets=args.offsets,
+            workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+            command=command.strip(),
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"spacepeg: interrupted; finished runs are kept in {folder / 'study.parquet'} "
+              "(continue with --resume)", file=sys.stderr)  # fmt: skip
+        return 130
+    print(report.claims_markdown())
+    print(f"wrote {folder}/study.parquet, claims.md, study.json, flexibility.png, comparisons.png")
     return 0
 
 
@@ -353,19 +398,45 @@ def _parser() -> argparse.ArgumentParser:
                    "into this folder")  # fmt: skip
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("campaign", help="the experiments over many seeded hole offsets")
+    p = sub.add_parser("campaign", help="the experiments over many seeded hole offsets (dask)")
     p.add_argument("--seeds", type=_positive_int, default=20, metavar="N",
                    help="number of seeds (default 20)")  # fmt: skip
     p.add_argument("--first-seed", type=_seed, default=0, metavar="N",
                    help="the first seed; seeds run from it upwards (default 0)")  # fmt: skip
     p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
-                   help="worker processes (default: all CPUs)")  # fmt: skip
+                   help="local worker processes (default: one per CPU)")  # fmt: skip
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="use this dask scheduler, e.g. tcp://10.0.0.5:8786 (default: "
+                   "$SPACEPEG_SCHEDULER, else a local cluster)")  # fmt: skip
     p.add_argument("--ablation", action="store_true",
                    help="also run experiment 3 without the zero-sum compensation")  # fmt: skip
-    p.add_argument(
-        "--out", default="results", metavar="DIR", help="output folder (default: results/)"
-    )
+    p.add_argument("--resume", action="store_true",
+                   help="skip the runs already in DIR/campaign.parquet")  # fmt: skip
+    p.add_argument("--batch", type=_positive_int, default=8, metavar="N",
+                   help="runs per Parquet part file (default 8)")  # fmt: skip
+    p.add_argument("--out", default="campaign", metavar="DIR",
+                   help="output folder (default: campaign/)")  # fmt: skip
     p.set_defaults(func=_cmd_campaign)
+
+    p = sub.add_parser("study", help="the paper's claims over many paired seeds, with CIs")
+    p.add_argument("--seeds", type=_positive_int, default=200, metavar="N",
+                   help="seeds per arm (default 200)")  # fmt: skip
+    p.add_argument("--designs", type=_integer("designs", 2), default=30, metavar="N",
+                   help="stiffness designs of the flexibility hypothesis (default 30)")  # fmt: skip
+    p.add_argument("--offsets", type=_positive_int, default=20, metavar="N",
+                   help="hole offsets per design (default 20)")  # fmt: skip
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
+                   help="local worker processes (default: one per CPU)")  # fmt: skip
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="a dask scheduler (default: $SPACEPEG_SCHEDULER, else local)")  # fmt: skip
+    p.add_argument("--resume", action="store_true", help="skip the runs already in DIR")
+    p.add_argument("--out", default="study", metavar="DIR",
+                   help="output folder (default: study/)")  # fmt: skip
+    p.add_argument("--report", action="store_true",
+                   help="only regenerate the results page from DIR/study.parquet")  # fmt: skip
+    p.add_argument("--results", default="docs/results.md", metavar="FILE",
+                   help="the page --report writes (default: docs/results.md)")  # fmt: skip
+    p.set_defaults(func=_cmd_study)
 
     p = sub.add_parser("view", help="play an experiment back in meshcat (127.0.0.1)")
     p.add_argument("--experiment", type=int, choices=(1, 2, 3), default=3, metavar="N",
@@ -388,6 +459,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
     args = _parser().parse_args(argv)
+    args.argv = argv
     try:
         return int(args.func(args) or 0)
     except SpacepegError as exc:

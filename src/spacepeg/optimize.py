@@ -43,11 +43,13 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from . import _validate
 from ._io import atomic_savefig, new_figure
 from ._validate import as_vector, count, nonnegative_scalar
 from .errors import ConfigurationError
 from .model import Arm
 from .stiffness import (
+    FLEXIBILITY_READINGS,
     Compliance,
     TubeSection,
     compliance,
@@ -68,6 +70,7 @@ __all__ = [
     "optimize_stiffness",
     "plot_convergence",
     "plot_posture",
+    "self_motion_postures",
 ]
 
 if TYPE_CHECKING:
@@ -163,6 +166,8 @@ class StiffnessOptimum:
         n_rejected: posture updates rejected because the pose correction failed.
         axis: the task direction in the tool frame, unit, shape (3,).
         task: "pose" (6-D task: position and orientation kept) or "position" (3-D).
+        reading: the index's reading, "radius" (Eq. 19 literally) or "axial" (e_z^T C_ff e_z),
+            of `stiffness.task_flexibility`; it defines `flexibility` and the optimised index.
     """
 
     q: np.ndarray
@@ -181,6 +186,7 @@ class StiffnessOptimum:
     n_rejected: int
     axis: np.ndarray
     task: str
+    reading: str = "radius"
 
     @property
     def ratio(self) -> float:
@@ -427,6 +433,25 @@ def _self_motion_samples(
     return Q
 
 
+def self_motion_postures(
+    arm: Arm, q0, count: int, *, spread: float = 0.5, seed: int = 0, task: Task = "pose"
+) -> np.ndarray:
+    """`count` seeded postures on q0's self-motion manifold (the optimiser's initial swarm).
+
+    Each is a walk of arc length U(-spread, spread) [rad] along a random null-space direction
+    that keeps the tool pose at q0 (the position only with ``task="position"``).
+
+    Returns:
+        Joint angles [rad], shape (count, n).
+    """
+    q0 = arm.check_q(q0, "q0", limits=True)
+    count = _validate.count(count, "count", 1)
+    spread = nonnegative_scalar(spread, "spread")
+    task = _check_task(task)
+    rng = np.random.default_rng([int(seed), 17])
+    return _self_motion_samples(arm, q0, arm.tool_pose(q0), task, spread, count, rng)
+
+
 # ------------------------------------------------------------------------------- pyswarms
 @contextlib.contextmanager
 def _quiet_pyswarms_logging() -> Iterator[None]:
@@ -492,6 +517,7 @@ def optimize_stiffness(
     objective: Objective | None = None,
     axis: ArrayLike = (0.0, 0.0, 1.0),
     task: Task = "pose",
+    reading: str = "radius",
     kc0: ArrayLike | None = None,
     torsional: ArrayLike | None = None,
     bending: ArrayLike | None = None,
@@ -515,6 +541,8 @@ def optimize_stiffness(
         axis: the task direction in the tool frame for ||R|| (default the tool z-axis).
         task: "pose" keeps the tool's position and orientation (6-D task, the paper's), or
             "position" keeps its position only (3-D task, larger null space).
+        reading: the reading of the index, "radius" (||R|| of Eq. 19 literally, the default)
+            or "axial" (e_z^T C_ff e_z, the paper's gloss); see `stiffness.task_flexibility`.
         kc0: the reference gains [N m/rad], scalar or (n,); default the upper bound on every
             joint (the paper's K_C = 5000 E_7). They give `flexibility_initial`; particle 0 starts
             with them clipped to the bounds.
@@ -539,6 +567,10 @@ def optimize_stiffness(
     w, c1, c2, zeta = pso.inertia, pso.c1, pso.c2, pso.constraint_factor
     spread, vtol = pso.posture_spread, pso.velocity_tol
     task = _check_task(task)
+    if reading not in FLEXIBILITY_READINGS:
+        raise ConfigurationError(
+            f"reading = {reading!r} is unknown; expected one of {', '.join(FLEXIBILITY_READINGS)}"
+        )
     direction = as_vector(axis, "axis", 3)
     if np.linalg.norm(direction) == 0:
         raise ConfigurationError(
@@ -559,7 +591,7 @@ def optimize_stiffness(
 
     def evaluate(Q: np.ndarray, KC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         C = compliance_batch(arm, Q, KC, **model_kw)
-        flex = np.atleast_1d(task_flexibility(C.total, unit))
+        flex = np.atleast_1d(task_flexibility(C.total, unit, reading=reading))
         if objective is None:
             return flex, flex
         values = np.asarray(objective(arm, Q, KC, C), dtype=float)
@@ -641,7 +673,9 @@ def optimize_stiffness(
     best = int(np.argmin(swarm.pbest_cost))
     q_opt = swarm.pbest_pos[best, :n].copy()
     kc_opt = swarm.pbest_pos[best, n:].copy()
-    flex_initial = float(task_flexibility(compliance(arm, q0, kc0, **model_kw).total, unit))
+    flex_initial = float(
+        task_flexibility(compliance(arm, q0, kc0, **model_kw).total, unit, reading=reading)
+    )
     return StiffnessOptimum(
         q=q_opt,
         kc=kc_opt,
@@ -659,6 +693,7 @@ def optimize_stiffness(
         n_rejected=rejected,
         axis=unit,
         task=task,
+        reading=reading,
     )
 
 
