@@ -305,9 +305,10 @@ class FixedBasePlant:
         Raises:
             SimulationDiverged: NaN, inf or kinetic energy above `energy_limit`.
         """
-        if command is not self._command:
-            self._command, self._held = command, _hold(command, t)
         held = self._held
+        if command is not self._command or held is None:
+            self._command, held = command, _hold(command, t)
+            self._held = held
         model, data, tool_id = self._model, self._data, self._tool_id
         q_start, v_start = self._q, self._v  # never modified in place
         wrench, impulse = self._wrench, self._impulse
@@ -519,9 +520,10 @@ class FreeFloatingPlant:
         Raises:
             SimulationDiverged: NaN, inf or kinetic energy above `energy_limit`.
         """
-        if command is not self._command:
-            self._command, self._held = command, _hold(command, t, pad=6)
         held = self._held
+        if command is not self._command or held is None:
+            self._command, held = command, _hold(command, t, pad=6)
+            self._held = held
         model, data, tool_id = self._model, self._data, self._tool_id
         q_start, v_start = self._q, self._v
         if self._packed is not None:

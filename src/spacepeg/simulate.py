@@ -199,9 +199,9 @@ def simulate_assembly(
     sl = slice(0, last)
     # the controller's internals are held between its calls: each command's over its steps
     internals: dict[str, list] = {}
-    for i, (k0, values) in enumerate(issued):
+    for i, (k0, held) in enumerate(issued):
         k1 = issued[i + 1][0] if i + 1 < len(issued) else last
-        for key, value in values.items():
+        for key, value in held.items():
             column = internals.get(key)
             if column is None:
                 column = internals[key] = [None] * last
