@@ -325,7 +325,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
     try:
         report = run_study(
             folder, seeds=args.seeds, designs=args.designs, offsets=args.offsets,
-            workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+            epsilon_seeds=args.epsilon_seeds, workers=args.workers, scheduler=args.scheduler,
+            resume=args.resume,
             command=command.strip(),
         )  # fmt: skip
     except KeyboardInterrupt:
@@ -425,6 +426,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="stiffness designs of the flexibility hypothesis (default 30)")  # fmt: skip
     p.add_argument("--offsets", type=_positive_int, default=20, metavar="N",
                    help="hole offsets per design (default 20)")  # fmt: skip
+    p.add_argument("--epsilon-seeds", type=_positive_int, default=50, metavar="N",
+                   help="seeds of the two epsilon sensitivity arms (default 50)")  # fmt: skip
     p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
                    help="local worker processes (default: one per CPU)")  # fmt: skip
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",

@@ -323,9 +323,20 @@ def _design(q, kc) -> tuple[tuple[float, ...], tuple[float, ...]]:
 
 
 def study_specs(
-    seeds: int = 200, *, designs: int = 30, offsets: int = 20, first_seed: int = 0, optimum=None
+    seeds: int = 200,
+    *,
+    designs: int = 30,
+    offsets: int = 20,
+    epsilon_seeds: int | None = 50,
+    first_seed: int = 0,
+    optimum=None,
 ) -> list[RunSpec]:
-    """Every run of the study: `ARMS` over `seeds` seeds, then the designs over `offsets` seeds."""
+    """Every run of the study: `ARMS` over `seeds` seeds, then the designs over `offsets` seeds.
+
+    The two boundary-layer arms ("3-eps...") are a sensitivity check, not a claim of the
+    paper: they run over the first `epsilon_seeds` seeds only (None: all `seeds`), and their
+    comparison with experiment 3 pairs those seeds.
+    """
     from .experiments import paper_optimum
 
     if int(seeds) < 1 or int(offsets) < 1:
@@ -343,10 +354,12 @@ def study_specs(
         ("3-eps0.005", 3, True, best, 0.005),
     ]
     run_seeds = range(int(first_seed), int(first_seed) + int(seeds))
+    eps_count = int(seeds) if epsilon_seeds is None else min(int(epsilon_seeds), int(seeds))
+    eps_seeds = range(int(first_seed), int(first_seed) + eps_count)
     specs = [
         RunSpec(label, s, n, compensation=comp, design=design, epsilon=eps)
         for label, n, comp, design, eps in arms
-        for s in run_seeds
+        for s in (run_seeds if eps is None else eps_seeds)
     ]
     for label, q, kc in flexibility_designs(designs, seed=0):
         specs += [
@@ -765,6 +778,7 @@ def run_study(
     seeds: int = 200,
     designs: int = 30,
     offsets: int = 20,
+    epsilon_seeds: int | None = 50,
     client=None,
     workers: int | None = None,
     scheduler: str | None = None,
@@ -779,6 +793,7 @@ def run_study(
         out: the output folder DIR.
         seeds: seeds per arm (the issue asks >= 200). designs: stiffness designs of the
             flexibility hypothesis (>= 30); offsets: seeds (hole offsets) per design (>= 20).
+        epsilon_seeds: seeds of the two boundary-layer sensitivity arms (None: `seeds`).
         client, workers, scheduler, resume, progress: as `campaign.run_specs`.
         resamples: bootstrap resamples.
         command: the command line to record in study-run.json.
@@ -788,7 +803,7 @@ def run_study(
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    specs = study_specs(seeds, designs=designs, offsets=offsets)
+    specs = study_specs(seeds, designs=designs, offsets=offsets, epsilon_seeds=epsilon_seeds)
     result = run_specs(specs, folder / "study.parquet", client=client, workers=workers,
                        scheduler=scheduler, resume=resume, progress=progress)  # fmt: skip
     compact(folder / "study.parquet")
@@ -799,6 +814,7 @@ def run_study(
         "wall_time_s": wall,
         "runs": len(frame),
         "seeds": int(seeds),
+        "epsilon_seeds": None if epsilon_seeds is None else int(epsilon_seeds),
         "designs": int(designs),
         "offsets": int(offsets),
         "run_seconds_median": float(frame["wall_time"].median()),
