@@ -14,7 +14,9 @@ __all__ = ["frame_placements", "posture_compliance"]
 
 
 @njit(cache=True)
-def frame_placements(Rs, ts, slot, f_R, f_t):
+def frame_placements(
+    Rs: np.ndarray, ts: np.ndarray, slot: np.ndarray, f_R: np.ndarray, f_t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """World placements (Rf (k, 3, 3), tf (k, 3)) of frames fixed in slots: frame i is
     (f_R[i], f_t[i]) in the slot placed at (Rs[slot[i]], ts[slot[i]])."""
     k = slot.shape[0]
@@ -34,7 +36,17 @@ def frame_placements(Rs, ts, slot, f_R, f_t):
 
 
 @njit(cache=True)
-def posture_compliance(Rf, tf, c, v, kc, KT, KB, link_C, out):
+def posture_compliance(
+    Rf: np.ndarray,
+    tf: np.ndarray,
+    c: int,
+    v: np.ndarray,
+    kc: np.ndarray,
+    KT: np.ndarray,
+    KB: np.ndarray,
+    link_C: np.ndarray,
+    out: np.ndarray,
+) -> None:
     """C_J (Eq. 8), C_L (Eqs. 9-14) and C_C (Eq. 16) of one posture from its frames.
 
     The loops of `stiffness._compliance_of_frames` (the numpy reference) for p = 1: frame i

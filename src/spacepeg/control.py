@@ -29,6 +29,7 @@ All model quantities come from the controller's own `Arm` (the 5 %-off model), n
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -256,7 +257,7 @@ def joint_servo_gains(
     return 0.5 * (K + K.T), 0.5 * (D + D.T)
 
 
-def _pinv(kind: str):
+def _pinv(kind: str) -> Callable[[np.ndarray], np.ndarray]:
     """The pseudo-inverse function of `ServoParams.pseudo_inverse`."""
     if kind not in PSEUDO_INVERSES:
         raise ConfigurationError(f"pseudo_inverse = {kind!r}; expected one of {PSEUDO_INVERSES}")

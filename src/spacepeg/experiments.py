@@ -19,7 +19,7 @@ import json
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -509,16 +509,18 @@ def _base_motion(log: SimulationLog) -> dict[str, float]:
     """A floating base's peak attitude error [deg], displacement [m] and rate [deg/s]."""
     if not log.floating or not len(log.t):
         return {}
-    R0 = log.base_rotation[0]
+    # a floating log has all three base series (`simulate_assembly` sets them together)
+    rotation = cast(np.ndarray, log.base_rotation)
+    position = cast(np.ndarray, log.base_position)
+    twist = cast(np.ndarray, log.base_twist)
+    R0 = rotation[0]
     # the angle of R0^T R from its trace, clipped against rounding
-    cos = (np.einsum("ji,nji->n", R0, log.base_rotation) - 1.0) / 2.0
+    cos = (np.einsum("ji,nji->n", R0, rotation) - 1.0) / 2.0
     angle = np.arccos(np.clip(cos, -1.0, 1.0))
     return {
         "peak_base_attitude_error": float(np.rad2deg(angle.max())),
-        "peak_base_displacement": float(
-            np.linalg.norm(log.base_position - log.base_position[0], axis=1).max()
-        ),
-        "peak_base_rate": float(np.rad2deg(np.linalg.norm(log.base_twist[:, 3:], axis=1).max())),
+        "peak_base_displacement": float(np.linalg.norm(position - position[0], axis=1).max()),
+        "peak_base_rate": float(np.rad2deg(np.linalg.norm(twist[:, 3:], axis=1).max())),
     }
 
 

@@ -434,8 +434,14 @@ def _self_motion_samples(
 
 
 def self_motion_postures(
-    arm: Arm, q0, count: int, *, spread: float = 0.5, seed: int = 0, task: Task = "pose"
-) -> np.ndarray:
+    arm: Arm,
+    q0: ArrayLike,
+    count: int,
+    *,
+    spread: float = 0.5,
+    seed: int = 0,
+    task: Task = "pose",
+) -> NDArray[np.float64]:
     """`count` seeded postures on q0's self-motion manifold (the optimiser's initial swarm).
 
     Each is a walk of arc length U(-spread, spread) [rad] along a random null-space direction

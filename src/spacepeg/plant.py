@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -147,7 +148,9 @@ class _BaseWrench:
         self.model, self.data = arm.model, data
         self.rate = pin.computeCentroidalMomentumTimeVariation
 
-    def __call__(self, q, v, a, wrench, tool) -> np.ndarray:
+    def __call__(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrench: np.ndarray, tool: list[float]
+    ) -> np.ndarray:
         lx, ly, lz, ax, ay, az = self.rate(self.model, self.data, q, v, a).vector.tolist()
         cx, cy, cz = self.data.com[0].tolist()
         fx, fy, fz, tx, ty, tz = wrench.tolist()
@@ -160,6 +163,7 @@ class _BaseWrench:
         ])  # fmt: skip
 
 
+_solve: Callable[[np.ndarray, np.ndarray], np.ndarray]
 try:  # np.linalg.solve's own kernel, without its per-call checks: same LAPACK call, same bits
     from numpy.linalg import _umath_linalg
 
@@ -200,7 +204,13 @@ def _hold(command: JointCommand, t: float, pad: int = 0) -> _Held:
     return _Held(K, D, tau_c, Kv, t)
 
 
-def _check_settings(environment, integrator, substep_factor, max_substeps, energy_limit):
+def _check_settings(
+    environment: object,
+    integrator: object,
+    substep_factor: float,
+    max_substeps: float,
+    energy_limit: float,
+) -> tuple[float, int, float]:
     if not isinstance(environment, Environment):
         raise ConfigurationError(f"environment = {environment!r}; expected an Environment")
     if integrator not in INTEGRATORS:
@@ -223,7 +233,13 @@ def _diverged(energy: float, limit: float, t: float, q: np.ndarray, v: np.ndarra
         )
 
 
-def _symmetric_crba(model: pin.Model, data: pin.Data, q: np.ndarray, lower) -> np.ndarray:
+# the strict lower-triangle indices (rows, columns) of `np.tril_indices`
+_Lower = tuple[np.ndarray, np.ndarray]
+
+
+def _symmetric_crba(
+    model: pin.Model, data: pin.Data, q: np.ndarray, lower: _Lower | None
+) -> np.ndarray:
     """M(q) with both triangles filled (older Pinocchio fills only the upper one)."""
     M = pin.crba(model, data, q)
     if lower is not None:
@@ -231,7 +247,7 @@ def _symmetric_crba(model: pin.Model, data: pin.Data, q: np.ndarray, lower) -> n
     return M
 
 
-def _lower_if_needed(model: pin.Model, data: pin.Data):
+def _lower_if_needed(model: pin.Model, data: pin.Data) -> _Lower | None:
     """The strict lower-triangle indices if this Pinocchio's crba leaves them empty, else None
     (probed at a generic configuration)."""
     probe = pin.integrate(model, pin.neutral(model), np.linspace(0.3, 0.9, model.nv))
@@ -347,7 +363,15 @@ class FixedBasePlant:
                           impulse.copy())  # fmt: skip
 
 
-def _full_step(plant, q0, v0, servo: tuple, dt, n_sub, floating=False):
+def _full_step(
+    plant: FixedBasePlant | FreeFloatingPlant,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    servo: tuple,
+    dt: float,
+    n_sub: int,
+    floating: bool = False,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, bool, float, float]:
     """`_kernels.frozen_step` with Pinocchio and the numpy contact model at every sub-step.
 
     The reference integrator (``integrator="full"``): same scheme, same sub-step rule,
@@ -508,7 +532,14 @@ class FreeFloatingPlant:
         self._bus_momentum = np.zeros(6)
         return self._state(0, False, np.zeros(6), np.zeros(6), np.zeros(6))
 
-    def _state(self, n_sub, touched, wrench, base_wrench, impulse) -> PlantState:
+    def _state(
+        self,
+        n_sub: int,
+        touched: bool,
+        wrench: np.ndarray,
+        base_wrench: np.ndarray,
+        impulse: np.ndarray,
+    ) -> PlantState:
         data = self._data
         return PlantState(self._q[7:].copy(), self._v[6:].copy(),
                           data.oMf[self._tool_id].copy(), wrench, base_wrench, n_sub, touched,

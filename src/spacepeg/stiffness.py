@@ -397,7 +397,7 @@ _PLANS_MAX = 16
 _DEFAULT_JOINTS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
-def _cached_plan(arm: Arm, links) -> _Plan:
+def _cached_plan(arm: Arm, links: Mapping[int, TubeSection] | None) -> _Plan:
     """`_plan(arm, _links(arm, links))`, kept for a few recent (arm, links) pairs.
 
     Keyed by the arm's id (the entry holds the arm alive, so the id is not reused while the
@@ -556,7 +556,9 @@ def compliance_batch(
     return _compliance_of_frames(plan, Rf, tf, KC, KT, KB)
 
 
-def _compliance_of_frames(plan: _Plan, Rf, tf, KC, KT, KB) -> Compliance:
+def _compliance_of_frames(
+    plan: _Plan, Rf: np.ndarray, tf: np.ndarray, KC: np.ndarray, KT: np.ndarray, KB: np.ndarray
+) -> Compliance:
     """Eqs. (8), (9)-(14), (16), (17) from the world placements of the plan's frames.
 
     Rf (p, k, 3, 3), tf (p, k, 3): the chain joints' axis frames, the link end frames, then

@@ -25,6 +25,7 @@ which the supervisor runs.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -34,7 +35,7 @@ from ._validate import as_vector, positive_scalar
 from .contact import HoleGeometry
 from .errors import ConfigurationError
 from .servo import Reference
-from .trajectory import approach_plan, insertion_plan, spiral_search
+from .trajectory import PathPlan, SpiralPlan, approach_plan, insertion_plan, spiral_search
 
 __all__ = ["PHASES", "Supervisor", "TaskSettings"]
 
@@ -144,7 +145,7 @@ class Supervisor:
         self.t_phase = 0.0
         self.approach = approach_plan(start.translation, self.surface_z)
         self.hold = start.translation.copy()
-        self.plan = self.approach
+        self.plan: PathPlan | SpiralPlan = self.approach
         self.hole_found_time: float | None = None
         self.inserted = False
         self.search_exhausted = False
@@ -263,11 +264,13 @@ class Supervisor:
             p = self.hold + v * tau
         elif self.phase == "settle":
             p = self.hold
-            ramp = min((t - self.t_touch) / (0.6 * self.s.settle_time), 1.0)
+            # the branch above took t_touch None
+            ramp = min((t - cast(float, self.t_touch)) / (0.6 * self.s.settle_time), 1.0)
             force = self.s.force * ramp * ramp * (3.0 - 2.0 * ramp)
         elif self.phase == "search":
             p, v, a = self.plan.sample(tau)
-            self.search_exhausted = bool(self.plan.exhausted(tau))
+            # the search phase follows the spiral (set on entering it)
+            self.search_exhausted = bool(cast(SpiralPlan, self.plan).exhausted(tau))
             force = self.s.force
         elif self.phase == "backoff" or (self.phase == "done" and not self.inserted):
             # smooth retreat along the axis from the stuck tip (and, done, stay there)
