@@ -538,7 +538,7 @@ def _ci(x, ci, *, pct: bool = False, digits: int = 1) -> str:
 def _optimum_table() -> dict:
     """The optimiser under both readings (the paper's PSO settings, seed 0) and fixed designs."""
     from .experiments import paper_optimum
-    from .optimize import optimize_stiffness
+    from .optimize import PSOSettings, optimize_stiffness
     from .stiffness import compliance, task_flexibility
 
     arm = _arm()
@@ -548,10 +548,8 @@ def _optimum_table() -> dict:
         return {r: float(task_flexibility(C, reading=r)) for r in ("radius", "axial")}
 
     radius = paper_optimum()
-    pso = paper.PSO
     axial = optimize_stiffness(
-        arm, paper.Q_INI1, kc_bounds=paper.KC_BOUNDS, n_particles=pso["n_particles"],
-        iterations=pso["iterations"], inertia=pso["inertia"], c1=pso["c1"], c2=pso["c2"],
+        arm, paper.Q_INI1, kc_bounds=paper.KC_BOUNDS, pso=PSOSettings.paper(),
         seed=0, progress=False, reading="axial",
     )  # fmt: skip
     kc = lambda o: "diag(" + ", ".join(f"{x:.0f}" for x in o.kc) + ")"  # noqa: E731
