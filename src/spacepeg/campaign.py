@@ -26,12 +26,16 @@ import uuid
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ConfigurationError, SpacepegError
 from .experiments import EXPERIMENTS, ExperimentMetrics
 from .experiments import METRICS as METRIC_VOCABULARY
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "CAMPAIGN_COLUMNS",
@@ -362,10 +366,10 @@ class CampaignResult:
         path: the dataset folder it was read from (None if built in memory).
     """
 
-    frame: object
+    frame: pd.DataFrame
     path: Path | None = None
 
-    def to_frame(self):
+    def to_frame(self) -> pd.DataFrame:
         """A copy of the rows as a pandas DataFrame."""
         return self.frame.copy()
 

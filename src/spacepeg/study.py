@@ -27,14 +27,24 @@ import json
 import os
 import platform
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import paper
 from .campaign import CampaignResult, RunSpec, compact, load_campaign, run_specs
 from .errors import ConfigurationError
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from distributed import Client
+
+    from .model import Arm
+    from .optimize import StiffnessOptimum
 
 __all__ = [
     "ARMS",
@@ -122,7 +132,7 @@ class PairedComparison:
         return _finite(self.__dict__)
 
 
-def _finite(obj):
+def _finite(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {k: _finite(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
@@ -143,7 +153,7 @@ def _interval(samples: np.ndarray) -> tuple[float, float]:
 
 
 def paired_comparison(
-    treated, reference, *, seed: int = 0, resamples: int = 2000
+    treated: ArrayLike, reference: ArrayLike, *, seed: int = 0, resamples: int = 2000
 ) -> PairedComparison:
     """Paired statistics of treated - reference with percentile-bootstrap 95 % intervals.
 
@@ -191,20 +201,22 @@ def _ranks(x: np.ndarray) -> np.ndarray:
     return rankdata(x, axis=-1)
 
 
-def rank_correlation(x, y, *, seed: int = 0, resamples: int = 2000):
+def rank_correlation(
+    x: ArrayLike, y: ArrayLike, *, seed: int = 0, resamples: int = 2000
+) -> tuple[float, tuple[float, float], int]:
     """Spearman's rank correlation of x and y and its bootstrap 95 % interval (pairs resampled).
 
     Returns:
         (rho, (lo, hi), n): NaN pairs are left out.
     """
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    ok = np.isfinite(x) & np.isfinite(y)
-    x, y = x[ok], y[ok]
-    n = int(x.size)
+    xs, ys = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(xs) & np.isfinite(ys)
+    xs, ys = xs[ok], ys[ok]
+    n = int(xs.size)
     if n < 3:
         return float("nan"), (float("nan"), float("nan")), n
 
-    def rho(a, b):
+    def rho(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         ra, rb = _ranks(a), _ranks(b)
         ra = ra - ra.mean(axis=-1, keepdims=True)
         rb = rb - rb.mean(axis=-1, keepdims=True)
@@ -212,7 +224,7 @@ def rank_correlation(x, y, *, seed: int = 0, resamples: int = 2000):
             return np.sum(ra * rb, axis=-1) / np.sqrt(np.sum(ra**2, -1) * np.sum(rb**2, -1))
 
     idx = np.random.default_rng(int(seed)).integers(0, n, (int(resamples), n))
-    return float(rho(x, y)), _interval(rho(x[idx], y[idx])), n
+    return float(rho(xs, ys)), _interval(rho(xs[idx], ys[idx])), n
 
 
 def verdict(ci: tuple[float, float], paper_figure: float | None = None) -> str:
@@ -253,7 +265,7 @@ def _worse(*verdicts: str) -> str:
 
 
 # --------------------------------------------------------------------------- metrics
-def transition_columns(frame) -> dict[str, str]:
+def transition_columns(frame: pd.DataFrame) -> dict[str, str]:
     """The study's metrics present in `frame`: role -> column.
 
     "transition" is the peak after the hole is found minus F_d (``sudden_change``),
@@ -271,14 +283,16 @@ def transition_columns(frame) -> dict[str, str]:
     }
 
 
-def _transition_peak(frame, label: str) -> np.ndarray:
+def _transition_peak(frame: pd.DataFrame, label: str) -> np.ndarray:
     rows = frame[frame["experiment"] == label].sort_values("seed")
     if "transition_peak" in rows.columns:
         return rows["transition_peak"].to_numpy(float)
     return rows["sudden_change"].to_numpy(float) + FORCE_DESIRED
 
 
-def _paired(frame, treated: str, reference: str, column: str):
+def _paired(
+    frame: pd.DataFrame, treated: str, reference: str, column: str
+) -> tuple[np.ndarray, np.ndarray]:
     a = frame[frame["experiment"] == treated].set_index("seed")[column]
     b = frame[frame["experiment"] == reference].set_index("seed")[column]
     seeds = sorted(set(a.index) & set(b.index))
@@ -312,13 +326,13 @@ def flexibility_designs(
 
 
 @functools.cache
-def _arm():
+def _arm() -> Arm:
     from .model import Arm
 
     return Arm.paper()
 
 
-def _design(q, kc) -> tuple[tuple[float, ...], tuple[float, ...]]:
+def _design(q: Iterable[float], kc: Iterable[float]) -> tuple[tuple[float, ...], tuple[float, ...]]:
     return (tuple(float(x) for x in q), tuple(float(x) for x in kc))
 
 
@@ -329,7 +343,7 @@ def study_specs(
     offsets: int = 20,
     epsilon_seeds: int | None = 50,
     first_seed: int = 0,
-    optimum=None,
+    optimum: StiffnessOptimum | None = None,
 ) -> list[RunSpec]:
     """Every run of the study: `ARMS` over `seeds` seeds, then the designs over `offsets` seeds.
 
@@ -519,15 +533,15 @@ _ARMS_HEAD = (
 )
 
 
-def _g(x) -> str:
+def _g(x: float | None) -> str:
     return "n/a" if x is None or not np.isfinite(x) else f"{x:.3g}"
 
 
-def _pct(x) -> str:
+def _pct(x: float | None) -> str:
     return "n/a" if x is None or not np.isfinite(x) else f"{100 * x:.0f}%"
 
 
-def _ci(x, ci, *, pct: bool = False, digits: int = 1) -> str:
+def _ci(x: float | None, ci: tuple[float, float], *, pct: bool = False, digits: int = 1) -> str:
     if x is None or not np.isfinite(x):
         return "n/a"
     if pct:
@@ -543,7 +557,7 @@ def _optimum_table() -> dict:
 
     arm = _arm()
 
-    def index(q, kc) -> dict:
+    def index(q: ArrayLike, kc: ArrayLike) -> dict:
         C = compliance(arm, q, kc).total
         return {r: float(task_flexibility(C, reading=r)) for r in ("radius", "axial")}
 
@@ -586,7 +600,7 @@ def analyse(result: CampaignResult, *, seed: int = 0, resamples: int = 2000) -> 
             for j, (role, column) in enumerate(roles.items())
         }
     seeds = int(min((frame["experiment"] == a).sum() for a in ARMS))
-    arms = {}
+    arms: dict[str, dict] = {}
     for a in ARMS:
         rows = frame[frame["experiment"] == a]
         arms[a] = {}
@@ -611,7 +625,7 @@ def analyse(result: CampaignResult, *, seed: int = 0, resamples: int = 2000) -> 
     )
 
 
-def _claims(frame, comparisons, seed: int, resamples: int) -> list[Claim]:
+def _claims(frame: pd.DataFrame, comparisons: dict, seed: int, resamples: int) -> list[Claim]:
     t1 = _transition_peak(frame, "1")
     ok = t1[np.isfinite(t1)]
     rng = np.random.default_rng([seed, 99])
@@ -674,7 +688,7 @@ def _claims(frame, comparisons, seed: int, resamples: int) -> list[Claim]:
     return rows
 
 
-def _flexibility(frame, seed: int, resamples: int) -> dict:
+def _flexibility(frame: pd.DataFrame, seed: int, resamples: int) -> dict:
     flex = frame[frame["experiment"].str.startswith("flex-")]
     if flex.empty:
         return {}
@@ -703,7 +717,7 @@ def _flexibility(frame, seed: int, resamples: int) -> dict:
     return out
 
 
-def _terms(frame) -> dict:
+def _terms(frame: pd.DataFrame) -> dict:
     from .campaign import TERM_COLUMNS
 
     rows = frame[frame["experiment"] == "3"]
@@ -777,7 +791,7 @@ def run_study(
     designs: int = 30,
     offsets: int = 20,
     epsilon_seeds: int | None = 50,
-    client=None,
+    client: Client | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
@@ -832,7 +846,7 @@ def run_study(
     return report
 
 
-def _cpus() -> int:
+def _cpus() -> int | None:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 
