@@ -21,6 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
 
 from . import paper
 from ._validate import as_array, as_vector, positive, positive_scalar
@@ -155,28 +156,28 @@ class FloatingArm:
         return cls(model, arm.tool_frame, base)
 
     # ---------------------------------------------------------------- packing
-    def configuration(self, base_pose: pin.SE3, joints) -> np.ndarray:
+    def configuration(self, base_pose: pin.SE3, joints: ArrayLike) -> NDArray[np.float64]:
         """q (nq,) from the base placement in the world and joint angles [rad] (n,)."""
         if not isinstance(base_pose, pin.SE3):
             raise ConfigurationError(f"base_pose must be a pinocchio.SE3, got {base_pose!r}")
         return np.concatenate([pin.SE3ToXYZQUAT(base_pose), as_vector(joints, "joints", self.n)])
 
-    def split_configuration(self, q) -> tuple[pin.SE3, np.ndarray]:
+    def split_configuration(self, q: ArrayLike) -> tuple[pin.SE3, NDArray[np.float64]]:
         """(base placement in the world, joint angles [rad] (n,)) of q (nq,)."""
         q = self.check_q(q)
         return pin.XYZQUATToSE3(q[:7]), q[7:].copy()
 
-    def velocity(self, base_twist, joint_rates) -> np.ndarray:
+    def velocity(self, base_twist: ArrayLike, joint_rates: ArrayLike) -> NDArray[np.float64]:
         """v (nv,) from the base twist (6,) [m/s; rad/s], LOCAL frame, and joint rates (n,)."""
         twist = as_vector(base_twist, "base_twist", 6)
         return np.concatenate([twist, as_vector(joint_rates, "joint_rates", self.n)])
 
-    def split_velocity(self, v) -> tuple[np.ndarray, np.ndarray]:
+    def split_velocity(self, v: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(base twist (6,), LOCAL frame, joint rates (n,)) of v (nv,)."""
         v = as_vector(v, "v", self.model.nv)
         return v[:6].copy(), v[6:].copy()
 
-    def check_q(self, q, name: str = "q") -> np.ndarray:
+    def check_q(self, q: ArrayLike, name: str = "q") -> NDArray[np.float64]:
         """Validate q (nq,): finite, with a unit base quaternion (to 1e-6)."""
         q = as_vector(q, name, self.model.nq)
         if abs(np.linalg.norm(q[3:7]) - 1.0) > 1e-6:
@@ -184,45 +185,47 @@ class FloatingArm:
         return q
 
     # ---------------------------------------------------------------- kinematics
-    def tool_pose(self, q) -> pin.SE3:
+    def tool_pose(self, q: ArrayLike) -> pin.SE3:
         """World placement of the tool frame."""
         pin.framesForwardKinematics(self.model, self.data, self.check_q(q))
         return self.data.oMf[self.tool_id].copy()
 
-    def center_of_mass(self, q) -> np.ndarray:
+    def center_of_mass(self, q: ArrayLike) -> NDArray[np.float64]:
         """System COM (bus and arm) in the world [m], (3,)."""
         return pin.centerOfMass(self.model, self.data, self.check_q(q)).copy()
 
-    def momentum(self, q, v) -> Momentum:
+    def momentum(self, q: ArrayLike, v: ArrayLike) -> Momentum:
         """Total linear momentum and angular momentum about the system COM, world axes."""
         q, v = self.check_q(q), as_vector(v, "v", self.model.nv)
         h = pin.computeCentroidalMomentum(self.model, self.data, q, v)
         return Momentum(h.linear.copy(), h.angular.copy())
 
     # ---------------------------------------------------------------- dynamics
-    def mass_matrix(self, q) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike) -> NDArray[np.float64]:
         """Joint-space inertia H = [[H_b, H_bm], [H_bm^T, H_m]] of the whole system, (nv, nv)."""
         M = pin.crba(self.model, self.data, self.check_q(q))
         return np.triu(M) + np.triu(M, 1).T
 
-    def _coupling(self, q) -> tuple[np.ndarray, np.ndarray]:
+    def _coupling(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """H and G = H_b^-1 H_bm (6, n): the base twist -G qdot cancels the joints' momentum."""
         H = self.mass_matrix(q)
         return H, np.linalg.solve(H[:6, :6], H[:6, 6:])
 
-    def generalized_inertia(self, q) -> np.ndarray:
+    def generalized_inertia(self, q: ArrayLike) -> NDArray[np.float64]:
         """H* = H_m - H_bm^T H_b^-1 H_bm, the joint inertia of the free-floating arm, (n, n)."""
         H, G = self._coupling(q)
         Hs = H[6:, 6:] - H[6:, :6] @ G
         return 0.5 * (Hs + Hs.T)
 
-    def zero_momentum_velocity(self, q, joint_rates) -> np.ndarray:
+    def zero_momentum_velocity(self, q: ArrayLike, joint_rates: ArrayLike) -> NDArray[np.float64]:
         """v (nv,): joint rates (n,) [rad/s] with the base twist v_b = -H_b^-1 H_bm qdot that
         keeps the total momentum zero (the first six rows of H v are that momentum)."""
         qdot = as_vector(joint_rates, "joint_rates", self.n)
         return np.concatenate([-self._coupling(q)[1] @ qdot, qdot])
 
-    def generalized_jacobian(self, q, frame: str = "local_world_aligned") -> np.ndarray:
+    def generalized_jacobian(
+        self, q: ArrayLike, frame: str = "local_world_aligned"
+    ) -> NDArray[np.float64]:
         """Umetani and Yoshida's Generalized Jacobian J* = J_m - J_b H_b^-1 H_bm, (6, n).
 
         Maps joint rates [rad/s] to the tool twist [m/s; rad/s] of the free-floating system at
@@ -236,14 +239,18 @@ class FloatingArm:
         J = pin.computeFrameJacobian(self.model, self.data, q, self.tool_id, _FRAMES[frame])
         return J[:, 6:] - J[:, :6] @ G
 
-    def forward_dynamics(self, q, v, tau_joints, f_tool=None) -> np.ndarray:
+    def forward_dynamics(
+        self, q: ArrayLike, v: ArrayLike, tau_joints: ArrayLike, f_tool: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Accelerations (nv,) [m/s^2, rad/s^2; base part spatial, LOCAL] by ABA, with joint
         torques `tau_joints` (n,) [N m], no actuation on the base and a tool wrench (6,)."""
         q, v = self.check_q(q), as_vector(v, "v", self.model.nv)
         tau = np.concatenate([np.zeros(6), as_vector(tau_joints, "tau_joints", self.n)])
         return pin.aba(self.model, self.data, q, v, tau, self._external(q, f_tool)).copy()
 
-    def inverse_dynamics(self, q, v, a_joints, f_tool=None) -> np.ndarray:
+    def inverse_dynamics(
+        self, q: ArrayLike, v: ArrayLike, a_joints: ArrayLike, f_tool: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Joint torques (n,) [N m] that give joint accelerations `a_joints` (n,) with the base
         free: H_b a_b + H_bm a_m + c_b = 0, tau = H_bm^T a_b + H_m a_m + c_m."""
         q, v = self.check_q(q), as_vector(v, "v", self.model.nv)
@@ -254,7 +261,7 @@ class FloatingArm:
         a_b = -np.linalg.solve(H[:6, :6], H[:6, 6:] @ a_m + c[:6])
         return H[6:, :6] @ a_b + H[6:, 6:] @ a_m + c[6:]
 
-    def _external(self, q, f_tool) -> list[pin.Force]:
+    def _external(self, q: np.ndarray, f_tool: ArrayLike | None) -> list[pin.Force]:
         """A tool wrench (world axes, about the tool origin) as Pinocchio's per-joint forces."""
         fext = [pin.Force.Zero() for _ in range(self.model.njoints)]
         if f_tool is not None:
@@ -266,12 +273,14 @@ class FloatingArm:
             fext[joint] = self.data.oMi[joint].actInv(f_world)
         return fext
 
-    def step(self, q, v, tau_joints, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, q: np.ndarray, v: np.ndarray, tau_joints: np.ndarray, dt: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """One RK4 step of dt [s] on the manifold, torques held: q = q0 exp(theta), where
         theta' = J_exp(theta)^-1 v is integrated in the tangent space of q0 (RKMK)."""
         tau = np.concatenate([np.zeros(6), tau_joints])
 
-        def rate(theta, vel):
+        def rate(theta: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             qs = pin.integrate(self.model, q, theta)
             acc = pin.aba(self.model, self.data, qs, vel, tau)
             jexp = pin.dIntegrate(self.model, q, theta, pin.ArgumentPosition.ARG1)
@@ -329,7 +338,7 @@ class JointInterpolation:
 
 
 def paper_approach(
-    arm: Arm, *, depth: float = 0.13, duration: float = 2.5, q_start=None
+    arm: Arm, *, depth: float = 0.13, duration: float = 2.5, q_start: ArrayLike | None = None
 ) -> JointInterpolation:
     """The paper's approach as a joint motion: from `q_start` [rad] (default Q_INI1) to the
     fixed-base IK solution of the tool pose lowered by `depth` [m] along world -Z, in
@@ -379,13 +388,13 @@ class FloatingLog:
 
 def simulate_free_floating(
     farm: FloatingArm,
-    q0_joints,
+    q0_joints: ArrayLike,
     joint_trajectory: Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]],
     *,
     dt: float = 1e-3,
     t_end: float,
-    kp=400.0,
-    kd=40.0,
+    kp: ArrayLike = 400.0,
+    kd: ArrayLike = 40.0,
     base_pose: pin.SE3 | None = None,
     fixed_base_feedforward: bool = False,
 ) -> FloatingLog:
