@@ -26,9 +26,10 @@ import uuid
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import ConfigurationError, SpacepegError
 from .experiments import EXPERIMENTS, ExperimentMetrics
@@ -36,6 +37,12 @@ from .experiments import METRICS as METRIC_VOCABULARY
 
 if TYPE_CHECKING:
     import pandas as pd
+    import pyarrow as pa
+    from distributed import Client, LocalCluster
+
+    from .experiments import ExperimentResult
+    from .model import Arm
+    from .optimize import StiffnessOptimum
 
 __all__ = [
     "CAMPAIGN_COLUMNS",
@@ -131,7 +138,7 @@ def params_hash(spec: RunSpec) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _schema():
+def _schema() -> pa.Schema:
     import pyarrow as pa
 
     kinds = {"bool": pa.bool_(), "int": pa.int64(), "str": pa.string()}
@@ -190,17 +197,21 @@ error (empty unless the run raised)."""
 
 
 @functools.cache
-def _arm():
+def _arm() -> Arm:
     from .model import Arm
 
     return Arm.paper()
 
 
-def _flexibilities(q0, kc) -> tuple[float, float]:
+def _flexibilities(q0: ArrayLike, kc: ArrayLike) -> tuple[float, float]:
     from .stiffness import compliance, task_flexibility
 
     C = compliance(_arm(), np.asarray(q0, float), np.asarray(kc, float)).total
-    return task_flexibility(C, reading="radius"), task_flexibility(C, reading="axial")
+    # one posture: task_flexibility returns a scalar
+    return (
+        cast(float, task_flexibility(C, reading="radius")),
+        cast(float, task_flexibility(C, reading="axial")),
+    )
 
 
 def _lstsq(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
@@ -210,7 +221,7 @@ def _lstsq(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
     return coef, (1.0 - float(resid @ resid) / total) if total > 0 else float("nan")
 
 
-def controller_terms(result, epsilon: float | None = None) -> dict[str, float]:
+def controller_terms(result: ExperimentResult, epsilon: float | None = None) -> dict[str, float]:
     """`TERM_COLUMNS` of one `ExperimentResult` (NaN unless it is experiment 3)."""
     from . import paper
 
@@ -225,7 +236,7 @@ def controller_terms(result, epsilon: float | None = None) -> dict[str, float]:
     if s.size == 0:
         return out
 
-    def rms(x):
+    def rms(x: ArrayLike) -> float:
         return float(np.sqrt(np.mean(np.square(x))))
 
     out["term_ks_rms"] = rms(smc["K"] * s)
@@ -279,7 +290,7 @@ def _execute(spec: RunSpec) -> dict:
         fill = {"bool": False, "int": -1}
         metrics = {k: fill.get(t, float("nan")) for k, t in kinds.items()}
         given = spec.hole_offset is not None and not isinstance(spec.hole_offset, str)
-        offset = list(spec.hole_offset) if given else [np.nan, np.nan]
+        offset = list(cast(tuple[float, float], spec.hole_offset)) if given else [np.nan, np.nan]
         terms = dict.fromkeys(TERM_COLUMNS, float("nan"))
         flex = _flexibilities(*spec.design) if spec.design is not None else (np.nan, np.nan)
     row.update(hole_offset_x=offset[0], hole_offset_y=offset[1], **metrics)
@@ -302,7 +313,7 @@ def _dataset(path: str | Path) -> Path:
     return path
 
 
-def _read_table(path: Path):
+def _read_table(path: Path) -> pa.Table:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -439,7 +450,7 @@ class CampaignResult:
         return "\n".join(lines)
 
 
-def _frame(table):
+def _frame(table: pa.Table) -> pd.DataFrame:
     frame = table.to_pandas()
     frame = frame.drop_duplicates(["experiment", "seed"], keep="first")
     return frame.sort_values(["experiment", "seed"], kind="stable").reset_index(drop=True)
@@ -455,7 +466,9 @@ def load_campaign(path: str | Path) -> CampaignResult:
 
 # --------------------------------------------------------------------------- dask
 @contextlib.contextmanager
-def _dask_client(client, workers: int | None, scheduler: str | None) -> Iterator[object]:
+def _dask_client(
+    client: Client | None, workers: int | None, scheduler: str | None
+) -> Iterator[Client]:
     """The given client, one connected to `scheduler`, or a local cluster of processes."""
     if client is not None:
         yield client
@@ -478,7 +491,7 @@ def _dask_client(client, workers: int | None, scheduler: str | None) -> Iterator
         yield c
 
 
-def local_cluster(workers: int | None = None):
+def local_cluster(workers: int | None = None) -> LocalCluster:
     """A dask LocalCluster as campaigns use it: `workers` processes of one thread each.
 
     Every server binds to 127.0.0.1; the dashboard is off and the scheduler's HTTP endpoints
@@ -524,7 +537,7 @@ def run_specs(
     specs: Sequence[RunSpec],
     path: str | Path,
     *,
-    client=None,
+    client: Client | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
@@ -634,7 +647,7 @@ def campaign_specs(
     experiments: Iterable[int] = (1, 2, 3),
     *,
     ablation: bool = False,
-    optimum=None,
+    optimum: StiffnessOptimum | None = None,
     base: str = "fixed",
 ) -> list[RunSpec]:
     """The runs of a campaign: every experiment (and the ablation) for every seed."""
@@ -675,11 +688,11 @@ def run_campaign(
     *,
     path: str | Path = "campaign/campaign.parquet",
     ablation: bool = False,
-    client=None,
+    client: Client | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
-    optimum=None,
+    optimum: StiffnessOptimum | None = None,
     base: str = "fixed",
     progress: bool = True,
     on_run: Callable[[dict], None] | None = None,
