@@ -163,7 +163,26 @@ def pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, inline="always")
-def _add_point(acc, stiff, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy, wz, hc, mu, v_eps2):
+def _add_point(
+    acc: np.ndarray,
+    stiff: float,
+    depth: float,
+    nx: float,
+    ny: float,
+    nz: float,
+    ax: float,
+    ay: float,
+    az: float,
+    vx: float,
+    vy: float,
+    vz: float,
+    wx: float,
+    wy: float,
+    wz: float,
+    hc: float,
+    mu: float,
+    v_eps2: float,
+) -> None:
     """Add one point's Hunt-Crossley normal force and regularised Coulomb friction (as
     contact._load) to acc = [force (3); m_xy, m_xz, m_yx, m_yz, m_zx, m_zy; stiffness; sum F_n],
     m_ij = sum arm_i force_j. n: the unit normal; a: the point's arm from the tool origin."""
@@ -189,7 +208,7 @@ def _add_point(acc, stiff, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy, wz
 
 
 @njit(cache=True, inline="always")
-def _profile_depth(consts, r, z):
+def _profile_depth(consts: np.ndarray, r: float, z: float) -> float:
     """Depth rho + r_e - dist of a rim sphere centre (r, z) from the eroded profile, as
     contact._profile_depth (inside: rho + r_e plus the depth below the nearest face)."""
     rb, zc, ub, l2, reach = consts[RB], consts[ZC], consts[UB], consts[L2], consts[REACH]
@@ -202,7 +221,9 @@ def _profile_depth(consts, r, z):
 
 
 @njit(cache=True)
-def _rim_depth_at(consts, R, px, py, pz, phi):
+def _rim_depth_at(
+    consts: np.ndarray, R: np.ndarray, px: float, py: float, pz: float, phi: float
+) -> float:
     """Depth of the rim sphere at angle phi [rad] of the tip circle (contact._rim_depth_at)."""
     rc, rho = consts[RIM_RADIUS], consts[RHO]
     a0, a1, a2 = rc * math.cos(phi), rc * math.sin(phi), -rho
@@ -213,7 +234,16 @@ def _rim_depth_at(consts, R, px, py, pz, phi):
 
 
 @njit(cache=True)
-def _edge_depth_at(consts, px, py, pz, zx, zy, zz, psi):
+def _edge_depth_at(
+    consts: np.ndarray,
+    px: float,
+    py: float,
+    pz: float,
+    zx: float,
+    zy: float,
+    zz: float,
+    psi: float,
+) -> float:
     """Depth of the entry-edge sphere at angle psi [rad] against the peg side, -1 beyond the
     side's axial span (contact._edge_depth_at)."""
     qx = consts[CX] + consts[RB] * math.cos(psi) - px
@@ -226,7 +256,17 @@ def _edge_depth_at(consts, px, py, pz, zx, zy, zz, psi):
 
 
 @njit(cache=True)
-def _golden(consts, R, px, py, pz, x0, f0, half, is_rim):
+def _golden(
+    consts: np.ndarray,
+    R: np.ndarray,
+    px: float,
+    py: float,
+    pz: float,
+    x0: float,
+    f0: float,
+    half: float,
+    is_rim: bool,
+) -> tuple[float, float]:
     """contact._golden over the rim (is_rim) or the edge depth: the best (x, f(x))."""
     zx, zy, zz = R[0, 2], R[1, 2], R[2, 2]
     a, b = x0 - half, x0 + half
@@ -264,7 +304,7 @@ def _golden(consts, R, px, py, pz, x0, f0, half, is_rim):
 
 
 @njit(cache=True, inline="always")
-def _candidate(f, j):
+def _candidate(f: np.ndarray, j: int) -> bool:
     """contact._candidates' test of sphere j of the cyclic depths f."""
     n = f.shape[0]
     fm, f0, fp = f[j - 1 if j > 0 else n - 1], f[j], f[j + 1 if j + 1 < n else 0]
@@ -277,7 +317,16 @@ def _candidate(f, j):
 
 
 @njit(cache=True, error_model="numpy")
-def contact_load(consts, rim, edge, R, p, v, w, wrench_out):
+def contact_load(
+    consts: np.ndarray,
+    rim: np.ndarray,
+    edge: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    v: np.ndarray,
+    w: np.ndarray,
+    wrench_out: np.ndarray,
+) -> tuple[int, float, float]:
     """Contact wrench, stiffness and friction damping of a tool pose and twist, nothing checked.
 
     Args:
@@ -451,7 +500,9 @@ def contact_load(consts, rim, edge, R, p, v, w, wrench_out):
     return count, acc[9], mu * acc[10] / consts[V_EPS]
 
 
-def contact_load_compiled(env: Environment, R, p, v, w):
+def contact_load_compiled(
+    env: Environment, R: np.ndarray, p: np.ndarray, v: np.ndarray, w: np.ndarray
+) -> tuple[np.ndarray | None, float, float]:
     """`contact._contact_load` through the compiled kernel: (wrench, stiffness, damping).
 
     R (3, 3), p, v, w (3,) float64 arrays as in `contact.contact` (unchecked; R is made
@@ -473,7 +524,7 @@ def contact_load_compiled(env: Environment, R, p, v, w):
 
 
 @njit(cache=True)
-def substeps(k_contact, mass, dt, factor, max_substeps):
+def substeps(k_contact: float, mass: float, dt: float, factor: float, max_substeps: int) -> int:
     """Sub-steps per measurement step so that omega_c h <= factor, omega_c = sqrt(k / mass).
 
     k_contact [N/m], mass [kg], dt [s]; at least 1, at most `max_substeps`; NaN gives 1.
@@ -489,7 +540,7 @@ def substeps(k_contact, mass, dt, factor, max_substeps):
 
 
 @njit(cache=True)
-def _rotation(rx, ry, rz, R0, out):
+def _rotation(rx: float, ry: float, rz: float, R0: np.ndarray, out: np.ndarray) -> None:
     """out = exp([r]x) R0 (Rodrigues), r [rad] in world axes."""
     th2 = rx * rx + ry * ry + rz * rz
     if th2 < 1e-16:  # series to the rounding level: sin th / th, (1 - cos th) / th^2
@@ -513,7 +564,7 @@ def _rotation(rx, ry, rz, R0, out):
 
 
 @njit(cache=True)
-def _matvec(A, x, out):
+def _matvec(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """out = A @ x for small dense A, without BLAS call overhead."""
     for r in range(A.shape[0]):
         acc = 0.0
@@ -523,7 +574,15 @@ def _matvec(A, x, out):
 
 
 @njit(cache=True)
-def _implicit_maps(M, D, K, h, L, G, H):
+def _implicit_maps(
+    M: np.ndarray,
+    D: np.ndarray,
+    K: np.ndarray,
+    h: float,
+    L: np.ndarray,
+    G: np.ndarray,
+    H: np.ndarray,
+) -> None:
     """G = A^-1 M and H = h A^-1 for the SPD A = M + h D + h^2 K (Cholesky, A = L L^T).
 
     L, G, H: (n, n) work and output arrays.
@@ -556,7 +615,9 @@ def _implicit_maps(M, D, K, h, L, G, H):
 
 
 @njit(cache=True)
-def frozen_step(start, dynamics, servo, rule, contact, out):
+def frozen_step(
+    start: tuple, dynamics: tuple, servo: tuple, rule: tuple, contact: tuple, out: tuple
+) -> tuple[int, bool, float, float]:
     """One measurement step of dt [s] from (q0, v0) with M, b, J frozen at its start.
 
     The arguments are plain tuples (a numba call with tuples costs a third of one with named
@@ -668,7 +729,7 @@ def frozen_step(start, dynamics, servo, rule, contact, out):
 
 
 @njit(cache=True)
-def sense(R, wrench, limits, total):
+def sense(R: np.ndarray, wrench: np.ndarray, limits: np.ndarray, total: np.ndarray) -> None:
     """total += the wrench (world axes) in tool axes R^T w, each channel clipped to +-limits."""
     for part in (0, 3):
         for j in range(3):
@@ -681,7 +742,7 @@ def sense(R, wrench, limits, total):
 
 
 @njit(cache=True)
-def right_pinv(A):
+def right_pinv(A: np.ndarray) -> np.ndarray:
     """A^+ = A^T (A A^T)^-1 of a full-row-rank A (m, n), m <= n, by Cholesky; shape (n, m).
 
     For a full-row-rank matrix this is the Moore-Penrose inverse `numpy.linalg.pinv` computes

@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import brentq
@@ -242,6 +243,24 @@ class _Cache:
     __slots__ = ("alpha", "bottom", "ck", "code_edge", "ctr", "cx", "cy", "edge", "k", "k_edge")
     __slots__ += ("l2", "rb", "rim", "rim_radius", "ub", "v_eps2", "zc")
 
+    alpha: float
+    bottom: float
+    ck: float
+    code_edge: np.ndarray
+    ctr: np.ndarray
+    cx: float
+    cy: float
+    edge: np.ndarray
+    k: _Constants
+    k_edge: np.ndarray
+    l2: float
+    rb: float
+    rim: np.ndarray
+    rim_radius: float
+    ub: float
+    v_eps2: float
+    zc: float
+
 
 class _Constants:
     """The scalars of the vectorised hot paths as read-only 0-d float64 arrays.
@@ -255,6 +274,10 @@ class _Constants:
             a = np.array(val, dtype=float)
             a.flags.writeable = False
             setattr(self, key, a)
+
+    if TYPE_CHECKING:  # the attributes are set from the keyword names
+
+        def __getattr__(self, name: str) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
