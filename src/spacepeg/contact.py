@@ -60,10 +60,12 @@ v_t of the contact point, so |F_t| < mu F_n.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
 from ._validate import as_array, as_vector, count, finite_scalar, positive_scalar
@@ -240,8 +242,10 @@ class HoleGeometry:
 class _Cache:
     """Constants of `contact`, derived once per Environment."""
 
-    __slots__ = ("alpha", "bottom", "ck", "code_edge", "ctr", "cx", "cy", "edge", "k", "k_edge")
-    __slots__ += ("l2", "rb", "rim", "rim_radius", "ub", "v_eps2", "zc")
+    __slots__ = (
+        "alpha", "bottom", "ck", "code_edge", "ctr", "cx", "cy", "edge", "k", "k_edge",
+        "l2", "rb", "rim", "rim_radius", "ub", "v_eps2", "zc",
+    )  # fmt: skip
 
     alpha: float
     bottom: float
@@ -455,7 +459,12 @@ def hertz_penetration(force: float, stiffness: float) -> float:
     return (f / positive_scalar(stiffness, "stiffness")) ** (2.0 / 3.0)
 
 
-def hunt_crossley_force(stiffness, delta, delta_dot, damping):
+def hunt_crossley_force(
+    stiffness: float | NDArray[np.float64],
+    delta: float | NDArray[np.float64],
+    delta_dot: float | NDArray[np.float64],
+    damping: float | NDArray[np.float64],
+) -> float | NDArray[np.float64]:
     """Hunt-Crossley normal force max(0, K delta^1.5 (1 + 1.5 alpha delta_dot)) [N].
 
     All arguments are scalars or broadcastable arrays.
@@ -504,7 +513,12 @@ def damping_from_restitution(restitution: float, impact_speed: float) -> float:
     return -math.expm1(-s) / e / (1.5 * v)
 
 
-def _inputs(rotation, position, linear_velocity, angular_velocity):
+def _inputs(
+    rotation: ArrayLike,
+    position: ArrayLike,
+    linear_velocity: ArrayLike,
+    angular_velocity: ArrayLike,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     R = np.asarray(rotation, dtype=float)
     p, v, w = (np.asarray(x, dtype=float) for x in (position, linear_velocity, angular_velocity))
     # fast path: one shape and one finiteness test; on failure the validators raise with names
@@ -517,7 +531,7 @@ def _inputs(rotation, position, linear_velocity, angular_velocity):
     return R, p, v, w  # finite entries whose sum overflowed
 
 
-def _golden(f, x0: float, f0: float, half: float) -> tuple[float, float]:
+def _golden(f: Callable[[float], float], x0: float, f0: float, half: float) -> tuple[float, float]:
     """Maximum of f on [x0 - half, x0 + half] by REFINE_STEPS golden-section steps.
 
     Returns the best evaluated (x, f(x)), (x0, f0) included. The kernel's twin
@@ -561,7 +575,7 @@ def _candidates(f: np.ndarray) -> list[int]:
     return out
 
 
-def _rim_depth_at(c: _Cache, R, p, phi: float) -> float:
+def _rim_depth_at(c: _Cache, R: Sequence[Sequence[float]], p: Sequence[float], phi: float) -> float:
     """Depth [m] of the rim sphere at angle phi [rad] of the tip circle (scalar, as `_rim`)."""
     rc, rho = c.rim_radius, float(c.k.rho)
     a0, a1, a2 = rc * math.cos(phi), rc * math.sin(phi), -rho
@@ -582,7 +596,16 @@ def _profile_depth(c: _Cache, r: float, z: float) -> float:
     return reach - math.sqrt(nr * nr + nz * nz)
 
 
-def _refine_rim(c: _Cache, R, p, rel: np.ndarray, u, s, dist, ins) -> bool:
+def _refine_rim(
+    c: _Cache,
+    R: np.ndarray,
+    p: np.ndarray,
+    rel: np.ndarray,
+    u: np.ndarray,
+    s: np.ndarray,
+    dist: np.ndarray,
+    ins: np.ndarray,
+) -> bool:
     """Move rim sphere centres `rel` (in place) to their circle's local maxima of depth."""
     f = c.k.reach - dist
     if np.count_nonzero(ins):
@@ -604,7 +627,9 @@ def _refine_rim(c: _Cache, R, p, rel: np.ndarray, u, s, dist, ins) -> bool:
     return moved
 
 
-def _edge_depth_at(c: _Cache, p, zt, axial: bool, psi: float) -> float:
+def _edge_depth_at(
+    c: _Cache, p: Sequence[float], zt: Sequence[float], axial: bool, psi: float
+) -> float:
     """Depth [m] of the entry-edge sphere at angle psi [rad] against the peg side (scalar)."""
     k = c.k
     qx = c.cx + c.rb * math.cos(psi) - p[0]
@@ -616,7 +641,9 @@ def _edge_depth_at(c: _Cache, p, zt, axial: bool, psi: float) -> float:
     return float(k.side) - math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
 
 
-def _rim(c: _Cache, R, p, zt, far, low):
+def _rim(
+    c: _Cache, R: np.ndarray, p: np.ndarray, zt: np.ndarray, far: float, low: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """Rim spheres against the eroded hole profile -> (points, normals, depths, K, bore, top).
 
     `bore` and `top` mark the points on the bore and top lines (the kind codes, `_codes`).
@@ -679,7 +706,9 @@ def _rim(c: _Cache, R, p, zt, far, low):
     return (rel + c.ctr) - lever[:, None] * n, n, depth, stiff, bore, top
 
 
-def _edge(c: _Cache, p, zt, axial):
+def _edge(
+    c: _Cache, p: np.ndarray, zt: np.ndarray, axial: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """Entry-edge spheres against the peg side -> (points, normals, depths, K)."""
     k = c.k
     edge = c.edge
@@ -716,7 +745,7 @@ def _edge(c: _Cache, p, zt, axial):
     return pts, n, depth, c.k_edge[: j.size]
 
 
-def _points(env: Environment, R, p):
+def _points(env: Environment, R: np.ndarray, p: np.ndarray) -> tuple | None:
     """Contact points of a pose (unchecked inputs) -> (pts, normals, depths, K, parts) or None.
 
     `parts` lists each part's (size, bore, top) for `_codes`; bore is None for the edge part.
@@ -754,7 +783,7 @@ def _points(env: Environment, R, p):
     return (*[np.concatenate(x) for x in zip(rim[:4], edge, strict=True)], parts)
 
 
-def _codes(c: _Cache, parts) -> np.ndarray:
+def _codes(c: _Cache, parts: tuple) -> np.ndarray:
     """KINDS indices of the points, from `_points`' parts."""
     codes = [
         c.code_edge[:size] if bore is None else bore.view(np.int8) - top.view(np.int8) + 1
@@ -763,7 +792,16 @@ def _codes(c: _Cache, parts) -> np.ndarray:
     return codes[0] if len(codes) == 1 else np.concatenate(codes)
 
 
-def _load(env: Environment, pts, n, depth, stiff, p, v, w):
+def _load(
+    env: Environment,
+    pts: np.ndarray,
+    n: np.ndarray,
+    depth: np.ndarray,
+    stiff: np.ndarray,
+    p: np.ndarray,
+    v: np.ndarray,
+    w: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Hunt-Crossley normal forces, friction and the wrench -> (fn, forces, wrench)."""
     k = env._c.k
     arm = pts - p
@@ -779,7 +817,13 @@ def _load(env: Environment, pts, n, depth, stiff, p, v, w):
     return fn, forces, np.array([fx, fy, fz, m[5] - m[7], m[6] - m[2], m[1] - m[3]])
 
 
-def contact(env: Environment, rotation, position, linear_velocity, angular_velocity):
+def contact(
+    env: Environment,
+    rotation: ArrayLike,
+    position: ArrayLike,
+    linear_velocity: ArrayLike,
+    angular_velocity: ArrayLike,
+) -> ContactState:
     """Contact state of the peg at a tool pose and twist.
 
     Args:
