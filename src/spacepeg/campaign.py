@@ -657,12 +657,11 @@ def campaign_specs(
 
 
 def _check_base(base: str) -> None:
-    import inspect
+    """ConfigurationError unless `base` is one of `experiments.BASES`, before any run starts."""
+    from .experiments import BASES
 
-    from .experiments import run_experiment
-
-    if base != "fixed" and "base" not in inspect.signature(run_experiment).parameters:
-        raise ConfigurationError(f"base = {base!r} is not available; expected 'fixed'")
+    if base not in BASES:
+        raise ConfigurationError(f"base = {base!r}; expected one of {BASES}")
 
 
 def run_campaign(
