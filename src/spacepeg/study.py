@@ -256,7 +256,7 @@ def _worse(*verdicts: str) -> str:
 def transition_columns(frame) -> dict[str, str]:
     """The study's metrics present in `frame`: role -> column.
 
-    "transition" is the peak after the hole is found minus F_d (``sudden_change``),
+    "transition" is the sudden change, the transition peak minus F_d (``sudden_change``),
     "transition_base" the base force at that event (``transition_base_force`` where the
     metrics have it, else the whole-run base peak), and the whole-run peaks of contact and base.
     """
@@ -491,8 +491,8 @@ class StudyReport:
 
 
 _ROLE_LABEL = {
-    "transition": "sudden change (peak after found - F_d)",
-    "transition_base": "base force",
+    "transition": "sudden change (transition peak - F_d)",
+    "transition_base": "transition base force",
     "peak_contact": "whole-run contact peak",
     "peak_base": "whole-run base peak",
 }
@@ -943,8 +943,108 @@ on (1, s_n, d_n): it would be k_pf = 0.35 if the rest of the drift did not move 
 through the contact it does, so the slope measures the confounded sum, not the gain alone.
 
 {report.terms_markdown()}
-
+{_scenario_section(folder, link)}{_window_section(folder, link)}
 ---
 
 {closing}
+"""
+
+
+def _cell(value: object, digits: int = 1) -> str:
+    return "n/a" if value is None else f"{float(value):.{digits}f}"  # type: ignore[arg-type]
+
+
+def _share(value: object) -> str:
+    return "/" if value is None else f"{100 * float(value):.0f}%"  # type: ignore[arg-type]
+
+
+_TABLE3_HEAD = (
+    "| experiment | hole found at [s] | transition contact minimum [N] | transition contact peak"
+    " [N] (paper) | sudden change [N] | reduction (paper) | transition base force peak [N]"
+    " (paper) | reduction (paper) | contact peak, whole run [N] | inserted |\n"
+    "|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def _scenario_section(folder: Path, link: str) -> str:
+    """Table 3 in the paper's scenario, from DIR/reproduce.json (a copy of the results.json of
+    `spacepeg reproduce`); empty if the file is absent."""
+    path = folder / "reproduce.json"
+    if not path.is_file():
+        return ""
+    doc = json.loads(path.read_text())
+    meta = doc["meta"]
+    rows = []
+    for key, m in doc["experiments"].items():
+        t = doc["table3"][key]
+        rows.append(
+            f"| {key} | {_cell(m['hole_found_time'], 2)} | {_cell(m['contact_loss'])} | "
+            f"{_cell(t['transition_peak'])} ({t['paper_sudden_change']:.0f}) | "
+            f"{_cell(t['sudden_change'])} | {_share(t['reduction_sudden'])} "
+            f"({_share(t['paper_reduction_sudden'])}) | {_cell(t['transition_base_force'])} "
+            f"({t['paper_peak_base_force']:.0f}) | {_share(t['reduction_base'])} "
+            f"({_share(t['paper_reduction_base'])}) | {_cell(m['peak_contact_force'])} | "
+            f"{m['inserted']} |"
+        )
+    ablation = doc["ablation"]["3_without_compensation"]
+    return f"""
+## Table 3 in the paper's scenario
+
+From `spacepeg {meta.get("command", "reproduce")}` (seed {meta["seed"]}, scenario
+"{meta["scenario"]}": the hole at {meta["hole_offset_mm"]} mm from x_dst, on the spiral and
+outside the chamfer's capture range, so that the peg lands on the plate and searches as in the
+paper), copied to [reproduce.json]({link}/reproduce.json). The transition window runs from the
+change of contact state at the end of the search to {meta["transition_window_s"]:g} s after it.
+"/" is a reduction that is undefined (experiment 1 is the reference, or its sudden change is
+not positive).
+
+{_TABLE3_HEAD}
+{chr(10).join(rows)}
+
+Experiment 3 without the zero-sum compensation: transition contact peak
+{_cell(ablation["transition_peak"])} N, transition base force peak
+{_cell(ablation["transition_base_force"])} N.
+"""
+
+
+def _window_section(folder: Path, link: str) -> str:
+    """The transition window's length against the ordering of the experiments, from
+    DIR/window.json (`benchmarks/transition_window.py --json`); empty if absent."""
+    path = folder / "window.json"
+    if not path.is_file():
+        return ""
+    rows = [r for r in json.loads(path.read_text()) if r["scenario"] == "seed"]
+    windows = sorted({float(k.split("_", 1)[1]) for k in rows[0] if k.startswith("peak_")})
+    lines, orders = [], []
+    for w in windows:
+        means = []
+        for n in (1, 2, 3):
+            v = [r[f"peak_{w:g}"] for r in rows if r["n"] == n and r[f"peak_{w:g}"] is not None]
+            means.append(float(np.mean(v)) if v else float("nan"))
+        order = " > ".join(str(n) for n in np.argsort(means)[::-1] + 1)
+        orders.append(order)
+        lines.append(f"| {w:g} | " + " | ".join(f"{m:.1f}" for m in means) + f" | {order} |")
+    seeds = sorted({r["seed"] for r in rows})
+    same = len(set(orders)) == 1
+    verdict = (
+        "All windows give the same ordering."
+        if same
+        else "The windows do not all give the same ordering: see the table."
+    )
+    return f"""
+## The transition window
+
+The window starts where the peg leaves the plate's top (the last sample before the hole is
+found with the tip at most 0.1 mm below the top) and lasts 0.5 s: long enough to hold the loss
+of contact and the fall through the 3 mm chamfer with the impacts the paper describes, short
+against the 2 s insertion, whose later contacts in the bore are no longer the search's end.
+Recomputed with other lengths on the same runs (seeds {seeds[0]}-{seeds[-1]},
+[window.json]({link}/window.json), `benchmarks/transition_window.py`): mean transition
+contact peak [N] per experiment.
+
+| window [s] | experiment 1 | experiment 2 | experiment 3 | ordering (largest first) |
+|---|---|---|---|---|
+{chr(10).join(lines)}
+
+{verdict}
 """
