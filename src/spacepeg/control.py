@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from . import _linalg
 from ._kernels import right_pinv
 from ._validate import as_array, as_vector
 from .critic import ZeroSumCritic
@@ -224,13 +225,13 @@ def task_damping(inertia: np.ndarray, stiffness: np.ndarray, ratio: float = 1.0)
     Returns:
         B_x, shape (6, 6), symmetric positive definite [N s/m, ...].
     """
-    w, V = np.linalg.eigh(inertia)
+    w, V = _linalg.eigh(inertia)
     if w[0] <= 0:
         raise ConfigurationError(f"task inertia is not positive definite: eigenvalue {w[0]:.3e}")
     root = (V * np.sqrt(w)) @ V.T
     inv_root = (V / np.sqrt(w)) @ V.T
     k_hat = inv_root @ stiffness @ inv_root
-    lam, U = np.linalg.eigh(0.5 * (k_hat + k_hat.T))
+    lam, U = _linalg.eigh(0.5 * (k_hat + k_hat.T))
     omega = (U * np.sqrt(np.clip(lam, 0.0, None))) @ U.T
     B = 2.0 * ratio * root @ omega @ root
     return 0.5 * (B + B.T)
@@ -554,7 +555,7 @@ class SlidingModeImpedanceController(TaskImpedance):
         which sets the critic's time unit.
         """
         ops = self.arm.operational_space(q, np.zeros(self.arm.n))
-        return float(1.0 / np.linalg.inv(ops.inertia)[_TASK_AXIS, _TASK_AXIS])
+        return float(1.0 / _linalg.inv(ops.inertia)[_TASK_AXIS, _TASK_AXIS])
 
     def _slow_force(self, state, obs):
         p, ops = self.params, state.ops

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from . import paper
+from . import _linalg, paper
 from ._validate import as_vector
 from .errors import ConfigurationError, ModelError, UnreachablePoseError
 
@@ -260,6 +260,11 @@ class Arm:
         return np.asarray(self.model.upperPositionLimit).copy()
 
     @cached_property
+    def _lower_indices(self) -> tuple[np.ndarray, np.ndarray]:
+        """The strict lower triangle's indices of an (n, n) matrix."""
+        return np.tril_indices(self.model.nv, -1)
+
+    @cached_property
     def total_mass(self) -> float:
         """Mass of the moving bodies [kg] (a fixed base's own mass is not part of the model)."""
         return float(sum(self.model.inertias[i].mass for i in range(1, self.model.njoints)))
@@ -337,8 +342,10 @@ class Arm:
         return pin.getFrameJacobianTimeVariation(self.model, self.data, self.tool_id, ref).copy()
 
     def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self.data, q)  # a fresh array, its upper triangle filled
+        lower = self._lower_indices
+        M[lower] = M.T[lower]  # as np.triu(M) + np.triu(M, 1).T, bit for bit
+        return M
 
     def operational_space(self, q, v) -> OperationalSpace:
         """M_x, C_x of Eq. (3) in the tool frame at (q [rad], v [rad/s])."""
@@ -347,8 +354,8 @@ class Arm:
         Jdot = self._jacobian_derivative(q, v, pin.LOCAL)
         M = self._mass_matrix(q)
         C = pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
-        Minv_JT = np.linalg.solve(M, J.T)
-        Mx = np.linalg.inv(J @ Minv_JT)
+        Minv_JT = _linalg.solve(M, J.T)
+        Mx = _linalg.inv(J @ Minv_JT)
         Mx = 0.5 * (Mx + Mx.T)
         Jbar = Minv_JT @ Mx
         mu = Jbar.T @ C - Mx @ Jdot
