@@ -29,6 +29,8 @@ All model quantities come from the controller's own `Arm` (the 5 %-off model), n
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -65,6 +67,19 @@ PSEUDO_INVERSES = ("cholesky", "svd")
 _TASK_AXIS = 2  # the insertion direction: tool z (translation)
 _IK_ITERATIONS = 3
 _IK_TOLERANCE = 1e-10  # [m, rad] |log6| at which the joint reference counts as converged
+
+
+def _norm(x: np.ndarray) -> float:
+    """Euclidean norm of a vector: numpy.linalg.norm's own sqrt(x . x), without its overhead."""
+    return math.sqrt(x @ x)
+
+
+@functools.cache
+def _identity(n: int) -> np.ndarray:
+    """The (n, n) identity, shared read-only."""
+    eye = np.eye(n)
+    eye.flags.writeable = False
+    return eye
 
 
 def _positive(value: float, name: str) -> float:
@@ -347,14 +362,15 @@ class TaskImpedance:
         if self.q0 is None:
             self.reset(q)
         ref = obs.reference
-        q_ref, v_ref, ik_residual = self._joint_reference(ref.pose, ref.twist, obs.dt)
+        twist = as_vector(ref.twist, "reference.twist", 6)
+        q_ref, v_ref, ik_residual = self._joint_reference(ref.pose, twist, obs.dt)
 
         arm = self.arm
-        current = arm.tool_pose(q)
+        current = arm._tool_pose(q)  # q checked by _check
         rel = current.actInv(ref.pose)  # X_e^-1 X_d: carries tool-frame motions of X_d to X_e
-        twist_d = rel.act(pin.Motion(as_vector(ref.twist, "reference.twist", 6))).vector
+        twist_d = rel.act(pin.Motion(twist)).vector
         accel_d = rel.act(pin.Motion(as_vector(ref.accel, "reference.accel", 6))).vector
-        ops = arm.operational_space(q, v)
+        ops = arm._operational_space(q, v)
         error = pose_error(current, ref.pose)
         state = TaskState(
             error=error,
@@ -373,8 +389,8 @@ class TaskImpedance:
         force, tau_extra, extra = self._slow_force(state, obs)
         tau_ff = ops.jacobian.T @ force + tau_extra
         self.internals = {
-            "position_error": float(np.linalg.norm(error[:3])),
-            "orientation_error": float(np.linalg.norm(error[3:])),
+            "position_error": _norm(error[:3]),
+            "orientation_error": _norm(error[3:]),
             "e_z": float(error[_TASK_AXIS]),
             "force_error_z": float(state.contact[_TASK_AXIS] - state.force_d[_TASK_AXIS]),
             "ik_residual": ik_residual,
@@ -401,7 +417,8 @@ class TaskImpedance:
             raise ConfigurationError(
                 f"reference.pose must be a pinocchio.SE3, got {type(obs.reference.pose).__name__}"
             )
-        if not np.all(np.isfinite(obs.reference.pose.homogeneous)):
+        H = obs.reference.pose.homogeneous  # its sum is finite iff every entry is, unless
+        if not math.isfinite(H.sum()) and not np.isfinite(H).all():  # it overflows
             raise ConfigurationError("reference.pose contains NaN or inf; expected finite values")
         _positive(obs.dt, "obs.dt [s]")
         if not np.isfinite(obs.t):
@@ -429,19 +446,19 @@ class TaskImpedance:
         q = self.q_ref.copy()
         J = jacobian(q)
         pull = min(1.0, self.servo.posture_gain * dt)
-        q = q + (np.eye(arm.n) - pinv(J) @ J) @ (pull * (self.q0 - q))
+        q = q + (_identity(arm.n) - pinv(J) @ J) @ (pull * (self.q0 - q))
         residual = np.inf
         for _ in range(_IK_ITERATIONS):
             delta = pose(q).actInv(target)
             err = pin.log6(delta).vector
-            residual = float(np.linalg.norm(err))
+            residual = _norm(err)
             if residual < _IK_TOLERANCE:
                 break
             q = q + pinv(pin.Jlog6(delta) @ jacobian(q)) @ err
         else:
-            residual = float(np.linalg.norm(pin.log6(pose(q).actInv(target)).vector))
+            residual = _norm(pin.log6(pose(q).actInv(target)).vector)
         self.q_ref = q
-        v_ref = pinv(jacobian(q)) @ as_vector(twist, "reference.twist", 6)
+        v_ref = pinv(jacobian(q)) @ twist
         return q.copy(), v_ref, residual
 
     def _slow_force(
@@ -569,7 +586,7 @@ class SlidingModeImpedanceController(TaskImpedance):
             + p.eta * np.tanh(s / p.epsilon)
             + self._force_terms(state)
         )
-        extra = {"s_z": float(s[_TASK_AXIS]), "s_norm": float(np.linalg.norm(s))}
+        extra = {"s_z": float(s[_TASK_AXIS]), "s_norm": _norm(s)}
         if self.critic is not None:
             d_e = float(state.contact[_TASK_AXIS] - state.force_d[_TASK_AXIS])
             u = self.critic.step(float(s[_TASK_AXIS]), d_e, obs.t)
@@ -579,7 +596,7 @@ class SlidingModeImpedanceController(TaskImpedance):
                 compensation_force=-u,
                 d_e=d_e,
                 critic_residual=self.critic.last_residual,
-                critic_weight_norm=float(np.linalg.norm(self.critic.weights)),
+                critic_weight_norm=_norm(self.critic.weights),
                 critic_learning_rate=self.critic.learning_rate,
             )
         return force, np.zeros(self.arm.n), extra
@@ -703,8 +720,8 @@ class DisturbanceObserverImpedance(ImpedanceController):
         extra = {
             **extra,
             "d_hat": self.disturbance.copy(),
-            "d_hat_norm": float(np.linalg.norm(self.disturbance)),
-            "observer_residual_norm": float(np.linalg.norm(self.residual)),
+            "d_hat_norm": _norm(self.disturbance),
+            "observer_residual_norm": _norm(self.residual),
         }
         return force, -self.disturbance, extra
 

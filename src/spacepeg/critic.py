@@ -24,6 +24,7 @@ disturbances.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -140,7 +141,7 @@ class CriticParams:
 
 def _finite(value: float, name: str) -> float:
     x = float(value)
-    if not np.isfinite(x):
+    if not math.isfinite(x):
         raise ConfigurationError(f"{name} = {value!r} must be finite")
     return x
 
@@ -334,7 +335,7 @@ class ZeroSumCritic:
             self.weights = np.clip(self.weights - step, -p.weight_bound, p.weight_bound)
             self.updates += 1
             self.residual_history.append(H)
-            self.weight_history.append(float(np.linalg.norm(self.weights)))
+            self.weight_history.append(math.sqrt(self.weights @ self.weights))
             self.weight_trajectory.append(self.weights.copy())
             self.samples.append((s, u, d, s_dot))
         self.last_residual = H

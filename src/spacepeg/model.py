@@ -333,6 +333,10 @@ class Arm:
         return pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
 
     # the public methods' bodies without input checks, for callers that checked already
+    def _tool_pose(self, q: np.ndarray) -> pin.SE3:
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, self.tool_id).copy()
+
     def _jacobian(self, q: np.ndarray, ref: pin.ReferenceFrame) -> np.ndarray:
         return pin.computeFrameJacobian(self.model, self.data, q, self.tool_id, ref).copy()
 
@@ -349,7 +353,9 @@ class Arm:
 
     def operational_space(self, q, v) -> OperationalSpace:
         """M_x, C_x of Eq. (3) in the tool frame at (q [rad], v [rad/s])."""
-        q, v = self.check_q(q), as_vector(v, "v", self.n)
+        return self._operational_space(self.check_q(q), as_vector(v, "v", self.n))
+
+    def _operational_space(self, q: np.ndarray, v: np.ndarray) -> OperationalSpace:
         J = self._jacobian(q, pin.LOCAL)
         Jdot = self._jacobian_derivative(q, v, pin.LOCAL)
         M = self._mass_matrix(q)
