@@ -327,10 +327,12 @@ def test_compiled_sub_step_helpers(rng):
     R = pin.exp3(rng.normal(size=3))
     w = rng.normal(0.0, 80.0, 6)
     limits = np.array([100.0] * 3 + [10.0] * 3)
-    total = np.ones(6)
-    sense(R, w, limits, total)
+    total, clipped = np.ones(6), np.zeros(6, dtype=bool)
+    sense(R, w, limits, total, clipped)
     local = np.concatenate([R.T @ w[:3], R.T @ w[3:]])
     np.testing.assert_allclose(total, 1.0 + np.clip(local, -limits, limits), atol=1e-12)
+    np.testing.assert_array_equal(clipped, np.abs(local) > limits)
+    assert clipped.any() and not clipped.all()  # the draw clips some channels, not all
 
 
 def test_unknown_integrator_is_refused():

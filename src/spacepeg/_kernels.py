@@ -668,12 +668,15 @@ def frozen_step(start, dynamics, servo, rule, contact, out):
 
 
 @njit(cache=True)
-def sense(R, wrench, limits, total):
-    """total += the wrench (world axes) in tool axes R^T w, each channel clipped to +-limits."""
+def sense(R, wrench, limits, total, clipped):
+    """total += the wrench (world axes) in tool axes R^T w, each channel clipped to +-limits;
+    clipped (6,) bool: set where a channel was clipped."""
     for part in (0, 3):
         for j in range(3):
             x = R[0, j] * wrench[part] + R[1, j] * wrench[part + 1] + R[2, j] * wrench[part + 2]
             lim = limits[part + j]
+            if x > lim or x < -lim:
+                clipped[part + j] = True
             total[part + j] += min(max(x, -lim), lim)
 
 

@@ -146,10 +146,19 @@ class _BaseWrench:
     def __init__(self, arm: Arm, data: pin.Data) -> None:
         self.model, self.data = arm.model, data
         self.rate = pin.computeCentroidalMomentumTimeVariation
+        self.com = data.com[0]  # a view of the data's centre of mass, updated by `rate`
+
+    def __getstate__(self) -> dict:  # a copy's view must look at the copy's data
+        return {"model": self.model, "data": self.data}
+
+    def __setstate__(self, state: dict) -> None:
+        self.model, self.data = state["model"], state["data"]
+        self.rate = pin.computeCentroidalMomentumTimeVariation
+        self.com = self.data.com[0]
 
     def __call__(self, q, v, a, wrench, tool) -> np.ndarray:
         lx, ly, lz, ax, ay, az = self.rate(self.model, self.data, q, v, a).vector.tolist()
-        cx, cy, cz = self.data.com[0].tolist()
+        cx, cy, cz = self.com.tolist()
         fx, fy, fz, tx, ty, tz = wrench.tolist()
         px, py, pz = tool
         return np.array([
@@ -340,7 +349,8 @@ class FixedBasePlant:
         self._q, self._v, self._k_contact = q, v, k_contact
         pin.forwardKinematics(model, data, q)
         tool = self._tool = pin.updateFramePlacement(model, data, tool_id)
-        accel = (v - v_start) / dt
+        accel = v - v_start
+        accel /= dt
         base = self._base(q, v, accel, wrench, tool.translation.tolist())
         return PlantState(q, v, tool, wrench.copy(), base, n_sub, touched, _IDENTITY, _ZERO6,
                           impulse.copy())  # fmt: skip

@@ -59,11 +59,7 @@ class ForceSensor:
         """Take one sample of `wrench` (environment on tool, world axes, about the tool
         origin [N; N m], (6,); None: no contact) seen in the tool axes `rotation` (3, 3)."""
         if wrench is not None:  # nothing adds to the sum without contact
-            sense(rotation, wrench, self.limits, self._sum)
-            # a channel can clip only if the vector's norm exceeds its range
-            for part, lim in ((slice(0, 3), self.force_range), (slice(3, 6), self.torque_range)):
-                if wrench[part] @ wrench[part] > lim * lim:
-                    self._clipped[part] |= np.abs(rotation.T @ wrench[part]) > lim
+            sense(rotation, wrench, self.limits, self._sum, self._clipped)
         self._count += 1
 
     def read(self) -> np.ndarray:
