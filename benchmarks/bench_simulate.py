@@ -5,9 +5,9 @@ the hole, and one that never does) and the paper's three experiments (seed 1, wi
 search), and prints for each the real-time factor (simulated seconds per wall-clock second)
 and the wall time per 1 ms plant step in units of one `pinocchio.crba` call on the paper's
 arm, timed in the same process just before (the machine's speed cancels out; compare runs
-only within one process). Best of `--repeat` runs each (default 3), after one run that loads
-the compiled kernels. Goal (issue 11): at most 30 units for every experiment, at most 15 for
-the fixture.
+only within one process). Best (and median) of `--repeat` runs each (default 3), after one
+run that loads the compiled kernels. Goal (issue 11): at most 30 units for every experiment,
+at most 15 for the fixture.
 
 Usage: ``python benchmarks/bench_simulate.py [--repeat N]``.
 """
@@ -74,18 +74,20 @@ def main() -> None:
     run_experiment(1, seed=1)  # and the optimiser's posture (cached per process)
     unit = crba_time(arm)
     print(f"one pinocchio.crba call on the paper's arm: {unit * 1e6:.2f} us")
-    print("closed loop, 1 kHz plant, 100 Hz control; best of", args.repeat, "runs")
+    print("closed loop, 1 kHz plant, 100 Hz control; best and median of", args.repeat, "runs")
     cases = [
         ("fixture, hole found in the search", lambda: fixture_run(arm, (0.004, 0.002))),
         ("fixture, hole never found (10 s)", lambda: fixture_run(arm, (0.0, 0.011))),
     ] + [(f"experiment {n} (seed 1)", lambda n=n: experiment_run(n)) for n in (1, 2, 3)]
     for label, run in cases:
-        sim, wall, sub = min((run() for _ in range(args.repeat)), key=lambda r: r[1])
+        runs = sorted((run() for _ in range(args.repeat)), key=lambda r: r[1])
+        sim, wall, sub = runs[0]
         per_step = wall / (sim / 1e-3)
+        median = float(np.median([w for _, w, _ in runs])) / (sim / 1e-3)
         print(
             f"  {label:36s} {sim:5.2f} s in {wall:5.2f} s: real-time factor {sim / wall:5.2f},"
             f" {per_step * 1e6:6.1f} us = {per_step / unit:5.1f} crba per 1 ms step"
-            f" (mean sub-steps {sub:.2f})"
+            f" (median {median / unit:5.1f}; mean sub-steps {sub:.2f})"
         )
     unit_after = crba_time(arm)
     print(f"one pinocchio.crba call, again after the runs: {unit_after * 1e6:.2f} us")
