@@ -987,7 +987,24 @@ def _scenario_section(folder: Path, link: str) -> str:
             f"{m['inserted']} |"
         )
     ablation = doc["ablation"]["3_without_compensation"]
+    opt = doc["optimization"]
+    q = ", ".join(f"{x:.2f}" for x in opt["q_deg"])
+    kc = ", ".join(f"{x:.0f}" for x in opt["kc"])
+    gain = opt["flexibility"] / opt["flexibility_initial"]
+    flex = f"{opt['flexibility']:.3e} ({gain:.2f}x the initial {opt['flexibility_initial']:.3e})"
+    pose = f"{opt['pose_error_mm']:.1e} mm, {opt['pose_error_deg']:.1e} deg"
     return f"""
+## The optimum (Section 3.2; seed {meta["seed"]}, the paper's PSO settings)
+
+| | ours | paper |
+|---|---|---|
+| posture q [deg] | [{q}] | [-4.5, -96.8, 0.4, 90.3, -90.7, -96.8, 4.5] |
+| gains K_C [N m/rad] | diag({kc}) | diag(3080, 4253, 1000, 1000, 1000, 1000, 4696) |
+| task flexibility ‖R‖ [m/N] | {flex} | — |
+| tool pose error against x_ini | {pose} | 4.4 mm (its q_ini2 drifts) |
+
+Why the gains differ from the paper's: [optimization.md](optimization.md).
+
 ## Table 3 in the paper's scenario
 
 From `spacepeg {meta.get("command", "reproduce")}` (seed {meta["seed"]}, scenario
@@ -1013,7 +1030,9 @@ def _window_section(folder: Path, link: str) -> str:
     path = folder / "window.json"
     if not path.is_file():
         return ""
-    rows = [r for r in json.loads(path.read_text()) if r["scenario"] == "seed"]
+    every = json.loads(path.read_text())
+    rows = [r for r in every if r["scenario"] == "seed"]
+    edges = [r for r in every if r["scenario"] == "given"]
     windows = sorted({float(k.split("_", 1)[1]) for k in rows[0] if k.startswith("peak_")})
     lines, orders = [], []
     for w in windows:
@@ -1031,7 +1050,23 @@ def _window_section(folder: Path, link: str) -> str:
         if same
         else "The windows do not all give the same ordering: see the table."
     )
-    return f"""
+    square = ""
+    if edges:
+        found = [r["hole_found_time"] for r in edges if r["hole_found_time"] is not None]
+        inserted = sum(bool(r["inserted"]) for r in edges)
+        jammed = sum(bool(r["jammed"]) for r in edges)
+        square = f"""
+## The ±5 mm square's corners and edge midpoints
+
+The seeded offsets are uniform in the square |x|, |y| <= 5 mm, and the spiral reaches its
+corners with half a pitch to spare. At the four corners and at (±5, 0), (0, ±5) mm, experiments
+1, 2 and 3 insert in {inserted} of {len(edges)} runs ({jammed} end as a detected jam), the hole
+found between {min(found):.2f} and {max(found):.2f} s ([window.json]({link}/window.json); the
+slow `tests/test_experiments.py::test_all_experiments_insert_over_the_whole_square`).
+"""
+    return (
+        square
+        + f"""
 ## The transition window
 
 The window starts where the peg leaves the plate's top (the last sample before the hole is
@@ -1048,3 +1083,4 @@ contact peak [N] per experiment.
 
 {verdict}
 """
+    )
