@@ -127,6 +127,7 @@ def test_a_small_study_writes_every_claim(tmp_path):
     page = tmp_path / "docs" / "results.md"
     page.parent.mkdir()
     assert main(["study", "--report", "--out", str(tmp_path), "--results", str(page)]) == 0
+    assert (tmp_path / "claims.md").read_text() == claims  # rebuilt from the rows: the same
     text = page.read_text()
     assert report.claims_markdown() in text
     assert "](../study.parquet)" in text

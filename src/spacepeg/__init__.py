@@ -140,6 +140,7 @@ _LAZY = {
     "study_specs": "study",
     "verdict": "study",
     "results_markdown": "study",
+    "write_report": "study",
     "plot_flexibility": "study",
     "plot_comparisons": "study",
     "FloatingArm": "floating",

@@ -284,8 +284,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from ._io import atomic_write_text
-    from .study import results_markdown, run_study
+    from .study import run_study, write_report
 
     if args.report:
         folder = Path(args.out)
@@ -296,8 +295,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
             )
         target = Path(args.results)
         _output_folder(target.parent if str(target.parent) else ".")
-        atomic_write_text(target, results_markdown(folder, target))
-        print(f"wrote {target} from {folder / 'study.parquet'}")
+        write_report(folder, target)
+        print(f"wrote {target}, and claims.md, study.json and the figures in {folder}, from "
+              f"{folder / 'study.parquet'}")  # fmt: skip
         return 0
     folder = _output_folder(args.out)
     command = "spacepeg study " + " ".join(sys.argv[2:] if args.argv is None else args.argv)
@@ -398,7 +398,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="skip the runs already in DIR")
     p.add_argument("--out", default="study", help="output folder DIR (default: study/)")
     p.add_argument("--report", action="store_true",
-                   help="only regenerate the results page from DIR/study.parquet")  # fmt: skip
+                   help="only regenerate the results page, claims.md and the figures from "
+                   "DIR/study.parquet")  # fmt: skip
     p.add_argument("--results", default="docs/results.md",
                    help="the page --report writes (default: docs/results.md)")  # fmt: skip
     p.set_defaults(func=_cmd_study)

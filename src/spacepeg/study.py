@@ -53,6 +53,7 @@ __all__ = [
     "run_study",
     "study_specs",
     "verdict",
+    "write_report",
 ]
 
 FORCE_DESIRED = 30.0
@@ -256,7 +257,8 @@ def _worse(*verdicts: str) -> str:
 def transition_columns(frame) -> dict[str, str]:
     """The study's metrics present in `frame`: role -> column.
 
-    "transition" is the peak after the hole is found minus F_d (``sudden_change``),
+    "transition" is the paper's sudden change, the contact peak at the change of contact state
+    minus F_d (``sudden_change``; ``transition_peak - F_d`` where the metrics have it),
     "transition_base" the base force at that event (``transition_base_force`` where the
     metrics have it, else the whole-run base peak), and the whole-run peaks of contact and base.
     """
@@ -478,8 +480,8 @@ class StudyReport:
 
 
 _ROLE_LABEL = {
-    "transition": "sudden change (peak after found - F_d)",
-    "transition_base": "base force",
+    "transition": "sudden change (transition peak - F_d)",
+    "transition_base": "base force at the transition",
     "peak_contact": "whole-run contact peak",
     "peak_base": "whole-run base peak",
 }
@@ -729,7 +731,7 @@ def plot_flexibility(report: StudyReport, path: str | Path) -> Path:
         rho, ci = f.get("rho", np.nan), f.get("ci", (np.nan, np.nan))
         ax.set(xlabel=f"task flexibility, {reading} reading [mm/N]",
                title=f"Spearman rho = {rho:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]")  # fmt: skip
-    axes[0].set_ylabel("mean contact peak after the hole is found [N]")
+    axes[0].set_ylabel("mean transition peak of the contact force [N]")
     axes[0].legend(fontsize=7)
     fig.suptitle("Does a larger task flexibility lower the contact force at the transition?")
     return atomic_savefig(fig, path)
@@ -838,6 +840,19 @@ def _claims_document(report: StudyReport, run: dict | None) -> str:
     )
 
 
+def write_report(folder: str | Path, results_path: str | Path = "docs/results.md") -> Path:
+    """Regenerate DIR/claims.md, DIR/study.json, the figures and `results_path` from the rows."""
+    from ._io import atomic_write_json, atomic_write_text
+
+    folder = Path(folder)
+    report = analyse(load_campaign(folder / "study.parquet"))
+    atomic_write_text(folder / "claims.md", _claims_document(report, load_run_info(folder)))
+    atomic_write_json(folder / "study.json", report.as_json())
+    plot_flexibility(report, folder / "flexibility.png")
+    plot_comparisons(report, folder / "comparisons.png")
+    return atomic_write_text(results_path, results_markdown(folder, results_path, report=report))
+
+
 def load_run_info(folder: str | Path) -> dict | None:
     """DIR/study-run.json (the command, wall time and machine of the study), if present."""
     path = Path(folder) / "study-run.json"
@@ -845,7 +860,11 @@ def load_run_info(folder: str | Path) -> dict | None:
 
 
 def results_markdown(
-    folder: str | Path, results_path: str | Path = "docs/results.md", *, resamples: int = 2000
+    folder: str | Path,
+    results_path: str | Path = "docs/results.md",
+    *,
+    resamples: int = 2000,
+    report: StudyReport | None = None,
 ) -> str:
     """docs/results.md, written entirely from DIR/study.parquet (and DIR/study-run.json).
 
@@ -853,11 +872,12 @@ def results_markdown(
         folder: the study's output folder DIR.
         results_path: where the page will be written (its links to DIR are relative to it).
         resamples: bootstrap resamples.
+        report: the `analyse` of the folder's rows, if already computed.
     """
     folder = Path(folder)
     link = Path(os.path.relpath(folder.resolve(), Path(results_path).resolve().parent)).as_posix()
-    result = load_campaign(folder / "study.parquet")
-    report = analyse(result, resamples=resamples)
+    if report is None:
+        report = analyse(load_campaign(folder / "study.parquet"), resamples=resamples)
     run = load_run_info(folder)
     arms = "\n".join(
         f"| {a} | {ARMS[a]} | {_g(v['transition']['mean'])} ({_g(v['transition']['median'])}) | "
