@@ -155,6 +155,18 @@ def test_a_killed_campaign_resumes_and_reads(tmp_path):
     assert merged.loc[before.index, cols].equals(before[cols])
 
 
+def test_rows_from_before_a_metric_existed_read_with_nan(two_workers, client, tmp_path):
+    path = tmp_path / "old.parquet"
+    path.mkdir()
+    old = pq.read_table(next(two_workers.path.glob("part-*.parquet"))).drop_columns(["jammed"])
+    pq.write_table(old, path / "part-0.parquet")
+    frame = load_campaign(path).to_frame()
+    assert tuple(frame.columns) == CAMPAIGN_COLUMNS and frame["jammed"].isna().all()
+    with pytest.raises(ConfigurationError, match="another version"):
+        run_specs(campaign_specs(SEEDS, EXPERIMENTS), path, client=client, resume=True,
+                  progress=False)  # fmt: skip
+
+
 def test_compact_keeps_every_row_in_one_part(two_workers, tmp_path):
     import shutil
 

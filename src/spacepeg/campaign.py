@@ -298,7 +298,9 @@ def _dataset(path: str | Path) -> Path:
     return path
 
 
-def _read_table(path: Path):
+def _read_table(path: Path, *, strict: bool = True):
+    """The dataset's rows. strict: every part has today's columns (needed to add rows to it);
+    else a part written before some metric existed reads with that column null (NaN)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -310,10 +312,17 @@ def _read_table(path: Path):
     for part in parts:
         table = pq.read_table(part)
         if not table.schema.equals(schema, check_metadata=False):
-            raise ConfigurationError(
-                f"{part} has columns {table.schema.names}; expected {schema.names} (written by "
-                "another version of spacepeg: use a new output folder)"
-            )
+            extra = set(table.schema.names) - set(schema.names)
+            if strict or extra:
+                raise ConfigurationError(
+                    f"{part} has columns {table.schema.names}; expected {schema.names} (written "
+                    "by another version of spacepeg: use a new output folder)"
+                )
+            columns = [
+                table[f.name] if f.name in table.schema.names else pa.nulls(len(table), f.type)
+                for f in schema
+            ]
+            table = pa.Table.from_arrays(columns, schema=schema)
         tables.append(table)
     return pa.concat_tables(tables)
 
@@ -433,11 +442,15 @@ def _frame(table):
 
 
 def load_campaign(path: str | Path) -> CampaignResult:
-    """Read a campaign's Parquet dataset folder (whole rows only) as a `CampaignResult`."""
+    """Read a campaign's Parquet dataset folder (whole rows only) as a `CampaignResult`.
+
+    Rows written before a metric existed read with NaN in its column (adding rows to such a
+    dataset with ``resume`` is refused).
+    """
     path = _dataset(path)
     if not path.is_dir():
         raise ConfigurationError(f"campaign {path} does not exist; expected a dataset folder")
-    return CampaignResult(_frame(_read_table(path)), path)
+    return CampaignResult(_frame(_read_table(path, strict=False)), path)
 
 
 # --------------------------------------------------------------------------- dask
