@@ -309,6 +309,7 @@ __all__ = [
     "task_flexibility",
     "trapezoid_profile",
     "verdict",
+    "write_report",
     "write_urdf",
 ]
 """Every name the package exports, eager and lazy (`from spacepeg import *` brings them all)."""
