@@ -685,8 +685,8 @@ class Table3:
 
 _FOOTNOTES = {
     "reference": "no reduction: experiment 1 is the reference the reductions are taken against.",
-    "undefined": "undefined: experiment 1's contact peak after the hole is found stays below "
-    "F_d = 30 N (its sudden change is not positive), so the ratio has no meaning.",
+    "undefined": "undefined: experiment 1's transition contact peak stays below F_d = 30 N "
+    "(its sudden change is not positive), so the ratio has no meaning.",
 }
 
 

@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from . import paper
+from . import _linalg, paper
 from ._geometry import joint_axis, rotation_z_to
 from ._validate import as_vector
 from .errors import ConfigurationError, ModelError, UnreachablePoseError
@@ -276,6 +276,11 @@ class Arm:
         return np.asarray(self.model.upperPositionLimit).copy()
 
     @cached_property
+    def _lower_indices(self) -> tuple[np.ndarray, np.ndarray]:
+        """The strict lower triangle's indices of an (n, n) matrix."""
+        return np.tril_indices(self.model.nv, -1)
+
+    @cached_property
     def total_mass(self) -> float:
         """Mass of the moving bodies [kg] (a fixed base's own mass is not part of the model)."""
         return float(sum(self.model.inertias[i].mass for i in range(1, self.model.njoints)))
@@ -355,6 +360,10 @@ class Arm:
         return pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
 
     # the public methods' bodies without input checks, for callers that checked already
+    def _tool_pose(self, q: np.ndarray) -> pin.SE3:
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, self.tool_id).copy()
+
     def _jacobian(self, q: np.ndarray, ref: pin.ReferenceFrame) -> NDArray[np.float64]:
         return pin.computeFrameJacobian(self.model, self.data, q, self.tool_id, ref).copy()
 
@@ -366,18 +375,22 @@ class Arm:
         return pin.getFrameJacobianTimeVariation(self.model, self.data, self.tool_id, ref).copy()
 
     def _mass_matrix(self, q: np.ndarray) -> NDArray[np.float64]:
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self.data, q)  # a fresh array, its upper triangle filled
+        lower = self._lower_indices
+        M[lower] = M.T[lower]  # as np.triu(M) + np.triu(M, 1).T, bit for bit
+        return M
 
     def operational_space(self, q: ArrayLike, v: ArrayLike) -> OperationalSpace:
         """M_x, C_x of Eq. (3) in the tool frame at (q [rad], v [rad/s])."""
-        q, v = self.check_q(q), as_vector(v, "v", self.n)
+        return self._operational_space(self.check_q(q), as_vector(v, "v", self.n))
+
+    def _operational_space(self, q: np.ndarray, v: np.ndarray) -> OperationalSpace:
         J = self._jacobian(q, pin.LOCAL)
         Jdot = self._jacobian_derivative(q, v, pin.LOCAL)
         M = self._mass_matrix(q)
         C = pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
-        Minv_JT = np.linalg.solve(M, J.T)
-        Mx = np.linalg.inv(J @ Minv_JT)
+        Minv_JT = _linalg.solve(M, J.T)
+        Mx = _linalg.inv(J @ Minv_JT)
         Mx = 0.5 * (Mx + Mx.T)
         Jbar = Minv_JT @ Mx
         mu = Jbar.T @ C - Mx @ Jdot

@@ -63,6 +63,7 @@ __all__ = [
     "run_study",
     "study_specs",
     "verdict",
+    "write_report",
 ]
 
 FORCE_DESIRED = 30.0
@@ -268,7 +269,8 @@ def _worse(*verdicts: str) -> str:
 def transition_columns(frame: pd.DataFrame) -> dict[str, str]:
     """The study's metrics present in `frame`: role -> column.
 
-    "transition" is the peak after the hole is found minus F_d (``sudden_change``),
+    "transition" is the paper's sudden change, the contact peak at the change of contact state
+    minus F_d (``sudden_change``; ``transition_peak - F_d`` where the metrics have it),
     "transition_base" the base force at that event (``transition_base_force`` where the
     metrics have it, else the whole-run base peak), and the whole-run peaks of contact and base.
     """
@@ -505,8 +507,8 @@ class StudyReport:
 
 
 _ROLE_LABEL = {
-    "transition": "sudden change (peak after found - F_d)",
-    "transition_base": "base force",
+    "transition": "sudden change (transition peak - F_d)",
+    "transition_base": "base force at the transition",
     "peak_contact": "whole-run contact peak",
     "peak_base": "whole-run base peak",
 }
@@ -754,7 +756,7 @@ def plot_flexibility(report: StudyReport, path: str | Path) -> Path:
         rho, ci = f.get("rho", np.nan), f.get("ci", (np.nan, np.nan))
         ax.set(xlabel=f"task flexibility, {reading} reading [mm/N]",
                title=f"Spearman rho = {rho:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]")  # fmt: skip
-    axes[0].set_ylabel("mean contact peak after the hole is found [N]")
+    axes[0].set_ylabel("mean transition peak of the contact force [N]")
     axes[0].legend(fontsize=7)
     fig.suptitle("Does a larger task flexibility lower the contact force at the transition?")
     return atomic_savefig(fig, path)
@@ -866,6 +868,19 @@ def _claims_document(report: StudyReport, run: dict | None) -> str:
     )
 
 
+def write_report(folder: str | Path, results_path: str | Path = "docs/results.md") -> Path:
+    """Regenerate DIR/claims.md, DIR/study.json, the figures and `results_path` from the rows."""
+    from ._io import atomic_write_json, atomic_write_text
+
+    folder = Path(folder)
+    report = analyse(load_campaign(folder / "study.parquet"))
+    atomic_write_text(folder / "claims.md", _claims_document(report, load_run_info(folder)))
+    atomic_write_json(folder / "study.json", report.as_json())
+    plot_flexibility(report, folder / "flexibility.png")
+    plot_comparisons(report, folder / "comparisons.png")
+    return atomic_write_text(results_path, results_markdown(folder, results_path, report=report))
+
+
 def load_run_info(folder: str | Path) -> dict | None:
     """DIR/study-run.json (the command, wall time and machine of the study), if present."""
     path = Path(folder) / "study-run.json"
@@ -873,7 +888,11 @@ def load_run_info(folder: str | Path) -> dict | None:
 
 
 def results_markdown(
-    folder: str | Path, results_path: str | Path = "docs/results.md", *, resamples: int = 2000
+    folder: str | Path,
+    results_path: str | Path = "docs/results.md",
+    *,
+    resamples: int = 2000,
+    report: StudyReport | None = None,
 ) -> str:
     """docs/results.md, written entirely from DIR/study.parquet (and DIR/study-run.json).
 
@@ -881,11 +900,12 @@ def results_markdown(
         folder: the study's output folder DIR.
         results_path: where the page will be written (its links to DIR are relative to it).
         resamples: bootstrap resamples.
+        report: the `analyse` of the folder's rows, if already computed.
     """
     folder = Path(folder)
     link = Path(os.path.relpath(folder.resolve(), Path(results_path).resolve().parent)).as_posix()
-    result = load_campaign(folder / "study.parquet")
-    report = analyse(result, resamples=resamples)
+    if report is None:
+        report = analyse(load_campaign(folder / "study.parquet"), resamples=resamples)
     run = load_run_info(folder)
     arms = "\n".join(
         f"| {a} | {ARMS[a]} | {_g(v['transition']['mean'])} ({_g(v['transition']['median'])}) | "
@@ -955,8 +975,144 @@ on (1, s_n, d_n): it would be k_pf = 0.35 if the rest of the drift did not move 
 through the contact it does, so the slope measures the confounded sum, not the gain alone.
 
 {report.terms_markdown()}
-
+{_scenario_section(folder, link)}{_window_section(folder, link)}
 ---
 
 {closing}
 """
+
+
+def _cell(value: object, digits: int = 1) -> str:
+    return "n/a" if value is None else f"{float(value):.{digits}f}"  # type: ignore[arg-type]
+
+
+def _share(value: object) -> str:
+    return "/" if value is None else f"{100 * float(value):.0f}%"  # type: ignore[arg-type]
+
+
+_TABLE3_HEAD = (
+    "| experiment | hole found at [s] | transition contact minimum [N] | transition contact peak"
+    " [N] (paper) | sudden change [N] | reduction (paper) | transition base force peak [N]"
+    " (paper) | reduction (paper) | contact peak, whole run [N] | inserted |\n"
+    "|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def _scenario_section(folder: Path, link: str) -> str:
+    """Table 3 in the paper's scenario, from DIR/reproduce.json (a copy of the results.json of
+    `spacepeg reproduce`); empty if the file is absent."""
+    path = folder / "reproduce.json"
+    if not path.is_file():
+        return ""
+    doc = json.loads(path.read_text())
+    meta = doc["meta"]
+    rows = []
+    for key, m in doc["experiments"].items():
+        t = doc["table3"][key]
+        rows.append(
+            f"| {key} | {_cell(m['hole_found_time'], 2)} | {_cell(m['contact_loss'])} | "
+            f"{_cell(t['transition_peak'])} ({t['paper_sudden_change']:.0f}) | "
+            f"{_cell(t['sudden_change'])} | {_share(t['reduction_sudden'])} "
+            f"({_share(t['paper_reduction_sudden'])}) | {_cell(t['transition_base_force'])} "
+            f"({t['paper_peak_base_force']:.0f}) | {_share(t['reduction_base'])} "
+            f"({_share(t['paper_reduction_base'])}) | {_cell(m['peak_contact_force'])} | "
+            f"{m['inserted']} |"
+        )
+    ablation = doc["ablation"]["3_without_compensation"]
+    opt = doc["optimization"]
+    q = ", ".join(f"{x:.2f}" for x in opt["q_deg"])
+    kc = ", ".join(f"{x:.0f}" for x in opt["kc"])
+    gain = opt["flexibility"] / opt["flexibility_initial"]
+    flex = f"{opt['flexibility']:.3e} ({gain:.2f}x the initial {opt['flexibility_initial']:.3e})"
+    pose = f"{opt['pose_error_mm']:.1e} mm, {opt['pose_error_deg']:.1e} deg"
+    return f"""
+## The optimum (Section 3.2; seed {meta["seed"]}, the paper's PSO settings)
+
+| | ours | paper |
+|---|---|---|
+| posture q [deg] | [{q}] | [-4.5, -96.8, 0.4, 90.3, -90.7, -96.8, 4.5] |
+| gains K_C [N m/rad] | diag({kc}) | diag(3080, 4253, 1000, 1000, 1000, 1000, 4696) |
+| task flexibility ‖R‖ [m/N] | {flex} | — |
+| tool pose error against x_ini | {pose} | 4.4 mm (its q_ini2 drifts) |
+
+Why the gains differ from the paper's: [optimization.md](optimization.md).
+
+## Table 3 in the paper's scenario
+
+From `spacepeg {meta.get("command", "reproduce")}` (seed {meta["seed"]}, scenario
+"{meta["scenario"]}": the hole at {meta["hole_offset_mm"]} mm from x_dst, on the spiral and
+outside the chamfer's capture range, so that the peg lands on the plate and searches as in the
+paper), copied to [reproduce.json]({link}/reproduce.json). The transition window runs from the
+change of contact state at the end of the search to {meta["transition_window_s"]:g} s after it.
+"/" is a reduction that is undefined (experiment 1 is the reference, or its sudden change is
+not positive).
+
+{_TABLE3_HEAD}
+{chr(10).join(rows)}
+
+Experiment 3 without the zero-sum compensation: transition contact peak
+{_cell(ablation["transition_peak"])} N, transition base force peak
+{_cell(ablation["transition_base_force"])} N.
+"""
+
+
+def _window_section(folder: Path, link: str) -> str:
+    """The transition window's length against the ordering of the experiments, from
+    DIR/window.json (`benchmarks/transition_window.py --json`); empty if absent."""
+    path = folder / "window.json"
+    if not path.is_file():
+        return ""
+    every = json.loads(path.read_text())
+    rows = [r for r in every if r["scenario"] == "seed"]
+    edges = [r for r in every if r["scenario"] == "given"]
+    windows = sorted({float(k.split("_", 1)[1]) for k in rows[0] if k.startswith("peak_")})
+    lines, orders = [], []
+    for w in windows:
+        means = []
+        for n in (1, 2, 3):
+            v = [r[f"peak_{w:g}"] for r in rows if r["n"] == n and r[f"peak_{w:g}"] is not None]
+            means.append(float(np.mean(v)) if v else float("nan"))
+        order = " > ".join(str(n) for n in np.argsort(means)[::-1] + 1)
+        orders.append(order)
+        lines.append(f"| {w:g} | " + " | ".join(f"{m:.1f}" for m in means) + f" | {order} |")
+    seeds = sorted({r["seed"] for r in rows})
+    same = len(set(orders)) == 1
+    verdict = (
+        "All windows give the same ordering."
+        if same
+        else "The windows do not all give the same ordering: see the table."
+    )
+    square = ""
+    if edges:
+        found = [r["hole_found_time"] for r in edges if r["hole_found_time"] is not None]
+        inserted = sum(bool(r["inserted"]) for r in edges)
+        jammed = sum(bool(r["jammed"]) for r in edges)
+        square = f"""
+## The ±5 mm square's corners and edge midpoints
+
+The seeded offsets are uniform in the square |x|, |y| <= 5 mm, and the spiral reaches its
+corners with half a pitch to spare. At the four corners and at (±5, 0), (0, ±5) mm, experiments
+1, 2 and 3 insert in {inserted} of {len(edges)} runs ({jammed} end as a detected jam), the hole
+found between {min(found):.2f} and {max(found):.2f} s ([window.json]({link}/window.json); the
+slow `tests/test_experiments.py::test_all_experiments_insert_over_the_whole_square`).
+"""
+    return (
+        square
+        + f"""
+## The transition window
+
+The window starts where the peg leaves the plate's top (the last sample before the hole is
+found with the tip at most 0.1 mm below the top) and lasts 0.5 s: long enough to hold the loss
+of contact and the fall through the 3 mm chamfer with the impacts the paper describes, short
+against the 2 s insertion, whose later contacts in the bore are no longer the search's end.
+Recomputed with other lengths on the same runs (seeds {seeds[0]}-{seeds[-1]},
+[window.json]({link}/window.json), `benchmarks/transition_window.py`): mean transition
+contact peak [N] per experiment.
+
+| window [s] | experiment 1 | experiment 2 | experiment 3 | ordering (largest first) |
+|---|---|---|---|---|
+{chr(10).join(lines)}
+
+{verdict}
+"""
+    )
