@@ -530,8 +530,9 @@ _TERM_LABEL = {
 
 
 _ARMS_HEAD = (
-    "| arm | what runs | sudden change [N] mean (median) | base force [N] mean (median) | "
-    "whole-run contact peak [N] mean | inserted |\n|---|---|---|---|---|---|"
+    "| arm | what runs | runs | sudden change [N] mean (median) | transition base force [N] mean"
+    " (median) | whole-run contact peak [N] mean | inserted | ended as a detected jam |\n"
+    "|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -601,7 +602,8 @@ def analyse(result: CampaignResult, *, seed: int = 0, resamples: int = 2000) -> 
             )
             for j, (role, column) in enumerate(roles.items())
         }
-    seeds = int(min((frame["experiment"] == a).sum() for a in ARMS))
+    # the claims' arms run over every seed; the epsilon sensitivity arms may run over fewer
+    seeds = int(min((frame["experiment"] == a).sum() for a in ARMS if "eps" not in a))
     arms: dict[str, dict] = {}
     for a in ARMS:
         rows = frame[frame["experiment"] == a]
@@ -615,6 +617,8 @@ def analyse(result: CampaignResult, *, seed: int = 0, resamples: int = 2000) -> 
                 "n": int(v.size),
             }
         arms[a]["inserted"] = float(rows["inserted"].mean())
+        arms[a]["jammed"] = float(rows["jammed"].mean())
+        arms[a]["runs"] = len(rows)
     claims = _claims(frame, comparisons, seed, resamples)
     return StudyReport(
         seeds=seeds,
@@ -908,11 +912,14 @@ def results_markdown(
         report = analyse(load_campaign(folder / "study.parquet"), resamples=resamples)
     run = load_run_info(folder)
     arms = "\n".join(
-        f"| {a} | {ARMS[a]} | {_g(v['transition']['mean'])} ({_g(v['transition']['median'])}) | "
+        f"| {a} | {ARMS[a]} | {v.get('runs', 'n/a')} | "
+        f"{_g(v['transition']['mean'])} ({_g(v['transition']['median'])}) | "
         f"{_g(v['transition_base']['mean'])} ({_g(v['transition_base']['median'])}) | "
-        f"{_g(v['peak_contact']['mean'])} | {_pct(v['inserted'])} |"
+        f"{_g(v['peak_contact']['mean'])} | {_pct(v['inserted'])} | "
+        f"{_pct(v.get('jammed', float('nan')))} |"
         for a, v in report.arms.items()
     )
+    eps_runs = min((v.get("runs", 0) for a, v in report.arms.items() if "eps" in a), default=0)
     closing = "The study's command and wall time were not recorded."
     if run:
         closing = (
@@ -929,7 +936,8 @@ def results_markdown(
     return f"""# Results: the paper's claims, measured
 
 Every number on this page is computed by `spacepeg study --report` from the study's Parquet
-rows ([{link}/study.parquet]({link}/study.parquet)): {report.seeds} seeds per arm, each seed's
+rows ([{link}/study.parquet]({link}/study.parquet)): {report.seeds} seeds per arm of the claims
+({eps_runs} for each epsilon sensitivity arm), each seed's
 hole offset, model errors and critic weights shared by every arm, so every comparison is
 paired. How the paper's gaps were filled is in [paper-deviations.md](paper-deviations.md).
 
@@ -1065,16 +1073,19 @@ def _window_section(folder: Path, link: str) -> str:
     every = json.loads(path.read_text())
     rows = [r for r in every if r["scenario"] == "seed"]
     edges = [r for r in every if r["scenario"] == "given"]
-    windows = sorted({float(k.split("_", 1)[1]) for k in rows[0] if k.startswith("peak_")})
+    keys = sorted(
+        (k.split("_", 1)[1] for k in rows[0] if k.startswith("peak_") and k[5].isdigit()),
+        key=float,
+    )
     lines, orders = [], []
-    for w in windows:
+    for w in keys:
         means = []
         for n in (1, 2, 3):
-            v = [r[f"peak_{w:g}"] for r in rows if r["n"] == n and r[f"peak_{w:g}"] is not None]
+            v = [r[f"peak_{w}"] for r in rows if r["n"] == n and r[f"peak_{w}"] is not None]
             means.append(float(np.mean(v)) if v else float("nan"))
         order = " > ".join(str(n) for n in np.argsort(means)[::-1] + 1)
         orders.append(order)
-        lines.append(f"| {w:g} | " + " | ".join(f"{m:.1f}" for m in means) + f" | {order} |")
+        lines.append(f"| {float(w):g} | " + " | ".join(f"{m:.1f}" for m in means) + f" | {order} |")
     seeds = sorted({r["seed"] for r in rows})
     same = len(set(orders)) == 1
     verdict = (
