@@ -44,6 +44,8 @@ nav:
       - The closed loop in parts: loop.md
       - Free-floating base: floating.md
       - Results: results.md
+      - Campaigns on dask: campaigns.md
+      - Performance: performance.md
   - Reference:
       - spacepeg.paper: reference/paper.md
       - spacepeg.dh: reference/dh.md
