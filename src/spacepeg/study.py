@@ -936,7 +936,8 @@ def results_markdown(
     return f"""# Results: the paper's claims, measured
 
 Every number on this page is computed by `spacepeg study --report` from the study's Parquet
-rows ([{link}/study.parquet]({link}/study.parquet)): {report.seeds} seeds per arm of the claims
+rows (`{link}/study.parquet`, a Parquet dataset folder that `spacepeg.load_campaign` and
+pandas read): {report.seeds} seeds per arm of the claims
 ({eps_runs} for each epsilon sensitivity arm), each seed's
 hole offset, model errors and critic weights shared by every arm, so every comparison is
 paired. How the paper's gaps were filled is in [paper-deviations.md](paper-deviations.md).
