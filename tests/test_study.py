@@ -140,3 +140,15 @@ def test_report_without_a_study_is_one_line(tmp_path, capsys):
     assert main(["study", "--report", "--out", str(tmp_path / "none")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "study.parquet does not exist" in err
+
+
+def test_committed_results_page_is_the_report_of_the_committed_study():
+    """docs/results.md is exactly what `spacepeg study --report` makes of docs/study: no number
+    on the page can drift from the Parquet rows it was generated from."""
+    from pathlib import Path
+
+    from spacepeg.study import results_markdown
+
+    root = Path(__file__).resolve().parents[1]
+    page = root / "docs" / "results.md"
+    assert results_markdown(root / "docs" / "study", page) == page.read_text()
