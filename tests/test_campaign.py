@@ -222,7 +222,8 @@ def test_load_of_a_missing_dataset_names_it(tmp_path):
 def test_ctrl_c_stops_cleanly_and_keeps_the_finished_runs(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
     out = tmp_path / "interrupted"
-    argv = [sys.executable, "-m", "spacepeg", "campaign", "--seeds", "6", "--workers", "2",
+    # 30 seeds (90 runs): far more than can finish between the second part file and the signal
+    argv = [sys.executable, "-m", "spacepeg", "campaign", "--seeds", "30", "--workers", "2",
             "--batch", "1", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(argv, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
@@ -238,5 +239,5 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_finished_runs(tmp_path):
     lines = [x for x in err.replace("\r", "\n").splitlines() if x and not x.startswith("campaign")]
     assert len(lines) == 1 and "interrupted; finished runs are kept" in lines[0], lines
     kept = load_campaign(dataset)
-    assert 2 <= len(kept.frame) < 18
+    assert 2 <= len(kept.frame) < 90
     assert (kept.frame["error"] == "").all()
