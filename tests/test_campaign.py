@@ -63,6 +63,7 @@ def _raw_rows(path: Path) -> list[tuple[str, int]]:
     return list(zip(table["experiment"].to_pylist(), table["seed"].to_pylist(), strict=True))
 
 
+@pytest.mark.slow  # closed-loop runs on a dask cluster
 def test_rows_have_every_column_and_metric(two_workers):
     frame = two_workers.to_frame()
     assert tuple(frame.columns) == CAMPAIGN_COLUMNS
@@ -75,6 +76,7 @@ def test_rows_have_every_column_and_metric(two_workers):
     assert frame.loc[frame.experiment == "2", "term_ks_rms"].isna().all()
 
 
+@pytest.mark.slow  # closed-loop runs on a dask cluster
 def test_one_worker_two_workers_and_resumed_give_identical_rows(two_workers, client, tmp_path):
     one = run_campaign(SEEDS, EXPERIMENTS, path=tmp_path / "one.parquet", workers=1,
                        progress=False)  # fmt: skip
@@ -108,6 +110,7 @@ def test_resume_refuses_other_parameters(client, tmp_path):
         run_specs([other], tmp_path / "c.parquet", client=client, resume=True, progress=False)
 
 
+@pytest.mark.slow  # closed-loop runs on a dask cluster
 def test_hidden_partial_files_are_never_read(two_workers, tmp_path):
     import shutil
 
@@ -120,6 +123,7 @@ def test_hidden_partial_files_are_never_read(two_workers, tmp_path):
     _same_rows(load_campaign(path), two_workers)
 
 
+@pytest.mark.slow  # closed-loop runs on a dask cluster
 def test_a_killed_campaign_resumes_and_reads(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
     out = tmp_path / "killed"
@@ -155,6 +159,7 @@ def test_a_killed_campaign_resumes_and_reads(tmp_path):
     assert merged.loc[before.index, cols].equals(before[cols])
 
 
+@pytest.mark.slow  # closed-loop runs on a dask cluster
 def test_rows_from_before_a_metric_existed_read_with_nan(two_workers, client, tmp_path):
     path = tmp_path / "old.parquet"
     path.mkdir()
@@ -167,6 +172,7 @@ def test_rows_from_before_a_metric_existed_read_with_nan(two_workers, client, tm
                   progress=False)  # fmt: skip
 
 
+@pytest.mark.slow  # closed-loop runs on a dask cluster
 def test_compact_keeps_every_row_in_one_part(two_workers, tmp_path):
     import shutil
 
@@ -181,6 +187,7 @@ def test_compact_keeps_every_row_in_one_part(two_workers, tmp_path):
     _same_rows(load_campaign(path), two_workers)
 
 
+@pytest.mark.slow  # closed-loop runs on a dask cluster
 def test_summary_is_the_statistics_of_the_rows(two_workers):
     values = two_workers.values("2", "peak_base_force")
     stats = two_workers.summary()["2"]["peak_base_force"]
@@ -192,6 +199,7 @@ def test_summary_is_the_statistics_of_the_rows(two_workers):
     assert "| 2 |" in table and "base force peak, whole run [N]" in table
 
 
+@pytest.mark.slow  # closed-loop runs on a dask cluster
 def test_plot_is_written(two_workers, tmp_path):
     path = plot_campaign(two_workers, tmp_path / "c.png")
     assert path.stat().st_size > 5000
@@ -219,6 +227,7 @@ def test_load_of_a_missing_dataset_names_it(tmp_path):
         load_campaign(tmp_path / "nothing")
 
 
+@pytest.mark.slow  # closed-loop runs on a dask cluster
 def test_ctrl_c_stops_cleanly_and_keeps_the_finished_runs(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
     out = tmp_path / "interrupted"
