@@ -24,7 +24,7 @@ except (ImportError, AttributeError):  # pragma: no cover - other numpy layouts
 __all__ = ["eigh", "inv", "solve"]
 
 
-def _finite(x: np.ndarray) -> bool:
+def _all_finite(x: np.ndarray) -> bool:
     return bool(np.isfinite(x).all())
 
 
@@ -34,7 +34,7 @@ def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.linalg.solve(a, b)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
         x = (_SOLVE1 if b.ndim == 1 else _SOLVE)(a, b, signature="dd->d")
-    return x if _finite(x) else np.linalg.solve(a, b)
+    return x if _all_finite(x) else np.linalg.solve(a, b)
 
 
 def inv(a: np.ndarray) -> np.ndarray:
@@ -43,7 +43,7 @@ def inv(a: np.ndarray) -> np.ndarray:
         return np.linalg.inv(a)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
         x = _INV(a, signature="d->d")
-    return x if _finite(x) else np.linalg.inv(a)
+    return x if _all_finite(x) else np.linalg.inv(a)
 
 
 def eigh(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -52,6 +52,6 @@ def eigh(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return cast(tuple[np.ndarray, np.ndarray], tuple(np.linalg.eigh(a)))
     with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
         w, V = _EIGH(a, signature="d->dd")
-    if _finite(w):
+    if _all_finite(w):
         return w, V
     return cast(tuple[np.ndarray, np.ndarray], tuple(np.linalg.eigh(a)))

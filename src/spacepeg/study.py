@@ -30,12 +30,13 @@ import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from . import paper
+from ._io import strict_json
 from .campaign import CampaignResult, RunSpec, compact, load_campaign, run_specs
 from .errors import ConfigurationError
 
@@ -130,19 +131,7 @@ class PairedComparison:
 
     def as_json(self) -> dict:
         """JSON-ready (NaN becomes None)."""
-        return _finite(self.__dict__)
-
-
-def _finite(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, float | np.floating):
-        return float(obj) if np.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
+        return strict_json(self.__dict__)
 
 
 def _interval(samples: np.ndarray) -> tuple[float, float]:
@@ -490,7 +479,7 @@ class StudyReport:
 
     def as_json(self) -> dict:
         """JSON-ready."""
-        return _finite(
+        return strict_json(
             {
                 "seeds": self.seeds,
                 "comparisons": {
@@ -843,7 +832,7 @@ def run_study(
         "machine": f"{platform.machine()}, {_cpus()} CPUs, Python {platform.python_version()}",
         "load_average_end": [round(x, 2) for x in os.getloadavg()],
     }
-    atomic_write_json(folder / "study-run.json", _finite(run))
+    atomic_write_json(folder / "study-run.json", strict_json(run))
     report = analyse(result, resamples=resamples)
     atomic_write_text(folder / "claims.md", _claims_document(report, run))
     atomic_write_json(folder / "study.json", report.as_json())
