@@ -130,7 +130,7 @@ def test_a_small_study_writes_every_claim(tmp_path):
     assert (tmp_path / "claims.md").read_text() == claims  # rebuilt from the rows: the same
     text = page.read_text()
     assert report.claims_markdown() in text
-    assert "](../study.parquet)" in text
+    assert "`../study.parquet`" in text  # the rows, named relative to the page
     assert results_markdown(tmp_path, page, resamples=2000) == text
 
 
