@@ -641,6 +641,21 @@ def _edge_depth_at(
     return float(k.side) - math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
 
 
+def _rim_geometry(rel: np.ndarray, k: _Constants) -> tuple[np.ndarray, ...]:
+    """Rim sphere centres `rel` (hole frame, (m, 3)) against the eroded profile: r their radius
+    from the hole axis, (u, s) the radial and axial coordinates from the chamfer's corner,
+    t2 = u + s, (nr, nz) the offset from the profile's closest point and its length dist [m],
+    each (m,)."""
+    r = np.hypot(rel[:, 0], rel[:, 1])
+    u, s = r - k.rb, rel[:, 2] - k.zc
+    # closest point of the eroded profile: (u + s) / 2 is the chamfer coordinate over sqrt2,
+    # clipped to the segment; the min / max move it onto the bore (s < 0) or top (u > ub) line
+    t2 = u + s
+    h = np.minimum(np.maximum(t2, k.zero), k.l2) * k.half
+    nr, nz = np.minimum(u, k.ub) - h, np.maximum(s, k.zero) - h
+    return r, u, s, t2, nr, nz, np.hypot(nr, nz)
+
+
 def _rim(
     c: _Cache, R: np.ndarray, p: np.ndarray, zt: np.ndarray, far: float, low: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -652,21 +667,9 @@ def _rim(
     k = c.k
     rel = np.dot(c.rim, R.T)
     rel += p - c.ctr  # sphere centres; x, y relative to the hole axis
-    r = np.hypot(rel[:, 0], rel[:, 1])
-    u, s = r - k.rb, rel[:, 2] - k.zc
-    # closest point of the eroded profile: (u + s) / 2 is the chamfer coordinate over sqrt2,
-    # clipped to the segment; the min / max move it onto the bore (s < 0) or top (u > ub) line
-    t2 = u + s
-    h = np.minimum(np.maximum(t2, k.zero), k.l2) * k.half
-    nr, nz = np.minimum(u, k.ub) - h, np.maximum(s, k.zero) - h
-    dist = np.hypot(nr, nz)
+    r, u, s, t2, nr, nz, dist = _rim_geometry(rel, k)
     if _refine_rim(c, R, p, rel, u, s, dist, nr > nz):  # some centres moved: their geometry anew
-        r = np.hypot(rel[:, 0], rel[:, 1])
-        u, s = r - k.rb, rel[:, 2] - k.zc
-        t2 = u + s
-        h = np.minimum(np.maximum(t2, k.zero), k.l2) * k.half
-        nr, nz = np.minimum(u, k.ub) - h, np.maximum(s, k.zero) - h
-        dist = np.hypot(nr, nz)
+        r, u, s, t2, nr, nz, dist = _rim_geometry(rel, k)
     # nr <= 0 <= nz for every centre outside the profile and nr > nz for every one inside
     j = ((dist < k.reach) | (nr > nz)).nonzero()[0]
     if not j.size:
