@@ -345,6 +345,15 @@ def _arm() -> Arm:
 
 
 # ------------------------------------------------------------------------------- parser
+def _cluster_options(p: argparse.ArgumentParser) -> None:
+    """--workers and --scheduler: where a campaign's runs go (`campaign.run_specs`)."""
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
+                   help="local worker processes (default: one per CPU)")  # fmt: skip
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="use this dask scheduler, e.g. tcp://10.0.0.5:8786 (default: "
+                   "$SPACEPEG_SCHEDULER, else a local cluster)")  # fmt: skip
+
+
 def _parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -404,11 +413,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="number of seeds (default 20)")  # fmt: skip
     p.add_argument("--first-seed", type=_seed, default=0, metavar="N",
                    help="the first seed; seeds run from it upwards (default 0)")  # fmt: skip
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
-                   help="local worker processes (default: one per CPU)")  # fmt: skip
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="use this dask scheduler, e.g. tcp://10.0.0.5:8786 (default: "
-                   "$SPACEPEG_SCHEDULER, else a local cluster)")  # fmt: skip
+    _cluster_options(p)
     p.add_argument("--ablation", action="store_true",
                    help="also run experiment 3 without the zero-sum compensation")  # fmt: skip
     p.add_argument("--resume", action="store_true",
@@ -428,10 +433,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="hole offsets per design (default 20)")  # fmt: skip
     p.add_argument("--epsilon-seeds", type=_positive_int, default=50, metavar="N",
                    help="seeds of the two epsilon sensitivity arms (default 50)")  # fmt: skip
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
-                   help="local worker processes (default: one per CPU)")  # fmt: skip
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="a dask scheduler (default: $SPACEPEG_SCHEDULER, else local)")  # fmt: skip
+    _cluster_options(p)
     p.add_argument("--resume", action="store_true", help="skip the runs already in DIR")
     p.add_argument("--out", default="study", metavar="DIR",
                    help="output folder (default: study/)")  # fmt: skip
