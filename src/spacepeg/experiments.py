@@ -423,13 +423,19 @@ def paper_hole_offset(settings: TaskSettings | None = None) -> np.ndarray:
     5.64) mm, 5.65 mm from x_dst, with the defaults.
     """
     s = TaskSettings() if settings is None else settings
+    return _paper_hole_offset(float(s.settle_time)).copy()
+
+
+@functools.cache
+def _paper_hole_offset(settle_time: float) -> np.ndarray:
+    """`paper_hole_offset`'s search, once per settle time (it scans the spiral: ~0.8 s)."""
     capture = Environment.default().capture_range
     plan = spiral_search(np.zeros(3))
     xy = plan.position[:, :2]
     # the path resampled finely in time (straight between 10 ms samples: 0.12 mm apart)
     t = np.linspace(0.0, plan.t[-1], 20 * len(plan.t))
     path = np.column_stack([np.interp(t, plan.t, xy[:, 0]), np.interp(t, plan.t, xy[:, 1])])
-    target = paper.SEARCH_END_TIME - (APPROACH_DURATION + s.settle_time)
+    target = paper.SEARCH_END_TIME - (APPROACH_DURATION + settle_time)
     for k in np.flatnonzero(np.hypot(path[:, 0], path[:, 1]) > capture):
         first = np.argmax(np.hypot(*(path - path[k]).T) < capture)
         if t[first] >= target:
