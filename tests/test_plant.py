@@ -3,6 +3,8 @@ servo law and the integration settings of both plants."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -214,3 +216,103 @@ def test_a_free_step_applies_the_joint_command_law(arm, rng, integrator):
     np.testing.assert_allclose(state.q, q + h * state.v, rtol=0, atol=1e-15)
     tau = cmd.torque(state.q, state.v, h)  # elapsed since the command at the step's start
     np.testing.assert_allclose(M @ (state.v - v), h * (tau - b), rtol=0, atol=1e-12)
+
+
+# --- the compiled dynamics of the fixed-base plant ------------------------------------------
+
+
+def _pinocchio_terms(arm, q, v, a):
+    """M, b, tool Jacobian (LOCAL_WORLD_ALIGNED), tool pose and the momentum rate about the
+    world origin, from Pinocchio (what `_kernels.chain_dynamics` must reproduce)."""
+    model, data = arm.model, arm.model.createData()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    b = pin.nonLinearEffects(model, data, q, v)
+    J = pin.computeFrameJacobian(model, data, q, arm.tool_id, pin.LOCAL_WORLD_ALIGNED)
+    pin.forwardKinematics(model, data, q)
+    tool = pin.updateFramePlacement(model, data, arm.tool_id)
+    model_g = model.copy()
+    model_g.gravity = pin.Motion.Zero()  # a momentum rate, not a weight
+    data_g = model_g.createData()
+    hg = pin.computeCentroidalMomentumTimeVariation(model_g, data_g, q, v, a).vector
+    c = data_g.com[0]
+    dh = np.concatenate([hg[:3], hg[3:] + np.cross(c, hg[:3])])
+    return M, b, J, tool.translation.copy(), tool.rotation.copy(), dh
+
+
+@pytest.mark.parametrize("gravity", [False, True])
+def test_compiled_dynamics_match_pinocchio(arm, gravity):
+    from spacepeg._kernels import chain_dynamics
+    from spacepeg.model import Arm
+    from spacepeg.plant import chain_of
+
+    if gravity:  # the same arm under 1 g: b carries the weight (the space arm has none)
+        model = arm.model.copy()
+        model.gravity = pin.Motion(np.array([0.0, 0.0, -9.81, 0.0, 0.0, 0.0]))
+        arm = Arm(model, arm.tool_frame, gravity=True)
+    chain = chain_of(arm)
+    rng = np.random.default_rng(7)
+    n = arm.n
+    for _ in range(20):
+        q, v, a = rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), rng.uniform(-5, 5, n)
+        out = (np.empty((n, n)), np.empty(n), np.empty((6, n)), np.empty(3), np.empty((3, 3)),
+               np.empty(6))  # fmt: skip
+        chain_dynamics(chain, q, v, a, out)
+        for got, want in zip(out, _pinocchio_terms(arm, q, v, a), strict=True):
+            scale = max(1.0, np.abs(want).max())
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * scale)
+
+
+def test_chain_of_needs_a_serial_revolute_chain(arm, env):
+    from spacepeg.floating import FloatingArm
+    from spacepeg.plant import chain_of
+
+    assert chain_of(arm) is not None
+    farm = FloatingArm.from_arm(arm, SpacecraftBase())  # a free-flyer root: not a chain
+    assert chain_of(SimpleNamespace(model=farm.model, tool_id=farm.tool_id)) is None
+    with pytest.raises(ConfigurationError, match="dynamics"):
+        FixedBasePlant(arm, env, paper.Q_INI1, integrator="full", dynamics="compiled")
+    with pytest.raises(ConfigurationError, match="dynamics"):
+        FixedBasePlant(arm, env, paper.Q_INI1, dynamics="numpy")
+    assert FixedBasePlant(arm, env, paper.Q_INI1).dynamics == "compiled"
+    assert FixedBasePlant(arm, env, paper.Q_INI1, integrator="full").dynamics == "pinocchio"
+
+
+def test_compiled_step_is_one_step_of_advance(arm, env):
+    """`step` and `advance` take the same compiled path: one step equals a period of one."""
+    from spacepeg.plant import StepRecord
+    from spacepeg.sensor import ForceSensor
+
+    q0 = paper.Q_INI1
+    n = arm.n
+    command = JointCommand(np.full(n, 0.3), q0 + 0.01, np.zeros(n), 400.0 * np.eye(n),
+                           20.0 * np.eye(n))  # fmt: skip
+    one, many = FixedBasePlant(arm, env, q0), FixedBasePlant(arm, env, q0)
+    record = StepRecord.zeros(5, n)
+    many.advance(command, 0, 1e-3, 5, record, ForceSensor())
+    for k in range(5):
+        state = one.step(command, k * 1e-3, 1e-3)
+        np.testing.assert_array_equal(state.q, record.q[k])
+        np.testing.assert_array_equal(state.base_wrench, record.base_wrench[k])
+        np.testing.assert_array_equal(state.tool.translation, record.tool_position[k])
+    assert np.abs(record.q[-1] - q0).max() > 1e-4  # it moved
+
+
+def test_compiled_plant_matches_the_pinocchio_plant(arm, fixture, env):
+    """The fixture's reference run (approach, landing, search, insertion) on both dynamics:
+    the compiled twin changes the state by rounding only (far inside the step-halving
+    tests' 2 %)."""
+    logs = {}
+    for dynamics in ("compiled", "pinocchio"):
+        plant = FixedBasePlant(arm, env, paper.Q_INI1, dynamics=dynamics)
+        logs[dynamics] = simulate_assembly(plant, fixture(), t_end=paper.PLANNING_TIME)
+    fast, ref = logs["compiled"], logs["pinocchio"]
+    assert fast.inserted and ref.inserted
+    assert fast.hole_found_time == ref.hole_found_time
+    np.testing.assert_array_equal(fast.phase, ref.phase)
+    np.testing.assert_array_equal(fast.substeps, ref.substeps)
+    assert np.abs(fast.q - ref.q).max() < 1e-9
+    f_fast = np.linalg.norm(fast.contact_wrench[:, :3], axis=1)
+    f_ref = np.linalg.norm(ref.contact_wrench[:, :3], axis=1)
+    assert f_fast.max() == pytest.approx(f_ref.max(), rel=1e-6)
+    np.testing.assert_allclose(fast.base_wrench, ref.base_wrench, rtol=0, atol=1e-6)

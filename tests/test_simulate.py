@@ -35,7 +35,7 @@ def fixture(plant):
     return lambda: FixtureImpedance(perturbed_arm(plant, seed=0), Km)
 
 
-_PLANT_KEYS = ("integrator", "substep_factor", "max_substeps", "energy_limit")
+_PLANT_KEYS = ("integrator", "dynamics", "substep_factor", "max_substeps", "energy_limit")
 
 
 def _run(arm, controller, offset, t_end=paper.PLANNING_TIME, **kw):

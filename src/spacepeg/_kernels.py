@@ -63,8 +63,10 @@ from .contact import INV_PHI, REFINE_GAIN, REFINE_STEPS, Environment
 
 __all__ = [
     "N_CONSTS",
+    "chain_dynamics",
     "contact_load",
     "contact_load_compiled",
+    "frozen_period",
     "frozen_step",
     "pack",
     "right_pinv",
@@ -741,6 +743,263 @@ def sense(
             if x > lim or x < -lim:
                 clipped[part + j] = True
             total[part + j] += min(max(x, -lim), lim)
+
+
+# --- the arm's rigid-body dynamics: a compiled twin of Pinocchio's, for the plant ---------------
+#
+# A serial chain of revolute joints (joint i's parent is joint i - 1), in world-frame spatial
+# algebra: twists (v_O; w) of the point at the world origin, wrenches (f; n_O) about it. For
+# joint i with world axis z_i through o_i the motion subspace is S_i = (o_i x z_i; z_i); a
+# body's inertia about the origin is (m, h = m c, I_O = I_c + m ([c]x)^T [c]x). Then
+#
+#   M_ij = S_i . (Ic_k S_j), k = max(i, j)  (Ic: the composite inertia of bodies k..n-1),
+#   b_i = S_i . sum_{k >= i} (I_k A_k + V_k x* I_k V_k) with A_0 = (-g; 0)   (RNEA, a = 0),
+#   dh_O/dt = sum_k (I_k A_k + V_k x* I_k V_k) + sum_i (Ic_i S_i) a_i        (gravity off),
+#
+# the same quantities Pinocchio's crba, nonLinearEffects, computeFrameJacobian and
+# computeCentroidalMomentumTimeVariation give. `plant.chain_of` packs a Pinocchio model into
+# `chain`; `tests/test_plant.py` compares every output with Pinocchio at random states.
+#
+# chain = (Rp (n, 3, 3), pp (n, 3): joint placements in the parent joint's frame; axis (n, 3):
+# unit joint axes in the joint frames; mass (n,) [kg], lever (n, 3) [m], inertia (n, 3, 3)
+# [kg m^2] about the centre of mass in the joint frame; tool (Rt (3, 3), pt (3,)) in the last
+# joint's frame; gravity (3,) [m/s^2]).
+
+
+@njit(cache=True)
+def chain_dynamics(chain: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: tuple) -> None:
+    """Everything the plant needs of the arm at (q, v), and its momentum rate under a.
+
+    Args:
+        chain: the packed serial chain (section comment above).
+        q, v, a: joint angles [rad], velocities [rad/s], accelerations [rad/s^2], (n,).
+        out: (M (n, n), b (n,), J (6, n), p (3,), R (3, 3), dh (6,)), written: the joint-space
+            inertia [kg m^2]; the bias forces C(q, v) v + g(q) [N m]; the tool Jacobian,
+            LOCAL_WORLD_ALIGNED [m/rad; 1/rad]; the tool origin [m] and orientation; the rate of
+            the arm's momentum about the world origin, world axes (gravity off) [N; N m].
+    """
+    Rp, pp, axis, mass, lever, inertia, tool, gravity = chain
+    Rt, pt = tool
+    M, b, J, p_out, R_out, dh = out
+    n = q.shape[0]
+    S = np.empty((n, 6))  # motion subspaces
+    F = np.zeros((n, 6))  # body wrenches I A + V x* I V (A without gravity)
+    body = np.empty((n, 13))  # m, h (3), I_O (9)
+    o = np.empty((n, 3))
+    R = np.eye(3)
+    R_new = np.empty((3, 3))
+    pos = np.zeros(3)
+    V = np.zeros(6)
+    A = np.zeros(6)
+    iv = np.empty(6)
+    for i in range(n):
+        # o_i = o_{i-1} + R_{i-1} pp_i; R_i = R_{i-1} Rp_i Rot(axis_i, q_i)
+        for r in range(3):
+            pos[r] += R[r, 0] * pp[i, 0] + R[r, 1] * pp[i, 1] + R[r, 2] * pp[i, 2]
+        ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
+        c, s = math.cos(q[i]), math.sin(q[i])
+        k1 = 1.0 - c
+        E = (
+            (c + k1 * ux * ux, k1 * ux * uy - s * uz, k1 * ux * uz + s * uy),
+            (k1 * uy * ux + s * uz, c + k1 * uy * uy, k1 * uy * uz - s * ux),
+            (k1 * uz * ux - s * uy, k1 * uz * uy + s * ux, c + k1 * uz * uz),
+        )
+        for r in range(3):
+            w0 = R[r, 0] * Rp[i, 0, 0] + R[r, 1] * Rp[i, 1, 0] + R[r, 2] * Rp[i, 2, 0]
+            w1 = R[r, 0] * Rp[i, 0, 1] + R[r, 1] * Rp[i, 1, 1] + R[r, 2] * Rp[i, 2, 1]
+            w2 = R[r, 0] * Rp[i, 0, 2] + R[r, 1] * Rp[i, 1, 2] + R[r, 2] * Rp[i, 2, 2]
+            for col in range(3):
+                R_new[r, col] = w0 * E[0][col] + w1 * E[1][col] + w2 * E[2][col]
+        R[:, :] = R_new
+        zx = R[0, 0] * ux + R[0, 1] * uy + R[0, 2] * uz
+        zy = R[1, 0] * ux + R[1, 1] * uy + R[1, 2] * uz
+        zz = R[2, 0] * ux + R[2, 1] * uy + R[2, 2] * uz
+        ox, oy, oz = pos[0], pos[1], pos[2]
+        o[i, 0], o[i, 1], o[i, 2] = ox, oy, oz
+        S[i, 0], S[i, 1], S[i, 2] = oy * zz - oz * zy, oz * zx - ox * zz, ox * zy - oy * zx
+        S[i, 3], S[i, 4], S[i, 5] = zx, zy, zz
+        # V_i = V_{i-1} + S_i v_i; A_i = A_{i-1} + (V_i x S_i) v_i
+        for r in range(6):
+            V[r] += S[i, r] * v[i]
+        vl0, vl1, vl2, w0, w1, w2 = V[0], V[1], V[2], V[3], V[4], V[5]
+        sl0, sl1, sl2, sa0, sa1, sa2 = S[i, 0], S[i, 1], S[i, 2], S[i, 3], S[i, 4], S[i, 5]
+        vi = v[i]
+        A[0] += vi * ((w1 * sl2 - w2 * sl1) + (vl1 * sa2 - vl2 * sa1))
+        A[1] += vi * ((w2 * sl0 - w0 * sl2) + (vl2 * sa0 - vl0 * sa2))
+        A[2] += vi * ((w0 * sl1 - w1 * sl0) + (vl0 * sa1 - vl1 * sa0))
+        A[3] += vi * (w1 * sa2 - w2 * sa1)
+        A[4] += vi * (w2 * sa0 - w0 * sa2)
+        A[5] += vi * (w0 * sa1 - w1 * sa0)
+        # the body's inertia about the world origin
+        m = mass[i]
+        cx = ox + R[0, 0] * lever[i, 0] + R[0, 1] * lever[i, 1] + R[0, 2] * lever[i, 2]
+        cy = oy + R[1, 0] * lever[i, 0] + R[1, 1] * lever[i, 1] + R[1, 2] * lever[i, 2]
+        cz = oz + R[2, 0] * lever[i, 0] + R[2, 1] * lever[i, 1] + R[2, 2] * lever[i, 2]
+        body[i, 0] = m
+        body[i, 1], body[i, 2], body[i, 3] = m * cx, m * cy, m * cz
+        cc = cx * cx + cy * cy + cz * cz
+        ctr = (cx, cy, cz)
+        for r in range(3):
+            for col in range(3):
+                acc = 0.0
+                for k in range(3):
+                    t_rk = 0.0
+                    for l in range(3):
+                        t_rk += R[r, l] * inertia[i, l, k]
+                    acc += t_rk * R[col, k]
+                acc -= m * ctr[r] * ctr[col]
+                if r == col:
+                    acc += m * cc
+                body[i, 4 + 3 * r + col] = acc
+        _inertia_times(body[i], A, F[i])
+        _inertia_times(body[i], V, iv)
+        # V x* (I V) = (w x f; w x n + v x f)
+        fl0, fl1, fl2, fa0, fa1, fa2 = iv[0], iv[1], iv[2], iv[3], iv[4], iv[5]
+        F[i, 0] += w1 * fl2 - w2 * fl1
+        F[i, 1] += w2 * fl0 - w0 * fl2
+        F[i, 2] += w0 * fl1 - w1 * fl0
+        F[i, 3] += (w1 * fa2 - w2 * fa1) + (vl1 * fl2 - vl2 * fl1)
+        F[i, 4] += (w2 * fa0 - w0 * fa2) + (vl2 * fl0 - vl0 * fl2)
+        F[i, 5] += (w0 * fa1 - w1 * fa0) + (vl0 * fl1 - vl1 * fl0)
+    # the tool
+    for r in range(3):
+        p_out[r] = pos[r] + R[r, 0] * pt[0] + R[r, 1] * pt[1] + R[r, 2] * pt[2]
+        for col in range(3):
+            R_out[r, col] = R[r, 0] * Rt[0, col] + R[r, 1] * Rt[1, col] + R[r, 2] * Rt[2, col]
+    px, py, pz = p_out[0], p_out[1], p_out[2]
+    for j in range(n):  # z_j x (p - o_j); z_j
+        zx, zy, zz = S[j, 3], S[j, 4], S[j, 5]
+        dx, dy, dz = px - o[j, 0], py - o[j, 1], pz - o[j, 2]
+        J[0, j], J[1, j], J[2, j] = zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx
+        J[3, j], J[4, j], J[5, j] = zx, zy, zz
+    # backward: composite inertias, M, b and the momentum rate
+    comp = np.zeros(13)
+    ftot = np.zeros(6)
+    ics = np.empty(6)
+    grav = np.zeros(6)
+    g_acc = np.zeros(6)
+    g_acc[0], g_acc[1], g_acc[2] = -gravity[0], -gravity[1], -gravity[2]
+    for r in range(6):
+        dh[r] = 0.0
+    for i in range(n - 1, -1, -1):
+        for r in range(13):
+            comp[r] += body[i, r]
+        for r in range(6):
+            ftot[r] += F[i, r]
+        _inertia_times(comp, S[i], ics)
+        for j in range(i + 1):
+            acc = 0.0
+            for r in range(6):
+                acc += S[j, r] * ics[r]
+            M[j, i] = acc
+            M[i, j] = acc
+        _inertia_times(comp, g_acc, grav)
+        acc = 0.0
+        for r in range(6):
+            acc += S[i, r] * (ftot[r] + grav[r])
+            dh[r] += ics[r] * a[i]
+        b[i] = acc
+    for r in range(6):
+        dh[r] += ftot[r]
+
+
+@njit(cache=True)
+def frozen_period(
+    chain: tuple,
+    state: tuple,
+    servo: tuple,
+    rule: tuple,
+    contact: tuple,
+    sensor: tuple,
+    log: tuple,
+    span: tuple,
+) -> tuple[int, float]:
+    """Consecutive measurement steps of the fixed-base plant, all compiled: `frozen_step` with
+    the arm's dynamics from `chain_dynamics`, the base wrench, the sensor's samples and the log.
+
+    Step j runs from t = t0 + (k0 + j) dt to t + dt and writes row k0 + j of the log; its
+    M, b, J and tool pose are `chain_dynamics` at its start, as `plant.FixedBasePlant.step`
+    takes them from Pinocchio.
+
+    Args:
+        chain: `plant.chain_of(arm)`.
+        state: (q, v, k_contact): joint state [rad, rad/s] (n,), updated in place, and the
+            previous step's contact rate [N/m] in a (1,) array, updated.
+        servo: (K, D, tau_c, Kv, t_cmd): the held command (`plant._Held`).
+        rule: (dt, factor, max_substeps, mass, energy_limit) as `frozen_step`'s rule, and the
+            kinetic energy that counts as a blow-up [J].
+        contact: `pack(environment)`.
+        sensor: (limits, total, clipped) of `sensor.ForceSensor.buffers`: every step in contact
+            adds its mean wrench in tool axes, clipped (`sense`).
+        log: (q, v, tool_position, tool_rotation, contact_wrench, base_wrench, substeps,
+            in_contact, contact_impulse) arrays with one row per step.
+        span: (t0, k0, steps).
+
+    Returns:
+        (steps taken, the kinetic energy 1/2 v^T M v at the end of the last [J], NaN if the
+        state is not finite): `steps` unless step j diverged (its energy not below the limit,
+        NaN too): then j + 1, `state` holds that step's end and row k0 + j is not written.
+    """
+    q, v, k_contact = state
+    K, D, tau_c, Kv, t_cmd = servo
+    dt, factor, max_substeps, mass, energy_limit = rule
+    limits, total, clipped = sensor
+    lq, lv, lp, lR, lw, lb, lsub, ltouch, limp = log
+    t0, k0, steps = span
+    n = q.shape[0]
+    M, b, J = np.empty((n, n)), np.empty(n), np.empty((6, n))
+    p, R, dh = np.empty(3), np.empty((3, 3)), np.empty(6)
+    dyn = (M, b, J, p, R, dh)
+    a = np.zeros(n)
+    q1, v1, wrench, impulse = np.empty(n), np.empty(n), np.empty(6), np.empty(6)
+    chain_dynamics(chain, q, v, a, dyn)
+    energy = 0.0
+    for j in range(steps):
+        k = k0 + j
+        t = t0 + k * dt
+        n_sub, touched, k_c, energy = frozen_step(
+            (q, v), (M, b, J, p, R), (K, D, tau_c, Kv, t - t_cmd),
+            (dt, k_contact[0], factor, max_substeps, mass), contact, (q1, v1, wrench, impulse),
+        )  # fmt: skip
+        for i in range(n):
+            a[i] = (v1[i] - v[i]) / dt
+            q[i], v[i] = q1[i], v1[i]
+        k_contact[0] = k_c
+        if not energy < energy_limit:  # NaN too
+            return j + 1, energy
+        chain_dynamics(chain, q, v, a, dyn)
+        # the arm's wrench on its base, about the world origin: f_tool - dh_O/dt
+        fx, fy, fz = wrench[0], wrench[1], wrench[2]
+        px, py, pz = p[0], p[1], p[2]
+        lb[k, 0], lb[k, 1], lb[k, 2] = fx - dh[0], fy - dh[1], fz - dh[2]
+        lb[k, 3] = wrench[3] + (py * fz - pz * fy) - dh[3]
+        lb[k, 4] = wrench[4] + (pz * fx - px * fz) - dh[4]
+        lb[k, 5] = wrench[5] + (px * fy - py * fx) - dh[5]
+        lq[k, :] = q
+        lv[k, :] = v
+        lp[k, :] = p
+        lR[k, :, :] = R
+        lw[k, :] = wrench
+        lsub[k] = n_sub
+        ltouch[k] = touched
+        limp[k, :] = impulse
+        if touched:
+            sense(R, wrench, limits, total, clipped)
+    return steps, energy
+
+
+@njit(cache=True, inline="always")
+def _inertia_times(I: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """out = I x for a spatial inertia about the origin I = (m, h (3), I_O (9)) and a twist
+    x = (v; w): (m v - h x w; h x v + I_O w)."""
+    m, hx, hy, hz = I[0], I[1], I[2], I[3]
+    vx, vy, vz, wx, wy, wz = x[0], x[1], x[2], x[3], x[4], x[5]
+    out[0] = m * vx - (hy * wz - hz * wy)
+    out[1] = m * vy - (hz * wx - hx * wz)
+    out[2] = m * vz - (hx * wy - hy * wx)
+    out[3] = (hy * vz - hz * vy) + I[4] * wx + I[5] * wy + I[6] * wz
+    out[4] = (hz * vx - hx * vz) + I[7] * wx + I[8] * wy + I[9] * wz
+    out[5] = (hx * vy - hy * vx) + I[10] * wx + I[11] * wy + I[12] * wz
 
 
 # --- small dense helpers of the controllers ---------------------------------------------------

@@ -40,24 +40,30 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from . import paper
-from ._kernels import frozen_step, pack, substeps
+from ._kernels import frozen_period, frozen_step, pack, substeps
 from ._validate import as_vector, positive_scalar
 from .contact import Environment, contact_load
 from .errors import ConfigurationError, SimulationDiverged
 from .floating import FloatingArm, SpacecraftBase
 from .model import Arm
+from .sensor import ForceSensor
 from .servo import JointCommand
 
 __all__ = [
+    "DYNAMICS",
     "INTEGRATORS",
     "FixedBasePlant",
     "FreeFloatingPlant",
     "Plant",
     "PlantState",
+    "StepRecord",
+    "chain_of",
     "perturbed_arm",
+    "record_steps",
 ]
 
 INTEGRATORS = ("frozen", "full")
+DYNAMICS = ("compiled", "pinocchio")
 
 
 def perturbed_arm(arm: Arm, error: float = paper.MODEL_ERROR, seed: int = 0) -> Arm:
@@ -132,6 +138,86 @@ class Plant(Protocol):
     def step(self, command: JointCommand, t: float, dt: float) -> PlantState:
         """Advance from t to t + dt [s] under `command` (held: a new command object starts
         its zero-order hold at the t of the first step it is given)."""
+
+    def advance(
+        self,
+        command: JointCommand,
+        k0: int,
+        dt: float,
+        steps: int,
+        record: StepRecord,
+        sensor: ForceSensor,
+    ) -> PlantState:
+        """`steps` measurement steps k0, k0 + 1, ... (step k from k dt to (k + 1) dt [s])
+        under `command`, each written to row k of `record` and sampled by `sensor` (what
+        `record_steps` does with `step`); the state after the last."""
+
+
+class StepRecord(NamedTuple):
+    """The loop's log of the plant, one row per measurement step (`Plant.advance` writes it).
+
+    Attributes:
+        q, v: joint angles [rad] and velocities [rad/s], (N, n).
+        tool_position: tool origin in the world [m], (N, 3); tool_rotation: (N, 3, 3).
+        contact_wrench: environment on peg, world axes, about the tool origin [N; N m], (N, 6).
+        base_wrench: the arm's wrench on its base [N; N m], (N, 6).
+        substeps: integration sub-steps, (N,) int; in_contact: (N,) bool.
+        contact_impulse: world axes, about the world origin [N s; N m s], (N, 6).
+        base_position, base_rotation, base_twist: a floating base's origin [m] (N, 3),
+            orientation (N, 3, 3) and twist in its own frame (N, 6); None for a fixed base.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    tool_position: np.ndarray
+    tool_rotation: np.ndarray
+    contact_wrench: np.ndarray
+    base_wrench: np.ndarray
+    substeps: np.ndarray
+    in_contact: np.ndarray
+    contact_impulse: np.ndarray
+    base_position: np.ndarray | None = None
+    base_rotation: np.ndarray | None = None
+    base_twist: np.ndarray | None = None
+
+    @classmethod
+    def zeros(cls, steps: int, n: int, floating: bool = False) -> StepRecord:
+        """A record of `steps` rows for an arm of n joints (with the base's rows if floating)."""
+        z = np.zeros
+        base = (z((steps, 3)), z((steps, 3, 3)), z((steps, 6))) if floating else (None,) * 3
+        return cls(z((steps, n)), z((steps, n)), z((steps, 3)), z((steps, 3, 3)), z((steps, 6)),
+                   z((steps, 6)), z(steps, dtype=int), z(steps, dtype=bool), z((steps, 6)),
+                   *base)  # fmt: skip
+
+
+def record_steps(
+    plant: Plant,
+    command: JointCommand,
+    k0: int,
+    dt: float,
+    steps: int,
+    record: StepRecord,
+    sensor: ForceSensor,
+) -> PlantState:
+    """`Plant.advance` by `plant.step`: one Python call per measurement step (the reference
+    path, and the one of plants without a compiled period)."""
+    state = None
+    for k in range(k0, k0 + steps):
+        state = plant.step(command, k * dt, dt)
+        tool = state.tool
+        record.q[k], record.v[k] = state.q, state.v
+        record.tool_position[k], record.tool_rotation[k] = tool.translation, tool.rotation
+        record.contact_wrench[k], record.base_wrench[k] = state.contact_wrench, state.base_wrench
+        record.substeps[k], record.in_contact[k] = state.substeps, state.in_contact
+        record.contact_impulse[k] = state.contact_impulse
+        if record.base_position is not None:
+            record.base_position[k] = state.base.translation
+            record.base_rotation[k] = state.base.rotation
+            record.base_twist[k] = state.base_twist
+        sensor.sample(tool.rotation, state.contact_wrench if state.in_contact else None)
+    if state is None:
+        raise ConfigurationError(f"steps = {steps}; expected at least 1")
+    return state
 
 
 class _BaseWrench:
@@ -264,6 +350,36 @@ def _lower_if_needed(model: pin.Model, data: pin.Data) -> _Lower | None:
     return None if np.array_equal(M, M.T) else np.tril_indices(model.nv, -1)
 
 
+def chain_of(arm: Arm) -> tuple | None:
+    """`arm` packed for `_kernels.chain_dynamics`, or None if it is not a serial chain of
+    one-degree-of-freedom revolute joints (joint i on joint i - 1) carrying the tool on its
+    last joint: the model's joint placements, axes, inertias, tool placement and gravity,
+    read from Pinocchio (the section comment of `_kernels.chain_dynamics` gives the layout).
+    """
+    model = arm.model
+    n = model.njoints - 1
+    if model.nq != n or model.nv != n or model.frames[arm.tool_id].parentJoint != n:
+        return None
+    data = model.createData()
+    q0 = pin.neutral(model)
+    Rp, pp, axis = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    mass, lever, inertia = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3))
+    for i in range(1, n + 1):
+        joint = model.joints[i]
+        if model.parents[i] != i - 1 or joint.nq != 1 or joint.nv != 1:
+            return None
+        column = pin.computeJointJacobian(model, data, q0, i)[:, joint.idx_v]
+        if np.abs(column[:3]).max() > 1e-12 or abs(np.linalg.norm(column[3:]) - 1.0) > 1e-12:
+            return None  # not a revolute joint about an axis through the joint's origin
+        placement, body = model.jointPlacements[i], model.inertias[i]
+        Rp[i - 1], pp[i - 1], axis[i - 1] = placement.rotation, placement.translation, column[3:]
+        mass[i - 1], lever[i - 1], inertia[i - 1] = body.mass, body.lever, body.inertia
+    tool = model.frames[arm.tool_id].placement
+    return (Rp, pp, axis, mass, lever, inertia,
+            (np.ascontiguousarray(tool.rotation), tool.translation.copy()),
+            model.gravity.linear.copy())  # fmt: skip
+
+
 class FixedBasePlant:
     """The paper's plant: the true arm bolted to a fixed base, its peg against the plate.
 
@@ -274,6 +390,11 @@ class FixedBasePlant:
         integrator: "frozen" (default) holds M, b and the tool Jacobian over each 1 ms step
             and takes its contact sub-steps compiled (`spacepeg._kernels.frozen_step`); "full"
             re-evaluates Pinocchio at every sub-step: the reference the tests compare with.
+        dynamics: where the "frozen" integrator takes the arm's M, b, tool Jacobian and pose
+            and base wrench: "compiled" (`_kernels.chain_dynamics`; a control period runs as
+            one compiled call, `advance`) or "pinocchio" (one Pinocchio evaluation per step:
+            the reference). None: "compiled" for the "frozen" integrator on a serial chain of
+            revolute joints, else "pinocchio".
         substep_factor: omega_c h bound for contact sub-steps [-].
         max_substeps: upper bound of sub-steps per step.
         energy_limit: kinetic energy that counts as a blow-up [J].
@@ -288,6 +409,7 @@ class FixedBasePlant:
         q0: ArrayLike,
         *,
         integrator: str = "frozen",
+        dynamics: str | None = None,
         substep_factor: float = 0.075,
         max_substeps: int = 256,
         energy_limit: float = 50.0,
@@ -298,6 +420,19 @@ class FixedBasePlant:
         self.arm, self.environment, self.n = arm, environment, arm.n
         self.q0 = arm.check_q(q0, "q0", limits=True).copy()
         self.integrator = integrator
+        self._chain = chain_of(arm) if integrator == "frozen" else None
+        if dynamics is None:
+            dynamics = "pinocchio" if self._chain is None else "compiled"
+        if dynamics not in DYNAMICS:
+            raise ConfigurationError(f"dynamics = {dynamics!r}; expected one of {DYNAMICS}")
+        if dynamics == "compiled" and self._chain is None:
+            raise ConfigurationError(
+                'dynamics = "compiled" needs the "frozen" integrator and a serial chain of '
+                f"revolute joints carrying the tool (integrator = {integrator!r})"
+            )
+        self.dynamics = dynamics
+        if dynamics == "pinocchio":
+            self._chain = None
         self.peg_mass = environment.peg.mass
         self._model, self._tool_id = arm.model, arm.tool_id
         self._data = arm.model.createData()
@@ -312,6 +447,7 @@ class FixedBasePlant:
         q = self.q0 if q0 is None else self.arm.check_q(q0, "q0", limits=True)
         self._q, self._v = q.copy(), np.zeros(self.n)
         self._k_contact = 0.0
+        self._k_array = np.zeros(1)  # the compiled path's k_contact
         self._command: JointCommand | None = None
         self._held: _Held | None = None
         model, data = self.arm.model, self._data
@@ -334,6 +470,10 @@ class FixedBasePlant:
         if command is not self._command or held is None:
             self._command, held = command, _hold(command, t)
             self._held = held
+        if self._chain is not None:
+            record = StepRecord.zeros(1, self.n)
+            scratch = ForceSensor()
+            return self._period(held, (t, 0, 1), record, scratch, dt)
         model, data, tool_id = self._model, self._data, self._tool_id
         q_start, v_start = self._q, self._v  # never modified in place
         wrench, impulse = self._wrench, self._impulse
@@ -371,6 +511,59 @@ class FixedBasePlant:
         base = self._base(q, v, accel, wrench, tool.translation.tolist())
         return PlantState(q, v, tool, wrench.copy(), base, n_sub, touched, _IDENTITY, _ZERO6,
                           impulse.copy())  # fmt: skip
+
+    def advance(
+        self,
+        command: JointCommand,
+        k0: int,
+        dt: float,
+        steps: int,
+        record: StepRecord,
+        sensor: ForceSensor,
+    ) -> PlantState:
+        """Steps k0 ... k0 + steps - 1 (step k from k dt to (k + 1) dt [s]) under `command`
+        into rows k of `record`, sampled by `sensor` (`Plant.advance`); with compiled
+        dynamics, one call of `_kernels.frozen_period`.
+
+        Raises:
+            SimulationDiverged: NaN, inf or kinetic energy above `energy_limit`.
+        """
+        if self._chain is None:
+            return record_steps(self, command, k0, dt, steps, record, sensor)
+        held = self._held
+        if command is not self._command or held is None:
+            self._command, held = command, _hold(command, k0 * dt)
+            self._held = held
+        return self._period(held, (0.0, k0, steps), record, sensor, dt)
+
+    def _period(
+        self, held: _Held, span: tuple, record: StepRecord, sensor: ForceSensor, dt: float
+    ) -> PlantState:
+        """Run `_kernels.frozen_period` over span = (t0, k0, steps) of dt [s] each; the state
+        at the end."""
+        t0, k0, steps = span
+        q, v = self._q.copy(), self._v.copy()
+        self._k_array[0] = self._k_contact
+        taken, energy = frozen_period(
+            self._chain,
+            (q, v, self._k_array),
+            (held.K, held.D, held.tau_c, held.Kv, held.t_cmd),
+            (dt, self.substep_factor, self.max_substeps, self.peg_mass, self.energy_limit),
+            self._packed,
+            sensor.buffers(),
+            record[:9],
+            span,
+        )
+        self._q, self._v, self._k_contact = q, v, float(self._k_array[0])
+        last = k0 + taken - 1
+        if not energy < self.energy_limit:  # NaN too
+            _diverged(energy, self.energy_limit, t0 + last * dt, q, v)
+        sensor.counted(taken)
+        tool = self._tool = pin.SE3(record.tool_rotation[last].copy(), record.tool_position[last])
+        return PlantState(q.copy(), v.copy(), tool, record.contact_wrench[last].copy(),
+                          record.base_wrench[last].copy(), int(record.substeps[last]),
+                          bool(record.in_contact[last]), _IDENTITY, _ZERO6,
+                          record.contact_impulse[last].copy())  # fmt: skip
 
 
 def _full_step(
@@ -554,6 +747,18 @@ class FreeFloatingPlant:
         return PlantState(self._q[7:].copy(), self._v[6:].copy(),
                           data.oMf[self._tool_id].copy(), wrench, base_wrench, n_sub, touched,
                           data.oMi[1].copy(), self._v[:6].copy(), impulse)  # fmt: skip
+
+    def advance(
+        self,
+        command: JointCommand,
+        k0: int,
+        dt: float,
+        steps: int,
+        record: StepRecord,
+        sensor: ForceSensor,
+    ) -> PlantState:
+        """`Plant.advance` by `step` (`record_steps`)."""
+        return record_steps(self, command, k0, dt, steps, record, sensor)
 
     def step(self, command: JointCommand, t: float, dt: float) -> PlantState:
         """One measurement step from t to t + dt [s] under the held `command`.

@@ -62,6 +62,16 @@ class ForceSensor:
             sense(rotation, wrench, self.limits, self._sum, self._clipped)
         self._count += 1
 
+    def buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(limits, sum, clipped) of the current period, for a plant that samples inside its
+        own compiled kernel (`_kernels.sense`, what `sample` calls); it then reports the
+        samples it took with `counted`. Valid until the next `read` or `reset`."""
+        return self.limits, self._sum, self._clipped
+
+    def counted(self, samples: int) -> None:
+        """Count `samples` samples taken through `buffers`, with or without contact."""
+        self._count += samples
+
     def read(self) -> np.ndarray:
         """The mean of the samples since the last read, tool frame [N; N m], (6,) (zeros
         before the first sample); starts the next averaging period.

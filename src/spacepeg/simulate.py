@@ -30,7 +30,7 @@ import numpy as np
 from ._validate import positive_scalar
 from .contact import Environment
 from .errors import ConfigurationError
-from .plant import Plant
+from .plant import Plant, StepRecord, record_steps
 from .sensor import ForceSensor
 from .servo import Controller, JointCommand, Observation
 from .task import Supervisor, TaskSettings
@@ -141,26 +141,21 @@ def simulate_assembly(
     steps = round(t_end / dt)
     per_control = round(ratio)
 
-    log_q, log_v = np.zeros((steps, n)), np.zeros((steps, n))
-    log_p, log_pd = np.zeros((steps, 3)), np.zeros((steps, 3))
-    log_R = np.zeros((steps, 3, 3))
-    log_w, log_b = np.zeros((steps, 6)), np.zeros((steps, 6))
-    log_phase = np.empty(steps, dtype=object)
-    log_sub = np.zeros(steps, dtype=int)
-    log_j = np.zeros((steps, 6))
     floating = bool(getattr(plant, "floating", False))
-    if floating:
-        log_bp, log_bR, log_bv = np.zeros((steps, 3)), np.zeros((steps, 3, 3)), np.zeros((steps, 6))
+    rec = StepRecord.zeros(steps, n, floating)
+    log_pd = np.zeros((steps, 3))
+    log_phase = np.empty(steps, dtype=object)
     issued: list[tuple[int, dict]] = []  # (first step, internals) of every command
+    advance = getattr(plant, "advance", None)
+    if advance is None:  # a plant with `step` only
+
+        def advance(command, k0, dt, count, record, sensor):  # type: ignore[no-untyped-def]
+            return record_steps(plant, command, k0, dt, count, record, sensor)
 
     state = plant.reset()
     supervisor = Supervisor(task, env.hole, state.tool)
     controller.reset(state.q.copy())
     sensor.reset()
-    q = state.q
-    cmd = JointCommand(np.zeros(n), q.copy(), np.zeros(n), np.zeros((n, n)), np.zeros((n, n)))
-    ref = supervisor.reference(0.0)
-    plan_position = ref.pose.translation
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -169,39 +164,29 @@ def simulate_assembly(
         fmt = "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}]"
         bar = tqdm(total=steps * dt, desc="simulate", bar_format=fmt, leave=False)
     last = steps
-    for k in range(steps):
+    for k in range(0, steps, per_control):  # one control period: the plant runs its steps
         t = k * dt
-        if k % per_control == 0:
-            mean = sensor.read()
-            tool = state.tool
-            ref = supervisor.update(t, tool, tool.rotation @ mean[:3])
-            plan_position = ref.pose.translation
-            if floating:  # the controller's model stands on the base: the plan in its frame
-                ref = replace(ref, pose=state.base.actInv(ref.pose))
-            obs = Observation(t, state.q.copy(), state.v.copy(), mean, ref, control_dt,
-                              sensor.saturated.copy())  # fmt: skip
-            cmd = controller(obs)
-            issued.append((k, cmd.internals))
-        state = plant.step(cmd, t, dt)
-        R = state.tool.rotation
-        log_q[k], log_v[k] = state.q, state.v
-        log_p[k] = state.tool.translation
-        log_R[k] = R
-        log_pd[k] = plan_position
-        log_w[k] = state.contact_wrench
-        sensor.sample(R, state.contact_wrench if state.in_contact else None)
-        log_b[k] = state.base_wrench
-        log_phase[k] = supervisor.phase
-        log_sub[k] = state.substeps
-        log_j[k] = state.contact_impulse
-        if floating:
-            log_bp[k], log_bR[k] = state.base.translation, state.base.rotation
-            log_bv[k] = state.base_twist
-        if bar is not None and k % 100 == 0:
-            bar.update(100 * dt)
-        if supervisor.phase == "done" and t - supervisor.t_done > 0.5:
-            last = k + 1
-            break
+        mean = sensor.read()
+        tool = state.tool
+        ref = supervisor.update(t, tool, tool.rotation @ mean[:3])
+        plan_position = ref.pose.translation
+        if floating:  # the controller's model stands on the base: the plan in its frame
+            ref = replace(ref, pose=state.base.actInv(ref.pose))
+        obs = Observation(t, state.q.copy(), state.v.copy(), mean, ref, control_dt,
+                          sensor.saturated.copy())  # fmt: skip
+        cmd = controller(obs)
+        issued.append((k, cmd.internals))
+        count = min(per_control, steps - k)
+        state = advance(cmd, k, dt, count, rec, sensor)
+        log_pd[k : k + count] = plan_position
+        log_phase[k : k + count] = supervisor.phase
+        if bar is not None and (k + count) // 100 > k // 100:
+            bar.update(((k + count) // 100 - k // 100) * 100 * dt)
+        if supervisor.phase == "done":  # the run ends 0.5 s after the task is done
+            ends = [j for j in range(k, k + count) if j * dt - supervisor.t_done > 0.5]
+            if ends:
+                last = ends[0] + 1
+                break
     if bar is not None:  # a run that stopped early ends at 100 % of what it simulated
         bar.total = bar.n = last * dt
         bar.refresh()
@@ -225,15 +210,15 @@ def simulate_assembly(
             packed[key] = np.asarray(filled, dtype=object)
     return SimulationLog(
         t=np.arange(last) * dt,
-        q=log_q[sl],
-        v=log_v[sl],
-        tool_position=log_p[sl],
-        tool_rotation=log_R[sl],
+        q=rec.q[sl],
+        v=rec.v[sl],
+        tool_position=rec.tool_position[sl],
+        tool_rotation=rec.tool_rotation[sl],
         plan_position=log_pd[sl],
-        contact_wrench=log_w[sl],
-        base_wrench=log_b[sl],
+        contact_wrench=rec.contact_wrench[sl],
+        base_wrench=rec.base_wrench[sl],
         phase=log_phase[sl].astype(str),
-        substeps=log_sub[sl],
+        substeps=rec.substeps[sl],
         internals=packed,
         hole_found_time=supervisor.hole_found_time,
         inserted=supervisor.inserted,
@@ -241,8 +226,8 @@ def simulate_assembly(
         environment=env,
         jammed=supervisor.jammed,
         jam_retries=supervisor.jam_retries,
-        contact_impulse=log_j[sl],
-        base_position=log_bp[sl] if floating else None,
-        base_rotation=log_bR[sl] if floating else None,
-        base_twist=log_bv[sl] if floating else None,
+        contact_impulse=rec.contact_impulse[sl],
+        base_position=None if rec.base_position is None else rec.base_position[sl],
+        base_rotation=None if rec.base_rotation is None else rec.base_rotation[sl],
+        base_twist=None if rec.base_twist is None else rec.base_twist[sl],
     )
