@@ -211,6 +211,7 @@ def record_steps(
         record.substeps[k], record.in_contact[k] = state.substeps, state.in_contact
         record.contact_impulse[k] = state.contact_impulse
         if record.base_position is not None:
+            assert record.base_rotation is not None and record.base_twist is not None
             record.base_position[k] = state.base.translation
             record.base_rotation[k] = state.base.rotation
             record.base_twist[k] = state.base_twist
@@ -541,15 +542,17 @@ class FixedBasePlant:
     ) -> PlantState:
         """Run `_kernels.frozen_period` over span = (t0, k0, steps) of dt [s] each; the state
         at the end."""
-        t0, k0, steps = span
+        t0, k0, _ = span
+        chain, packed = self._chain, self._packed
+        assert chain is not None and packed is not None  # the compiled path's own state
         q, v = self._q.copy(), self._v.copy()
         self._k_array[0] = self._k_contact
         taken, energy = frozen_period(
-            self._chain,
+            chain,
             (q, v, self._k_array),
             (held.K, held.D, held.tau_c, held.Kv, held.t_cmd),
             (dt, self.substep_factor, self.max_substeps, self.peg_mass, self.energy_limit),
-            self._packed,
+            packed,
             sensor.buffers(),
             record[:9],
             span,

@@ -32,7 +32,7 @@ from .contact import Environment
 from .errors import ConfigurationError
 from .plant import Plant, StepRecord, record_steps
 from .sensor import ForceSensor
-from .servo import Controller, JointCommand, Observation
+from .servo import Controller, Observation
 from .task import Supervisor, TaskSettings
 
 __all__ = ["SimulationLog", "simulate_assembly"]
