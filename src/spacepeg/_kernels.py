@@ -584,10 +584,12 @@ def _implicit_maps(
     L: np.ndarray,
     G: np.ndarray,
     H: np.ndarray,
+    y: np.ndarray,
+    x: np.ndarray,
 ) -> None:
     """G = A^-1 M and H = h A^-1 for the SPD A = M + h D + h^2 K (Cholesky, A = L L^T).
 
-    L, G, H: (n, n) work and output arrays.
+    L, G, H: (n, n) work and output arrays; y, x: (n,) work arrays.
     """
     n = M.shape[0]
     for i in range(n):
@@ -596,7 +598,6 @@ def _implicit_maps(
             for k in range(j):
                 acc -= L[i, k] * L[j, k]
             L[i, j] = math.sqrt(acc) if i == j else acc / L[j, j]
-    y, x = np.empty(n), np.empty(n)
     for c in range(n):  # column c of A^-1 M (right-hand side M e_c), then of A^-1 (e_c)
         for rhs in range(2):
             for i in range(n):  # L y = b
@@ -651,22 +652,42 @@ def frozen_step(
         k = max(k_normal, c_friction^2 / mass) [N/m] for the next step's sub-step count,
         the kinetic energy 1/2 v^T M v at the end [J], NaN if the state is not finite).
     """
+    return _frozen_step(start, dynamics, servo, rule, contact, out, _step_work(start[0].size))
+
+
+@njit(cache=True)
+def _step_work(n: int) -> tuple:
+    """The work arrays of `_frozen_step` for n joints (allocated once per period)."""
+    return (np.zeros(6), np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty(n),
+            np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros((3, 3)), np.zeros(3),
+            np.zeros(3), np.zeros(3), np.zeros(3), np.empty(n), np.empty(n))  # fmt: skip
+
+
+@njit(cache=True)
+def _frozen_step(
+    start: tuple,
+    dynamics: tuple,
+    servo: tuple,
+    rule: tuple,
+    contact: tuple,
+    out: tuple,
+    work: tuple,
+) -> tuple[int, bool, float, float]:
+    """`frozen_step` in the work arrays of `_step_work` (no allocation)."""
     q0, v0 = start
     M, b, J, p0, R0 = dynamics
     K, D, tau_c, Kv, elapsed = servo
     dt, k_previous, factor, max_substeps, mass = rule
     consts, rim, edge = contact
     q_out, v_out, wrench_out, impulse_out = out
+    w, L, G, H, q, v, tau, Gv, Ht, R, p, lin, ang, rot, y, x = work
     n_sub = substeps(k_previous, mass, dt, factor, max_substeps)
     n = q0.size
-    w = np.zeros(6)
-    L, G, H = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
-    q, v, tau, Gv, Ht = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    R = np.zeros((3, 3))
-    p, lin, ang, rot = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+    for i in range(6):
+        w[i] = 0.0
     while True:
         h = dt / n_sub
-        _implicit_maps(M, D, K, h, L, G, H)
+        _implicit_maps(M, D, K, h, L, G, H, y, x)
         q[:] = q0
         v[:] = v0
         for i in range(6):
@@ -778,20 +799,36 @@ def chain_dynamics(chain: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, ou
             LOCAL_WORLD_ALIGNED [m/rad; 1/rad]; the tool origin [m] and orientation; the rate of
             the arm's momentum about the world origin, world axes (gravity off) [N; N m].
     """
+    _chain_dynamics(chain, q, v, a, out, _chain_work(q.shape[0]))
+
+
+@njit(cache=True)
+def _chain_work(n: int) -> tuple:
+    """The work arrays of `_chain_dynamics` for n joints (allocated once per period)."""
+    return (np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 13)), np.empty((n, 3)),
+            np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(6), np.empty(6),
+            np.empty(6), np.empty(13), np.empty(6), np.empty(6), np.empty(6), np.empty(6))  # fmt: skip
+
+
+@njit(cache=True)
+def _chain_dynamics(
+    chain: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: tuple, work: tuple
+) -> None:
+    """`chain_dynamics` in the work arrays of `_chain_work` (no allocation)."""
     Rp, pp, axis, mass, lever, inertia, tool, gravity = chain
     Rt, pt = tool
     M, b, J, p_out, R_out, dh = out
     n = q.shape[0]
-    S = np.empty((n, 6))  # motion subspaces
-    F = np.zeros((n, 6))  # body wrenches I A + V x* I V (A without gravity)
-    body = np.empty((n, 13))  # m, h (3), I_O (9)
-    o = np.empty((n, 3))
-    R = np.eye(3)
-    R_new = np.empty((3, 3))
-    pos = np.zeros(3)
-    V = np.zeros(6)
-    A = np.zeros(6)
-    iv = np.empty(6)
+    # S: motion subspaces; F: body wrenches I A + V x* I V (A without gravity); body: m, h (3),
+    # I_O (9) of each body; o: joint origins
+    S, F, body, o, R, R_new, pos, V, A, iv, comp, ftot, ics, grav, g_acc = work
+    for r in range(3):
+        pos[r] = 0.0
+        for col in range(3):
+            R[r, col] = 1.0 if r == col else 0.0
+    for r in range(6):
+        V[r] = 0.0
+        A[r] = 0.0
     for i in range(n):
         # o_i = o_{i-1} + R_{i-1} pp_i; R_i = R_{i-1} Rp_i Rot(axis_i, q_i)
         for r in range(3):
@@ -873,13 +910,11 @@ def chain_dynamics(chain: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, ou
         J[0, j], J[1, j], J[2, j] = zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx
         J[3, j], J[4, j], J[5, j] = zx, zy, zz
     # backward: composite inertias, M, b and the momentum rate
-    comp = np.zeros(13)
-    ftot = np.zeros(6)
-    ics = np.empty(6)
-    grav = np.zeros(6)
-    g_acc = np.zeros(6)
-    g_acc[0], g_acc[1], g_acc[2] = -gravity[0], -gravity[1], -gravity[2]
+    for r in range(13):
+        comp[r] = 0.0
     for r in range(6):
+        ftot[r] = 0.0
+        g_acc[r] = -gravity[r] if r < 3 else 0.0
         dh[r] = 0.0
     for i in range(n - 1, -1, -1):
         for r in range(13):
@@ -952,14 +987,16 @@ def frozen_period(
     dyn = (M, b, J, p, R, dh)
     a = np.zeros(n)
     q1, v1, wrench, impulse = np.empty(n), np.empty(n), np.empty(6), np.empty(6)
-    chain_dynamics(chain, q, v, a, dyn)
+    chain_work, step_work = _chain_work(n), _step_work(n)
+    _chain_dynamics(chain, q, v, a, dyn, chain_work)
     energy = 0.0
     for j in range(steps):
         k = k0 + j
         t = t0 + k * dt
-        n_sub, touched, k_c, energy = frozen_step(
+        n_sub, touched, k_c, energy = _frozen_step(
             (q, v), (M, b, J, p, R), (K, D, tau_c, Kv, t - t_cmd),
             (dt, k_contact[0], factor, max_substeps, mass), contact, (q1, v1, wrench, impulse),
+            step_work,
         )  # fmt: skip
         for i in range(n):
             a[i] = (v1[i] - v[i]) / dt
@@ -967,7 +1004,7 @@ def frozen_period(
         k_contact[0] = k_c
         if not energy < energy_limit:  # NaN too
             return j + 1, energy
-        chain_dynamics(chain, q, v, a, dyn)
+        _chain_dynamics(chain, q, v, a, dyn, chain_work)
         # the arm's wrench on its base, about the world origin: f_tool - dh_O/dt
         fx, fy, fz = wrench[0], wrench[1], wrench[2]
         px, py, pz = p[0], p[1], p[2]
