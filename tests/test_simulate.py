@@ -363,7 +363,7 @@ def test_compiled_implicit_maps_are_the_inverse(rng, plant):
         K, D = X @ X.T * 1e4, Y @ Y.T * 1e2
         h = rng.uniform(1e-6, 1e-3)
         L, G, H = (np.empty((7, 7)) for _ in range(3))
-        _implicit_maps(M, D, K, h, L, G, H)
+        _implicit_maps(M, D, K, h, L, G, H, np.empty(7), np.empty(7))
         A = M + h * D + h * h * K
         np.testing.assert_allclose(G, np.linalg.solve(A, M), rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(H, h * np.linalg.inv(A), rtol=1e-10, atol=1e-12 * h)
