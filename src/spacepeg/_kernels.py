@@ -805,10 +805,9 @@ def chain_dynamics(chain: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, ou
 @njit(cache=True)
 def _chain_work(n: int) -> tuple:
     """The work arrays of `_chain_dynamics` for n joints (allocated once per period)."""
-    six = (np.empty(6), np.empty(6), np.empty(6))
-    return (np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 13)), np.empty((n, 3)),
-            np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(6), np.empty(6),
-            np.empty(6), np.empty(13), np.empty(6), *six, np.empty(6))  # fmt: skip
+    e = np.empty
+    return (e((n, 6)), e((n, 6)), e((n, 13)), e((n, 3)), e((3, 3)), e((3, 3)), e(3), e(6),
+            e(6), e(6), e(13), e(6), e(6), e(6), e(6))  # fmt: skip
 
 
 @njit(cache=True)
