@@ -9,7 +9,9 @@ feedforward, tau_ff = J^T F_d. It is deliberately simpler than `spacepeg.control
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
+from spacepeg._kernels import right_pinv as _right_pinv
 from spacepeg.servo import JointCommand, pose_error
 
 
@@ -27,8 +29,21 @@ def right_pinv(J: np.ndarray) -> np.ndarray:
 
 
 class FixtureImpedance:
+    """The fixture: `right_pinv` is the readable reference of the compiled `_kernels.right_pinv`
+    the call uses (tests/test_control.py compares them), and Pinocchio is called without
+    `Arm`'s input checks (the loop hands over checked, finite joint vectors)."""
+
     def __init__(self, arm, Km, k_null=50.0, d_null=5.0):
         self.arm, self.Km, self.k_null, self.d_null = arm, Km, k_null, d_null
+        self._data = arm.model.createData()
+        self._eye = np.eye(arm.n)
+
+    def _pose_jacobian(self, q):
+        """(tool placement, tool-frame Jacobian (6, n)) at q [rad]."""
+        model, data, tool = self.arm.model, self._data, self.arm.tool_id
+        pin.computeJointJacobians(model, data, q)  # one kinematic pass: placements and J
+        pose = pin.updateFramePlacement(model, data, tool)
+        return pose, pin.getFrameJacobian(model, data, tool, pin.LOCAL)
 
     def reset(self, q0):
         self.q0 = np.array(q0, float)
@@ -38,21 +53,21 @@ class FixtureImpedance:
         self.Bx = critical_damping(inertia, self.Km)
 
     def __call__(self, obs):
-        arm, ref = self.arm, obs.reference
-        for _ in range(1):  # one Newton step: the reference moves < 1 mm per control period
-            e = pose_error(arm.tool_pose(self.q_ref), ref.pose)
-            Jr = arm.jacobian(self.q_ref)
-            Jp = right_pinv(Jr)
-            null = np.eye(arm.n) - Jp @ Jr
-            self.q_ref = self.q_ref + Jp @ e + null @ (0.2 * (self.q0 - self.q_ref))
-        J = arm.jacobian(obs.q)
-        Jp = right_pinv(J)
-        P = np.eye(arm.n) - Jp @ J
-        K = J.T @ self.Km @ J + self.k_null * P
-        D = J.T @ self.Bx @ J + self.d_null * P
-        tau = J.T @ ref.force
+        ref = obs.reference
+        # one Newton step: the reference moves < 1 mm per control period
+        pose, Jr = self._pose_jacobian(self.q_ref)
+        e = pose_error(pose, ref.pose)
+        Jp = _right_pinv(Jr)
+        null = self._eye - Jp @ Jr
+        self.q_ref = self.q_ref + Jp @ e + null @ (0.2 * (self.q0 - self.q_ref))
+        _, J = self._pose_jacobian(obs.q)
+        Jp = _right_pinv(J)
+        P = self._eye - Jp @ J
+        JT = J.T
+        K = JT @ self.Km @ J + self.k_null * P
+        D = JT @ self.Bx @ J + self.d_null * P
         return JointCommand(
-            tau,
+            JT @ ref.force,
             self.q_ref.copy(),
             Jp @ ref.twist,
             0.5 * (K + K.T),
