@@ -24,6 +24,8 @@ which the supervisor runs.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -36,6 +38,9 @@ from .contact import HoleGeometry
 from .errors import ConfigurationError
 from .servo import Reference
 from .trajectory import PathPlan, SpiralPlan, approach_plan, insertion_plan, spiral_search
+
+_ZERO3 = np.zeros(3)
+_ZERO3.setflags(write=False)
 
 __all__ = ["PHASES", "Supervisor", "TaskSettings"]
 
@@ -170,9 +175,10 @@ class Supervisor:
             t: time [s]. tool: measured tool placement.
             force_world: the sensor's force (environment on tool) in world axes [N], (3,).
         """
-        s, z = self.s, tool.translation[2]
-        self.tip = tool.translation.copy()
-        pressing = float(np.linalg.norm(force_world[:3])) > s.contact_threshold
+        s, tip = self.s, tool.translation.copy()
+        self.tip, z = tip, float(tip[2])
+        fx, fy, fz = force_world[:3].tolist()
+        pressing = math.sqrt(fx * fx + fy * fy + fz * fz) > s.contact_threshold
         if self.phase == "approach" and (pressing or t - self.t_phase > self.approach.duration):
             self.hold = np.array(
                 [*self.approach.sample(self.approach.duration)[0][:2], self.surface_z]
@@ -253,7 +259,7 @@ class Supervisor:
     def reference(self, t: float) -> Reference:
         """The `Reference` of the current phase at time t [s]."""
         tau = t - self.t_phase
-        v = a = np.zeros(3)
+        v = a = _ZERO3
         force = 0.0
         if self.phase == "approach":
             p, v, a = self.approach.sample(tau)
@@ -288,12 +294,13 @@ class Supervisor:
             floor = self.tip[2] - self.s.windup_limit
             if self.phase == "insertion" and p[2] < floor:  # no wind-up below the stuck tip
                 p[2], v, a = floor, np.zeros(3), np.zeros(3)
-        R = self.rotation
-        wrench = np.array([0.0, 0.0, force, 0.0, 0.0, 0.0])
+        RT = self.rotation.T
+        twist, accel, wrench = np.zeros(6), np.zeros(6), np.zeros(6)
+        twist[:3], accel[:3], wrench[2] = RT @ v, RT @ a, force
         return Reference(
-            pose=pin.SE3(R, np.asarray(p, float)),
-            twist=np.concatenate([R.T @ v, np.zeros(3)]),
-            accel=np.concatenate([R.T @ a, np.zeros(3)]),
+            pose=pin.SE3(self.rotation, np.asarray(p, float)),
+            twist=twist,
+            accel=accel,
             force=wrench,
             phase=self.phase,
         )
