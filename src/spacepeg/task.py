@@ -25,7 +25,6 @@ which the supervisor runs.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 from typing import cast
 
