@@ -9,7 +9,11 @@ only within one process). Best (and median) of `--repeat` runs each (default 3),
 run that loads the compiled kernels. Goal (issue 11): at most 30 units for every experiment,
 at most 15 for the fixture.
 
-Usage: ``python benchmarks/bench_simulate.py [--repeat N]``.
+With ``--parts`` it runs each case once more with the controller, the supervisor and the
+plant timed separately and prints their shares per 1 ms step, in crba units (the rest is the
+loop's own Python).
+
+Usage: ``python benchmarks/bench_simulate.py [--repeat N] [--parts]``.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from fixture_control import FixtureImpedance
 
-from spacepeg import paper
+from spacepeg import paper, task
 from spacepeg.contact import Environment
 from spacepeg.experiments import run_experiment
 from spacepeg.model import Arm
@@ -65,13 +69,49 @@ def experiment_run(n: int, seed: int = 1) -> tuple[float, float, float]:
     return len(r.t) * 1e-3, wall, float(r.log.substeps.mean())
 
 
+class Parts:
+    """Wall time spent in the controllers, the supervisor and the plant [s] (wrapped calls)."""
+
+    def __init__(self) -> None:
+        self.spent: dict[str, float] = {}
+        self._undo: list = []
+
+    def wrap(self, owner: object, name: str, key: str) -> None:
+        original = getattr(owner, name)
+
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                self.spent[key] = self.spent.get(key, 0.0) + time.perf_counter() - start
+
+        setattr(owner, name, timed)
+        self._undo.append((owner, name, original))
+
+    def __enter__(self) -> Parts:
+        from spacepeg import control
+
+        self.wrap(control.TaskImpedance, "__call__", "controller")
+        self.wrap(FixtureImpedance, "__call__", "controller")
+        self.wrap(task.Supervisor, "update", "supervisor")
+        self.wrap(FixedBasePlant, "advance", "plant")
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for owner, name, original in reversed(self._undo):
+            setattr(owner, name, original)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs per case (best is kept)")
+    parser.add_argument("--parts", action="store_true", help="also time the loop's parts")
     args = parser.parse_args()
     arm = Arm.paper()
     fixture_run(arm, (0.0, 0.011), t_end=0.5)  # load the compiled kernels (numba's cache)
     run_experiment(1, seed=1)  # and the optimiser's posture (cached per process)
+    run_experiment(2, seed=1)
     unit = crba_time(arm)
     print(f"one pinocchio.crba call on the paper's arm: {unit * 1e6:.2f} us")
     print("closed loop, 1 kHz plant, 100 Hz control; best and median of", args.repeat, "runs")
@@ -89,6 +129,16 @@ def main() -> None:
             f" {per_step * 1e6:6.1f} us = {per_step / unit:5.1f} crba per 1 ms step"
             f" (median {median / unit:5.1f}; mean sub-steps {sub:.2f})"
         )
+    if args.parts:
+        print("where a 1 ms step goes, crba units (one more run each, calls timed):")
+        for label, run in cases:
+            with Parts() as parts:
+                sim, wall, _ = run()
+            steps = sim / 1e-3
+            shares = {k: v / steps / unit for k, v in parts.spent.items()}
+            rest = wall / steps / unit - sum(shares.values())
+            listed = ", ".join(f"{k} {v:5.1f}" for k, v in sorted(shares.items()))
+            print(f"  {label:36s} {listed}, loop {rest:5.1f}")
     unit_after = crba_time(arm)
     print(f"one pinocchio.crba call, again after the runs: {unit_after * 1e6:.2f} us")
 
