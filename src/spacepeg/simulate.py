@@ -193,21 +193,17 @@ def simulate_assembly(
         bar.close()
     sl = slice(0, last)
     # the controller's internals are held between its calls: each command's over its steps
-    internals: dict[str, list] = {}
-    for i, (k0, held) in enumerate(issued):
-        k1 = issued[i + 1][0] if i + 1 < len(issued) else last
-        for key, value in held.items():
-            column = internals.get(key)
-            if column is None:
-                column = internals[key] = [None] * last
-            column[k0:k1] = [value] * (k1 - k0)
+    counts = np.diff([k0 for k0, _ in issued] + [last])
+    keys = dict.fromkeys(key for _, held in issued for key in held)  # first-seen order
     packed = {}
-    for key, values in internals.items():
+    for key in keys:
+        values = [held.get(key) for _, held in issued]
         filled = [np.nan if x is None else x for x in values]
         try:
-            packed[key] = np.asarray(filled, dtype=float)
+            column = np.asarray(filled, dtype=float)
         except (TypeError, ValueError):
-            packed[key] = np.asarray(filled, dtype=object)
+            column = np.asarray(filled, dtype=object)
+        packed[key] = np.repeat(column, counts, axis=0)
     return SimulationLog(
         t=np.arange(last) * dt,
         q=rec.q[sl],
