@@ -411,3 +411,27 @@ def test_sliding_mode_parameters_reach_the_controller(results):
     np.testing.assert_array_equal(same.contact_wrench, results[3].contact_wrench)
     thin = run_experiment(3, seed=0, sliding_mode=SlidingModeParams(epsilon=0.005))
     assert not np.array_equal(thin.contact_wrench, results[3].contact_wrench)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_compiled_plant_gives_the_pinocchio_plants_experiment(n, monkeypatch):
+    """The paper's experiments on the compiled dynamics (the default) and on Pinocchio's (the
+    reference), seed 1: the same phases and hole-found time, and metrics within 1e-6 relative
+    (the step-halving tests allow 2 %; measured: 2e-9 at most, joint angles 2e-13 rad)."""
+    from functools import partial
+
+    from spacepeg import experiments
+
+    fast = run_experiment(n, seed=1)
+    monkeypatch.setattr(
+        experiments, "FixedBasePlant", partial(experiments.FixedBasePlant, dynamics="pinocchio")
+    )
+    ref = run_experiment(n, seed=1)
+    assert fast.metrics.hole_found_time == ref.metrics.hole_found_time
+    assert fast.metrics.inserted == ref.metrics.inserted
+    np.testing.assert_array_equal(fast.phase, ref.phase)
+    for name in ("peak_contact_force", "peak_base_force", "transition_peak",
+                 "transition_base_force", "peak_after_found"):  # fmt: skip
+        a, b = getattr(fast.metrics, name), getattr(ref.metrics, name)
+        assert a == pytest.approx(b, rel=1e-6, abs=1e-9), name
