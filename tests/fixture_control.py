@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from spacepeg._kernels import right_pinv as _right_pinv
 from spacepeg.servo import JointCommand, pose_error
@@ -28,6 +29,41 @@ def right_pinv(J: np.ndarray) -> np.ndarray:
     return np.linalg.solve(J @ J.T, J).T
 
 
+def fixture_terms(Jr, e, q_ref, q0, J, Km, Bx, gains, force, twist):
+    """The fixture's algebra in numpy, the reference of the compiled `_fixture_terms`: one
+    Newton step of the reference IK at q_ref (tool Jacobian Jr there, pose error e) with a
+    null-space pull to q0, then the servo terms at the measured posture (Jacobian J):
+    (q_ref+, tau_ff = J^T F_d, v_ref = J^+ twist, K = J^T Km J + k_null P, D = J^T Bx J +
+    d_null P), K and D symmetrised; gains = (k_null, d_null)."""
+    n = J.shape[1]
+    Jp = right_pinv(Jr)
+    q_ref = q_ref + Jp @ e + (np.eye(n) - Jp @ Jr) @ (0.2 * (q0 - q_ref))
+    Jp = right_pinv(J)
+    P = np.eye(n) - Jp @ J
+    K = J.T @ Km @ J + gains[0] * P
+    D = J.T @ Bx @ J + gains[1] * P
+    return q_ref, J.T @ force, Jp @ twist, 0.5 * (K + K.T), 0.5 * (D + D.T)
+
+
+@njit(cache=True)
+def _fixture_terms(Jr, e, q_ref, q0, J, Km, Bx, gains, force, twist):
+    """`fixture_terms` compiled (same operations, loops instead of BLAS)."""
+    n = J.shape[1]
+    Jp = _right_pinv(Jr)
+    pull = 0.2 * (q0 - q_ref)
+    step = Jp @ e
+    JpJ = Jp @ Jr
+    out_q = q_ref + step + pull - JpJ @ pull
+    Jp = _right_pinv(J)
+    P = -(Jp @ J)
+    for i in range(n):
+        P[i, i] += 1.0
+    JT = np.ascontiguousarray(J.T)
+    K = JT @ (Km @ J) + gains[0] * P
+    D = JT @ (Bx @ J) + gains[1] * P
+    return out_q, JT @ force, Jp @ twist, 0.5 * (K + K.T), 0.5 * (D + D.T)
+
+
 class FixtureImpedance:
     """The fixture: `right_pinv` is the readable reference of the compiled `_kernels.right_pinv`
     the call uses (tests/test_control.py compares them), and Pinocchio is called without
@@ -36,7 +72,7 @@ class FixtureImpedance:
     def __init__(self, arm, Km, k_null=50.0, d_null=5.0):
         self.arm, self.Km, self.k_null, self.d_null = arm, Km, k_null, d_null
         self._data = arm.model.createData()
-        self._eye = np.eye(arm.n)
+        self._gains = np.array([k_null, d_null], float)
 
     def _pose_jacobian(self, q):
         """(tool placement, tool-frame Jacobian (6, n)) at q [rad]."""
@@ -57,20 +93,10 @@ class FixtureImpedance:
         # one Newton step: the reference moves < 1 mm per control period
         pose, Jr = self._pose_jacobian(self.q_ref)
         e = pose_error(pose, ref.pose)
-        Jp = _right_pinv(Jr)
-        null = self._eye - Jp @ Jr
-        self.q_ref = self.q_ref + Jp @ e + null @ (0.2 * (self.q0 - self.q_ref))
+        Jr = Jr.copy()  # the next kinematic pass reuses Pinocchio's buffer
         _, J = self._pose_jacobian(obs.q)
-        Jp = _right_pinv(J)
-        P = self._eye - Jp @ J
-        JT = J.T
-        K = JT @ self.Km @ J + self.k_null * P
-        D = JT @ self.Bx @ J + self.d_null * P
-        return JointCommand(
-            JT @ ref.force,
-            self.q_ref.copy(),
-            Jp @ ref.twist,
-            0.5 * (K + K.T),
-            0.5 * (D + D.T),
-            {"force_z": float(-obs.wrench[2])},
+        self.q_ref, tau, v_ref, K, D = _fixture_terms(
+            Jr, e, self.q_ref, self.q0, J, self.Km, self.Bx, self._gains, ref.force, ref.twist
         )
+        return JointCommand(tau, self.q_ref.copy(), v_ref, K, D,
+                            {"force_z": float(-obs.wrench[2])})  # fmt: skip

@@ -317,3 +317,20 @@ def test_compiled_plant_matches_the_pinocchio_plant(arm, fixture, env):
     assert f_fast.max() == pytest.approx(f_ref.max(), rel=1e-6)
     scale = np.abs(ref.base_wrench).max()  # impacts amplify rounding to parts in 1e7 here
     np.testing.assert_allclose(fast.base_wrench, ref.base_wrench, rtol=0, atol=1e-5 * scale)
+
+
+def test_fixture_terms_compiled_match_numpy(arm):
+    """The test fixture's compiled algebra against its numpy reference."""
+    from fixture_control import _fixture_terms, fixture_terms
+
+    rng = np.random.default_rng(3)
+    Km = compliance(arm, paper.Q_INI1, 5000.0).stiffness
+    X = rng.normal(size=(6, 6))
+    Bx = X @ X.T
+    for _ in range(10):
+        q, q_ref = paper.Q_INI1 + rng.normal(0, 0.2, 7), paper.Q_INI1 + rng.normal(0, 0.2, 7)
+        args = (arm.jacobian(q_ref), rng.normal(size=6), q_ref, paper.Q_INI1.copy(),
+                arm.jacobian(q), Km, Bx, np.array([50.0, 5.0]), rng.normal(size=6),
+                rng.normal(size=6))  # fmt: skip
+        for got, want in zip(_fixture_terms(*args), fixture_terms(*args), strict=True):
+            np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-9 * np.abs(want).max())
