@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 from ._validate import as_array, as_vector, finite_scalar, positive_scalar
@@ -78,6 +79,29 @@ class Plan(Protocol):
     def duration(self) -> float: ...
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+@njit(cache=True)
+def _sample_at(times: np.ndarray, stack: np.ndarray, x: float) -> np.ndarray:
+    """`_SampledPlan.sample` at one finite time x [s]: the grid row pair around x (numpy's
+    searchsorted, side="right") linearly blended, (9,) = (p, v, a); velocity and
+    acceleration zero outside [0, duration]. The vector path's operations, one row."""
+    n = times.shape[0]
+    lo, hi = 0, n
+    while lo < hi:  # the first index with times[i] > x
+        mid = (lo + hi) // 2
+        if x < times[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    k = min(max(lo - 1, 0), n - 2)
+    w = min(max((x - times[k]) / (times[k + 1] - times[k]), 0.0), 1.0)
+    out = np.empty(stack.shape[1])
+    for j in range(stack.shape[1]):
+        out[j] = (1.0 - w) * stack[k, j] + w * stack[k + 1, j]
+    if x < 0.0 or x > times[n - 1]:
+        out[3:] = 0.0
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,12 +225,7 @@ class _SampledPlan:
             (p, v, a), each (3,) for scalar t or (M, 3).
         """
         if isinstance(t, float | int) and math.isfinite(t):  # the simulator's scalar path
-            times, x = self.t, float(t)
-            k = min(max(int(times.searchsorted(x, side="right")) - 1, 0), len(times) - 2)
-            w = min(max((x - times[k]) / (times[k + 1] - times[k]), 0.0), 1.0)
-            out = (1.0 - w) * self._stack[k] + w * self._stack[k + 1]  # type: ignore[attr-defined]
-            if x < 0.0 or x > times[-1]:
-                out[3:] = 0.0
+            out = _sample_at(self.t, self._stack, float(t))  # type: ignore[attr-defined]
             return out[:3], out[3:6], out[6:]
         tq = np.asarray(t, dtype=float)
         if not np.all(np.isfinite(tq)):
