@@ -231,7 +231,7 @@ class _SampledPlan:
         if not np.all(np.isfinite(tq)):
             raise ConfigurationError(f"t = {t!r} contains NaN or inf; expected finite times")
         flat = np.atleast_1d(tq).ravel()
-        k = np.clip(np.searchsorted(self.t, flat, side="right") - 1, 0, len(self.t) - 2)  # type: ignore[assignment]
+        k = np.clip(np.searchsorted(self.t, flat, side="right") - 1, 0, len(self.t) - 2)
         span = self.t[k + 1] - self.t[k]
         w = np.clip((flat - self.t[k]) / span, 0.0, 1.0)[:, None]
         out = (1.0 - w) * self._stack[k] + w * self._stack[k + 1]  # type: ignore[attr-defined]
