@@ -876,18 +876,21 @@ def _chain_dynamics(
         body[i, 1], body[i, 2], body[i, 3] = m * cx, m * cy, m * cz
         cc = cx * cx + cy * cy + cz * cz
         ctr = (cx, cy, cz)
+        for r in range(3):  # R_new = R I_c (work), then I_O = R_new R^T + m (|c|^2 1 - c c^T)
+            for k in range(3):
+                R_new[r, k] = (
+                    R[r, 0] * inertia[i, 0, k]
+                    + R[r, 1] * inertia[i, 1, k]
+                    + (R[r, 2] * inertia[i, 2, k])
+                )
         for r in range(3):
-            for col in range(3):
-                acc = 0.0
-                for k in range(3):
-                    t_rk = 0.0
-                    for l in range(3):
-                        t_rk += R[r, l] * inertia[i, l, k]
-                    acc += t_rk * R[col, k]
+            for col in range(r, 3):
+                acc = R_new[r, 0] * R[col, 0] + R_new[r, 1] * R[col, 1] + R_new[r, 2] * R[col, 2]
                 acc -= m * ctr[r] * ctr[col]
                 if r == col:
                     acc += m * cc
                 body[i, 4 + 3 * r + col] = acc
+                body[i, 4 + 3 * col + r] = acc
         _inertia_times(body[i], A, F[i])
         _inertia_times(body[i], V, iv)
         # V x* (I V) = (w x f; w x n + v x f)
