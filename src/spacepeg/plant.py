@@ -33,7 +33,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, cast, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
@@ -631,7 +631,23 @@ def _full_step(
     return q, v, w_sum / n_sub, impulse, n_sub, touched, k_contact, energy
 
 
-class FreeFloatingPlant:
+class _Stepwise:
+    """A plant whose `advance` is `record_steps`: one `step` call per measurement step."""
+
+    def advance(
+        self,
+        command: JointCommand,
+        k0: int,
+        dt: float,
+        steps: int,
+        record: StepRecord,
+        sensor: ForceSensor,
+    ) -> PlantState:
+        """`Plant.advance` by `step` (`record_steps`)."""
+        return record_steps(cast(Plant, self), command, k0, dt, steps, record, sensor)
+
+
+class FreeFloatingPlant(_Stepwise):
     """The arm on a free-floating spacecraft bus (`floating.SpacecraftBase`), its peg against
     the plate: the same contact, servo, sub-step rule and integrators as `FixedBasePlant`.
 
@@ -750,18 +766,6 @@ class FreeFloatingPlant:
         return PlantState(self._q[7:].copy(), self._v[6:].copy(),
                           data.oMf[self._tool_id].copy(), wrench, base_wrench, n_sub, touched,
                           data.oMi[1].copy(), self._v[:6].copy(), impulse)  # fmt: skip
-
-    def advance(
-        self,
-        command: JointCommand,
-        k0: int,
-        dt: float,
-        steps: int,
-        record: StepRecord,
-        sensor: ForceSensor,
-    ) -> PlantState:
-        """`Plant.advance` by `step` (`record_steps`)."""
-        return record_steps(self, command, k0, dt, steps, record, sensor)
 
     def step(self, command: JointCommand, t: float, dt: float) -> PlantState:
         """One measurement step from t to t + dt [s] under the held `command`.
