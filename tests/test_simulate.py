@@ -353,20 +353,26 @@ def test_unknown_integrator_is_refused():
         FixedBasePlant(Arm.paper(), env, paper.Q_INI1, integrator="rk4")
 
 
-def test_compiled_implicit_maps_are_the_inverse(rng, plant):
-    """G = A^-1 M and H = h A^-1 of A = M + h D + h^2 K, as numpy's solve gives them."""
-    from spacepeg._kernels import _implicit_maps
+def test_compiled_implicit_step_solves_the_implicit_system(rng, plant):
+    """v+ = A^-1 (M v + h tau) of A = M + h D + h^2 K, as numpy's solve gives it (also in
+    place, out = v)."""
+    from spacepeg._kernels import _implicit_factor, _implicit_velocity
 
     for _ in range(20):
         M = plant.mass_matrix(paper.Q_INI1 + rng.normal(0.0, 0.3, 7))
         X, Y = rng.normal(size=(2, 7, 7))
         K, D = X @ X.T * 1e4, Y @ Y.T * 1e2
         h = rng.uniform(1e-6, 1e-3)
-        L, G, H = (np.empty((7, 7)) for _ in range(3))
-        _implicit_maps(M, D, K, h, L, G, H, np.empty(7), np.empty(7))
+        v, tau = rng.normal(size=7), rng.normal(size=7) * 100.0
+        L, inv_diag, out = np.zeros((7, 7)), np.empty(7), np.empty(7)
+        _implicit_factor(M, D, K, h, L, inv_diag)
         A = M + h * D + h * h * K
-        np.testing.assert_allclose(G, np.linalg.solve(A, M), rtol=1e-10, atol=1e-12)
-        np.testing.assert_allclose(H, h * np.linalg.inv(A), rtol=1e-10, atol=1e-12 * h)
+        np.testing.assert_allclose(np.tril(L) @ np.tril(L).T, A, rtol=1e-12, atol=1e-14)
+        want = np.linalg.solve(A, M @ v + h * tau)
+        _implicit_velocity(L, inv_diag, M, v, h, tau, np.empty(7), out)
+        np.testing.assert_allclose(out, want, rtol=1e-10, atol=1e-12)
+        _implicit_velocity(L, inv_diag, M, v, h, tau, np.empty(7), v)  # in place
+        np.testing.assert_array_equal(v, out)
 
 
 @pytest.mark.slow

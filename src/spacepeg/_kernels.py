@@ -576,20 +576,12 @@ def _matvec(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def _implicit_maps(
-    M: np.ndarray,
-    D: np.ndarray,
-    K: np.ndarray,
-    h: float,
-    L: np.ndarray,
-    G: np.ndarray,
-    H: np.ndarray,
-    y: np.ndarray,
-    x: np.ndarray,
+def _implicit_factor(
+    M: np.ndarray, D: np.ndarray, K: np.ndarray, h: float, L: np.ndarray, inv_diag: np.ndarray
 ) -> None:
-    """G = A^-1 M and H = h A^-1 for the SPD A = M + h D + h^2 K (Cholesky, A = L L^T).
+    """L L^T = A = M + h D + h^2 K, the SPD matrix of the implicit step (Cholesky).
 
-    L, G, H: (n, n) work and output arrays; y, x: (n,) work arrays.
+    L: (n, n) output (lower triangle written); inv_diag: (n,) output, 1 / diag(L).
     """
     n = M.shape[0]
     for i in range(n):
@@ -597,24 +589,39 @@ def _implicit_maps(
             acc = M[i, j] + h * D[i, j] + (h * h) * K[i, j]
             for k in range(j):
                 acc -= L[i, k] * L[j, k]
-            L[i, j] = math.sqrt(acc) if i == j else acc / L[j, j]
-    for c in range(n):  # column c of A^-1 M (right-hand side M e_c), then of A^-1 (e_c)
-        for rhs in range(2):
-            for i in range(n):  # L y = b
-                acc = M[i, c] if rhs == 0 else (1.0 if i == c else 0.0)
-                for k in range(i):
-                    acc -= L[i, k] * y[k]
-                y[i] = acc / L[i, i]
-            for i in range(n - 1, -1, -1):  # L^T x = y
-                acc = y[i]
-                for k in range(i + 1, n):
-                    acc -= L[k, i] * x[k]
-                x[i] = acc / L[i, i]
-            for i in range(n):
-                if rhs == 0:
-                    G[i, c] = x[i]
-                else:
-                    H[i, c] = h * x[i]
+            if i == j:
+                L[i, i] = math.sqrt(acc)
+                inv_diag[i] = 1.0 / L[i, i]
+            else:
+                L[i, j] = acc * inv_diag[j]
+
+
+@njit(cache=True)
+def _implicit_velocity(
+    L: np.ndarray,
+    inv_diag: np.ndarray,
+    M: np.ndarray,
+    v: np.ndarray,
+    h: float,
+    tau: np.ndarray,
+    y: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """out = A^-1 (M v + h tau) [rad/s] with A = L L^T from `_implicit_factor`: the implicit
+    step's new velocity. y: (n,) work; out may be v itself (v is read before out is written)."""
+    n = v.shape[0]
+    for i in range(n):  # L y = M v + h tau
+        acc = h * tau[i]
+        for k in range(n):
+            acc += M[i, k] * v[k]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc * inv_diag[i]
+    for i in range(n - 1, -1, -1):  # L^T out = y
+        acc = y[i]
+        for k in range(i + 1, n):
+            acc -= L[k, i] * out[k]
+        out[i] = acc * inv_diag[i]
 
 
 @njit(cache=True)
@@ -658,9 +665,9 @@ def frozen_step(
 @njit(cache=True)
 def _step_work(n: int) -> tuple:
     """The work arrays of `_frozen_step` for n joints (allocated once per period)."""
-    return (np.zeros(6), np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty(n),
-            np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros((3, 3)), np.zeros(3),
-            np.zeros(3), np.zeros(3), np.zeros(3), np.empty(n), np.empty(n))  # fmt: skip
+    e = np.empty
+    return (np.zeros(6), e((n, n)), e(n), e(n), e(n), e(n), e(n), np.zeros((3, 3)), np.zeros(3),
+            np.zeros(3), np.zeros(3), np.zeros(3), e(n))  # fmt: skip
 
 
 @njit(cache=True)
@@ -680,14 +687,14 @@ def _frozen_step(
     dt, k_previous, factor, max_substeps, mass = rule
     consts, rim, edge = contact
     q_out, v_out, wrench_out, impulse_out = out
-    w, L, G, H, q, v, tau, Gv, Ht, R, p, lin, ang, rot, y, x = work
+    w, L, inv_diag, q, v, tau, y, R, p, lin, ang, rot, Mv = work
     n_sub = substeps(k_previous, mass, dt, factor, max_substeps)
     n = q0.size
     for i in range(6):
         w[i] = 0.0
     while True:
         h = dt / n_sub
-        _implicit_maps(M, D, K, h, L, G, H, y, x)
+        _implicit_factor(M, D, K, h, L, inv_diag)
         q[:] = q0
         v[:] = v0
         for i in range(6):
@@ -729,10 +736,8 @@ def _frozen_step(
                 impulse_out[3] += h * (w[3] + (p[1] * fz - p[2] * fy))
                 impulse_out[4] += h * (w[4] + (p[2] * fx - p[0] * fz))
                 impulse_out[5] += h * (w[5] + (p[0] * fy - p[1] * fx))
-            _matvec(G, v, Gv)
-            _matvec(H, tau, Ht)
+            _implicit_velocity(L, inv_diag, M, v, h, tau, y, v)
             for i in range(n):
-                v[i] = Gv[i] + Ht[i]
                 q[i] += h * v[i]
         needed = substeps(k_max, mass, dt, factor, max_substeps)
         if needed <= n_sub or n_sub >= max_substeps:
@@ -742,10 +747,10 @@ def _frozen_step(
         wrench_out[i] /= n_sub
     q_out[:] = q
     v_out[:] = v
-    _matvec(M, v, Gv)
+    _matvec(M, v, Mv)
     energy = 0.0
     for i in range(n):
-        energy += 0.5 * v[i] * Gv[i]
+        energy += 0.5 * v[i] * Mv[i]
         if not (math.isfinite(q[i]) and math.isfinite(v[i])):
             energy = math.nan
     return n_sub, touched, k_last, energy
