@@ -7,6 +7,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
+from frozen_kernel import frozen_contact_load
 from numba import njit
 
 from spacepeg._kernels import N_CONSTS, contact_load, contact_load_compiled, pack
@@ -333,3 +334,37 @@ def test_kernel_matches_reference_where_spheres_are_refined():
                 gap = np.linalg.norm(fixed_rim - centre, axis=1).min()
             moved[k == "edge-side"] += bool(gap > 1e-9)
     assert moved[False] >= 20 and moved[True] >= 5, moved
+
+
+def _bits(count: int, stiffness: float, damping: float, wrench: np.ndarray) -> bytes:
+    """The kernel's whole result as bytes: equal bits, signed zeros and NaN payloads included."""
+    return (
+        np.array([count], np.int64).tobytes()
+        + np.array([stiffness, damping]).tobytes()
+        + (wrench.tobytes())
+    )
+
+
+@pytest.mark.parametrize("name", list(ENVS))
+def test_kernel_is_bit_for_bit_the_frozen_kernel(name):
+    """The optimised kernel returns the bits of the straightforward one it replaced
+    (`frozen_kernel.py`) on thousands of seeded poses of every family: its shortcuts skip only
+    work that cannot change the result."""
+    env = ENVS[name]
+    consts, rim, edge = pack(env)
+    poses = Poses(env, np.random.default_rng(21))
+    seen = Counter()
+    for i in range(4200):
+        family = FAMILIES[i % len(FAMILIES)]
+        R, p = getattr(poses, family)()
+        v, w = poses.twist()
+        new, old = np.full(6, np.nan), np.full(6, np.nan)
+        got = contact_load(consts, rim, edge, R, p, v, w, new)
+        want = frozen_contact_load(consts, rim, edge, R, p, v, w, old)
+        assert _bits(*got, new) == _bits(*want, old), (family, i, got, want, new, old)
+        seen[family] += want[0] > 0
+        seen["points"] += want[0]
+    # every family but the free one touches in a third of its poses or more
+    for family in FAMILIES[:-1]:
+        assert seen[family] >= 200, (family, seen)
+    assert seen["points"] >= 10_000, seen

@@ -109,7 +109,11 @@ V_EPS = 23
 """Friction regularisation speed [m/s] (friction damping mu sum(F_n) / v_eps)."""
 RIM_RADIUS = 24
 """Radius of the rim spheres' centre circle, peg radius - rho [m]."""
-N_CONSTS = 25
+R2_TOP = 25
+"""(rb + ub + _MARGIN)^2 [m^2] (inf if ub <= 0): a rim sphere centre at a squared radius
+r2 >= R2_TOP from the hole axis has u = r - rb >= ub however sqrt(r2) and r - rb round, so it
+lies over the flat top (or inside below it) (`_rim_depth`)."""
+N_CONSTS = 26
 """Length of `consts`."""
 
 _S2 = math.sqrt(2.0)
@@ -132,6 +136,7 @@ def _pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     consts[HC], consts[MU], consts[V_EPS2] = k.hc, k.mu, k.v_eps2
     consts[V_EPS] = env.friction_velocity
     consts[RIM_RADIUS] = c.rim_radius
+    consts[R2_TOP] = (c.rb + c.ub + _MARGIN) ** 2 if c.ub > 0.0 else math.inf
     rim, edge = np.array(c.rim, dtype=float, order="C"), np.array(c.edge, dtype=float, order="C")
     for a in (consts, rim, edge):
         a.flags.writeable = False
@@ -164,7 +169,7 @@ def pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 @njit(cache=True, inline="always")
 def _add_point(
-    acc: np.ndarray,
+    acc: tuple,
     stiff: float,
     depth: float,
     nx: float,
@@ -182,10 +187,11 @@ def _add_point(
     hc: float,
     mu: float,
     v_eps2: float,
-) -> None:
-    """Add one point's Hunt-Crossley normal force and regularised Coulomb friction (as
-    contact._load) to acc = [force (3); m_xy, m_xz, m_yx, m_yz, m_zx, m_zy; stiffness; sum F_n],
-    m_ij = sum arm_i force_j. n: the unit normal; a: the point's arm from the tool origin."""
+) -> tuple:
+    """acc plus one point's Hunt-Crossley normal force and regularised Coulomb friction (as
+    contact._load); acc = (force (3); m_xy, m_xz, m_yx, m_yz, m_zx, m_zy; stiffness; sum F_n),
+    m_ij = sum arm_i force_j, a tuple of 11 floats (registers, not a heap array). n: the unit
+    normal; a: the point's arm from the tool origin."""
     ux = vx + (az * wy - ay * wz)  # v + w x arm
     uy = vy + (ax * wz - az * wx)
     uz = vz + (ay * wx - ax * wy)
@@ -194,33 +200,49 @@ def _add_point(
     fn = max(stiff * depth * math.sqrt(depth) * (1.0 - hc * vn), 0.0)
     drag = mu * fn / math.sqrt(sx * sx + sy * sy + sz * sz + v_eps2)
     gx, gy, gz = fn * nx - drag * sx, fn * ny - drag * sy, fn * nz - drag * sz
-    acc[0] += gx
-    acc[1] += gy
-    acc[2] += gz
-    acc[3] += ax * gy
-    acc[4] += ax * gz
-    acc[5] += ay * gx
-    acc[6] += ay * gz
-    acc[7] += az * gx
-    acc[8] += az * gy
-    acc[9] += 1.5 * fn / max(depth, 1e-12)
-    acc[10] += fn
+    return (
+        acc[0] + gx,
+        acc[1] + gy,
+        acc[2] + gz,
+        acc[3] + ax * gy,
+        acc[4] + ax * gz,
+        acc[5] + ay * gx,
+        acc[6] + ay * gz,
+        acc[7] + az * gx,
+        acc[8] + az * gy,
+        acc[9] + 1.5 * fn / max(depth, 1e-12),
+        acc[10] + fn,
+    )
 
 
 @njit(cache=True, inline="always")
-def _profile_depth(consts: np.ndarray, r: float, z: float) -> float:
-    """Depth rho + r_e - dist of a rim sphere centre (r, z) from the eroded profile, as
-    contact._profile_depth (inside: rho + r_e plus the depth below the nearest face)."""
-    rb, zc, ub, l2, reach = consts[RB], consts[ZC], consts[UB], consts[L2], consts[REACH]
-    u, s = r - rb, z - zc
-    h = min(max(u + s, 0.0), l2) * 0.5
+def _rim_depth(consts: np.ndarray, r2: float, r: float, z: float) -> tuple[float, bool]:
+    """(depth, inside) of a rim sphere centre at squared radius r2 [m^2] from the hole axis and
+    height z [m]: `_profile_depth`'s value bit for bit and whether the centre is inside the
+    eroded profile (nr > nz). r: sqrt(r2), or NaN to have it computed only where needed.
+
+    Cheaper than the plain formula, same bits: over the flat top (r2 >= R2_TOP, s >= ub) the
+    closest point has h = l2 / 2 = ub exactly, so nr = +0 and dist = sqrt(nz^2) = nz; on the
+    bore line nz = +0 and dist = |nr| (sqrt(x^2) = |x| in IEEE arithmetic; where x^2 underflows,
+    reach - x rounds to reach either way).
+    """
+    ub, reach = consts[UB], consts[REACH]
+    s = z - consts[ZC]
+    if r2 >= consts[R2_TOP] and s >= ub:
+        return reach - (s - ub), False
+    if r != r:
+        r = math.sqrt(r2)
+    u = r - consts[RB]
+    h = min(max(u + s, 0.0), consts[L2]) * 0.5
     nr, nz = min(u, ub) - h, max(s, 0.0) - h
     if nr > nz:
-        return reach + max(s - ub, -u, (s - u) / _S2)
-    return reach - math.sqrt(nr * nr + nz * nz)
+        return reach + max(s - ub, -u, (s - u) / _S2), True
+    if nz == 0.0:
+        return reach - abs(nr), False
+    return reach - math.sqrt(nr * nr + nz * nz), False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rim_depth_at(
     consts: np.ndarray, R: np.ndarray, px: float, py: float, pz: float, phi: float
 ) -> float:
@@ -230,10 +252,10 @@ def _rim_depth_at(
     x = a0 * R[0, 0] + a1 * R[0, 1] + a2 * R[0, 2] + (px - consts[CX])
     y = a0 * R[1, 0] + a1 * R[1, 1] + a2 * R[1, 2] + (py - consts[CY])
     z = a0 * R[2, 0] + a1 * R[2, 1] + a2 * R[2, 2] + pz
-    return _profile_depth(consts, math.sqrt(x * x + y * y), z)
+    return _rim_depth(consts, x * x + y * y, math.nan, z)[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _edge_depth_at(
     consts: np.ndarray,
     px: float,
@@ -256,26 +278,14 @@ def _edge_depth_at(
 
 
 @njit(cache=True)
-def _golden(
-    consts: np.ndarray,
-    R: np.ndarray,
-    px: float,
-    py: float,
-    pz: float,
-    x0: float,
-    f0: float,
+def _golden_rim(
+    consts: np.ndarray, R: np.ndarray, px: float, py: float, pz: float, x0: float, f0: float,
     half: float,
-    is_rim: bool,
-) -> tuple[float, float]:
-    """contact._golden over the rim (is_rim) or the edge depth: the best (x, f(x))."""
-    zx, zy, zz = R[0, 2], R[1, 2], R[2, 2]
+) -> tuple[float, float]:  # fmt: skip
+    """contact._golden over the rim depth `_rim_depth_at`: the best (phi, depth)."""
     a, b = x0 - half, x0 + half
     x1, x2 = b - INV_PHI * (b - a), a + INV_PHI * (b - a)
-    if is_rim:
-        f1, f2 = _rim_depth_at(consts, R, px, py, pz, x1), _rim_depth_at(consts, R, px, py, pz, x2)
-    else:
-        f1 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x1)
-        f2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
+    f1, f2 = _rim_depth_at(consts, R, px, py, pz, x1), _rim_depth_at(consts, R, px, py, pz, x2)
     bx, bf = x0, f0
     for _ in range(REFINE_STEPS):
         if f1 > bf:
@@ -285,17 +295,42 @@ def _golden(
         if f1 < f2:
             a, x1, f1 = x1, x2, f2
             x2 = a + INV_PHI * (b - a)
-            if is_rim:
-                f2 = _rim_depth_at(consts, R, px, py, pz, x2)
-            else:
-                f2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
+            f2 = _rim_depth_at(consts, R, px, py, pz, x2)
         else:
             b, x2, f2 = x2, x1, f1
             x1 = b - INV_PHI * (b - a)
-            if is_rim:
-                f1 = _rim_depth_at(consts, R, px, py, pz, x1)
-            else:
-                f1 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x1)
+            f1 = _rim_depth_at(consts, R, px, py, pz, x1)
+    if f1 > bf:
+        bx, bf = x1, f1
+    if f2 > bf:
+        bx, bf = x2, f2
+    return bx, bf
+
+
+@njit(cache=True)
+def _golden_edge(
+    consts: np.ndarray, px: float, py: float, pz: float, zx: float, zy: float, zz: float,
+    x0: float, f0: float, half: float,
+) -> tuple[float, float]:  # fmt: skip
+    """contact._golden over the entry-edge depth `_edge_depth_at`: the best (psi, depth)."""
+    a, b = x0 - half, x0 + half
+    x1, x2 = b - INV_PHI * (b - a), a + INV_PHI * (b - a)
+    f1 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x1)
+    f2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
+    bx, bf = x0, f0
+    for _ in range(REFINE_STEPS):
+        if f1 > bf:
+            bx, bf = x1, f1
+        if f2 > bf:
+            bx, bf = x2, f2
+        if f1 < f2:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + INV_PHI * (b - a)
+            f2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
+        else:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - INV_PHI * (b - a)
+            f1 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x1)
     if f1 > bf:
         bx, bf = x1, f1
     if f2 > bf:
@@ -304,16 +339,47 @@ def _golden(
 
 
 @njit(cache=True, inline="always")
-def _candidate(f: np.ndarray, j: int) -> bool:
-    """contact._candidates' test of sphere j of the cyclic depths f."""
-    n = f.shape[0]
-    fm, f0, fp = f[j - 1 if j > 0 else n - 1], f[j], f[j + 1 if j + 1 < n else 0]
+def _candidate(fm: float, f0: float, fp: float) -> bool:
+    """contact._candidates' test of a sphere of depth f0 between its neighbours' fm and fp."""
     if not (f0 >= fm and f0 > fp):
         return False
     c2 = fm - 2.0 * f0 + fp
     b = 0.5 * (fp - fm)
     gain = -b * b / (2.0 * c2)
     return gain >= REFINE_GAIN and f0 + 2.0 * gain > 0.0
+
+
+@njit(cache=True, inline="always")
+def _rim_centre(
+    rim: np.ndarray, i: int, R: np.ndarray, ox: float, oy: float, oz: float
+) -> tuple[float, float, float]:
+    """Centre of rim sphere i relative to (cx, cy, 0) [m]: R rim[i] + p - ctr."""
+    a0, a1, a2 = rim[i, 0], rim[i, 1], rim[i, 2]
+    x = a0 * R[0, 0] + a1 * R[0, 1] + a2 * R[0, 2] + ox
+    y = a0 * R[1, 0] + a1 * R[1, 1] + a2 * R[1, 2] + oy
+    z = a0 * R[2, 0] + a1 * R[2, 1] + a2 * R[2, 2] + oz
+    return x, y, z
+
+
+@njit(cache=True, inline="always")
+def _rim_sphere_depth(
+    consts: np.ndarray, rim: np.ndarray, i: int, R: np.ndarray, ox: float, oy: float, oz: float
+) -> tuple[float, bool]:
+    """(depth, inside) of fixed rim sphere i (`_rim_depth`)."""
+    x, y, z = _rim_centre(rim, i, R, ox, oy, oz)
+    return _rim_depth(consts, x * x + y * y, math.nan, z)
+
+
+@njit(cache=True, inline="always")
+def _edge_sphere_depth(
+    consts: np.ndarray, edge: np.ndarray, j: int, px: float, py: float, pz: float, zx: float,
+    zy: float, zz: float,
+) -> float:  # fmt: skip
+    """Depth of fixed entry-edge sphere j against the peg side, -1 beyond its axial span."""
+    qx, qy, qz = edge[j, 0] - px, edge[j, 1] - py, edge[j, 2] - pz
+    za = qx * zx + qy * zy + qz * zz
+    d = math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
+    return consts[SIDE] - d if za <= -consts[RHO] and za >= -consts[PEG_LENGTH] else -1.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -355,7 +421,9 @@ def contact_load(
     vx, vy, vz, wx, wy, wz = v[0], v[1], v[2], w[0], w[1], w[2]
     hc, mu, v_eps2 = consts[HC], consts[MU], consts[V_EPS2]
     count = 0
-    acc = np.zeros(11)  # force (3), m_ij = sum arm_i force_j (6), stiffness, sum F_n
+    # force (3), m_ij = sum arm_i force_j (6), stiffness, sum F_n: registers, summed in the
+    # order of the points
+    acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     # rim: centres within (radius - rho) of the tip circle's centre; all inside the bore?
     reach_r = math.hypot(px - rho * zx - cx, py - rho * zy - cy) + peg_r - rho
     if reach_r > consts[HOLE_RADIUS] - rho - _MARGIN:
@@ -368,28 +436,37 @@ def contact_load(
         ox, oy, oz = px - cx, py - cy, pz - 0.0  # p - ctr
         stiff_top = ck / math.sqrt(math.sqrt(inv_rho * (0.0 + inv_rho)))
         n_rim = rim.shape[0]
-        cen = np.empty((n_rim, 3))  # sphere centres; x, y relative to the hole axis
-        f = np.empty(n_rim)
-        for i in range(n_rim):
-            a0, a1, a2 = rim[i, 0], rim[i, 1], rim[i, 2]
-            x = a0 * r00 + a1 * r01 + a2 * r02 + ox
-            y = a0 * r10 + a1 * r11 + a2 * r12 + oy
-            z = a0 * r20 + a1 * r21 + a2 * r22 + oz
-            cen[i, 0], cen[i, 1], cen[i, 2] = x, y, z
-            f[i] = _profile_depth(consts, math.sqrt(x * x + y * y), z)
-        # spheres at a discrete maximum of depth move to their circle's maximum (contact._rim)
         step = 2.0 * math.pi / n_rim
         rc = consts[RIM_RADIUS]
+        # one pass in sphere order, the fixed depths of i - 1, i, i + 1 at hand (cyclic)
+        f_last, ins_last = _rim_sphere_depth(consts, rim, n_rim - 1, R, ox, oy, oz)
+        f_first, ins_first = _rim_sphere_depth(consts, rim, 0, R, ox, oy, oz)
+        fm, f0, ins0 = f_last, f_first, ins_first
         for i in range(n_rim):
-            if _candidate(f, i):
-                phi, best = _golden(consts, R, px, py, pz, i * step, f[i], step, True)
-                if best - f[i] >= REFINE_GAIN:
+            if i + 2 < n_rim:
+                fp, ins_p = _rim_sphere_depth(consts, rim, i + 1, R, ox, oy, oz)
+            elif i + 2 == n_rim:
+                fp, ins_p = f_last, ins_last
+            else:
+                fp, ins_p = f_first, ins_first
+            f_i, ins_i, candidate = f0, ins0, _candidate(fm, f0, fp)
+            fm, f0, ins0 = f0, fp, ins_p
+            # a sphere at a discrete maximum of depth moves to its circle's maximum (contact._rim)
+            moved = False
+            if candidate:
+                phi, best = _golden_rim(consts, R, px, py, pz, i * step, f_i, step)
+                if best - f_i >= REFINE_GAIN:
+                    moved = True
                     a0, a1, a2 = rc * math.cos(phi), rc * math.sin(phi), -rho
-                    cen[i, 0] = a0 * r00 + a1 * r01 + a2 * r02 + ox
-                    cen[i, 1] = a0 * r10 + a1 * r11 + a2 * r12 + oy
-                    cen[i, 2] = a0 * r20 + a1 * r21 + a2 * r22 + oz
-        for i in range(n_rim):
-            x, y, z = cen[i, 0], cen[i, 1], cen[i, 2]
+                    x = a0 * r00 + a1 * r01 + a2 * r02 + ox
+                    y = a0 * r10 + a1 * r11 + a2 * r12 + oy
+                    z = a0 * r20 + a1 * r21 + a2 * r22 + oz
+            if not moved:
+                # a fixed sphere touches iff dist < reach (f_i = reach - dist > 0) or it is
+                # inside: the test below, decided by the depth already at hand
+                if not (f_i > 0.0 or ins_i):
+                    continue
+                x, y, z = _rim_centre(rim, i, R, ox, oy, oz)
             r = math.sqrt(x * x + y * y)
             u, s = r - rb, z - zc
             # closest point of the eroded profile (contact._rim)
@@ -444,8 +521,8 @@ def contact_load(
             ax = ((x + cx) - lever * nx) - px
             ay = ((y + cy) - lever * ny) - py
             az = ((z + 0.0) - lever * nz) - pz
-            _add_point(acc, stiff, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy, wz, hc, mu,
-                       v_eps2)  # fmt: skip
+            acc = _add_point(acc, stiff, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy, wz,
+                             hc, mu, v_eps2)  # fmt: skip
             count += 1
     zc, side = consts[ZC], consts[SIDE]
     if low < zc + re + _MARGIN:  # the peg reaches down to the entry edge
@@ -457,26 +534,36 @@ def contact_load(
         if consts[RB] * abs(zz) - e0 < side + _MARGIN:
             k_edge = consts[K_EDGE]
             n_edge = edge.shape[0]
-            pts = np.empty((n_edge, 3))
-            f = np.empty(n_edge)
-            for j in range(n_edge):
-                ex, ey, ez = edge[j, 0], edge[j, 1], edge[j, 2]
-                pts[j, 0], pts[j, 1], pts[j, 2] = ex, ey, ez
-                qx, qy, qz = ex - px, ey - py, ez - pz
-                za = qx * zx + qy * zy + qz * zz
-                d = math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
-                f[j] = side - d if za <= -rho and za >= -peg_len else -1.0
-            # spheres at a discrete maximum of depth move to the circle's maximum (contact._edge)
             step = 2.0 * math.pi / n_edge
+            # one pass in sphere order, as the rim's
+            f_last = _edge_sphere_depth(consts, edge, n_edge - 1, px, py, pz, zx, zy, zz)
+            f_first = _edge_sphere_depth(consts, edge, 0, px, py, pz, zx, zy, zz)
+            fm, f0 = f_last, f_first
             for j in range(n_edge):
-                if _candidate(f, j):
-                    psi, best = _golden(consts, R, px, py, pz, j * step, f[j], step, False)
-                    if best - f[j] >= REFINE_GAIN:
-                        pts[j, 0] = cx + consts[RB] * math.cos(psi)
-                        pts[j, 1] = cy + consts[RB] * math.sin(psi)
-                        pts[j, 2] = zc
-            for j in range(n_edge):
-                ex, ey, ez = pts[j, 0], pts[j, 1], pts[j, 2]
+                if j + 2 < n_edge:
+                    fp = _edge_sphere_depth(consts, edge, j + 1, px, py, pz, zx, zy, zz)
+                elif j + 2 == n_edge:
+                    fp = f_last
+                else:
+                    fp = f_first
+                f_j, candidate = f0, _candidate(fm, f0, fp)
+                fm, f0 = f0, fp
+                # spheres at a discrete maximum of depth move to the circle's maximum
+                # (contact._edge)
+                moved = False
+                if candidate:
+                    psi, best = _golden_edge(consts, px, py, pz, zx, zy, zz, j * step, f_j, step)
+                    if best - f_j >= REFINE_GAIN:
+                        moved = True
+                        ex = cx + consts[RB] * math.cos(psi)
+                        ey = cy + consts[RB] * math.sin(psi)
+                        ez = zc
+                if not moved:
+                    # f_j > 0: the test below (depth > 0 within the side's span) for a fixed
+                    # sphere, decided by the depth already at hand
+                    if not f_j > 0.0:
+                        continue
+                    ex, ey, ez = edge[j, 0], edge[j, 1], edge[j, 2]
                 qx, qy, qz = ex - px, ey - py, ez - pz
                 za = qx * zx + qy * zy + qz * zz
                 d = math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
@@ -489,8 +576,8 @@ def contact_load(
                 ax = (ex + lever * nx) - px
                 ay = (ey + lever * ny) - py
                 az = (ez + lever * nz) - pz
-                _add_point(acc, k_edge, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy, wz, hc,
-                           mu, v_eps2)  # fmt: skip
+                acc = _add_point(acc, k_edge, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy,
+                                 wz, hc, mu, v_eps2)  # fmt: skip
                 count += 1
     if count == 0:
         return 0, 0.0, 0.0
