@@ -268,8 +268,8 @@ def test_pack_layout_and_cache():
     consts, rim, edge = pack(env)
     assert pack(env)[0] is consts  # cached per Environment object
     assert consts.shape == (N_CONSTS,) and consts.dtype == np.float64
-    np.testing.assert_array_equal(rim, env.derived.rim)
-    np.testing.assert_array_equal(edge, env.derived.edge)
+    np.testing.assert_array_equal(rim[:, :3], env.derived.rim)  # then the refinement's table
+    np.testing.assert_array_equal(edge[:, :3], env.derived.edge)
     assert rim.flags.c_contiguous and edge.flags.c_contiguous
     assert not (consts.flags.writeable or rim.flags.writeable or edge.flags.writeable)
     other = env.with_center((0.0, 0.0))  # equal but for the centre: its own constants

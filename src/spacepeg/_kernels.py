@@ -120,6 +120,8 @@ _S2 = math.sqrt(2.0)
 _INV_S2 = 1.0 / _S2  # the chamfer face's normal components, as contact._FACE_NR / _FACE_NZ
 _MARGIN = 1e-9
 """Slack of the scalar skip bounds [m], far above their rounding (~1e-16 m)."""
+_TABLED_STEPS = min(6, REFINE_STEPS)
+"""Golden-section steps whose points `pack` tabulates per sphere (2^(k + 1) entries each)."""
 
 
 def _pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -137,7 +139,11 @@ def _pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     consts[V_EPS] = env.friction_velocity
     consts[RIM_RADIUS] = c.rim_radius
     consts[R2_TOP] = (c.rb + c.ub + _MARGIN) ** 2 if c.ub > 0.0 else math.inf
-    rim, edge = np.array(c.rim, dtype=float, order="C"), np.array(c.edge, dtype=float, order="C")
+    width = 3 + 2 * (2 << _TABLED_STEPS)  # the centre, then the refinement's table
+    rim, edge = np.empty((len(c.rim), width)), np.empty((len(c.edge), width))
+    rim[:, :3], edge[:, :3] = c.rim, c.edge
+    _golden_points(len(c.rim), c.rim_radius, rim)
+    _golden_points(len(c.edge), c.rb, edge)
     for a in (consts, rim, edge):
         a.flags.writeable = False
     return consts, rim, edge
@@ -150,9 +156,11 @@ _PACKS_MAX = 32
 def pack(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The kernel's inputs of an Environment: (consts, rim, edge), read-only arrays.
 
-    consts: (N_CONSTS,) float64, indexed by this module's constants (CX, ..., V_EPS). rim:
-    (n_rim, 3) rim sphere centres in the tool frame [m] (env.derived.rim). edge: (n_edge, 3) entry
-    edge sphere centres in the world [m] (env.derived.edge).
+    consts: (N_CONSTS,) float64, indexed by this module's constants (CX, ..., R2_TOP). rim:
+    (n_rim, 3 + 2^(_TABLED_STEPS + 2)): columns 0-2 the rim sphere centres in the tool frame [m]
+    (env.derived.rim), then each sphere's table of the refinement's first points
+    (`_golden_points`). edge: (n_edge, same width): columns 0-2 the entry-edge sphere centres in
+    the world [m] (env.derived.edge), then their table.
 
     Cached per Environment object: a few recent ones, keyed by id and held alive so that the
     id cannot be reused while its entry exists.
@@ -278,16 +286,100 @@ def _edge_depth_at(
 
 
 @njit(cache=True)
+def _golden_points(n: int, radius: float, out: np.ndarray) -> None:
+    """The refinement's first evaluation points on a circle of n spheres, tabulated.
+
+    The golden section of sphere i starts from the bracket [x0 - step, x0 + step], x0 = i step,
+    step = 2 pi / n, and each of its first `_TABLED_STEPS` steps goes one of two ways: its
+    points form a binary tree fixed by i alone. out[i, 3 + 2 k], out[i, 4 + 2 k] = radius
+    (cos x, sin x) of node k: k = 0, 1 the two starting points, then node k's children 2 k (the
+    bracket's upper end dropped) and 2 k + 1 (its lower end dropped) from k = 1, as `_golden_rim`
+    and `_golden_edge` number them. Computed by the same operations as theirs, so bit for bit
+    what they would compute.
+    """
+    step = 2.0 * math.pi / n
+    size = 2 << _TABLED_STEPS
+    stack_a, stack_b = np.empty(size), np.empty(size)
+    stack_x1, stack_x2 = np.empty(size), np.empty(size)
+    stack_node, stack_depth = np.empty(size, np.int64), np.empty(size, np.int64)
+    for i in range(n):
+        x0 = i * step
+        a, b = x0 - step, x0 + step
+        x1, x2 = b - INV_PHI * (b - a), a + INV_PHI * (b - a)
+        out[i, 3], out[i, 4] = radius * math.cos(x1), radius * math.sin(x1)
+        out[i, 5], out[i, 6] = radius * math.cos(x2), radius * math.sin(x2)
+        top = 0
+        stack_a[0], stack_b[0], stack_x1[0], stack_x2[0] = a, b, x1, x2
+        stack_node[0], stack_depth[0] = 1, 0
+        top = 1
+        while top > 0:
+            top -= 1
+            a, b, x1, x2 = stack_a[top], stack_b[top], stack_x1[top], stack_x2[top]
+            node, depth = stack_node[top], stack_depth[top]
+            if depth == _TABLED_STEPS:
+                continue
+            # f1 < f2: the lower end moves up, the new point is x2
+            na = x1
+            nx2 = na + INV_PHI * (b - na)
+            k = 2 * node + 1
+            out[i, 3 + 2 * k], out[i, 4 + 2 * k] = radius * math.cos(nx2), radius * math.sin(nx2)
+            stack_a[top], stack_b[top], stack_x1[top], stack_x2[top] = na, b, x2, nx2
+            stack_node[top], stack_depth[top] = k, depth + 1
+            top += 1
+            # otherwise: the upper end moves down, the new point is x1
+            nb = x2
+            nx1 = nb - INV_PHI * (nb - a)
+            k = 2 * node
+            out[i, 3 + 2 * k], out[i, 4 + 2 * k] = radius * math.cos(nx1), radius * math.sin(nx1)
+            stack_a[top], stack_b[top], stack_x1[top], stack_x2[top] = a, nb, nx1, x1
+            stack_node[top], stack_depth[top] = k, depth + 1
+            top += 1
+
+
+@njit(cache=True, inline="always")
+def _rim_depth_of(
+    consts: np.ndarray, R: np.ndarray, px: float, py: float, pz: float, a0: float, a1: float
+) -> float:
+    """`_rim_depth_at` from a0, a1 = rc (cos phi, sin phi) [m]."""
+    a2 = -consts[RHO]
+    x = a0 * R[0, 0] + a1 * R[0, 1] + a2 * R[0, 2] + (px - consts[CX])
+    y = a0 * R[1, 0] + a1 * R[1, 1] + a2 * R[1, 2] + (py - consts[CY])
+    z = a0 * R[2, 0] + a1 * R[2, 1] + a2 * R[2, 2] + pz
+    return _rim_depth(consts, x * x + y * y, math.nan, z)[0]
+
+
+@njit(cache=True, inline="always")
+def _edge_depth_of(
+    consts: np.ndarray, px: float, py: float, pz: float, zx: float, zy: float, zz: float,
+    c: float, s: float,
+) -> float:  # fmt: skip
+    """`_edge_depth_at` from c, s = rb (cos psi, sin psi) [m]."""
+    qx = consts[CX] + c - px
+    qy = consts[CY] + s - py
+    qz = consts[ZC] - pz
+    za = qx * zx + qy * zy + qz * zz
+    if not (-consts[PEG_LENGTH] <= za <= -consts[RHO]):
+        return -1.0
+    return consts[SIDE] - math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
+
+
+@njit(cache=True)
 def _golden_rim(
-    consts: np.ndarray, R: np.ndarray, px: float, py: float, pz: float, x0: float, f0: float,
-    half: float,
+    consts: np.ndarray, rim: np.ndarray, i: int, R: np.ndarray, px: float, py: float, pz: float,
+    x0: float, f0: float, half: float,
 ) -> tuple[float, float]:  # fmt: skip
-    """contact._golden over the rim depth `_rim_depth_at`: the best (phi, depth)."""
+    """contact._golden over the rim depth `_rim_depth_at` of sphere i: the best (phi, depth).
+
+    The points of the first `_TABLED_STEPS` steps take rc (cos, sin) from `pack`'s table in
+    rim[i, 3:] (`_golden_points`): the same bits without the trigonometry.
+    """
     a, b = x0 - half, x0 + half
     x1, x2 = b - INV_PHI * (b - a), a + INV_PHI * (b - a)
-    f1, f2 = _rim_depth_at(consts, R, px, py, pz, x1), _rim_depth_at(consts, R, px, py, pz, x2)
+    f1 = _rim_depth_of(consts, R, px, py, pz, rim[i, 3], rim[i, 4])
+    f2 = _rim_depth_of(consts, R, px, py, pz, rim[i, 5], rim[i, 6])
     bx, bf = x0, f0
-    for _ in range(REFINE_STEPS):
+    node = 1
+    for k in range(REFINE_STEPS):
         if f1 > bf:
             bx, bf = x1, f1
         if f2 > bf:
@@ -295,11 +387,23 @@ def _golden_rim(
         if f1 < f2:
             a, x1, f1 = x1, x2, f2
             x2 = a + INV_PHI * (b - a)
-            f2 = _rim_depth_at(consts, R, px, py, pz, x2)
+            node = 2 * node + 1
+            if k < _TABLED_STEPS:
+                f2 = _rim_depth_of(
+                    consts, R, px, py, pz, rim[i, 3 + 2 * node], rim[i, 4 + 2 * node]
+                )
+            else:
+                f2 = _rim_depth_at(consts, R, px, py, pz, x2)
         else:
             b, x2, f2 = x2, x1, f1
             x1 = b - INV_PHI * (b - a)
-            f1 = _rim_depth_at(consts, R, px, py, pz, x1)
+            node = 2 * node
+            if k < _TABLED_STEPS:
+                f1 = _rim_depth_of(
+                    consts, R, px, py, pz, rim[i, 3 + 2 * node], rim[i, 4 + 2 * node]
+                )
+            else:
+                f1 = _rim_depth_at(consts, R, px, py, pz, x1)
     if f1 > bf:
         bx, bf = x1, f1
     if f2 > bf:
@@ -309,16 +413,18 @@ def _golden_rim(
 
 @njit(cache=True)
 def _golden_edge(
-    consts: np.ndarray, px: float, py: float, pz: float, zx: float, zy: float, zz: float,
-    x0: float, f0: float, half: float,
+    consts: np.ndarray, edge: np.ndarray, j: int, px: float, py: float, pz: float, zx: float,
+    zy: float, zz: float, x0: float, f0: float, half: float,
 ) -> tuple[float, float]:  # fmt: skip
-    """contact._golden over the entry-edge depth `_edge_depth_at`: the best (psi, depth)."""
+    """contact._golden over the entry-edge depth `_edge_depth_at` of sphere j: the best (psi,
+    depth); the first `_TABLED_STEPS` steps from the table in edge[j, 3:], as `_golden_rim`."""
     a, b = x0 - half, x0 + half
     x1, x2 = b - INV_PHI * (b - a), a + INV_PHI * (b - a)
-    f1 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x1)
-    f2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
+    f1 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, edge[j, 3], edge[j, 4])
+    f2 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, edge[j, 5], edge[j, 6])
     bx, bf = x0, f0
-    for _ in range(REFINE_STEPS):
+    node = 1
+    for k in range(REFINE_STEPS):
         if f1 > bf:
             bx, bf = x1, f1
         if f2 > bf:
@@ -326,11 +432,21 @@ def _golden_edge(
         if f1 < f2:
             a, x1, f1 = x1, x2, f2
             x2 = a + INV_PHI * (b - a)
-            f2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
+            node = 2 * node + 1
+            if k < _TABLED_STEPS:
+                c, s = edge[j, 3 + 2 * node], edge[j, 4 + 2 * node]
+                f2 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, c, s)
+            else:
+                f2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
         else:
             b, x2, f2 = x2, x1, f1
             x1 = b - INV_PHI * (b - a)
-            f1 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x1)
+            node = 2 * node
+            if k < _TABLED_STEPS:
+                c, s = edge[j, 3 + 2 * node], edge[j, 4 + 2 * node]
+                f1 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, c, s)
+            else:
+                f1 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x1)
     if f1 > bf:
         bx, bf = x1, f1
     if f2 > bf:
@@ -454,7 +570,7 @@ def contact_load(
             # a sphere at a discrete maximum of depth moves to its circle's maximum (contact._rim)
             moved = False
             if candidate:
-                phi, best = _golden_rim(consts, R, px, py, pz, i * step, f_i, step)
+                phi, best = _golden_rim(consts, rim, i, R, px, py, pz, i * step, f_i, step)
                 if best - f_i >= REFINE_GAIN:
                     moved = True
                     a0, a1, a2 = rc * math.cos(phi), rc * math.sin(phi), -rho
@@ -552,7 +668,9 @@ def contact_load(
                 # (contact._edge)
                 moved = False
                 if candidate:
-                    psi, best = _golden_edge(consts, px, py, pz, zx, zy, zz, j * step, f_j, step)
+                    psi, best = _golden_edge(
+                        consts, edge, j, px, py, pz, zx, zy, zz, j * step, f_j, step
+                    )
                     if best - f_j >= REFINE_GAIN:
                         moved = True
                         ex = cx + consts[RB] * math.cos(psi)
