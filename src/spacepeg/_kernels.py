@@ -120,7 +120,7 @@ _S2 = math.sqrt(2.0)
 _INV_S2 = 1.0 / _S2  # the chamfer face's normal components, as contact._FACE_NR / _FACE_NZ
 _MARGIN = 1e-9
 """Slack of the scalar skip bounds [m], far above their rounding (~1e-16 m)."""
-_TABLED_STEPS = min(6, REFINE_STEPS)
+_TABLED_STEPS = min(8, REFINE_STEPS)
 """Golden-section steps whose points `pack` tabulates per sphere (2^(k + 1) entries each)."""
 
 
