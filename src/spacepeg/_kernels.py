@@ -553,7 +553,7 @@ def contact_load(
         stiff_top = ck / math.sqrt(math.sqrt(inv_rho * (0.0 + inv_rho)))
         n_rim = rim.shape[0]
         step = 2.0 * math.pi / n_rim
-        rc = consts[RIM_RADIUS]
+        rc, r2_top = consts[RIM_RADIUS], consts[R2_TOP]
         # one pass in sphere order, the fixed depths of i - 1, i, i + 1 at hand (cyclic)
         f_last, ins_last = _rim_sphere_depth(consts, rim, n_rim - 1, R, ox, oy, oz)
         f_first, ins_first = _rim_sphere_depth(consts, rim, 0, R, ox, oy, oz)
@@ -583,13 +583,19 @@ def contact_load(
                 if not (f_i > 0.0 or ins_i):
                     continue
                 x, y, z = _rim_centre(rim, i, R, ox, oy, oz)
-            r = math.sqrt(x * x + y * y)
-            u, s = r - rb, z - zc
-            # closest point of the eroded profile (contact._rim)
-            t2 = u + s
-            h = min(max(t2, 0.0), l2) * 0.5
-            nr, nz = min(u, ub) - h, max(s, 0.0) - h
-            if nr == 0.0 and nz > 0.0 and u >= ub:
+            r2, s = x * x + y * y, z - zc
+            if r2 >= r2_top and s > ub:  # over the flat top: nr = +0, nz = s - ub > 0, u >= ub
+                nz, flat = s - ub, True
+                r = u = t2 = nr = 0.0
+            else:
+                r = math.sqrt(r2)
+                u = r - rb
+                # closest point of the eroded profile (contact._rim)
+                t2 = u + s
+                h = min(max(t2, 0.0), l2) * 0.5
+                nr, nz = min(u, ub) - h, max(s, 0.0) - h
+                flat = nr == 0.0 and nz > 0.0 and u >= ub
+            if flat:
                 # the flat top, the common case: dist = nz, the normal is +z and the stiffness
                 # a constant (what the general branch computes there, bit for bit)
                 if not nz < reach:
