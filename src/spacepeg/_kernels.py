@@ -253,14 +253,11 @@ def _rim_depth(consts: np.ndarray, r2: float, r: float, z: float) -> tuple[float
 @njit(cache=True, inline="always")
 def _rim_depth_at(
     consts: np.ndarray, R: np.ndarray, px: float, py: float, pz: float, phi: float
-) -> float:
-    """Depth of the rim sphere at angle phi [rad] of the tip circle (contact._rim_depth_at)."""
-    rc, rho = consts[RIM_RADIUS], consts[RHO]
-    a0, a1, a2 = rc * math.cos(phi), rc * math.sin(phi), -rho
-    x = a0 * R[0, 0] + a1 * R[0, 1] + a2 * R[0, 2] + (px - consts[CX])
-    y = a0 * R[1, 0] + a1 * R[1, 1] + a2 * R[1, 2] + (py - consts[CY])
-    z = a0 * R[2, 0] + a1 * R[2, 1] + a2 * R[2, 2] + pz
-    return _rim_depth(consts, x * x + y * y, math.nan, z)[0]
+) -> tuple[float, float, float, float]:
+    """(depth, centre x, y, z) of the rim sphere at angle phi [rad] of the tip circle
+    (contact._rim_depth_at); the centre relative to (cx, cy, 0) [m]."""
+    rc = consts[RIM_RADIUS]
+    return _rim_depth_of(consts, R, px, py, pz, rc * math.cos(phi), rc * math.sin(phi))
 
 
 @njit(cache=True, inline="always")
@@ -273,16 +270,11 @@ def _edge_depth_at(
     zy: float,
     zz: float,
     psi: float,
-) -> float:
-    """Depth of the entry-edge sphere at angle psi [rad] against the peg side, -1 beyond the
-    side's axial span (contact._edge_depth_at)."""
-    qx = consts[CX] + consts[RB] * math.cos(psi) - px
-    qy = consts[CY] + consts[RB] * math.sin(psi) - py
-    qz = consts[ZC] - pz
-    za = qx * zx + qy * zy + qz * zz
-    if not (-consts[PEG_LENGTH] <= za <= -consts[RHO]):
-        return -1.0
-    return consts[SIDE] - math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
+) -> tuple[float, float, float]:
+    """(depth, centre x, y) of the entry-edge sphere at angle psi [rad] against the peg side,
+    depth -1 beyond the side's axial span (contact._edge_depth_at); world axes [m]."""
+    rb = consts[RB]
+    return _edge_depth_of(consts, px, py, pz, zx, zy, zz, rb * math.cos(psi), rb * math.sin(psi))
 
 
 @njit(cache=True)
@@ -339,119 +331,120 @@ def _golden_points(n: int, radius: float, out: np.ndarray) -> None:
 @njit(cache=True, inline="always")
 def _rim_depth_of(
     consts: np.ndarray, R: np.ndarray, px: float, py: float, pz: float, a0: float, a1: float
-) -> float:
+) -> tuple[float, float, float, float]:
     """`_rim_depth_at` from a0, a1 = rc (cos phi, sin phi) [m]."""
     a2 = -consts[RHO]
     x = a0 * R[0, 0] + a1 * R[0, 1] + a2 * R[0, 2] + (px - consts[CX])
     y = a0 * R[1, 0] + a1 * R[1, 1] + a2 * R[1, 2] + (py - consts[CY])
     z = a0 * R[2, 0] + a1 * R[2, 1] + a2 * R[2, 2] + pz
-    return _rim_depth(consts, x * x + y * y, math.nan, z)[0]
+    return _rim_depth(consts, x * x + y * y, math.nan, z)[0], x, y, z
 
 
 @njit(cache=True, inline="always")
 def _edge_depth_of(
     consts: np.ndarray, px: float, py: float, pz: float, zx: float, zy: float, zz: float,
     c: float, s: float,
-) -> float:  # fmt: skip
+) -> tuple[float, float, float]:  # fmt: skip
     """`_edge_depth_at` from c, s = rb (cos psi, sin psi) [m]."""
-    qx = consts[CX] + c - px
-    qy = consts[CY] + s - py
-    qz = consts[ZC] - pz
+    ex, ey = consts[CX] + c, consts[CY] + s
+    qx, qy, qz = ex - px, ey - py, consts[ZC] - pz
     za = qx * zx + qy * zy + qz * zz
     if not (-consts[PEG_LENGTH] <= za <= -consts[RHO]):
-        return -1.0
-    return consts[SIDE] - math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
+        return -1.0, ex, ey
+    return consts[SIDE] - math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24)), ex, ey
 
 
 @njit(cache=True)
 def _golden_rim(
     consts: np.ndarray, rim: np.ndarray, i: int, R: np.ndarray, px: float, py: float, pz: float,
     x0: float, f0: float, half: float,
-) -> tuple[float, float]:  # fmt: skip
-    """contact._golden over the rim depth `_rim_depth_at` of sphere i: the best (phi, depth).
+) -> tuple[float, float, float, float, float]:  # fmt: skip
+    """contact._golden over the rim depth `_rim_depth_at` of sphere i: the best (phi, depth)
+    and the centre there (x, y, z relative to (cx, cy, 0) [m]; NaN if phi = x0).
 
     The points of the first `_TABLED_STEPS` steps take rc (cos, sin) from `pack`'s table in
     rim[i, 3:] (`_golden_points`): the same bits without the trigonometry.
     """
     a, b = x0 - half, x0 + half
     x1, x2 = b - INV_PHI * (b - a), a + INV_PHI * (b - a)
-    f1 = _rim_depth_of(consts, R, px, py, pz, rim[i, 3], rim[i, 4])
-    f2 = _rim_depth_of(consts, R, px, py, pz, rim[i, 5], rim[i, 6])
+    f1, u1, v1, w1 = _rim_depth_of(consts, R, px, py, pz, rim[i, 3], rim[i, 4])
+    f2, u2, v2, w2 = _rim_depth_of(consts, R, px, py, pz, rim[i, 5], rim[i, 6])
     bx, bf = x0, f0
+    bu = bv = bw = math.nan
     node = 1
     for k in range(REFINE_STEPS):
         if f1 > bf:
-            bx, bf = x1, f1
+            bx, bf, bu, bv, bw = x1, f1, u1, v1, w1
         if f2 > bf:
-            bx, bf = x2, f2
+            bx, bf, bu, bv, bw = x2, f2, u2, v2, w2
         if f1 < f2:
-            a, x1, f1 = x1, x2, f2
+            a, x1, f1, u1, v1, w1 = x1, x2, f2, u2, v2, w2
             x2 = a + INV_PHI * (b - a)
             node = 2 * node + 1
             if k < _TABLED_STEPS:
-                f2 = _rim_depth_of(
-                    consts, R, px, py, pz, rim[i, 3 + 2 * node], rim[i, 4 + 2 * node]
-                )
+                c, s = rim[i, 3 + 2 * node], rim[i, 4 + 2 * node]
+                f2, u2, v2, w2 = _rim_depth_of(consts, R, px, py, pz, c, s)
             else:
-                f2 = _rim_depth_at(consts, R, px, py, pz, x2)
+                f2, u2, v2, w2 = _rim_depth_at(consts, R, px, py, pz, x2)
         else:
-            b, x2, f2 = x2, x1, f1
+            b, x2, f2, u2, v2, w2 = x2, x1, f1, u1, v1, w1
             x1 = b - INV_PHI * (b - a)
             node = 2 * node
             if k < _TABLED_STEPS:
-                f1 = _rim_depth_of(
-                    consts, R, px, py, pz, rim[i, 3 + 2 * node], rim[i, 4 + 2 * node]
-                )
+                c, s = rim[i, 3 + 2 * node], rim[i, 4 + 2 * node]
+                f1, u1, v1, w1 = _rim_depth_of(consts, R, px, py, pz, c, s)
             else:
-                f1 = _rim_depth_at(consts, R, px, py, pz, x1)
+                f1, u1, v1, w1 = _rim_depth_at(consts, R, px, py, pz, x1)
     if f1 > bf:
-        bx, bf = x1, f1
+        bx, bf, bu, bv, bw = x1, f1, u1, v1, w1
     if f2 > bf:
-        bx, bf = x2, f2
-    return bx, bf
+        bx, bf, bu, bv, bw = x2, f2, u2, v2, w2
+    return bx, bf, bu, bv, bw
 
 
 @njit(cache=True)
 def _golden_edge(
     consts: np.ndarray, edge: np.ndarray, j: int, px: float, py: float, pz: float, zx: float,
     zy: float, zz: float, x0: float, f0: float, half: float,
-) -> tuple[float, float]:  # fmt: skip
+) -> tuple[float, float, float, float]:  # fmt: skip
     """contact._golden over the entry-edge depth `_edge_depth_at` of sphere j: the best (psi,
-    depth); the first `_TABLED_STEPS` steps from the table in edge[j, 3:], as `_golden_rim`."""
+    depth) and the centre's world x, y there [m] (NaN if psi = x0); the first `_TABLED_STEPS`
+    steps from the table in edge[j, 3:], as `_golden_rim`."""
     a, b = x0 - half, x0 + half
     x1, x2 = b - INV_PHI * (b - a), a + INV_PHI * (b - a)
-    f1 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, edge[j, 3], edge[j, 4])
-    f2 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, edge[j, 5], edge[j, 6])
+    f1, u1, v1 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, edge[j, 3], edge[j, 4])
+    f2, u2, v2 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, edge[j, 5], edge[j, 6])
     bx, bf = x0, f0
+    bu = bv = math.nan
     node = 1
     for k in range(REFINE_STEPS):
         if f1 > bf:
-            bx, bf = x1, f1
+            bx, bf, bu, bv = x1, f1, u1, v1
         if f2 > bf:
-            bx, bf = x2, f2
+            bx, bf, bu, bv = x2, f2, u2, v2
         if f1 < f2:
-            a, x1, f1 = x1, x2, f2
+            a, x1, f1, u1, v1 = x1, x2, f2, u2, v2
             x2 = a + INV_PHI * (b - a)
             node = 2 * node + 1
             if k < _TABLED_STEPS:
                 c, s = edge[j, 3 + 2 * node], edge[j, 4 + 2 * node]
-                f2 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, c, s)
+                f2, u2, v2 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, c, s)
             else:
-                f2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
+                f2, u2, v2 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x2)
         else:
-            b, x2, f2 = x2, x1, f1
+            b, x2, f2, u2, v2 = x2, x1, f1, u1, v1
             x1 = b - INV_PHI * (b - a)
             node = 2 * node
             if k < _TABLED_STEPS:
                 c, s = edge[j, 3 + 2 * node], edge[j, 4 + 2 * node]
-                f1 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, c, s)
+                f1, u1, v1 = _edge_depth_of(consts, px, py, pz, zx, zy, zz, c, s)
             else:
-                f1 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x1)
+                f1, u1, v1 = _edge_depth_at(consts, px, py, pz, zx, zy, zz, x1)
     if f1 > bf:
-        bx, bf = x1, f1
+        bx, bf, bu, bv = x1, f1, u1, v1
     if f2 > bf:
-        bx, bf = x2, f2
-    return bx, bf
+        bx, bf, bu, bv = x2, f2, u2, v2
+    return bx, bf, bu, bv
 
 
 @njit(cache=True, inline="always")
@@ -546,14 +539,11 @@ def contact_load(
         rb, zc, ub, l2 = consts[RB], consts[ZC], consts[UB], consts[L2]
         half, bottom = consts[HALF], consts[BOTTOM]
         inv_rho, inv_re, ck = consts[INV_RHO], consts[INV_RE], consts[CK]
-        r00, r01, r02 = R[0, 0], R[0, 1], R[0, 2]
-        r10, r11, r12 = R[1, 0], R[1, 1], R[1, 2]
-        r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
         ox, oy, oz = px - cx, py - cy, pz - 0.0  # p - ctr
         stiff_top = ck / math.sqrt(math.sqrt(inv_rho * (0.0 + inv_rho)))
         n_rim = rim.shape[0]
         step = 2.0 * math.pi / n_rim
-        rc, r2_top = consts[RIM_RADIUS], consts[R2_TOP]
+        r2_top = consts[R2_TOP]
         # one pass in sphere order, the fixed depths of i - 1, i, i + 1 at hand (cyclic)
         f_last, ins_last = _rim_sphere_depth(consts, rim, n_rim - 1, R, ox, oy, oz)
         f_first, ins_first = _rim_sphere_depth(consts, rim, 0, R, ox, oy, oz)
@@ -570,13 +560,9 @@ def contact_load(
             # a sphere at a discrete maximum of depth moves to its circle's maximum (contact._rim)
             moved = False
             if candidate:
-                phi, best = _golden_rim(consts, rim, i, R, px, py, pz, i * step, f_i, step)
-                if best - f_i >= REFINE_GAIN:
-                    moved = True
-                    a0, a1, a2 = rc * math.cos(phi), rc * math.sin(phi), -rho
-                    x = a0 * r00 + a1 * r01 + a2 * r02 + ox
-                    y = a0 * r10 + a1 * r11 + a2 * r12 + oy
-                    z = a0 * r20 + a1 * r21 + a2 * r22 + oz
+                _, best, x, y, z = _golden_rim(consts, rim, i, R, px, py, pz, i * step, f_i, step)
+                # moved: the centre at the best angle, R (rc cos, rc sin, -rho) + p - ctr
+                moved = best - f_i >= REFINE_GAIN
             if not moved:
                 # a fixed sphere touches iff dist < reach (f_i = reach - dist > 0) or it is
                 # inside: the test below, decided by the depth already at hand
@@ -674,14 +660,11 @@ def contact_load(
                 # (contact._edge)
                 moved = False
                 if candidate:
-                    psi, best = _golden_edge(
+                    _, best, ex, ey = _golden_edge(
                         consts, edge, j, px, py, pz, zx, zy, zz, j * step, f_j, step
                     )
-                    if best - f_j >= REFINE_GAIN:
-                        moved = True
-                        ex = cx + consts[RB] * math.cos(psi)
-                        ey = cy + consts[RB] * math.sin(psi)
-                        ez = zc
+                    moved = best - f_j >= REFINE_GAIN  # then at (cx + rb cos, cy + rb sin, zc)
+                    ez = zc
                 if not moved:
                     # f_j > 0: the test below (depth > 0 within the side's span) for a fixed
                     # sphere, decided by the depth already at hand
