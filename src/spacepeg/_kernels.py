@@ -24,6 +24,13 @@ circle's distance from the axis) only skip work: here they carry a margin of `_M
 rounding in a bound can never drop a point the full evaluation would find; the plate-square,
 below-plate and axial filters are applied to every sphere.
 
+Other shortcuts change no bit of the result either (`tests/frozen_kernel.py` keeps the
+straightforward kernel they replaced and `tests/test_kernels.py` compares the two bit for bit):
+a fixed sphere whose depth says it cannot touch is not processed further, depths that are
+exact without a square root skip it (`_rim_depth`), and the first `_TABLED_STEPS` steps of
+each golden section read their points' (cos, sin) from `pack`'s per-sphere table
+(`_golden_points`).
+
 Inputs are unchecked by design (no typed errors inside the kernel). Units: SI (m, s, N, N m);
 consts as laid out by the index constants below. `tests/test_kernels.py` checks the
 kernel against `contact.contact` and `contact._contact_load`.
@@ -224,10 +231,10 @@ def _add_point(
 
 
 @njit(cache=True, inline="always")
-def _rim_depth(consts: np.ndarray, r2: float, r: float, z: float) -> tuple[float, bool]:
+def _rim_depth(consts: np.ndarray, r2: float, z: float) -> tuple[float, bool]:
     """(depth, inside) of a rim sphere centre at squared radius r2 [m^2] from the hole axis and
-    height z [m]: `_profile_depth`'s value bit for bit and whether the centre is inside the
-    eroded profile (nr > nz). r: sqrt(r2), or NaN to have it computed only where needed.
+    height z [m]: contact._profile_depth(sqrt(r2), z) bit for bit, and whether the centre is
+    inside the eroded profile (nr > nz).
 
     Cheaper than the plain formula, same bits: over the flat top (r2 >= R2_TOP, s >= ub) the
     closest point has h = l2 / 2 = ub exactly, so nr = +0 and dist = sqrt(nz^2) = nz; on the
@@ -238,9 +245,7 @@ def _rim_depth(consts: np.ndarray, r2: float, r: float, z: float) -> tuple[float
     s = z - consts[ZC]
     if r2 >= consts[R2_TOP] and s >= ub:
         return reach - (s - ub), False
-    if r != r:
-        r = math.sqrt(r2)
-    u = r - consts[RB]
+    u = math.sqrt(r2) - consts[RB]
     h = min(max(u + s, 0.0), consts[L2]) * 0.5
     nr, nz = min(u, ub) - h, max(s, 0.0) - h
     if nr > nz:
@@ -337,7 +342,7 @@ def _rim_depth_of(
     x = a0 * R[0, 0] + a1 * R[0, 1] + a2 * R[0, 2] + (px - consts[CX])
     y = a0 * R[1, 0] + a1 * R[1, 1] + a2 * R[1, 2] + (py - consts[CY])
     z = a0 * R[2, 0] + a1 * R[2, 1] + a2 * R[2, 2] + pz
-    return _rim_depth(consts, x * x + y * y, math.nan, z)[0], x, y, z
+    return _rim_depth(consts, x * x + y * y, z)[0], x, y, z
 
 
 @njit(cache=True, inline="always")
@@ -476,7 +481,7 @@ def _rim_sphere_depth(
 ) -> tuple[float, bool]:
     """(depth, inside) of fixed rim sphere i (`_rim_depth`)."""
     x, y, z = _rim_centre(rim, i, R, ox, oy, oz)
-    return _rim_depth(consts, x * x + y * y, math.nan, z)
+    return _rim_depth(consts, x * x + y * y, z)
 
 
 @njit(cache=True, inline="always")
