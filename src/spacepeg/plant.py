@@ -562,11 +562,12 @@ class FixedBasePlant:
         if not energy < self.energy_limit:  # NaN too
             _diverged(energy, self.energy_limit, t0 + last * dt, q, v)
         sensor.counted(taken)
-        tool = self._tool = pin.SE3(record.tool_rotation[last].copy(), record.tool_position[last])
-        return PlantState(q.copy(), v.copy(), tool, record.contact_wrench[last].copy(),
-                          record.base_wrench[last].copy(), int(record.substeps[last]),
-                          bool(record.in_contact[last]), _IDENTITY, _ZERO6,
-                          record.contact_impulse[last].copy())  # fmt: skip
+        tool = self._tool = pin.SE3(record.tool_rotation[last], record.tool_position[last])
+        # q, v: fresh arrays the plant never changes in place (the next period copies them);
+        # the wrenches: rows of the record, each written once
+        return PlantState(q, v, tool, record.contact_wrench[last], record.base_wrench[last],
+                          int(record.substeps[last]), bool(record.in_contact[last]), _IDENTITY,
+                          _ZERO6, record.contact_impulse[last])  # fmt: skip
 
 
 def _full_step(
