@@ -741,3 +741,208 @@ def test_controller_defaults_are_the_papers_section_5_2_values():
     assert critic.hidden == paper.CRITIC["layers"][1] and critic.max_updates == 1000
     for key in ("weight_range", "gamma", "learning_rate", "learning_rate_step"):
         assert getattr(critic, key) == paper.CRITIC[key], key
+
+
+# --- the compiled dense algebra (ServoParams.algebra) ------------------------------------------
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a - b| relative to max |b| (0 where both are zero)."""
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
+
+
+def _states(arm: Arm, rng: np.random.Generator, count: int = 20):
+    for _ in range(count):
+        q = Q0 + rng.normal(0.0, 0.3, arm.n)
+        yield q, rng.normal(0.0, 0.5, arm.n)
+
+
+def test_operational_space_kernel_is_the_models_numpy_algebra(model, rng):
+    from spacepeg._kernels import operational_space_terms
+
+    for q, v in _states(model, rng):
+        ref = model.operational_space(q, v)
+        M = model.mass_matrix(q)
+        C = model.coriolis_matrix(q, v)
+        Mx, Cx, Jbar, bias = operational_space_terms(M, C, ref.jacobian, ref.jacobian_derivative, v)
+        assert _rel(Mx, ref.inertia) < 1e-12
+        assert _rel(Cx, ref.coriolis) < 1e-12
+        assert _rel(Jbar, ref.dyn_inverse) < 1e-12
+        assert _rel(bias, ref.bias) < 1e-12
+        np.testing.assert_array_equal(Mx, Mx.T)
+
+
+def test_modal_damping_kernel_is_task_damping(model, stiffness, rng):
+    """Against the numpy reference, and independently: (M^-1 B)^2 = 4 zeta^2 M^-1 K, which
+    holds for B = 2 zeta M^1/2 sqrtm(M^-1/2 K M^-1/2) M^1/2 and fixes B among the matrices
+    whose M^-1 B has positive eigenvalues."""
+    from spacepeg._kernels import modal_damping
+
+    for (q, _), ratio in zip(_states(model, rng), np.linspace(0.3, 2.0, 20), strict=True):
+        Mx = model.operational_space(q, np.zeros(model.n)).inertia
+        B = modal_damping(Mx, stiffness, ratio)
+        ref = task_damping(Mx, stiffness, ratio)
+        assert _rel(B, ref) < 1e-12
+        np.testing.assert_array_equal(B, B.T)
+        MB = np.linalg.solve(Mx, B)
+        MK = np.linalg.solve(Mx, stiffness)
+        assert _rel(MB @ MB, 4.0 * ratio**2 * MK) < 1e-9
+    assert np.isnan(modal_damping(-np.eye(6), stiffness, 1.0)).all()
+
+
+def test_servo_gains_kernel_is_joint_servo_gains(model, stiffness, rng):
+    from spacepeg._kernels import servo_gains
+
+    for q, _ in _states(model, rng):
+        J = model.jacobian(q)
+        Mx = model.operational_space(q, np.zeros(model.n)).inertia
+        B = task_damping(Mx, stiffness)
+        K, D = servo_gains(J, stiffness, B, 50.0, 15.0)
+        K_ref, D_ref = joint_servo_gains(J, stiffness, B, 50.0, 15.0)
+        assert _rel(K, K_ref) < 1e-12 and _rel(D, D_ref) < 1e-12
+        np.testing.assert_array_equal(K, K.T)
+        np.testing.assert_array_equal(D, D.T)
+
+
+def test_controller_terms_is_its_three_kernels(model, stiffness, rng):
+    from spacepeg import _kernels as k
+
+    for q, v in _states(model, rng, 5):
+        M, C = model.mass_matrix(q), model.coriolis_matrix(q, v)
+        J, Jdot = model.jacobian(q), model.jacobian_derivative(q, v)
+        got = k.controller_terms(M, C, J, Jdot, v, stiffness, 0.8, 50.0, 15.0)
+        ops = k.operational_space_terms(M, C, J, Jdot, v)
+        B = k.modal_damping(ops[0], stiffness, 0.8)
+        for a, b in zip(got, (*ops, *k.servo_gains(J, stiffness, B, 50.0, 15.0)), strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("kind", ["random", "repeated", "diagonal", "zero", "graded"])
+def test_jacobi_eigh_is_numpy_eigh(kind, rng):
+    from spacepeg._kernels import jacobi_eigh
+
+    for _ in range(20):
+        if kind == "random":
+            S = rng.normal(size=(6, 6))
+            S = S + S.T
+        elif kind == "repeated":  # a double and a triple eigenvalue
+            Q = np.linalg.qr(rng.normal(size=(6, 6)))[0]
+            S = Q @ np.diag([1.0, 1.0, 2.0, 3.0, 3.0, 3.0]) @ Q.T
+        elif kind == "diagonal":
+            S = np.diag(rng.normal(size=6))
+        elif kind == "zero":
+            S = np.zeros((6, 6))
+        else:  # eigenvalues over 12 decades, as K_m's in M_x's metric
+            Q = np.linalg.qr(rng.normal(size=(6, 6)))[0]
+            S = Q @ np.diag(10.0 ** rng.uniform(-6.0, 6.0, 6)) @ Q.T
+            S = 0.5 * (S + S.T)
+        w, V = jacobi_eigh(S)
+        ref = np.linalg.eigvalsh(S)
+        scale = max(np.abs(ref).max(), 1e-300)
+        assert np.abs(np.sort(w) - ref).max() <= 1e-13 * scale
+        np.testing.assert_allclose(V.T @ V, np.eye(6), rtol=0, atol=1e-14)
+        assert np.abs(V @ np.diag(w) @ V.T - S).max() <= 1e-13 * scale
+
+
+def test_inverse_kinematics_kernels_are_their_numpy_formulas(model, rng):
+    from spacepeg._kernels import gauss_newton_step, null_space_step, right_pinv_apply
+
+    for q, v in _states(model, rng):
+        J = model.jacobian(q)
+        q0 = q + rng.normal(0.0, 0.1, model.n)
+        ref = q + (np.eye(model.n) - np.linalg.pinv(J) @ J) @ (0.1 * (q0 - q))
+        assert _rel(null_space_step(J, q, q0, 0.1), ref) < 1e-12
+        Jlog = pin.Jlog6(pin.exp6(pin.Motion(rng.normal(0.0, 0.1, 6))))
+        err = rng.normal(0.0, 1e-3, 6)
+        ref = q + np.linalg.pinv(Jlog @ J) @ err
+        assert _rel(gauss_newton_step(Jlog, J, err, q), ref) < 1e-12
+        assert _rel(right_pinv_apply(J, v[:6]), np.linalg.pinv(J) @ v[:6]) < 1e-12
+
+
+def test_unknown_algebra_raises():
+    with pytest.raises(ConfigurationError, match="algebra"):
+        ServoParams(algebra="fortran")
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_compiled_and_numpy_paths_give_the_same_commands(name, paper_arm, model, stiffness):
+    """One call after another on the same observations: the two `ServoParams.algebra` paths
+    differ by rounding only (the observer's and the critic's state included)."""
+    from dataclasses import replace
+
+    x0 = paper_arm.tool_pose(Q0)
+    target = x0 * pin.SE3(np.eye(3), np.array([0.001, -0.002, 0.003]))
+    rng = np.random.default_rng(5)
+    observations = []
+    for i in range(30):
+        q = Q0 + rng.normal(0.0, 1e-3, 7)
+        wrench = np.array([0.0, 0.0, -20.0, 0.1, 0.0, 0.0]) + rng.normal(0.0, 1.0, 6)
+        ref = hold(target, force=np.array([0.0, 0.0, 30.0, 0.0, 0.0, 0.0]))
+        obs = Observation(i * CONTROL_DT, q, rng.normal(0.0, 0.01, 7), wrench, ref, CONTROL_DT)
+        observations.append(obs)
+    commands = {}
+    for algebra in ("numpy", "compiled"):
+        controller = CONTROLLERS[name](model, stiffness)
+        controller.servo = replace(controller.servo, algebra=algebra)
+        controller.reset(Q0)
+        commands[algebra] = [controller(obs) for obs in observations]
+    for a, b in zip(commands["compiled"], commands["numpy"], strict=True):
+        for x, y in (
+            (a.tau_ff, b.tau_ff),
+            (a.q_ref, b.q_ref),
+            (a.v_ref, b.v_ref),
+            (a.stiffness, b.stiffness),
+            (a.damping, b.damping),
+        ):
+            assert _rel(x, y) < 1e-9, name
+    assert commands["compiled"][-1].internals.keys() == commands["numpy"][-1].internals.keys()
+
+
+def test_critic_step_is_update_then_optimal_control():
+    """`ZeroSumCritic.step` shares one feature evaluation between its update and u*: the same
+    bits as calling `update` and `optimal_control` in turn."""
+    rng = np.random.default_rng(2)
+    fast, slow = ZeroSumCritic(seed=4), ZeroSumCritic(seed=4)
+    s_prev = t_prev = u = 0.0
+    for i in range(60):
+        t, s, d = 0.01 * i, rng.normal(0.0, 2e-3), rng.normal(0.0, 5.0)
+        got = fast.step(s, d, t)
+        if i:
+            slow.update(s, u, d, (s - s_prev) / (t - t_prev))
+        u = slow.optimal_control(s, u, d)
+        s_prev, t_prev = s, t
+        assert got == u
+        np.testing.assert_array_equal(fast.weights, slow.weights)
+    assert fast.residual_history == slow.residual_history
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_compiled_algebra_reproduces_the_numpy_experiments(monkeypatch, seed):
+    """The compiled path (default) against the former numpy path, on the three experiments:
+    same phases and hole-found time, and the peaks of the contact force (over the run and
+    after the hole is found) and of the base force within the 2 % of the step-halving tests
+    (tests/test_simulate.py)."""
+    from dataclasses import replace
+
+    import spacepeg.experiments as experiments
+
+    fast = {n: experiments.run_experiment(n, seed=seed) for n in (1, 2, 3)}
+    simulate = experiments.simulate_assembly
+
+    def on_numpy(plant, controller, *args, **kwargs):
+        controller.servo = replace(controller.servo, algebra="numpy")
+        return simulate(plant, controller, *args, **kwargs)
+
+    monkeypatch.setattr(experiments, "simulate_assembly", on_numpy)
+    slow = {n: experiments.run_experiment(n, seed=seed) for n in (1, 2, 3)}
+    for n in (1, 2, 3):
+        a, b = fast[n], slow[n]
+        np.testing.assert_array_equal(a.phase, b.phase)
+        assert a.metrics.hole_found_time == b.metrics.hole_found_time
+        after = a.t >= a.metrics.hole_found_time
+        for key in ("contact_wrench", "base_wrench"):
+            x = np.linalg.norm(getattr(a, key)[:, :3], axis=1)
+            y = np.linalg.norm(getattr(b, key)[:, :3], axis=1)
+            assert x.max() == pytest.approx(y.max(), rel=0.02), (n, key)
+            assert x[after].max() == pytest.approx(y[after].max(), rel=0.02), (n, key)

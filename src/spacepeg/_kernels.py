@@ -781,3 +781,326 @@ def right_pinv(A: np.ndarray) -> np.ndarray:
         for i in range(m):
             out[c, i] = x[i]
     return out
+
+
+# --- the controller's dense algebra -----------------------------------------------------------
+# Compiled twins of numpy functions in `spacepeg.model` and `spacepeg.control`, for the
+# controller's call every control period (`ServoParams.algebra = "compiled"`). Small dense
+# products, Cholesky factors and a Jacobi eigen-solver in scalar loops: at 6 x 6 and 7 x 7 a
+# LAPACK or BLAS call costs more in its set-up than in its arithmetic. Inputs are unchecked
+# (the controller checked them), float64, any layout. `tests/test_kernels.py` compares every
+# kernel with its numpy reference.
+
+_JACOBI_SWEEPS = 50  # cyclic Jacobi converges quadratically: 6 x 6 takes 5-8 sweeps
+
+
+@njit(cache=True)
+def _dense_matmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A B of A (m, k) and B (k, n), shape (m, n)."""
+    m, kk = A.shape
+    n = B.shape[1]
+    out = np.zeros((m, n))
+    for i in range(m):
+        for k in range(kk):
+            a = A[i, k]
+            for j in range(n):
+                out[i, j] += a * B[k, j]
+    return out
+
+
+@njit(cache=True)
+def _dense_matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x of A (m, n) and x (n,), shape (m,)."""
+    m, n = A.shape
+    out = np.zeros(m)
+    for i in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += A[i, j] * x[j]
+        out[i] = acc
+    return out
+
+
+@njit(cache=True)
+def _dense_symmetrised(A: np.ndarray) -> np.ndarray:
+    """(A + A^T) / 2 of a square A, a fresh array."""
+    n = A.shape[0]
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = 0.5 * (A[i, j] + A[j, i])
+    return out
+
+
+@njit(cache=True)
+def _dense_cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:
+    """(L, ok): A = L L^T of a symmetric A (n, n), L lower triangular; ok False if A is not
+    positive definite (L is then partial)."""
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            if i == j:
+                if not acc > 0.0:  # also NaN
+                    return L, False
+                L[i, i] = math.sqrt(acc)
+            else:
+                L[i, j] = acc / L[j, j]
+    return L, True
+
+
+@njit(cache=True)
+def _dense_lower_inverse(L: np.ndarray) -> np.ndarray:
+    """L^-1 of a lower-triangular L (n, n) with a non-zero diagonal, lower triangular."""
+    n = L.shape[0]
+    X = np.zeros((n, n))
+    for j in range(n):
+        X[j, j] = 1.0 / L[j, j]
+        for i in range(j + 1, n):
+            acc = 0.0
+            for k in range(j, i):
+                acc -= L[i, k] * X[k, j]
+            X[i, j] = acc / L[i, i]
+    return X
+
+
+@njit(cache=True)
+def _dense_cholesky_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """X with L L^T X = B, for L (n, n) lower triangular and B (n, m)."""
+    n, m = B.shape
+    X = np.empty((n, m))
+    for c in range(m):
+        for i in range(n):  # L y = b
+            acc = B[i, c]
+            for k in range(i):
+                acc -= L[i, k] * X[k, c]
+            X[i, c] = acc / L[i, i]
+        for i in range(n - 1, -1, -1):  # L^T x = y
+            acc = X[i, c]
+            for k in range(i + 1, n):
+                acc -= L[k, i] * X[k, c]
+            X[i, c] = acc / L[i, i]
+    return X
+
+
+@njit(cache=True)
+def jacobi_eigh(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues w and orthonormal eigenvectors V (columns) of a symmetric S (n, n).
+
+    Cyclic Jacobi rotations until the off-diagonal part is below 1e-16 of the matrix's norm
+    (relative accuracy at least that of `numpy.linalg.eigh`); the order of w is not sorted.
+    Reads S's lower triangle and mirrors it.
+    """
+    n = S.shape[0]
+    A = np.empty((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            A[i, j] = A[j, i] = S[i, j]
+    V = np.zeros((n, n))
+    total = 0.0
+    for i in range(n):
+        V[i, i] = 1.0
+        for j in range(n):
+            total += A[i, j] * A[i, j]
+    for _ in range(_JACOBI_SWEEPS):
+        off = 0.0
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                off += A[p, q] * A[p, q]
+        if off <= 1e-32 * total:
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = A[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (A[q, q] - A[p, p]) / (2.0 * apq)
+                if abs(theta) > 1e150:
+                    t = 0.5 / theta
+                else:
+                    t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                    if theta < 0.0:
+                        t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):  # A J
+                    akp, akq = A[k, p], A[k, q]
+                    A[k, p] = c * akp - s * akq
+                    A[k, q] = s * akp + c * akq
+                for k in range(n):  # J^T (A J)
+                    apk, aqk = A[p, k], A[q, k]
+                    A[p, k] = c * apk - s * aqk
+                    A[q, k] = s * apk + c * aqk
+                for k in range(n):  # V J
+                    vkp, vkq = V[k, p], V[k, q]
+                    V[k, p] = c * vkp - s * vkq
+                    V[k, q] = s * vkp + c * vkq
+    w = np.empty(n)
+    for i in range(n):
+        w[i] = A[i, i]
+    return w, V
+
+
+@njit(cache=True)
+def operational_space_terms(
+    M: np.ndarray, C: np.ndarray, J: np.ndarray, Jdot: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Operational-space dynamics of Eq. (3): (M_x, C_x, Jbar, bias).
+
+    The compiled twin of `spacepeg.model.Arm._operational_space`'s algebra:
+    M_x = (J M^-1 J^T)^-1 (symmetrised), Jbar = M^-1 J^T M_x, mu = Jbar^T C - M_x J_dot,
+    C_x = mu Jbar, bias = mu v; M^-1 and (J M^-1 J^T)^-1 by Cholesky. A matrix that is not
+    positive definite gives NaN entries.
+
+    Args:
+        M: joint-space inertia [kg m^2], shape (n, n), SPD.
+        C: Coriolis matrix [N m s/rad], shape (n, n).
+        J: tool Jacobian (tool frame), shape (6, n), full row rank.
+        Jdot: its time derivative, shape (6, n).
+        v: joint velocities [rad/s], shape (n,).
+
+    Returns:
+        (M_x (6, 6), C_x (6, 6), Jbar (n, 6), bias (6,)).
+    """
+    m = J.shape[0]
+    L, ok = _dense_cholesky(M)
+    if not ok:
+        L[:, :] = np.nan
+    Minv_JT = _dense_cholesky_solve(L, J.T)
+    L6, ok = _dense_cholesky(_dense_symmetrised(_dense_matmul(J, Minv_JT)))
+    if not ok:
+        L6[:, :] = np.nan
+    Mx = _dense_symmetrised(_dense_cholesky_solve(L6, np.eye(m)))
+    Jbar = _dense_matmul(Minv_JT, Mx)
+    mu = _dense_matmul(Jbar.T, C) - _dense_matmul(Mx, Jdot)
+    return Mx, _dense_matmul(mu, Jbar), Jbar, _dense_matvec(mu, v)
+
+
+@njit(cache=True)
+def modal_damping(inertia: np.ndarray, stiffness: np.ndarray, ratio: float) -> np.ndarray:
+    """Modal damping B_x = 2 zeta M^1/2 sqrtm(M^-1/2 K M^-1/2) M^1/2 (B_m of Eq. 25).
+
+    The compiled twin of `spacepeg.control.task_damping`, with the Cholesky factor L of
+    M = L L^T in place of the symmetric root M^1/2: L = M^1/2 Q for an orthogonal Q, so
+    ``L sqrtm(L^-1 K L^-T) L^T`` is the same matrix, at one eigendecomposition
+    (`jacobi_eigh`) instead of two. An M that is not positive definite gives NaN entries.
+
+    Args:
+        inertia: M_x, shape (6, 6), SPD.
+        stiffness: K_m, shape (6, 6), SPD.
+        ratio: zeta [-].
+
+    Returns:
+        B_x, shape (6, 6), symmetric.
+    """
+    n = inertia.shape[0]
+    L, ok = _dense_cholesky(inertia)
+    if not ok:
+        return np.full((n, n), np.nan)
+    Linv = _dense_lower_inverse(L)
+    lam, U = jacobi_eigh(_dense_matmul(_dense_matmul(Linv, stiffness), Linv.T))
+    scaled = np.empty((n, n))
+    for j in range(n):
+        root = math.sqrt(lam[j]) if lam[j] > 0.0 else 0.0
+        for i in range(n):
+            scaled[i, j] = U[i, j] * root
+    LU = _dense_matmul(L, _dense_matmul(scaled, U.T))
+    return _dense_symmetrised((2.0 * ratio) * _dense_matmul(LU, L.T))
+
+
+@njit(cache=True)
+def servo_gains(
+    J: np.ndarray,
+    task_stiffness: np.ndarray,
+    task_damping_matrix: np.ndarray,
+    null_stiffness: float,
+    null_damping: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The servo's K_q = J^T K_m J + k_null P_N, D_q = J^T B_x J + d_null P_N (Eq. 26 mapped).
+
+    The compiled twin of `spacepeg.control.joint_servo_gains` with the Cholesky pseudo-inverse
+    (`right_pinv`): P_N = I - J^+ J, symmetrised, and both gains symmetrised.
+
+    Args:
+        J: tool Jacobian (tool frame), shape (6, n), full row rank.
+        task_stiffness: K_m, shape (6, 6).
+        task_damping_matrix: B_x, shape (6, 6).
+        null_stiffness: k_null [N m/rad].
+        null_damping: d_null [N m s/rad].
+
+    Returns:
+        (K_q [N m/rad], D_q [N m s/rad]), each shape (n, n).
+    """
+    Jc = np.ascontiguousarray(J)
+    n = Jc.shape[1]
+    P = -_dense_matmul(right_pinv(Jc), Jc)
+    for i in range(n):
+        P[i, i] += 1.0
+    P = _dense_symmetrised(P)
+    K = _dense_matmul(_dense_matmul(Jc.T, task_stiffness), Jc) + null_stiffness * P
+    D = _dense_matmul(_dense_matmul(Jc.T, task_damping_matrix), Jc) + null_damping * P
+    return _dense_symmetrised(K), _dense_symmetrised(D)
+
+
+@njit(cache=True)
+def controller_terms(
+    M: np.ndarray,
+    C: np.ndarray,
+    J: np.ndarray,
+    Jdot: np.ndarray,
+    v: np.ndarray,
+    task_stiffness: np.ndarray,
+    ratio: float,
+    null_stiffness: float,
+    null_damping: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """`operational_space_terms`, `modal_damping` and `servo_gains` in one call.
+
+    Returns:
+        (M_x, C_x, Jbar, bias, K_q, D_q) as those kernels return them.
+    """
+    Mx, Cx, Jbar, bias = operational_space_terms(M, C, J, Jdot, v)
+    B = modal_damping(Mx, task_stiffness, ratio)
+    K, D = servo_gains(J, task_stiffness, B, null_stiffness, null_damping)
+    return Mx, Cx, Jbar, bias, K, D
+
+
+@njit(cache=True)
+def null_space_step(J: np.ndarray, q: np.ndarray, q0: np.ndarray, pull: float) -> np.ndarray:
+    """q + (I - J^+ J) pull (q0 - q): the joint reference's posture step [rad], shape (n,).
+
+    J^+ is `right_pinv`'s; (I - J^+ J) d is evaluated as d - J^+ (J d).
+    """
+    n = q.shape[0]
+    d = np.empty(n)
+    for i in range(n):
+        d[i] = pull * (q0[i] - q[i])
+    back = _dense_matvec(right_pinv(J), _dense_matvec(J, d))
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = q[i] + (d[i] - back[i])
+    return out
+
+
+@njit(cache=True)
+def gauss_newton_step(
+    Jlog: np.ndarray, J: np.ndarray, err: np.ndarray, q: np.ndarray
+) -> np.ndarray:
+    """q + (Jlog J)^+ err: one Gauss-Newton step of the joint reference onto X_d [rad], (n,).
+
+    Args:
+        Jlog: Jlog6 of the pose error, shape (6, 6).
+        J: tool Jacobian at q, shape (6, n).
+        err: log6 of the pose error [m, rad], shape (6,).
+        q: joint angles [rad], shape (n,).
+    """
+    return q + _dense_matvec(right_pinv(_dense_matmul(Jlog, J)), err)
+
+
+@njit(cache=True)
+def right_pinv_apply(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A^+ x with `right_pinv`'s A^+ of a full-row-rank A (m, n), shape (n,)."""
+    return _dense_matvec(right_pinv(np.ascontiguousarray(A)), x)

@@ -38,7 +38,15 @@ import numpy as np
 import pinocchio as pin
 
 from . import _linalg, paper
-from ._kernels import right_pinv
+from ._kernels import (
+    controller_terms,
+    gauss_newton_step,
+    modal_damping,
+    null_space_step,
+    operational_space_terms,
+    right_pinv,
+    right_pinv_apply,
+)
 from ._validate import as_array, as_vector, nonnegative_scalar, positive_scalar
 from .critic import ZeroSumCritic
 from .errors import ConfigurationError
@@ -64,6 +72,9 @@ __all__ = [
 
 PSEUDO_INVERSES = ("cholesky", "svd")
 """The ways `ServoParams.pseudo_inverse` can invert a full-row-rank Jacobian."""
+
+_ALGEBRAS = ("compiled", "numpy")  # the choices of `ServoParams.algebra`
+_FLOAT = np.dtype(np.float64)
 
 _TASK_AXIS = 2  # the insertion direction: tool z (translation)
 _IK_ITERATIONS = 3
@@ -105,6 +116,14 @@ class ServoParams:
             same matrix for a full-row-rank J and differ by rounding;
             `tests/test_control.py` shows that the experiments agree within the step-halving
             tolerance.
+        algebra: how each call evaluates the dense algebra of Eqs. (3), (25) and (26):
+            "compiled" (default) takes the operational-space dynamics, the modal damping and
+            the servo gains from numba kernels (`_kernels.operational_space_terms`,
+            `modal_damping`, `servo_gains`) on one Pinocchio pass per call; "numpy" is the
+            former path (`Arm.operational_space`, `task_damping`, `joint_servo_gains`), kept
+            as the reference. They differ by rounding; `tests/test_control.py` shows that the
+            experiments agree within the step-halving tolerance. With pseudo_inverse="svd"
+            the servo gains are numpy's on either path.
     """
 
     damping_ratio: float = 1.0
@@ -112,12 +131,15 @@ class ServoParams:
     null_damping: float = 15.0
     posture_gain: float = 10.0
     pseudo_inverse: str = "cholesky"
+    algebra: str = "compiled"
 
     def __post_init__(self) -> None:
         if self.pseudo_inverse not in PSEUDO_INVERSES:
             raise ConfigurationError(
                 f"pseudo_inverse = {self.pseudo_inverse!r}; expected one of {PSEUDO_INVERSES}"
             )
+        if self.algebra not in _ALGEBRAS:
+            raise ConfigurationError(f"algebra = {self.algebra!r}; expected one of {_ALGEBRAS}")
         positive_scalar(self.damping_ratio, "damping_ratio")
         positive_scalar(self.null_stiffness, "null_stiffness [N m/rad]")
         positive_scalar(self.null_damping, "null_damping [N m s/rad]")
@@ -336,6 +358,7 @@ class TaskImpedance:
         self.q0: np.ndarray | None = None
         self.q_ref: np.ndarray | None = None
         self.internals: dict = {}
+        self._joint_terms: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # M, C, J
 
     # ---------------------------------------------------------------- protocol
     def reset(self, q0: np.ndarray) -> None:
@@ -346,19 +369,16 @@ class TaskImpedance:
 
     def __call__(self, obs: Observation) -> JointCommand:
         """The servo command for the next control period (see the class docstring)."""
-        q, v, wrench = self._check(obs)
+        q, v, wrench, twist, accel, force_d = self._check(obs)
         if self.q0 is None:
             self.reset(q)
         ref = obs.reference
-        twist = as_vector(ref.twist, "reference.twist", 6)
         q_ref, v_ref, ik_residual = self._joint_reference(ref.pose, twist, obs.dt)
 
-        arm = self.arm
-        current = arm._tool_pose(q)  # q checked by _check
+        current, ops, K_q, D_q = self._servo_terms(q, v)
         rel = current.actInv(ref.pose)  # X_e^-1 X_d: carries tool-frame motions of X_d to X_e
         twist_d = rel.act(pin.Motion(twist)).vector
-        accel_d = rel.act(pin.Motion(as_vector(ref.accel, "reference.accel", 6))).vector
-        ops = arm._operational_space(q, v)
+        accel_d = rel.act(pin.Motion(accel)).vector
         error = pose_error(current, ref.pose)
         state = TaskState(
             error=error,
@@ -366,14 +386,9 @@ class TaskImpedance:
             twist_d=twist_d,
             accel_d=accel_d,
             contact=-wrench,
-            force_d=as_vector(ref.force, "reference.force", 6),
+            force_d=force_d,
             ops=ops,
         )
-        B_x = task_damping(ops.inertia, self.stiffness, self.servo.damping_ratio)
-        K_q, D_q = joint_servo_gains(
-            ops.jacobian, self.stiffness, B_x, self.servo.null_stiffness,
-            self.servo.null_damping, self.servo.pseudo_inverse,
-        )  # fmt: skip
         force, tau_extra, extra = self._slow_force(state, obs)
         tau_ff = ops.jacobian.T @ force + tau_extra
         self.internals = {
@@ -397,7 +412,30 @@ class TaskImpedance:
         return command
 
     # ---------------------------------------------------------------- pieces
-    def _check(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _check(self, obs: Observation) -> tuple[np.ndarray, ...]:
+        """(q, v, wrench, reference twist, accel, force) of a valid observation.
+
+        The fast path takes float64 arrays of the right shapes whose entries sum to a finite
+        number (then every entry is finite, unless the sum overflows); anything else goes
+        through the full checks, which raise `ConfigurationError` naming the field.
+        """
+        ref = obs.reference
+        arrays = (obs.q, obs.v, obs.wrench, ref.twist, ref.accel, ref.force)
+        n = self.arm.n
+        pose = ref.pose
+        if (
+            all(type(a) is np.ndarray and a.dtype == _FLOAT and a.ndim == 1 for a in arrays)
+            and [a.shape[0] for a in arrays] == [n, n, 6, 6, 6, 6]
+            and isinstance(pose, pin.SE3)
+            and type(obs.dt) is float
+            and type(obs.t) is float
+            and 0.0 < obs.dt < math.inf
+            and math.isfinite(np.concatenate(arrays).sum() + pose.homogeneous.sum() + obs.t)
+        ):
+            return arrays
+        return self._check_fully(obs)
+
+    def _check_fully(self, obs: Observation) -> tuple[np.ndarray, ...]:
         q = self.arm.check_q(obs.q, "obs.q")
         v = as_vector(obs.v, "obs.v", self.arm.n)
         wrench = as_vector(obs.wrench, "obs.wrench", 6)
@@ -411,7 +449,72 @@ class TaskImpedance:
         positive_scalar(obs.dt, "obs.dt [s]")
         if not np.isfinite(obs.t):
             raise ConfigurationError(f"obs.t = {obs.t!r} must be finite")
-        return q, v, wrench
+        ref = obs.reference
+        return (
+            q,
+            v,
+            wrench,
+            as_vector(ref.twist, "reference.twist", 6),
+            as_vector(ref.accel, "reference.accel", 6),
+            as_vector(ref.force, "reference.force", 6),
+        )
+
+    def _servo_terms(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[pin.SE3, OperationalSpace, np.ndarray, np.ndarray]:
+        """(X_e, Eq. (3)'s operational-space dynamics, K_q, D_q) of the model at (q, v).
+
+        K_q, D_q are `joint_servo_gains` with B_x = `task_damping`(M_x, K_m, zeta). The
+        compiled path (`ServoParams.algebra`) makes one Pinocchio pass (J, X_e, J_dot, M, C;
+        M, C and J kept for the observer in `_joint_terms`) and one kernel call
+        (`_kernels.controller_terms`); "numpy" is the former path, function by function.
+
+        Raises:
+            ConfigurationError: M_x is not positive definite (the model is singular at q).
+        """
+        arm, servo, K_m = self.arm, self.servo, self.stiffness
+        if servo.algebra == "numpy":
+            self._joint_terms = None
+            current, ops = arm._tool_pose(q), arm._operational_space(q, v)
+            B_x = task_damping(ops.inertia, K_m, servo.damping_ratio)
+            K_q, D_q = joint_servo_gains(
+                ops.jacobian, K_m, B_x, servo.null_stiffness, servo.null_damping,
+                servo.pseudo_inverse,
+            )  # fmt: skip
+            return current, ops, K_q, D_q
+        model, data, tool_id, local = arm.model, arm.data, arm.tool_id, pin.LOCAL
+        J = pin.computeFrameJacobian(model, data, q, tool_id, local)
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)  # places the joints too
+        current = pin.updateFramePlacement(model, data, tool_id).copy()
+        Jdot = pin.getFrameJacobianTimeVariation(model, data, tool_id, local)
+        M = arm._mass_matrix(q)
+        C = pin.computeCoriolisMatrix(model, data, q, v).copy()
+        self._joint_terms = (M, C, J)
+        if servo.pseudo_inverse == "cholesky":
+            Mx, Cx, Jbar, bias, K_q, D_q = controller_terms(
+                M, C, J, Jdot, v, K_m, servo.damping_ratio, servo.null_stiffness,
+                servo.null_damping,
+            )  # fmt: skip
+        else:
+            Mx, Cx, Jbar, bias = operational_space_terms(M, C, J, Jdot, v)
+            B_x = modal_damping(Mx, K_m, servo.damping_ratio)
+            K_q, D_q = joint_servo_gains(
+                J, K_m, B_x, servo.null_stiffness, servo.null_damping, servo.pseudo_inverse
+            )
+        if not math.isfinite(K_q.sum() + D_q.sum()):
+            raise ConfigurationError(
+                "the task inertia M_x of the controller's model is not positive definite at "
+                f"q = {q}; expected a posture away from singularities"
+            )
+        ops = OperationalSpace(
+            inertia=Mx,
+            coriolis=Cx,
+            jacobian=J,
+            jacobian_derivative=Jdot,
+            dyn_inverse=Jbar,
+            bias=bias,
+        )
+        return current, ops, K_q, D_q
 
     def _joint_reference(
         self, target: pin.SE3, twist: np.ndarray, dt: float
@@ -432,9 +535,14 @@ class TaskImpedance:
             return pin.computeFrameJacobian(model, data, q, tool_id, local)
 
         q = self.q_ref.copy()  # type: ignore[union-attr]  # set by reset
+        q0 = self.q0
         J = jacobian(q)
         pull = min(1.0, self.servo.posture_gain * dt)
-        q = q + (_identity(arm.n) - pinv(J) @ J) @ (pull * (self.q0 - q))
+        compiled = self.servo.algebra == "compiled" and self.servo.pseudo_inverse == "cholesky"
+        if compiled:  # the same steps in `_kernels` (their docstrings)
+            q = null_space_step(J, q, q0, pull)
+        else:
+            q = q + (_identity(arm.n) - pinv(J) @ J) @ (pull * (q0 - q))
         residual = np.inf
         for _ in range(_IK_ITERATIONS):
             delta = pose(q).actInv(target)
@@ -442,11 +550,15 @@ class TaskImpedance:
             residual = _norm(err)
             if residual < _IK_TOLERANCE:
                 break
-            q = q + pinv(pin.Jlog6(delta) @ jacobian(q)) @ err
+            if compiled:
+                q = gauss_newton_step(pin.Jlog6(delta), jacobian(q), err, q)
+            else:
+                q = q + pinv(pin.Jlog6(delta) @ jacobian(q)) @ err
         else:
             residual = _norm(pin.log6(pose(q).actInv(target)).vector)
         self.q_ref = q
-        v_ref = pinv(jacobian(q)) @ twist
+        J = jacobian(q)
+        v_ref = right_pinv_apply(J, twist) if compiled else pinv(J) @ twist
         return q.copy(), v_ref, residual
 
     def _slow_force(
@@ -671,9 +783,13 @@ class DisturbanceObserverImpedance(ImpedanceController):
         """Advance the residual r to time obs.t and set d_hat = r - F[J^T wrench]."""
         arm = self.arm
         q, v = np.asarray(obs.q, float), np.asarray(obs.v, float)
-        p = arm.mass_matrix(q) @ v
-        ctv = arm.coriolis_matrix(q, v).T @ v
-        sensed = arm.jacobian(q).T @ np.asarray(obs.wrench, float)
+        if self._joint_terms is None:  # the numpy path: the model evaluated again
+            M, C, J = arm.mass_matrix(q), arm.coriolis_matrix(q, v), arm.jacobian(q)
+        else:  # this call's Pinocchio pass, the same bits
+            M, C, J = self._joint_terms
+        p = M @ v
+        ctv = C.T @ v
+        sensed = J.T @ np.asarray(obs.wrench, float)
         if self._last is None:
             self._p0 = p
         else:
@@ -702,7 +818,7 @@ class DisturbanceObserverImpedance(ImpedanceController):
         self.disturbance = self.residual - self._sensed
         clipped = obs.saturated
         if clipped is not None and np.any(clipped):  # anti-windup (class docstring)
-            jt = arm.jacobian(q).T
+            jt = J.T
             w_hat = np.linalg.lstsq(jt, self.disturbance, rcond=None)[0]
             self.disturbance = self.disturbance - jt @ np.where(clipped, w_hat, 0.0)
 

@@ -270,12 +270,15 @@ class ZeroSumCritic:
         return self.utility(s, u, d) + self.gradient(s, u, d) * self.normalised_rate(s_dot)
 
     def _hji_terms(
-        self, s: float, u: float, d: float, s_dot: float
+        self, s: float, u: float, d: float, s_dot: float, g: np.ndarray | None = None
     ) -> tuple[float, float, np.ndarray]:
-        """(A s_n^2, drift f, d sigma / d s_n) of a sample: H* = a + L' f - kappa/4 L'^2."""
+        """(A s_n^2, drift f, d sigma / d s_n) of a sample: H* = a + L' f - kappa/4 L'^2.
+
+        g: the sample's `feature_gradient` if the caller has it already.
+        """
         x = self.normalise(s, u, d)
         drift = self.normalised_rate(s_dot) - x[1] - x[2]
-        return self.params.A * x[0] ** 2, drift, self.feature_gradient(s, u, d)
+        return self.params.A * x[0] ** 2, drift, self.feature_gradient(s, u, d) if g is None else g
 
     @property
     def _kappa(self) -> float:
@@ -283,10 +286,16 @@ class ZeroSumCritic:
         return 1.0 / self.params.B - 1.0 / self.params.gamma**2
 
     def _hji(
-        self, s: float, u: float, d: float, s_dot: float, w: np.ndarray
+        self,
+        s: float,
+        u: float,
+        d: float,
+        s_dot: float,
+        w: np.ndarray,
+        g: np.ndarray | None = None,
     ) -> tuple[float, np.ndarray]:
-        """(H*, dH*/dw) of `hji_residual` for the weights w."""
-        a, drift, g = self._hji_terms(s, u, d, s_dot)
+        """(H*, dH*/dw) of `hji_residual` for the weights w (g: as in `_hji_terms`)."""
+        a, drift, g = self._hji_terms(s, u, d, s_dot, g)
         slope, kappa = float(w @ g), self._kappa
         return a + slope * drift - 0.25 * kappa * slope * slope, g * (drift - 0.5 * kappa * slope)
 
@@ -327,7 +336,11 @@ class ZeroSumCritic:
         Returns:
             H* before the update (`hji_residual`).
         """
-        H, phi = self._hji(s, u, d, s_dot, self.weights)
+        return self._update(s, u, d, s_dot, None)
+
+    def _update(self, s: float, u: float, d: float, s_dot: float, g: np.ndarray | None) -> float:
+        """`update`, given the sample's `feature_gradient` g (None: computed here)."""
+        H, phi = self._hji(s, u, d, s_dot, self.weights, g)
         p = self.params
         if self.updates < p.max_updates:
             step = self.learning_rate * H / (p.nlms_epsilon + phi @ phi) * phi
@@ -354,13 +367,17 @@ class ZeroSumCritic:
             u* of Eq. (43) at (s, u_prev, d) after the update [N].
         """
         s, d, t = finite_scalar(s, "s"), finite_scalar(d, "d_e"), finite_scalar(t, "t")
+        u = self._u
+        # the update and u* both read the features at (s, u_prev, d): computed once
+        g = self.feature_gradient(s, u, d)
         if self._previous is not None:
             t0, s0 = self._previous
             if t <= t0:
                 raise ConfigurationError(f"t = {t} does not advance past the previous step {t0}")
-            self.update(s, self._u, d, (s - s0) / (t - t0))
+            self._update(s, u, d, (s - s0) / (t - t0), g)
         self._previous = (t, s)
-        self._u = self.optimal_control(s, self._u, d)
+        # optimal_control(s, u, d), Eq. (43), with the updated weights
+        self._u = -0.5 / self.params.B * float(self.weights @ g) * self.params.force_scale
         return self._u
 
     def stream_error(self) -> np.ndarray:
