@@ -6,7 +6,8 @@ recorded observation in order, so the joint reference, the observer and the crit
 in the run) on both `ServoParams.algebra` paths: "compiled" (the default) and "numpy" (the
 former path). Prints the wall time per call (best and median of `--repeat` replays, after one
 replay that loads the compiled kernels) in us and in units of one `pinocchio.crba` call on the
-paper's arm timed in the same process, and where a call's time goes (one more replay with a
+paper's arm, timed just before each replay (a shared machine's speed drifts by 2x within
+minutes; the ratio does much less), and where a call's time goes (one more replay with a
 timer around each stage; the timers add ~0.2 us per stage):
 
 * check: `TaskImpedance._check`, the observation's validation;
@@ -44,13 +45,14 @@ from spacepeg import paper
 from spacepeg.servo import Observation
 
 
-def crba_time() -> float:
-    """Wall time of one `pinocchio.crba` call on the paper's arm at Q_INI1 [s]."""
+def crba_time(repeat: int = 7, number: int = 20000) -> float:
+    """Wall time of one `pinocchio.crba` call on the paper's arm at Q_INI1 [s], best of
+    `repeat` x `number`."""
     arm = experiments.paper_arm()
     data = arm.model.createData()
     q = np.asarray(paper.Q_INI1, float)
     timer = timeit.Timer(lambda: pin.crba(arm.model, data, q))
-    return min(timer.repeat(7, 20000)) / 20000
+    return min(timer.repeat(repeat, number)) / number
 
 
 def record(n: int, seed: int) -> tuple[Any, np.ndarray, list[Observation]]:
@@ -148,8 +150,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
-    unit = crba_time()
-    print(f"one pinocchio.crba call: {unit * 1e6:.3f} us")
+    print(f"one pinocchio.crba call: {crba_time() * 1e6:.3f} us")
     names = {1: "DisturbanceObserverImpedance", 2: "ImpedanceController", 3: "SlidingMode..."}
     for n in (1, 2, 3):
         controller, q0, observations = record(n, args.seed)
@@ -158,14 +159,20 @@ def main() -> None:
         for algebra in ("numpy", "compiled"):
             controller.servo = dataclasses.replace(controller.servo, algebra=algebra)
             replay(controller, q0, observations)  # loads the compiled kernels
-            walls = [replay(controller, q0, observations) / calls for _ in range(args.repeat)]
+            walls, units = [], []
+            for _ in range(args.repeat):  # a shared machine's speed drifts: crba beside each
+                local = crba_time(3, 5000)
+                walls.append(replay(controller, q0, observations) / calls)
+                units.append(walls[-1] / local)
             best, median = min(walls), statistics.median(walls)
             print(
-                f"  {algebra:8s} per call: best {best * 1e6:6.1f} us = {best / unit:5.1f} crba, "
-                f"median {median * 1e6:6.1f} us = {median / unit:5.1f} crba"
+                f"  {algebra:8s} per call: best {best * 1e6:6.1f} us, median {median * 1e6:6.1f}"
+                f" us; in crba units (timed beside each replay): best {min(units):5.1f}, "
+                f"median {statistics.median(units):5.1f}"
             )
+            local = crba_time(3, 5000)
             for stage, seconds in breakdown(controller, q0, observations).items():
-                print(f"      {stage:24s} {seconds * 1e6:6.1f} us  {seconds / unit:5.1f} crba")
+                print(f"      {stage:24s} {seconds * 1e6:6.1f} us  {seconds / local:5.1f} crba")
         controller.servo = dataclasses.replace(controller.servo, algebra="compiled")
 
 

@@ -604,6 +604,31 @@ def test_nan_observation_raises(paper_arm, stiffness, field_name):
             controller(obs)
 
 
+@pytest.mark.parametrize("field_name", ["twist", "accel", "force"])
+def test_nan_reference_raises(paper_arm, stiffness, field_name):
+    """The observation's fast check (one finite sum) and its full check agree on bad input."""
+    from dataclasses import replace
+
+    good = _observation(paper_arm, Q0)
+    bad = getattr(good.reference, field_name).copy()
+    bad[4] = np.inf
+    obs = replace(good, reference=replace(good.reference, **{field_name: bad}))
+    with pytest.raises(ConfigurationError, match=rf"reference\.{field_name}"):
+        ImpedanceController(paper_arm, stiffness)(obs)
+
+
+def test_observation_of_lists_and_ints_goes_through_the_full_check(paper_arm, stiffness):
+    from dataclasses import replace
+
+    good = _observation(paper_arm, Q0)
+    as_lists = replace(good, q=list(good.q), wrench=list(good.wrench), t=0, dt=CONTROL_DT)
+    a = ImpedanceController(paper_arm, stiffness)(good)
+    b = ImpedanceController(paper_arm, stiffness)(as_lists)
+    np.testing.assert_array_equal(a.tau_ff, b.tau_ff)
+    with pytest.raises(ConfigurationError, match=r"obs\.dt"):
+        ImpedanceController(paper_arm, stiffness)(replace(good, dt=0.0))
+
+
 def test_wrong_shaped_observation_raises(paper_arm, stiffness):
     good = _observation(paper_arm, Q0)
     obs = Observation(
@@ -857,6 +882,39 @@ def test_inverse_kinematics_kernels_are_their_numpy_formulas(model, rng):
         ref = q + np.linalg.pinv(Jlog @ J) @ err
         assert _rel(gauss_newton_step(Jlog, J, err, q), ref) < 1e-12
         assert _rel(right_pinv_apply(J, v[:6]), np.linalg.pinv(J) @ v[:6]) < 1e-12
+
+
+def test_momentum_observer_kernel_is_the_observers_numpy_update(rng):
+    from spacepeg._kernels import momentum_observer_step
+
+    n = 7
+    for _ in range(20):
+        T, gain = 0.01, 20.0
+        q_a, v_a, ctv_a, sensed_a, q, v, p, p0, ctv, sensed, tau_ff, q_ref, v_ref = (
+            rng.normal(size=n) for _ in range(13)
+        )
+        K, D = rng.normal(size=(n, n)), rng.normal(size=(n, n))
+        integral, residual, filtered = (rng.normal(size=n) for _ in range(3))
+        q_int = 0.5 * T * (q_a + q) + T * T / 12.0 * (v_a - v)
+        impulse = (
+            tau_ff * T + K @ (q_ref * T + 0.5 * v_ref * T * T - q_int) + D @ (v_ref * T - (q - q_a))
+        )
+        integral_ref = integral + impulse + 0.5 * T * (ctv_a + ctv) + T * residual
+        residual_ref = gain * (p - p0 - integral_ref)
+        filtered_ref = filtered + gain * T * (0.5 * (sensed_a + sensed) - filtered)
+        got = momentum_observer_step(
+            T,
+            gain,
+            (q_a, v_a, ctv_a, sensed_a),
+            (tau_ff, K, D, q_ref, v_ref),
+            (q, v, p, p0, ctv, sensed),
+            integral,
+            residual,
+            filtered,
+        )
+        assert _rel(got, residual_ref) < 1e-12
+        assert _rel(integral, integral_ref) < 1e-12
+        assert _rel(filtered, filtered_ref) < 1e-12
 
 
 def test_unknown_algebra_raises():

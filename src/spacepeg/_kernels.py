@@ -1104,3 +1104,56 @@ def gauss_newton_step(
 def right_pinv_apply(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     """A^+ x with `right_pinv`'s A^+ of a full-row-rank A (m, n), shape (n,)."""
     return _dense_matvec(right_pinv(np.ascontiguousarray(A)), x)
+
+
+@njit(cache=True)
+def momentum_observer_step(
+    T: float,
+    gain: float,
+    previous: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    command: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    current: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    integral: np.ndarray,
+    residual: np.ndarray,
+    filtered: np.ndarray,
+) -> np.ndarray:
+    """One control period of the generalized-momentum observer; returns the new residual r.
+
+    The compiled twin of `spacepeg.control.DisturbanceObserverImpedance._observe`'s update
+    (its class docstring has the equations), over a period T [s] with the held command:
+
+        q_int = T/2 (q_a + q) + T^2/12 (v_a - v)
+        impulse = tau_ff T + K (q_ref T + v_ref T^2/2 - q_int) + D (v_ref T - (q - q_a))
+        integral += impulse + T/2 (C^T v_a + C^T v) + T r
+        r = K_O (p - p0 - integral),   F += K_O T ((J^T w_a + J^T w) / 2 - F)
+
+    `integral` and `filtered` (F[J^T wrench]) are updated in place.
+
+    Args:
+        T: the period [s]. gain: K_O [1/s].
+        previous: (q_a, v_a, C^T v_a, J^T w_a) at the previous call.
+        command: (tau_ff, K, D, q_ref, v_ref) of the command held over the period.
+        current: (q, v, p, p0, C^T v, J^T w) now, p = M v and p0 its first value.
+        integral: the integral of the model's torques [N m s], shape (n,).
+        residual: r held over the period [N m], shape (n,).
+        filtered: F[J^T wrench] [N m], shape (n,).
+    """
+    q_a, v_a, ctv_a, sensed_a = previous
+    tau_ff, K, D, q_ref, v_ref = command
+    q, v, p, p0, ctv, sensed = current
+    n = q.shape[0]
+    held = np.empty(n)
+    rate = np.empty(n)
+    for i in range(n):
+        q_int = 0.5 * T * (q_a[i] + q[i]) + T * T / 12.0 * (v_a[i] - v[i])
+        held[i] = q_ref[i] * T + 0.5 * v_ref[i] * T * T - q_int
+        rate[i] = v_ref[i] * T - (q[i] - q_a[i])
+    out = np.empty(n)
+    for i in range(n):
+        impulse = tau_ff[i] * T
+        for j in range(n):
+            impulse += K[i, j] * held[j] + D[i, j] * rate[j]
+        integral[i] += impulse + 0.5 * T * (ctv_a[i] + ctv[i]) + T * residual[i]
+        out[i] = gain * (p[i] - p0[i] - integral[i])
+        filtered[i] += gain * T * (0.5 * (sensed_a[i] + sensed[i]) - filtered[i])
+    return out

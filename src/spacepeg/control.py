@@ -42,6 +42,7 @@ from ._kernels import (
     controller_terms,
     gauss_newton_step,
     modal_damping,
+    momentum_observer_step,
     null_space_step,
     operational_space_terms,
     right_pinv,
@@ -420,20 +421,24 @@ class TaskImpedance:
         through the full checks, which raise `ConfigurationError` naming the field.
         """
         ref = obs.reference
-        arrays = (obs.q, obs.v, obs.wrench, ref.twist, ref.accel, ref.force)
-        n = self.arm.n
-        pose = ref.pose
-        if (
-            all(type(a) is np.ndarray and a.dtype == _FLOAT and a.ndim == 1 for a in arrays)
-            and [a.shape[0] for a in arrays] == [n, n, 6, 6, 6, 6]
-            and isinstance(pose, pin.SE3)
-            and type(obs.dt) is float
-            and type(obs.t) is float
-            and 0.0 < obs.dt < math.inf
-            and math.isfinite(np.concatenate(arrays).sum() + pose.homogeneous.sum() + obs.t)
-        ):
-            return arrays
-        return self._check_fully(obs)
+        q, v, w, twist, accel, force = arrays = (
+            obs.q, obs.v, obs.wrench, ref.twist, ref.accel, ref.force
+        )  # fmt: skip
+        pose, dt = ref.pose, obs.dt
+        try:
+            fast = (
+                q.dtype == v.dtype == w.dtype == twist.dtype == accel.dtype == force.dtype == _FLOAT
+                and q.shape == v.shape == (self.arm.n,)
+                and w.shape == twist.shape == accel.shape == force.shape == (6,)
+                and isinstance(pose, pin.SE3)
+                and type(dt) is float
+                and type(obs.t) is float
+                and 0.0 < dt < math.inf
+                and math.isfinite(np.concatenate(arrays).sum() + pose.homogeneous.sum() + obs.t)
+            )
+        except AttributeError:  # not arrays
+            fast = False
+        return arrays if fast else self._check_fully(obs)
 
     def _check_fully(self, obs: Observation) -> tuple[np.ndarray, ...]:
         q = self.arm.check_q(obs.q, "obs.q")
@@ -799,21 +804,33 @@ class DisturbanceObserverImpedance(ImpedanceController):
                 raise ConfigurationError(
                     f"obs.t = {obs.t} does not advance past the previous call at t = {t0}"
                 )
-            q_int = 0.5 * T * (q_a + q) + T * T / 12.0 * (v_a - v)  # Hermite: integral q dt
-            impulse = (
-                cmd.tau_ff * T
-                + cmd.stiffness @ (cmd.q_ref * T + 0.5 * cmd.v_ref * T * T - q_int)
-                + cmd.damping @ (cmd.v_ref * T - (q - q_a))
-            )
             gain = self.observer_params.observer_gain
             if gain * T >= 1.0:
                 raise ConfigurationError(
                     f"observer_gain * dt = {gain} * {T} = {gain * T:.3g} makes the discrete "
                     "observer unstable; expected below 1"
                 )
-            self._integral += impulse + 0.5 * T * (ctv_a + ctv) + T * self.residual
-            self.residual = gain * (p - self._p0 - self._integral)
-            self._sensed += gain * T * (0.5 * (sensed_a + sensed) - self._sensed)
+            if self._joint_terms is None:  # the numpy path
+                q_int = 0.5 * T * (q_a + q) + T * T / 12.0 * (v_a - v)  # Hermite: integral q dt
+                impulse = (
+                    cmd.tau_ff * T
+                    + cmd.stiffness @ (cmd.q_ref * T + 0.5 * cmd.v_ref * T * T - q_int)
+                    + cmd.damping @ (cmd.v_ref * T - (q - q_a))
+                )
+                self._integral += impulse + 0.5 * T * (ctv_a + ctv) + T * self.residual
+                self.residual = gain * (p - self._p0 - self._integral)
+                self._sensed += gain * T * (0.5 * (sensed_a + sensed) - self._sensed)
+            else:  # the same update, compiled
+                self.residual = momentum_observer_step(
+                    T,
+                    gain,
+                    (q_a, v_a, ctv_a, sensed_a),
+                    (cmd.tau_ff, cmd.stiffness, cmd.damping, cmd.q_ref, cmd.v_ref),
+                    (q, v, p, self._p0, ctv, sensed),
+                    self._integral,
+                    self.residual,
+                    self._sensed,
+                )
         self._pending = (float(obs.t), q.copy(), v.copy(), ctv, sensed)
         self.disturbance = self.residual - self._sensed
         clipped = obs.saturated

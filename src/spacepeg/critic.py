@@ -344,7 +344,10 @@ class ZeroSumCritic:
         p = self.params
         if self.updates < p.max_updates:
             step = self.learning_rate * H / (p.nlms_epsilon + phi @ phi) * phi
-            self.weights = np.clip(self.weights - step, -p.weight_bound, p.weight_bound)
+            # np.clip's values, without its Python-level dispatch
+            self.weights = np.minimum(
+                np.maximum(self.weights - step, -p.weight_bound), p.weight_bound
+            )
             self.updates += 1
             self.residual_history.append(H)
             self.weight_history.append(math.sqrt(self.weights @ self.weights))
