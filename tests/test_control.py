@@ -917,6 +917,39 @@ def test_momentum_observer_kernel_is_the_observers_numpy_update(rng):
         assert _rel(filtered, filtered_ref) < 1e-12
 
 
+@pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-5, 1e-2, 1.0, 3.0, np.pi - 1e-7])
+def test_rotation_log_kernel_inverts_exp3(angle, rng):
+    """Against the exact rotation vector (exp3 round trip) and `pinocchio.log3`; at 1e-2 rad
+    pinocchio's own log3 is off by ~5e-13 relative, the quaternion path by ~4e-16."""
+    from spacepeg._kernels import rotation_log
+
+    for _ in range(50):
+        axis = rng.normal(size=3)
+        w = axis / np.linalg.norm(axis) * angle * (1.0 if angle > 1.0 else rng.uniform(0.5, 1.0))
+        R = pin.exp3(w)
+        got = rotation_log(R)
+        scale = max(np.linalg.norm(w), 1e-300)
+        assert np.abs(got - w).max() <= 1e-14 * scale + 1e-15 * (angle > 3.0)
+        assert np.abs(got - pin.log3(R)).max() <= 1e-12 * scale + 1e-8 * (angle > 3.0)
+
+
+def test_task_errors_kernel_is_the_se3_algebra(model, rng):
+    from spacepeg._kernels import task_errors
+
+    for q, v in _states(model, rng):
+        current = model.tool_pose(q)
+        target = current * pin.exp6(pin.Motion(rng.normal(0.0, 0.01, 6)))
+        twist, accel = rng.normal(size=6), rng.normal(size=6)
+        J = model.jacobian(q)
+        rel = current.actInv(target)
+        twist_d = rel.act(pin.Motion(twist)).vector
+        accel_d = rel.act(pin.Motion(accel)).vector
+        ref = (pose_error(current, target), twist_d, accel_d, twist_d - J @ v)
+        got = task_errors(current.homogeneous, target.homogeneous, twist, accel, J, v)
+        for a, b in zip(got, ref, strict=True):
+            assert _rel(a, b) < 1e-12
+
+
 def test_unknown_algebra_raises():
     with pytest.raises(ConfigurationError, match="algebra"):
         ServoParams(algebra="fortran")

@@ -1157,3 +1157,98 @@ def momentum_observer_step(
         out[i] = gain * (p[i] - p0[i] - integral[i])
         filtered[i] += gain * T * (0.5 * (sensed_a[i] + sensed[i]) - filtered[i])
     return out
+
+
+@njit(cache=True)
+def rotation_log(R: np.ndarray) -> np.ndarray:
+    """log3(R): the rotation vector [rad] of a rotation matrix R (3, 3), shape (3,).
+
+    Through the unit quaternion (Shepperd's choice of the largest pivot, then
+    w = 2 atan2(|xyz|, q_w) xyz / |xyz| with q_w >= 0): accurate at every angle, 0 and pi
+    included; the angle lies in [0, pi]. `pinocchio.log3` is the reference.
+    """
+    t = R[0, 0] + R[1, 1] + R[2, 2]
+    if t >= R[0, 0] and t >= R[1, 1] and t >= R[2, 2]:
+        r = math.sqrt(1.0 + t)
+        qw, qx, qy, qz = (
+            0.5 * r,
+            0.5 * (R[2, 1] - R[1, 2]) / r,
+            0.5 * (R[0, 2] - R[2, 0]) / r,
+            0.5 * (R[1, 0] - R[0, 1]) / r,
+        )
+    elif R[0, 0] >= R[1, 1] and R[0, 0] >= R[2, 2]:
+        r = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        qw, qx, qy, qz = (
+            0.5 * (R[2, 1] - R[1, 2]) / r,
+            0.5 * r,
+            0.5 * (R[0, 1] + R[1, 0]) / r,
+            0.5 * (R[0, 2] + R[2, 0]) / r,
+        )
+    elif R[1, 1] >= R[2, 2]:
+        r = math.sqrt(1.0 - R[0, 0] + R[1, 1] - R[2, 2])
+        qw, qx, qy, qz = (
+            0.5 * (R[0, 2] - R[2, 0]) / r,
+            0.5 * (R[0, 1] + R[1, 0]) / r,
+            0.5 * r,
+            0.5 * (R[1, 2] + R[2, 1]) / r,
+        )
+    else:
+        r = math.sqrt(1.0 - R[0, 0] - R[1, 1] + R[2, 2])
+        qw, qx, qy, qz = (
+            0.5 * (R[1, 0] - R[0, 1]) / r,
+            0.5 * (R[0, 2] + R[2, 0]) / r,
+            0.5 * (R[1, 2] + R[2, 1]) / r,
+            0.5 * r,
+        )
+    if qw < 0.0:
+        qw, qx, qy, qz = -qw, -qx, -qy, -qz
+    s = math.sqrt(qx * qx + qy * qy + qz * qz)
+    out = np.empty(3)
+    # 2 atan2(s, qw) / s -> 2 / qw as s -> 0 (qw -> 1)
+    scale = 2.0 * math.atan2(s, qw) / s if s > 1e-300 else 2.0 / qw
+    out[0], out[1], out[2] = scale * qx, scale * qy, scale * qz
+    return out
+
+
+@njit(cache=True)
+def task_errors(
+    H: np.ndarray,
+    H_d: np.ndarray,
+    twist: np.ndarray,
+    accel: np.ndarray,
+    J: np.ndarray,
+    v: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(e, X_d_dot, X_d_ddot, e_dot) in the current tool frame (the controller's task state).
+
+    With X_e = (R, p), X_d = (R_d, p_d) and rel = X_e^-1 X_d = (R^T R_d, R^T (p_d - p)):
+    e = [R^T (p_d - p); log3(R^T R_d)] (`spacepeg.servo.pose_error`); the plan's tool-frame
+    twist and acceleration carried to X_e by rel (a motion's SE3 action:
+    w' = R_rel w, v' = R_rel v + p_rel x w'); e_dot = X_d_dot - J v.
+
+    Args:
+        H: X_e as a homogeneous matrix (4, 4) [m]. H_d: X_d, the same.
+        twist, accel: X_d_dot [m/s, rad/s] and X_d_ddot in X_d's frame, shape (6,).
+        J: tool Jacobian (tool frame), shape (6, n). v: joint velocities [rad/s], (n,).
+    """
+    R = np.ascontiguousarray(H[:3, :3])
+    R_rel = _dense_matmul(R.T, np.ascontiguousarray(H_d[:3, :3]))
+    dp = np.empty(3)
+    for i in range(3):
+        dp[i] = H_d[i, 3] - H[i, 3]
+    p_rel = _dense_matvec(R.T, dp)
+    error = np.empty(6)
+    error[:3] = p_rel
+    error[3:] = rotation_log(R_rel)
+    moved = []
+    for m in (twist, accel):
+        w = _dense_matvec(R_rel, m[3:])
+        lin = _dense_matvec(R_rel, m[:3])
+        out = np.empty(6)
+        out[0] = lin[0] + p_rel[1] * w[2] - p_rel[2] * w[1]
+        out[1] = lin[1] + p_rel[2] * w[0] - p_rel[0] * w[2]
+        out[2] = lin[2] + p_rel[0] * w[1] - p_rel[1] * w[0]
+        out[3:] = w
+        moved.append(out)
+    rate = moved[0] - _dense_matvec(J, v)
+    return error, moved[0], moved[1], rate

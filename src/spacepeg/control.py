@@ -47,6 +47,7 @@ from ._kernels import (
     operational_space_terms,
     right_pinv,
     right_pinv_apply,
+    task_errors,
 )
 from ._validate import as_array, as_vector, nonnegative_scalar, positive_scalar
 from .critic import ZeroSumCritic
@@ -360,12 +361,14 @@ class TaskImpedance:
         self.q_ref: np.ndarray | None = None
         self.internals: dict = {}
         self._joint_terms: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # M, C, J
+        self._ref_jacobian: tuple[np.ndarray, np.ndarray] | None = None  # (q_ref, J(q_ref))
 
     # ---------------------------------------------------------------- protocol
     def reset(self, q0: np.ndarray) -> None:
         """Start a run at joint angles q0 [rad]; q0 is also the posture the self-motion keeps."""
         self.q0 = self.arm.check_q(q0, "q0").copy()
         self.q_ref = self.q0.copy()
+        self._ref_jacobian = None
         self.internals = {}
 
     def __call__(self, obs: Observation) -> JointCommand:
@@ -377,13 +380,12 @@ class TaskImpedance:
         q_ref, v_ref, ik_residual = self._joint_reference(ref.pose, twist, obs.dt)
 
         current, ops, K_q, D_q = self._servo_terms(q, v)
-        rel = current.actInv(ref.pose)  # X_e^-1 X_d: carries tool-frame motions of X_d to X_e
-        twist_d = rel.act(pin.Motion(twist)).vector
-        accel_d = rel.act(pin.Motion(accel)).vector
-        error = pose_error(current, ref.pose)
+        error, twist_d, accel_d, error_rate = self._task_errors(
+            current, ref.pose, twist, accel, ops, v
+        )
         state = TaskState(
             error=error,
-            error_rate=twist_d - ops.jacobian @ v,
+            error_rate=error_rate,
             twist_d=twist_d,
             accel_d=accel_d,
             contact=-wrench,
@@ -464,6 +466,28 @@ class TaskImpedance:
             as_vector(ref.force, "reference.force", 6),
         )
 
+    def _task_errors(
+        self,
+        current: pin.SE3,
+        target: pin.SE3,
+        twist: np.ndarray,
+        accel: np.ndarray,
+        ops: OperationalSpace,
+        v: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(e, X_d_dot, X_d_ddot, e_dot) in the current tool frame (`TaskState`'s fields).
+
+        ``rel = X_e^-1 X_d`` carries the plan's tool-frame motions of X_d to X_e;
+        e = `pose_error`(X_e, X_d); e_dot = X_d_dot - J v. Compiled: `_kernels.task_errors`.
+        """
+        if self.servo.algebra == "compiled":
+            return task_errors(current.homogeneous, target.homogeneous, twist, accel,
+                               ops.jacobian, v)  # fmt: skip
+        rel = current.actInv(target)
+        twist_d = rel.act(pin.Motion(twist)).vector
+        accel_d = rel.act(pin.Motion(accel)).vector
+        return pose_error(current, target), twist_d, accel_d, twist_d - ops.jacobian @ v
+
     def _servo_terms(
         self, q: np.ndarray, v: np.ndarray
     ) -> tuple[pin.SE3, OperationalSpace, np.ndarray, np.ndarray]:
@@ -506,7 +530,8 @@ class TaskImpedance:
             K_q, D_q = joint_servo_gains(
                 J, K_m, B_x, servo.null_stiffness, servo.null_damping, servo.pseudo_inverse
             )
-        if not math.isfinite(K_q.sum() + D_q.sum()):
+        # the kernels fill every entry with NaN where a Cholesky factor fails
+        if not math.isfinite(K_q[0, 0] + D_q[0, 0]):
             raise ConfigurationError(
                 "the task inertia M_x of the controller's model is not positive definite at "
                 f"q = {q}; expected a posture away from singularities"
@@ -541,7 +566,8 @@ class TaskImpedance:
 
         q = self.q_ref.copy()  # type: ignore[union-attr]  # set by reset
         q0 = self.q0
-        J = jacobian(q)
+        cached = self._ref_jacobian  # J(q_ref) of the previous call's v_ref, the same bits
+        J = cached[1] if cached is not None and cached[0] is self.q_ref else jacobian(q)
         pull = min(1.0, self.servo.posture_gain * dt)
         compiled = self.servo.algebra == "compiled" and self.servo.pseudo_inverse == "cholesky"
         if compiled:  # the same steps in `_kernels` (their docstrings)
@@ -563,6 +589,7 @@ class TaskImpedance:
             residual = _norm(pin.log6(pose(q).actInv(target)).vector)
         self.q_ref = q
         J = jacobian(q)
+        self._ref_jacobian = (q, J)
         v_ref = right_pinv_apply(J, twist) if compiled else pinv(J) @ twist
         return q.copy(), v_ref, residual
 
