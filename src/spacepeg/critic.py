@@ -234,7 +234,11 @@ class ZeroSumCritic:
         )
 
     def _pair(self, s: float, u: float, d: float) -> tuple[np.ndarray, np.ndarray]:
-        z = self.input_weights @ self.normalise(s, u, d)
+        return self._pair_at(self.normalise(s, u, d))
+
+    def _pair_at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(tanh(b + W x), tanh(b - W x)) at the normalised input x (3,)."""
+        z = self.input_weights @ x
         return np.tanh(self.biases + z), np.tanh(self.biases - z)
 
     def features(self, s: float, u: float, d: float) -> np.ndarray:
@@ -248,7 +252,11 @@ class ZeroSumCritic:
 
     def feature_gradient(self, s: float, u: float, d: float) -> np.ndarray:
         """d sigma / d s_n along the normalised s_n = s / s_scale, shape (hidden,)."""
-        plus, minus = self._pair(s, u, d)
+        return self._feature_gradient_at(self.normalise(s, u, d))
+
+    def _feature_gradient_at(self, x: np.ndarray) -> np.ndarray:
+        """`feature_gradient` at the normalised input x (3,)."""
+        plus, minus = self._pair_at(x)
         return 0.5 * self.input_weights[:, 0] * (minus * minus - plus * plus)
 
     def gradient(self, s: float, u: float, d: float) -> float:
@@ -270,15 +278,20 @@ class ZeroSumCritic:
         return self.utility(s, u, d) + self.gradient(s, u, d) * self.normalised_rate(s_dot)
 
     def _hji_terms(
-        self, s: float, u: float, d: float, s_dot: float, g: np.ndarray | None = None
+        self,
+        s: float,
+        u: float,
+        d: float,
+        s_dot: float,
+        known: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[float, float, np.ndarray]:
         """(A s_n^2, drift f, d sigma / d s_n) of a sample: H* = a + L' f - kappa/4 L'^2.
 
-        g: the sample's `feature_gradient` if the caller has it already.
+        known: the sample's (`normalise`, `feature_gradient`) if the caller has them already.
         """
-        x = self.normalise(s, u, d)
+        x, g = known if known is not None else (self.normalise(s, u, d), None)
         drift = self.normalised_rate(s_dot) - x[1] - x[2]
-        return self.params.A * x[0] ** 2, drift, self.feature_gradient(s, u, d) if g is None else g
+        return self.params.A * x[0] ** 2, drift, self._feature_gradient_at(x) if g is None else g
 
     @property
     def _kappa(self) -> float:
@@ -292,10 +305,10 @@ class ZeroSumCritic:
         d: float,
         s_dot: float,
         w: np.ndarray,
-        g: np.ndarray | None = None,
+        known: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[float, np.ndarray]:
-        """(H*, dH*/dw) of `hji_residual` for the weights w (g: as in `_hji_terms`)."""
-        a, drift, g = self._hji_terms(s, u, d, s_dot, g)
+        """(H*, dH*/dw) of `hji_residual` for the weights w (known: as in `_hji_terms`)."""
+        a, drift, g = self._hji_terms(s, u, d, s_dot, known)
         slope, kappa = float(w @ g), self._kappa
         return a + slope * drift - 0.25 * kappa * slope * slope, g * (drift - 0.5 * kappa * slope)
 
@@ -338,9 +351,16 @@ class ZeroSumCritic:
         """
         return self._update(s, u, d, s_dot, None)
 
-    def _update(self, s: float, u: float, d: float, s_dot: float, g: np.ndarray | None) -> float:
-        """`update`, given the sample's `feature_gradient` g (None: computed here)."""
-        H, phi = self._hji(s, u, d, s_dot, self.weights, g)
+    def _update(
+        self,
+        s: float,
+        u: float,
+        d: float,
+        s_dot: float,
+        known: tuple[np.ndarray, np.ndarray] | None,
+    ) -> float:
+        """`update`, given the sample's (`normalise`, `feature_gradient`) (None: computed)."""
+        H, phi = self._hji(s, u, d, s_dot, self.weights, known)
         p = self.params
         if self.updates < p.max_updates:
             step = self.learning_rate * H / (p.nlms_epsilon + phi @ phi) * phi
@@ -372,12 +392,13 @@ class ZeroSumCritic:
         s, d, t = finite_scalar(s, "s"), finite_scalar(d, "d_e"), finite_scalar(t, "t")
         u = self._u
         # the update and u* both read the features at (s, u_prev, d): computed once
-        g = self.feature_gradient(s, u, d)
+        x = self.normalise(s, u, d)
+        g = self._feature_gradient_at(x)
         if self._previous is not None:
             t0, s0 = self._previous
             if t <= t0:
                 raise ConfigurationError(f"t = {t} does not advance past the previous step {t0}")
-            self._update(s, u, d, (s - s0) / (t - t0), g)
+            self._update(s, u, d, (s - s0) / (t - t0), (x, g))
         self._previous = (t, s)
         # optimal_control(s, u, d), Eq. (43), with the updated weights
         self._u = -0.5 / self.params.B * float(self.weights @ g) * self.params.force_scale
