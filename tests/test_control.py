@@ -795,6 +795,11 @@ def test_operational_space_kernel_is_the_models_numpy_algebra(model, rng):
         assert _rel(Jbar, ref.dyn_inverse) < 1e-12
         assert _rel(bias, ref.bias) < 1e-12
         np.testing.assert_array_equal(Mx, Mx.T)
+        upper = pin.crba(model.model, model.data, q)  # crba fills the upper triangle only
+        again = operational_space_terms(upper, C, ref.jacobian, ref.jacobian_derivative, v)
+        np.testing.assert_array_equal(upper, M)  # mirrored in place, as Arm.mass_matrix does
+        for a, b in zip(again, (Mx, Cx, Jbar, bias), strict=True):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_modal_damping_kernel_is_task_damping(model, stiffness, rng):

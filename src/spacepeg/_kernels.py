@@ -956,7 +956,8 @@ def operational_space_terms(
     positive definite gives NaN entries.
 
     Args:
-        M: joint-space inertia [kg m^2], shape (n, n), SPD.
+        M: joint-space inertia [kg m^2], shape (n, n), SPD; only its upper triangle is read
+            (all `pinocchio.crba` fills), and it is mirrored into the lower one in place.
         C: Coriolis matrix [N m s/rad], shape (n, n).
         J: tool Jacobian (tool frame), shape (6, n), full row rank.
         Jdot: its time derivative, shape (6, n).
@@ -966,6 +967,9 @@ def operational_space_terms(
         (M_x (6, 6), C_x (6, 6), Jbar (n, 6), bias (6,)).
     """
     m = J.shape[0]
+    for i in range(M.shape[0]):  # as Arm.mass_matrix does
+        for j in range(i):
+            M[i, j] = M[j, i]
     L, ok = _dense_cholesky(M)
     if not ok:
         L[:, :] = np.nan

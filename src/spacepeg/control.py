@@ -495,8 +495,9 @@ class TaskImpedance:
 
         K_q, D_q are `joint_servo_gains` with B_x = `task_damping`(M_x, K_m, zeta). The
         compiled path (`ServoParams.algebra`) makes one Pinocchio pass (J, X_e, J_dot, M, C;
-        M, C and J kept for the observer in `_joint_terms`) and one kernel call
-        (`_kernels.controller_terms`); "numpy" is the former path, function by function.
+        M, C and J kept for the observer in `_joint_terms`, M once the kernel has mirrored
+        crba's upper triangle) and one kernel call (`_kernels.controller_terms`); "numpy" is
+        the former path, function by function.
 
         Raises:
             ConfigurationError: M_x is not positive definite (the model is singular at q).
@@ -516,7 +517,7 @@ class TaskImpedance:
         pin.computeJointJacobiansTimeVariation(model, data, q, v)  # places the joints too
         current = pin.updateFramePlacement(model, data, tool_id).copy()
         Jdot = pin.getFrameJacobianTimeVariation(model, data, tool_id, local)
-        M = arm._mass_matrix(q)
+        M = pin.crba(model, data, q)  # its upper triangle: the kernels mirror it
         C = pin.computeCoriolisMatrix(model, data, q, v).copy()
         self._joint_terms = (M, C, J)
         if servo.pseudo_inverse == "cholesky":
