@@ -33,6 +33,7 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -566,7 +567,7 @@ class TaskImpedance:
             return pin.computeFrameJacobian(model, data, q, tool_id, local)
 
         q = self.q_ref.copy()  # type: ignore[union-attr]  # set by reset
-        q0 = self.q0
+        q0 = cast(np.ndarray, self.q0)  # set by reset
         cached = self._ref_jacobian  # J(q_ref) of the previous call's v_ref, the same bits
         J = cached[1] if cached is not None and cached[0] is self.q_ref else jacobian(q)
         pull = min(1.0, self.servo.posture_gain * dt)
@@ -854,7 +855,7 @@ class DisturbanceObserverImpedance(ImpedanceController):
                     gain,
                     (q_a, v_a, ctv_a, sensed_a),
                     (cmd.tau_ff, cmd.stiffness, cmd.damping, cmd.q_ref, cmd.v_ref),
-                    (q, v, p, self._p0, ctv, sensed),
+                    (q, v, p, cast(np.ndarray, self._p0), ctv, sensed),  # set at the first call
                     self._integral,
                     self.residual,
                     self._sensed,
