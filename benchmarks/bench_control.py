@@ -113,14 +113,15 @@ def breakdown(controller: Any, q0: np.ndarray, observations: list[Observation]) 
         ("_servo_terms", "model + servo gains"),
         ("_slow_force", "slow force"),
     ):
-        setattr(c, attr, _timed(getattr(c, attr), name, totals))
+        if hasattr(c, attr):  # an older version may lack a stage
+            setattr(c, attr, _timed(getattr(c, attr), name, totals))
     if isinstance(c, control.DisturbanceObserverImpedance):
         c._observe = _timed(c._observe, "  observer", totals)
     critic = getattr(c, "critic", None)
     if critic is not None:
         critic.step = _timed(critic.step, "  critic", totals)
     patched = {}
-    if c.servo.algebra == "compiled":
+    if getattr(c.servo, "algebra", "numpy") == "compiled":
         patched["controller_terms"] = control.controller_terms
     else:
         patched["task_damping"] = control.task_damping
@@ -156,8 +157,11 @@ def main() -> None:
         controller, q0, observations = record(n, args.seed)
         calls = len(observations)
         print(f"\nexperiment {n} (seed {args.seed}, {names[n]}, {calls} calls)")
-        for algebra in ("numpy", "compiled"):
-            controller.servo = dataclasses.replace(controller.servo, algebra=algebra)
+        # a version of spacepeg without ServoParams.algebra: its one path, as "default"
+        has_paths = hasattr(controller.servo, "algebra")
+        for algebra in ("numpy", "compiled") if has_paths else ("default",):
+            if has_paths:
+                controller.servo = dataclasses.replace(controller.servo, algebra=algebra)
             replay(controller, q0, observations)  # loads the compiled kernels
             walls, units = [], []
             for _ in range(args.repeat):  # a shared machine's speed drifts: crba beside each
@@ -173,7 +177,8 @@ def main() -> None:
             local = crba_time(3, 5000)
             for stage, seconds in breakdown(controller, q0, observations).items():
                 print(f"      {stage:24s} {seconds * 1e6:6.1f} us  {seconds / local:5.1f} crba")
-        controller.servo = dataclasses.replace(controller.servo, algebra="compiled")
+        if has_paths:
+            controller.servo = dataclasses.replace(controller.servo, algebra="compiled")
 
 
 if __name__ == "__main__":

@@ -955,6 +955,67 @@ def test_task_errors_kernel_is_the_se3_algebra(model, rng):
             assert _rel(a, b) < 1e-12
 
 
+@pytest.mark.parametrize("arm_name", ["paper_arm", "model"])
+def test_chain_kinematics_kernel_is_pinocchios(arm_name, request, rng):
+    from spacepeg._kernels import chain_kinematics
+    from spacepeg.control import _serial_chain
+
+    arm = request.getfixturevalue(arm_name)
+    chain = _serial_chain(arm)
+    assert chain is not None
+    for _ in range(30):
+        q = rng.uniform(-2.5, 2.5, arm.n)
+        H, J = chain_kinematics(*chain, q)
+        np.testing.assert_allclose(H, arm.tool_pose(q).homogeneous, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(J, arm.jacobian(q), rtol=0, atol=1e-14)
+
+
+def test_serial_chain_refuses_other_joints(paper_arm):
+    from spacepeg.control import _serial_chain
+
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelPZ(), pin.SE3.Identity(), "slide")
+    model.addJointFrame(joint)
+    model.appendBodyToJoint(joint, pin.Inertia.Random(), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tool", joint, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    assert _serial_chain(Arm(model, "tool")) is None
+    assert _serial_chain(paper_arm) is not None
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-8, 1e-4, 0.05, 0.0999, 0.1001, 0.5, 2.0, 3.0])
+def test_se3_log_kernels_are_pinocchios(angle, rng):
+    from spacepeg._kernels import se3_log, se3_log_jacobian
+
+    for _ in range(30):
+        x = np.concatenate([rng.normal(0.0, 0.1, 3), rng.normal(size=3)])
+        x[3:] *= angle / np.linalg.norm(x[3:])
+        M = pin.exp6(pin.Motion(x))
+        scale = np.abs(x).max()
+        assert np.abs(se3_log(M.homogeneous) - x).max() <= 1e-14 * scale + 1e-13 * (angle > 2)
+        Jlog = pin.Jlog6(M)
+        assert _rel(se3_log_jacobian(M.homogeneous), Jlog) < 1e-12
+
+
+def test_reference_ik_kernel_is_the_pinocchio_path(model, stiffness, rng):
+    """The compiled IK (one kernel) against the same steps through Pinocchio, call after call."""
+    from dataclasses import replace
+
+    kernel = ImpedanceController(model, stiffness)
+    slow = ImpedanceController(model, stiffness)
+    slow._chain = None  # the Pinocchio path with the same compiled pseudo-inverse steps
+    for c in (kernel, slow):
+        c.servo = replace(c.servo, algebra="compiled")
+        c.reset(Q0)
+    x0 = model.tool_pose(Q0)
+    for k in range(40):
+        step = pin.exp6(pin.Motion(rng.normal(0.0, 2e-3, 6) * min(k, 10)))
+        twist = rng.normal(0.0, 0.01, 6)
+        a = kernel._joint_reference(x0 * step, twist, CONTROL_DT)
+        b = slow._joint_reference(x0 * step, twist, CONTROL_DT)
+        assert _rel(a[0], b[0]) < 1e-12 and _rel(a[1], b[1]) < 1e-9
+        assert abs(a[2] - b[2]) < 1e-12
+
+
 def test_unknown_algebra_raises():
     with pytest.raises(ConfigurationError, match="algebra"):
         ServoParams(algebra="fortran")

@@ -1256,3 +1256,243 @@ def task_errors(
         moved.append(out)
     rate = moved[0] - _dense_matvec(J, v)
     return error, moved[0], moved[1], rate
+
+
+_SERIES = 0.1  # [rad] below it the SE(3) log's coefficients use their series (rel. < 1e-16)
+
+
+@njit(cache=True)
+def _log_coefficients(t: float) -> tuple[float, float, float]:
+    """(a, b, c) of the SE(3) log at rotation angle t [rad]: a = t sin t / (2 (1 - cos t)),
+    b = 1/t^2 - sin t / (2 t (1 - cos t)), c = b'(t) / t."""
+    if t < _SERIES:  # a = (t/2) cot(t/2) and b = (1 - a) / t^2 from cot's series
+        t2 = t * t
+        t4 = t2 * t2
+        return (
+            1.0 - t2 / 12.0 - t4 / 720.0 - t4 * t2 / 30240.0 - t4 * t4 / 1209600.0,
+            1.0 / 12.0 + t2 / 720.0 + t4 / 30240.0 + t4 * t2 / 1209600.0 + t4 * t4 / 47900160.0,
+            1.0 / 360.0 + t2 / 7560.0 + t4 / 201600.0 + t4 * t2 / 5987520.0
+            + t4 * t4 * 691.0 / 130767436800.0,
+        )  # fmt: skip
+    st, ct = math.sin(t), math.cos(t)
+    half = 1.0 / (2.0 * (1.0 - ct))
+    tinv2 = 1.0 / (t * t)
+    return (
+        t * st * half,
+        tinv2 - st / t * half,
+        -2.0 * tinv2 * tinv2 + (1.0 + st / t) * tinv2 * half,
+    )
+
+
+@njit(cache=True)
+def se3_log(H: np.ndarray) -> np.ndarray:
+    """log6 of a rigid transform H (4, 4): the twist [v; w] [m, rad], shape (6,).
+
+    w = log3(R) (`rotation_log`); v = V(w)^-1 p = a p - 1/2 w x p + b (w . p) w with a, b
+    of `_log_coefficients`. `pinocchio.log6` is the reference.
+    """
+    w = rotation_log(np.ascontiguousarray(H[:3, :3]))
+    t = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    a, b, _ = _log_coefficients(t)
+    p0, p1, p2 = H[0, 3], H[1, 3], H[2, 3]
+    wp = w[0] * p0 + w[1] * p1 + w[2] * p2
+    out = np.empty(6)
+    out[0] = a * p0 - 0.5 * (w[1] * p2 - w[2] * p1) + b * wp * w[0]
+    out[1] = a * p1 - 0.5 * (w[2] * p0 - w[0] * p2) + b * wp * w[1]
+    out[2] = a * p2 - 0.5 * (w[0] * p1 - w[1] * p0) + b * wp * w[2]
+    out[3:] = w
+    return out
+
+
+@njit(cache=True)
+def se3_log_jacobian(H: np.ndarray) -> np.ndarray:
+    """Jlog6 of a rigid transform H (4, 4), shape (6, 6): d log6(H exp(x)) / dx at x = 0.
+
+    [[A, B], [0, A]] with A = Jlog3 = b w w^T + a I + 1/2 [w]x and
+    B = (c (w . p) w w^T - (t^2 c + 2 b) p w^T + b w p^T + b (w . p) I + 1/2 [p]x) A
+    (a, b, c of `_log_coefficients`). `pinocchio.Jlog6` is the reference.
+    """
+    w = rotation_log(np.ascontiguousarray(H[:3, :3]))
+    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    a, b, c = _log_coefficients(math.sqrt(t2))
+    p = np.empty(3)
+    for i in range(3):
+        p[i] = H[i, 3]
+    wp = w[0] * p[0] + w[1] * p[1] + w[2] * p[2]
+    A = np.empty((3, 3))
+    G = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = b * w[i] * w[j]
+            G[i, j] = (c * wp * w[i] - (t2 * c + 2.0 * b) * p[i]) * w[j] + b * w[i] * p[j]
+        A[i, i] += a
+        G[i, i] += b * wp
+    A[0, 1] -= 0.5 * w[2]
+    A[1, 0] += 0.5 * w[2]
+    A[0, 2] += 0.5 * w[1]
+    A[2, 0] -= 0.5 * w[1]
+    A[1, 2] -= 0.5 * w[0]
+    A[2, 1] += 0.5 * w[0]
+    G[0, 1] -= 0.5 * p[2]
+    G[1, 0] += 0.5 * p[2]
+    G[0, 2] += 0.5 * p[1]
+    G[2, 0] -= 0.5 * p[1]
+    G[1, 2] -= 0.5 * p[0]
+    G[2, 1] += 0.5 * p[0]
+    B = _dense_matmul(G, A)
+    out = np.zeros((6, 6))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, j]
+            out[i, 3 + j] = B[i, j]
+            out[3 + i, 3 + j] = A[i, j]
+    return out
+
+
+@njit(cache=True)
+def chain_kinematics(
+    placements: np.ndarray, axes: np.ndarray, tool: np.ndarray, q: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Tool placement and tool-frame Jacobian of a serial chain of revolute joints.
+
+    Joint i (0-based) sits at ``placements[i]`` (4, 4) in its parent's frame and turns about
+    its own axis ``axes[i]`` (0, 1, 2: x, y, z) by q[i]; the tool sits at ``tool`` (4, 4) in the
+    last joint's frame: X = prod_i (placements[i] Rot_axes[i](q[i])) tool. The Jacobian's column
+    i is joint i's unit twist [p x w; w] in the tool frame (w = the axis, p = the joint's origin,
+    both in tool coordinates): `pinocchio.computeFrameJacobian` with LOCAL. The references are
+    `updateFramePlacement` and `computeFrameJacobian` (tests/test_control.py).
+
+    Returns:
+        (X as a homogeneous matrix (4, 4) [m], J (6, n)).
+    """
+    n = q.shape[0]
+    Rs = np.empty((n, 3, 3))
+    ps = np.empty((n, 3))
+    R = np.eye(3)
+    p = np.zeros(3)
+    for i in range(n):
+        P = placements[i]
+        # X_i = X_{i-1} P_i Rot(q_i)
+        Rp = np.empty((3, 3))
+        newp = np.empty(3)
+        for r in range(3):
+            newp[r] = p[r]
+            for k in range(3):
+                newp[r] += R[r, k] * P[k, 3]
+            for c in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += R[r, k] * P[k, c]
+                Rp[r, c] = acc
+        c_, s_ = math.cos(q[i]), math.sin(q[i])
+        a = axes[i]
+        u, w_ = (a + 1) % 3, (a + 2) % 3  # Rot about a: columns u, w_ turn in their plane
+        for r in range(3):
+            cu, cw = Rp[r, u], Rp[r, w_]
+            Rp[r, u] = c_ * cu + s_ * cw
+            Rp[r, w_] = -s_ * cu + c_ * cw
+        R, p = Rp, newp
+        Rs[i] = R
+        ps[i] = p
+    R_f = np.empty((3, 3))
+    p_f = np.empty(3)
+    for r in range(3):
+        p_f[r] = p[r]
+        for k in range(3):
+            p_f[r] += R[r, k] * tool[k, 3]
+        for c in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += R[r, k] * tool[k, c]
+            R_f[r, c] = acc
+    H = np.zeros((4, 4))
+    H[:3, :3] = R_f
+    H[:3, 3] = p_f
+    H[3, 3] = 1.0
+    J = np.empty((6, n))
+    for i in range(n):
+        a = axes[i]
+        w = np.empty(3)
+        d = np.empty(3)
+        for r in range(3):
+            acc_w = 0.0
+            acc_d = 0.0
+            for k in range(3):
+                acc_w += R_f[k, r] * Rs[i, k, a]
+                acc_d += R_f[k, r] * (ps[i, k] - p_f[k])
+            w[r] = acc_w
+            d[r] = acc_d
+        J[0, i] = d[1] * w[2] - d[2] * w[1]
+        J[1, i] = d[2] * w[0] - d[0] * w[2]
+        J[2, i] = d[0] * w[1] - d[1] * w[0]
+        J[3, i] = w[0]
+        J[4, i] = w[1]
+        J[5, i] = w[2]
+    return H, J
+
+
+@njit(cache=True)
+def _relative(H: np.ndarray, H_d: np.ndarray) -> np.ndarray:
+    """H^-1 H_d of two rigid transforms (4, 4)."""
+    out = np.zeros((4, 4))
+    for r in range(3):
+        for c in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += H[k, r] * H_d[k, c]
+            out[r, c] = acc
+        acc = 0.0
+        for k in range(3):
+            acc += H[k, r] * (H_d[k, 3] - H[k, 3])
+        out[r, 3] = acc
+    out[3, 3] = 1.0
+    return out
+
+
+@njit(cache=True)
+def reference_ik(
+    placements: np.ndarray,
+    axes: np.ndarray,
+    tool: np.ndarray,
+    q_ref: np.ndarray,
+    q0: np.ndarray,
+    target: np.ndarray,
+    twist: np.ndarray,
+    pull: float,
+    iterations: int,
+    tolerance: float,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """The joint reference's differential IK onto X_d, for a serial chain (`chain_kinematics`).
+
+    The compiled twin of `spacepeg.control.TaskImpedance._joint_reference`: a posture step
+    (`null_space_step`) from q_ref towards q0, then up to `iterations` Gauss-Newton steps
+    ``q <- q + (Jlog6(X^-1 X_d) J)^+ log6(X^-1 X_d)`` (`gauss_newton_step`, `se3_log`,
+    `se3_log_jacobian`) until |log6| < tolerance, and v_ref = J(q)^+ X_d_dot.
+
+    Args:
+        placements, axes, tool: the chain (`chain_kinematics`).
+        q_ref: the previous joint reference [rad], shape (n,). q0: the posture [rad], (n,).
+        target: X_d as a homogeneous matrix (4, 4) [m]. twist: X_d_dot, tool frame, (6,).
+        pull: the posture step's fraction [-]. tolerance: [m, rad].
+
+    Returns:
+        (q_ref [rad] (n,), v_ref [rad/s] (n,), |log6(X(q_ref)^-1 X_d)| [m, rad]).
+    """
+    _, J = chain_kinematics(placements, axes, tool, q_ref)
+    q = null_space_step(J, q_ref, q0, pull)
+    residual = np.inf
+    converged = False
+    for _ in range(iterations):
+        H, J = chain_kinematics(placements, axes, tool, q)
+        delta = _relative(H, target)
+        err = se3_log(delta)
+        residual = math.sqrt(np.sum(err * err))
+        if residual < tolerance:
+            converged = True
+            break
+        q = gauss_newton_step(se3_log_jacobian(delta), J, err, q)
+    H, J = chain_kinematics(placements, axes, tool, q)
+    if not converged:
+        err = se3_log(_relative(H, target))
+        residual = math.sqrt(np.sum(err * err))
+    return q, _dense_matvec(right_pinv(J), twist), residual

@@ -46,6 +46,7 @@ from ._kernels import (
     momentum_observer_step,
     null_space_step,
     operational_space_terms,
+    reference_ik,
     right_pinv,
     right_pinv_apply,
     task_errors,
@@ -95,6 +96,30 @@ def _identity(n: int) -> np.ndarray:
     eye = np.eye(n)
     eye.flags.writeable = False
     return eye
+
+
+_AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+
+
+def _serial_chain(arm: Arm) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(placements (n, 4, 4), axes (n,), tool (4, 4)) of `_kernels.chain_kinematics` for an
+    arm whose joints 1..n form one chain of revolute x/y/z joints ending at the tool's joint;
+    None for any other model (the controller then evaluates its IK with Pinocchio)."""
+    model = arm.model
+    tool = model.frames[arm.tool_id]
+    n = model.njoints - 1
+    kinds = [model.joints[i].shortname() for i in range(1, n + 1)]
+    if (
+        n != arm.n
+        or model.nq != n
+        or tool.parentJoint != n
+        or any(model.parents[i] != i - 1 for i in range(1, n + 1))
+        or any(kind not in _AXES for kind in kinds)
+    ):
+        return None
+    placements = np.array([model.jointPlacements[i].homogeneous for i in range(1, n + 1)])
+    axes = np.array([_AXES[kind] for kind in kinds], dtype=np.int64)
+    return placements, axes, tool.placement.homogeneous.copy()
 
 
 # ------------------------------------------------------------------------------- parameters
@@ -363,6 +388,7 @@ class TaskImpedance:
         self.internals: dict = {}
         self._joint_terms: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # M, C, J
         self._ref_jacobian: tuple[np.ndarray, np.ndarray] | None = None  # (q_ref, J(q_ref))
+        self._chain = _serial_chain(arm)  # the compiled IK's kinematics (None: Pinocchio's)
 
     # ---------------------------------------------------------------- protocol
     def reset(self, q0: np.ndarray) -> None:
@@ -554,8 +580,19 @@ class TaskImpedance:
         """Differential IK onto X_d with a null-space pull to q0; returns (q_ref, v_ref, |log6|).
 
         The controller's own model is evaluated without input checks (q_ref is its own
-        state); the pseudo-inverse is `ServoParams.pseudo_inverse`'s.
+        state); the pseudo-inverse is `ServoParams.pseudo_inverse`'s. On the compiled path a
+        serial chain of revolute joints (`_serial_chain`, the paper's arm) takes the same
+        steps in one kernel, `_kernels.reference_ik`; otherwise Pinocchio evaluates them.
         """
+        pull = min(1.0, self.servo.posture_gain * dt)
+        compiled = self.servo.algebra == "compiled" and self.servo.pseudo_inverse == "cholesky"
+        if compiled and self._chain is not None:  # the same steps, one kernel call
+            q, v_ref, residual = reference_ik(
+                *self._chain, self.q_ref, self.q0, target.homogeneous, twist, pull,
+                _IK_ITERATIONS, _IK_TOLERANCE,
+            )  # fmt: skip
+            self.q_ref = q
+            return q.copy(), v_ref, residual
         arm, pinv = self.arm, _pinv(self.servo.pseudo_inverse)
         model, data, tool_id, local = arm.model, arm.data, arm.tool_id, pin.LOCAL
 
@@ -570,8 +607,6 @@ class TaskImpedance:
         q0 = cast(np.ndarray, self.q0)  # set by reset
         cached = self._ref_jacobian  # J(q_ref) of the previous call's v_ref, the same bits
         J = cached[1] if cached is not None and cached[0] is self.q_ref else jacobian(q)
-        pull = min(1.0, self.servo.posture_gain * dt)
-        compiled = self.servo.algebra == "compiled" and self.servo.pseudo_inverse == "cholesky"
         if compiled:  # the same steps in `_kernels` (their docstrings)
             q = null_space_step(J, q, q0, pull)
         else:
