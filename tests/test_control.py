@@ -1016,6 +1016,26 @@ def test_reference_ik_kernel_is_the_pinocchio_path(model, stiffness, rng):
         assert abs(a[2] - b[2]) < 1e-12
 
 
+def test_compiled_critic_step_is_the_numpy_step():
+    """`ZeroSumCritic.step` with `compiled` (`_kernels.critic_terms`) against numpy, beyond the
+    last update too (max_updates = 40 of 60 steps)."""
+    rng = np.random.default_rng(7)
+    params = CriticParams(max_updates=40)
+    fast, slow = ZeroSumCritic(params, seed=4), ZeroSumCritic(params, seed=4)
+    fast.compiled = True
+    for i in range(60):
+        t, s, d = 0.01 * i, rng.normal(0.0, 5e-3), rng.normal(0.0, 10.0)
+        a, b = fast.step(s, d, t), slow.step(s, d, t)
+        assert a == pytest.approx(b, rel=1e-12, abs=1e-12)
+        assert _rel(fast.weights, slow.weights) < 1e-12
+        np.testing.assert_allclose(fast.last_residual, slow.last_residual, rtol=1e-10, atol=1e-14)
+    assert fast.updates == slow.updates == 40
+    assert len(fast.samples) == len(slow.samples) == 40
+    np.testing.assert_allclose(fast.residual_history, slow.residual_history, rtol=1e-10)
+    with pytest.raises(ConfigurationError, match="does not advance"):
+        fast.step(0.0, 0.0, 0.0)
+
+
 def test_unknown_algebra_raises():
     with pytest.raises(ConfigurationError, match="algebra"):
         ServoParams(algebra="fortran")

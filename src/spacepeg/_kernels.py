@@ -1496,3 +1496,53 @@ def reference_ik(
         err = se3_log(_relative(H, target))
         residual = math.sqrt(np.sum(err * err))
     return q, _dense_matvec(right_pinv(J), twist), residual
+
+
+@njit(cache=True)
+def critic_terms(
+    W: np.ndarray,
+    b: np.ndarray,
+    w: np.ndarray,
+    x: np.ndarray,
+    rate: float,
+    A: float,
+    kappa: float,
+    learning_rate: float,
+    epsilon: float,
+    bound: float,
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """One sample of the zero-sum critic: (d sigma/d s_n, H*, the trained weights).
+
+    The compiled twin of `spacepeg.critic.ZeroSumCritic`'s `feature_gradient`, `hji_residual`
+    and `update` (Eqs. 37, 40-42) at the normalised input x = (s_n, u_n, d_n):
+    g = 1/2 W[:, 0] (tanh(b - W x)^2 - tanh(b + W x)^2), f = rate - u_n - d_n,
+    L' = w . g, H* = A s_n^2 + L' f - kappa/4 L'^2, phi = g (f - kappa/2 L') and
+    w <- clip(w - alpha H* phi / (epsilon + phi . phi), -bound, bound).
+
+    Args:
+        W: input weights (hidden, 3). b: biases (hidden,). w: output weights (hidden,).
+        x: the normalised sample (3,). rate: ds_n/dt_n of the sample [-].
+        A, kappa: the utility's weight and 1/B - 1/gamma^2. learning_rate: alpha.
+        epsilon: the normalised step's regularisation. bound: the projection's box.
+    """
+    h = b.shape[0]
+    g = np.empty(h)
+    for i in range(h):
+        z = W[i, 0] * x[0] + W[i, 1] * x[1] + W[i, 2] * x[2]
+        plus = math.tanh(b[i] + z)
+        minus = math.tanh(b[i] - z)
+        g[i] = 0.5 * W[i, 0] * (minus * minus - plus * plus)
+    drift = rate - x[1] - x[2]
+    slope = 0.0
+    for i in range(h):
+        slope += w[i] * g[i]
+    H = A * x[0] * x[0] + slope * drift - 0.25 * kappa * slope * slope
+    phi = np.empty(h)
+    norm = epsilon
+    for i in range(h):
+        phi[i] = g[i] * (drift - 0.5 * kappa * slope)
+        norm += phi[i] * phi[i]
+    trained = np.empty(h)
+    for i in range(h):
+        trained[i] = min(max(w[i] - learning_rate * H / norm * phi[i], -bound), bound)
+    return g, H, trained

@@ -445,7 +445,7 @@ class TaskImpedance:
     def _check(self, obs: Observation) -> tuple[np.ndarray, ...]:
         """(q, v, wrench, reference twist, accel, force) of a valid observation.
 
-        The fast path takes float64 arrays of the right shapes whose entries sum to a finite
+        The fast path takes float64 arrays of the right shapes whose squares sum to a finite
         number (then every entry is finite, unless the sum overflows); anything else goes
         through the full checks, which raise `ConfigurationError` naming the field.
         """
@@ -463,8 +463,11 @@ class TaskImpedance:
                 and type(dt) is float
                 and type(obs.t) is float
                 and 0.0 < dt < math.inf
-                and math.isfinite(np.concatenate(arrays).sum() + pose.homogeneous.sum() + obs.t)
+                and math.isfinite(obs.t)
             )
+            if fast:  # one dot product is finite iff every entry is, unless squares overflow
+                x = np.concatenate((q, v, w, twist, accel, force, pose.homogeneous.ravel()))
+                fast = math.isfinite(x @ x)
         except AttributeError:  # not arrays
             fast = False
         return arrays if fast else self._check_fully(obs)
@@ -735,6 +738,7 @@ class SlidingModeImpedanceController(TaskImpedance):
         super().reset(q0)
         if self.critic is not None:
             self.critic.reset(task_mass=self.task_mass(q0))
+            self.critic.compiled = self.servo.algebra == "compiled"
 
     def task_mass(self, q: np.ndarray) -> float:
         """Effective tool inertia along z, 1/(M_x^-1)_zz [kg], of the controller's model at q.

@@ -162,11 +162,16 @@ class ZeroSumCritic:
         weight_history: |w_c| after each training update.
         updates: number of training updates so far.
         last_residual: H_hat of the last call to `update` (NaN before the first).
+        compiled: whether `step` evaluates the network and its update in one numba kernel
+            (`_kernels.critic_terms`, equal to numpy's to rounding: tests/test_control.py);
+            False by default, set by `SlidingModeImpedanceController` from its
+            `ServoParams.algebra`.
     """
 
     def __init__(self, params: CriticParams | None = None, seed: int = 0) -> None:
         self.params = params if params is not None else CriticParams()
         self.seed = int(seed)
+        self.compiled = False
         self.reset()
 
     # ---------------------------------------------------------------- state
@@ -393,6 +398,8 @@ class ZeroSumCritic:
         u = self._u
         # the update and u* both read the features at (s, u_prev, d): computed once
         x = self.normalise(s, u, d)
+        if self.compiled:
+            return self._step_compiled(s, u, d, t, x)
         g = self._feature_gradient_at(x)
         if self._previous is not None:
             t0, s0 = self._previous
@@ -402,6 +409,35 @@ class ZeroSumCritic:
         self._previous = (t, s)
         # optimal_control(s, u, d), Eq. (43), with the updated weights
         self._u = -0.5 / self.params.B * float(self.weights @ g) * self.params.force_scale
+        return self._u
+
+    def _step_compiled(self, s: float, u: float, d: float, t: float, x: np.ndarray) -> float:
+        """`step` after its checks, the network and the update by `_kernels.critic_terms`."""
+        from ._kernels import critic_terms
+
+        p = self.params
+        s_dot = rate = 0.0
+        if self._previous is not None:
+            t0, s0 = self._previous
+            if t <= t0:
+                raise ConfigurationError(f"t = {t} does not advance past the previous step {t0}")
+            s_dot = (s - s0) / (t - t0)
+            rate = self.normalised_rate(s_dot)
+        g, H, trained = critic_terms(
+            self.input_weights, self.biases, self.weights, x, rate, p.A, self._kappa,
+            self.learning_rate, p.nlms_epsilon, p.weight_bound,
+        )  # fmt: skip
+        if self._previous is not None:
+            if self.updates < p.max_updates:
+                self.weights = trained
+                self.updates += 1
+                self.residual_history.append(H)
+                self.weight_history.append(math.sqrt(trained @ trained))
+                self.weight_trajectory.append(trained.copy())
+                self.samples.append((s, u, d, s_dot))
+            self.last_residual = H
+        self._previous = (t, s)
+        self._u = -0.5 / p.B * float(self.weights @ g) * p.force_scale
         return self._u
 
     def stream_error(self) -> np.ndarray:
