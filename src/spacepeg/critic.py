@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from . import paper
+from ._kernels import critic_terms
 from ._validate import finite_scalar, positive_scalar
 from .errors import ConfigurationError
 
@@ -413,8 +414,6 @@ class ZeroSumCritic:
 
     def _step_compiled(self, s: float, u: float, d: float, t: float, x: np.ndarray) -> float:
         """`step` after its checks, the network and the update by `_kernels.critic_terms`."""
-        from ._kernels import critic_terms
-
         p = self.params
         s_dot = rate = 0.0
         if self._previous is not None:
