@@ -799,12 +799,13 @@ def _dense_matmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """A B of A (m, k) and B (k, n), shape (m, n)."""
     m, kk = A.shape
     n = B.shape[1]
+    Bc = np.ascontiguousarray(B)  # rows of B contiguous: the inner loop vectorises
     out = np.zeros((m, n))
     for i in range(m):
         for k in range(kk):
             a = A[i, k]
             for j in range(n):
-                out[i, j] += a * B[k, j]
+                out[i, j] += a * Bc[k, j]
     return out
 
 
