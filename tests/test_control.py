@@ -1036,6 +1036,19 @@ def test_compiled_critic_step_is_the_numpy_step():
         fast.step(0.0, 0.0, 0.0)
 
 
+def test_task_force_kernel_is_the_slow_force_sum(rng):
+    from spacepeg._kernels import task_force
+
+    for _ in range(20):
+        Mx, Cx = rng.normal(size=(6, 6)), rng.normal(size=(6, 6))
+        a, r, f_d, f_e, s = (rng.normal(size=6) for _ in range(5))
+        k_pf, K, eta, eps = rng.uniform(0.1, 2.0, 4)
+        ref = Mx @ a + Cx @ r + K * s + eta * np.tanh(s / eps) + f_d + k_pf * (f_d - f_e)
+        assert _rel(task_force(Mx, Cx, a, r, f_d, f_e, k_pf, s, K, eta, eps), ref) < 1e-12
+        ref = Mx @ a + Cx @ r + f_d + k_pf * (f_d - f_e)
+        assert _rel(task_force(Mx, Cx, a, r, f_d, f_e, k_pf, s, 0.0, 0.0, 1.0), ref) < 1e-12
+
+
 def test_unknown_algebra_raises():
     with pytest.raises(ConfigurationError, match="algebra"):
         ServoParams(algebra="fortran")

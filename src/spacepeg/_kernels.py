@@ -1547,3 +1547,32 @@ def critic_terms(
     for i in range(h):
         trained[i] = min(max(w[i] - learning_rate * H / norm * phi[i], -bound), bound)
     return g, H, trained
+
+
+@njit(cache=True)
+def task_force(
+    Mx: np.ndarray,
+    Cx: np.ndarray,
+    accel: np.ndarray,
+    rate: np.ndarray,
+    force_d: np.ndarray,
+    contact: np.ndarray,
+    k_pf: float,
+    s: np.ndarray,
+    K: float,
+    eta: float,
+    epsilon: float,
+) -> np.ndarray:
+    """The slow task force of Eqs. (26)/(28) [N, N m], shape (6,).
+
+    ``M_x accel + C_x rate + K s + eta tanh(s / epsilon) + F_d + k_pf (F_d - F_e)``: the
+    compiled twin of `ImpedanceController._slow_force` (accel = X_d_ddot, rate = X_d_dot,
+    K = eta = 0) and `SlidingModeImpedanceController._slow_force` (X_r_ddot, X_r_dot and the
+    sliding variable s of Eq. 27) before the compensation.
+    """
+    out = _dense_matvec(Mx, accel) + _dense_matvec(Cx, rate)
+    for i in range(6):
+        if K != 0.0 or eta != 0.0:
+            out[i] += K * s[i] + eta * math.tanh(s[i] / epsilon)
+        out[i] += force_d[i] + k_pf * (force_d[i] - contact[i])
+    return out

@@ -50,6 +50,7 @@ from ._kernels import (
     right_pinv,
     right_pinv_apply,
     task_errors,
+    task_force,
 )
 from ._validate import as_array, as_vector, nonnegative_scalar, positive_scalar
 from .critic import ZeroSumCritic
@@ -676,6 +677,11 @@ class ImpedanceController(TaskImpedance):
         self, state: TaskState, obs: Observation
     ) -> tuple[np.ndarray, np.ndarray, dict]:
         ops = state.ops
+        if self.servo.algebra == "compiled":  # the same sum, `_kernels.task_force`
+            force = task_force(ops.inertia, ops.coriolis, state.accel_d, state.twist_d,
+                               state.force_d, state.contact, self.k_pf, state.error, 0.0,
+                               0.0, 1.0)  # fmt: skip
+            return force, np.zeros(self.arm.n), {}
         feedforward = ops.inertia @ state.accel_d + ops.coriolis @ state.twist_d
         return feedforward + self._force_terms(state), np.zeros(self.arm.n), {}
 
@@ -756,13 +762,17 @@ class SlidingModeImpedanceController(TaskImpedance):
         s = sliding_variable(state.error, state.error_rate, p.Lambda)
         xr_dot = state.twist_d + p.Lambda * state.error
         xr_ddot = state.accel_d + p.Lambda * state.error_rate
-        force = (
-            ops.inertia @ xr_ddot
-            + ops.coriolis @ xr_dot
-            + p.K * s
-            + p.eta * np.tanh(s / p.epsilon)
-            + self._force_terms(state)
-        )
+        if self.servo.algebra == "compiled":  # the same sum, `_kernels.task_force`
+            force = task_force(ops.inertia, ops.coriolis, xr_ddot, xr_dot, state.force_d,
+                               state.contact, self.k_pf, s, p.K, p.eta, p.epsilon)  # fmt: skip
+        else:
+            force = (
+                ops.inertia @ xr_ddot
+                + ops.coriolis @ xr_dot
+                + p.K * s
+                + p.eta * np.tanh(s / p.epsilon)
+                + self._force_terms(state)
+            )
         extra = {"s_z": float(s[_TASK_AXIS]), "s_norm": _norm(s)}
         if self.critic is not None:
             d_e = float(state.contact[_TASK_AXIS] - state.force_d[_TASK_AXIS])
@@ -902,7 +912,9 @@ class DisturbanceObserverImpedance(ImpedanceController):
         self._pending = (float(obs.t), q.copy(), v.copy(), ctv, sensed)
         self.disturbance = self.residual - self._sensed
         clipped = obs.saturated
-        if clipped is not None and np.any(clipped):  # anti-windup (class docstring)
+        if clipped is not None and (  # anti-windup (class docstring)
+            clipped.any() if isinstance(clipped, np.ndarray) else np.any(clipped)
+        ):
             jt = J.T
             w_hat = np.linalg.lstsq(jt, self.disturbance, rcond=None)[0]
             self.disturbance = self.disturbance - jt @ np.where(clipped, w_hat, 0.0)
