@@ -398,9 +398,9 @@ class ZeroSumCritic:
         s, d, t = finite_scalar(s, "s"), finite_scalar(d, "d_e"), finite_scalar(t, "t")
         u = self._u
         # the update and u* both read the features at (s, u_prev, d): computed once
-        x = self.normalise(s, u, d)
         if self.compiled:
-            return self._step_compiled(s, u, d, t, x)
+            return self._step_compiled(s, u, d, t)
+        x = self.normalise(s, u, d)
         g = self._feature_gradient_at(x)
         if self._previous is not None:
             t0, s0 = self._previous
@@ -412,16 +412,20 @@ class ZeroSumCritic:
         self._u = -0.5 / self.params.B * float(self.weights @ g) * self.params.force_scale
         return self._u
 
-    def _step_compiled(self, s: float, u: float, d: float, t: float, x: np.ndarray) -> float:
-        """`step` after its checks, the network and the update by `_kernels.critic_terms`."""
+    def _step_compiled(self, s: float, u: float, d: float, t: float) -> float:
+        """`step` after its checks (s, d, t finite; u is the critic's own output), the network
+        and the update by `_kernels.critic_terms`."""
         p = self.params
+        x = np.array([s / p.s_scale, u / p.force_scale, d / p.force_scale])  # `normalise`
         s_dot = rate = 0.0
         if self._previous is not None:
             t0, s0 = self._previous
             if t <= t0:
                 raise ConfigurationError(f"t = {t} does not advance past the previous step {t0}")
             s_dot = (s - s0) / (t - t0)
-            rate = self.normalised_rate(s_dot)
+            if not math.isfinite(s_dot):
+                finite_scalar(s_dot, "s_dot")  # raises, as `normalised_rate` does
+            rate = s_dot * self.time_scale / p.s_scale  # `normalised_rate`
         g, H, trained = critic_terms(
             self.input_weights, self.biases, self.weights, x, rate, p.A, self._kappa,
             self.learning_rate, p.nlms_epsilon, p.weight_bound,
