@@ -590,10 +590,11 @@ class TaskImpedance:
         """
         pull = min(1.0, self.servo.posture_gain * dt)
         compiled = self.servo.algebra == "compiled" and self.servo.pseudo_inverse == "cholesky"
+        q_ref, q0 = cast(np.ndarray, self.q_ref), cast(np.ndarray, self.q0)  # set by reset
         if compiled and self._chain is not None:  # the same steps, one kernel call
             q, v_ref, residual = reference_ik(
-                *self._chain, self.q_ref, self.q0, target.homogeneous, twist, pull,
-                _IK_ITERATIONS, _IK_TOLERANCE,
+                *self._chain, q_ref, q0, target.homogeneous, twist, pull, _IK_ITERATIONS,
+                _IK_TOLERANCE,
             )  # fmt: skip
             self.q_ref = q
             return q.copy(), v_ref, residual
@@ -607,8 +608,7 @@ class TaskImpedance:
         def jacobian(q: np.ndarray) -> np.ndarray:
             return pin.computeFrameJacobian(model, data, q, tool_id, local)
 
-        q = self.q_ref.copy()  # type: ignore[union-attr]  # set by reset
-        q0 = cast(np.ndarray, self.q0)  # set by reset
+        q = q_ref.copy()
         cached = self._ref_jacobian  # J(q_ref) of the previous call's v_ref, the same bits
         J = cached[1] if cached is not None and cached[0] is self.q_ref else jacobian(q)
         if compiled:  # the same steps in `_kernels` (their docstrings)
