@@ -145,14 +145,16 @@ class ServoParams:
             same matrix for a full-row-rank J and differ by rounding;
             `tests/test_control.py` shows that the experiments agree within the step-halving
             tolerance.
-        algebra: how each call evaluates the dense algebra of Eqs. (3), (25) and (26):
-            "compiled" (default) takes the operational-space dynamics, the modal damping and
-            the servo gains from numba kernels (`_kernels.operational_space_terms`,
-            `modal_damping`, `servo_gains`) on one Pinocchio pass per call; "numpy" is the
-            former path (`Arm.operational_space`, `task_damping`, `joint_servo_gains`), kept
-            as the reference. They differ by rounding; `tests/test_control.py` shows that the
-            experiments agree within the step-halving tolerance. With pseudo_inverse="svd"
-            the servo gains are numpy's on either path.
+        algebra: how each call evaluates its dense algebra: "compiled" (default) takes one
+            Pinocchio pass per call and numba kernels (`spacepeg._kernels`) for the
+            operational-space dynamics of Eq. (3), the modal damping and the servo gains
+            (`controller_terms`), the reference IK (`reference_ik`), the task errors, the slow
+            force, the observer's update and the critic's network; "numpy" is the former
+            path (`Arm.operational_space`, `task_damping`, `joint_servo_gains`, numpy and
+            Pinocchio step by step), kept as the reference. They differ by rounding;
+            `tests/test_control.py` shows that the experiments agree within the step-halving
+            tolerance. With pseudo_inverse="svd" the pseudo-inverses are numpy's on either
+            path.
     """
 
     damping_ratio: float = 1.0
