@@ -604,6 +604,31 @@ def test_nan_observation_raises(paper_arm, stiffness, field_name):
             controller(obs)
 
 
+@pytest.mark.parametrize("field_name", ["twist", "accel", "force"])
+def test_nan_reference_raises(paper_arm, stiffness, field_name):
+    """The observation's fast check (one finite sum) and its full check agree on bad input."""
+    from dataclasses import replace
+
+    good = _observation(paper_arm, Q0)
+    bad = getattr(good.reference, field_name).copy()
+    bad[4] = np.inf
+    obs = replace(good, reference=replace(good.reference, **{field_name: bad}))
+    with pytest.raises(ConfigurationError, match=rf"reference\.{field_name}"):
+        ImpedanceController(paper_arm, stiffness)(obs)
+
+
+def test_observation_of_lists_and_ints_goes_through_the_full_check(paper_arm, stiffness):
+    from dataclasses import replace
+
+    good = _observation(paper_arm, Q0)
+    as_lists = replace(good, q=list(good.q), wrench=list(good.wrench), t=0, dt=CONTROL_DT)
+    a = ImpedanceController(paper_arm, stiffness)(good)
+    b = ImpedanceController(paper_arm, stiffness)(as_lists)
+    np.testing.assert_array_equal(a.tau_ff, b.tau_ff)
+    with pytest.raises(ConfigurationError, match=r"obs\.dt"):
+        ImpedanceController(paper_arm, stiffness)(replace(good, dt=0.0))
+
+
 def test_wrong_shaped_observation_raises(paper_arm, stiffness):
     good = _observation(paper_arm, Q0)
     obs = Observation(
@@ -741,3 +766,373 @@ def test_controller_defaults_are_the_papers_section_5_2_values():
     assert critic.hidden == paper.CRITIC["layers"][1] and critic.max_updates == 1000
     for key in ("weight_range", "gamma", "learning_rate", "learning_rate_step"):
         assert getattr(critic, key) == paper.CRITIC[key], key
+
+
+# --- the compiled dense algebra (ServoParams.algebra) ------------------------------------------
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a - b| relative to max |b| (0 where both are zero)."""
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
+
+
+def _states(arm: Arm, rng: np.random.Generator, count: int = 20):
+    for _ in range(count):
+        q = Q0 + rng.normal(0.0, 0.3, arm.n)
+        yield q, rng.normal(0.0, 0.5, arm.n)
+
+
+def test_operational_space_kernel_is_the_models_numpy_algebra(model, rng):
+    from spacepeg._kernels import operational_space_terms
+
+    for q, v in _states(model, rng):
+        ref = model.operational_space(q, v)
+        M = model.mass_matrix(q)
+        C = model.coriolis_matrix(q, v)
+        Mx, Cx, Jbar, bias = operational_space_terms(M, C, ref.jacobian, ref.jacobian_derivative, v)
+        assert _rel(Mx, ref.inertia) < 1e-12
+        assert _rel(Cx, ref.coriolis) < 1e-12
+        assert _rel(Jbar, ref.dyn_inverse) < 1e-12
+        assert _rel(bias, ref.bias) < 1e-12
+        np.testing.assert_array_equal(Mx, Mx.T)
+        upper = pin.crba(model.model, model.data, q)  # crba fills the upper triangle only
+        again = operational_space_terms(upper, C, ref.jacobian, ref.jacobian_derivative, v)
+        np.testing.assert_array_equal(upper, M)  # mirrored in place, as Arm.mass_matrix does
+        for a, b in zip(again, (Mx, Cx, Jbar, bias), strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_modal_damping_kernel_is_task_damping(model, stiffness, rng):
+    """Against the numpy reference, and independently: (M^-1 B)^2 = 4 zeta^2 M^-1 K, which
+    holds for B = 2 zeta M^1/2 sqrtm(M^-1/2 K M^-1/2) M^1/2 and fixes B among the matrices
+    whose M^-1 B has positive eigenvalues."""
+    from spacepeg._kernels import modal_damping
+
+    for (q, _), ratio in zip(_states(model, rng), np.linspace(0.3, 2.0, 20), strict=True):
+        Mx = model.operational_space(q, np.zeros(model.n)).inertia
+        B = modal_damping(Mx, stiffness, ratio)
+        ref = task_damping(Mx, stiffness, ratio)
+        assert _rel(B, ref) < 1e-12
+        np.testing.assert_array_equal(B, B.T)
+        MB = np.linalg.solve(Mx, B)
+        MK = np.linalg.solve(Mx, stiffness)
+        assert _rel(MB @ MB, 4.0 * ratio**2 * MK) < 1e-9
+    assert np.isnan(modal_damping(-np.eye(6), stiffness, 1.0)).all()
+
+
+def test_servo_gains_kernel_is_joint_servo_gains(model, stiffness, rng):
+    from spacepeg._kernels import servo_gains
+
+    for q, _ in _states(model, rng):
+        J = model.jacobian(q)
+        Mx = model.operational_space(q, np.zeros(model.n)).inertia
+        B = task_damping(Mx, stiffness)
+        K, D = servo_gains(J, stiffness, B, 50.0, 15.0)
+        K_ref, D_ref = joint_servo_gains(J, stiffness, B, 50.0, 15.0)
+        assert _rel(K, K_ref) < 1e-12 and _rel(D, D_ref) < 1e-12
+        np.testing.assert_array_equal(K, K.T)
+        np.testing.assert_array_equal(D, D.T)
+
+
+def test_controller_terms_is_its_three_kernels(model, stiffness, rng):
+    from spacepeg import _kernels as k
+
+    for q, v in _states(model, rng, 5):
+        M, C = model.mass_matrix(q), model.coriolis_matrix(q, v)
+        J, Jdot = model.jacobian(q), model.jacobian_derivative(q, v)
+        got = k.controller_terms(M, C, J, Jdot, v, stiffness, 0.8, 50.0, 15.0)
+        ops = k.operational_space_terms(M, C, J, Jdot, v)
+        B = k.modal_damping(ops[0], stiffness, 0.8)
+        for a, b in zip(got, (*ops, *k.servo_gains(J, stiffness, B, 50.0, 15.0)), strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("kind", ["random", "repeated", "diagonal", "zero", "graded"])
+def test_jacobi_eigh_is_numpy_eigh(kind, rng):
+    from spacepeg._kernels import jacobi_eigh
+
+    for _ in range(20):
+        if kind == "random":
+            S = rng.normal(size=(6, 6))
+            S = S + S.T
+        elif kind == "repeated":  # a double and a triple eigenvalue
+            Q = np.linalg.qr(rng.normal(size=(6, 6)))[0]
+            S = Q @ np.diag([1.0, 1.0, 2.0, 3.0, 3.0, 3.0]) @ Q.T
+        elif kind == "diagonal":
+            S = np.diag(rng.normal(size=6))
+        elif kind == "zero":
+            S = np.zeros((6, 6))
+        else:  # eigenvalues over 12 decades, as K_m's in M_x's metric
+            Q = np.linalg.qr(rng.normal(size=(6, 6)))[0]
+            S = Q @ np.diag(10.0 ** rng.uniform(-6.0, 6.0, 6)) @ Q.T
+            S = 0.5 * (S + S.T)
+        w, V = jacobi_eigh(S)
+        ref = np.linalg.eigvalsh(S)
+        scale = max(np.abs(ref).max(), 1e-300)
+        assert np.abs(np.sort(w) - ref).max() <= 1e-13 * scale
+        np.testing.assert_allclose(V.T @ V, np.eye(6), rtol=0, atol=1e-14)
+        assert np.abs(V @ np.diag(w) @ V.T - S).max() <= 1e-13 * scale
+
+
+def test_inverse_kinematics_kernels_are_their_numpy_formulas(model, rng):
+    from spacepeg._kernels import gauss_newton_step, null_space_step, right_pinv_apply
+
+    for q, v in _states(model, rng):
+        J = model.jacobian(q)
+        q0 = q + rng.normal(0.0, 0.1, model.n)
+        ref = q + (np.eye(model.n) - np.linalg.pinv(J) @ J) @ (0.1 * (q0 - q))
+        assert _rel(null_space_step(J, q, q0, 0.1), ref) < 1e-12
+        Jlog = pin.Jlog6(pin.exp6(pin.Motion(rng.normal(0.0, 0.1, 6))))
+        err = rng.normal(0.0, 1e-3, 6)
+        ref = q + np.linalg.pinv(Jlog @ J) @ err
+        assert _rel(gauss_newton_step(Jlog, J, err, q), ref) < 1e-12
+        assert _rel(right_pinv_apply(J, v[:6]), np.linalg.pinv(J) @ v[:6]) < 1e-12
+
+
+def test_momentum_observer_kernel_is_the_observers_numpy_update(rng):
+    from spacepeg._kernels import momentum_observer_step
+
+    n = 7
+    for _ in range(20):
+        T, gain = 0.01, 20.0
+        q_a, v_a, ctv_a, sensed_a, q, v, p, p0, ctv, sensed, tau_ff, q_ref, v_ref = (
+            rng.normal(size=n) for _ in range(13)
+        )
+        K, D = rng.normal(size=(n, n)), rng.normal(size=(n, n))
+        integral, residual, filtered = (rng.normal(size=n) for _ in range(3))
+        q_int = 0.5 * T * (q_a + q) + T * T / 12.0 * (v_a - v)
+        impulse = (
+            tau_ff * T + K @ (q_ref * T + 0.5 * v_ref * T * T - q_int) + D @ (v_ref * T - (q - q_a))
+        )
+        integral_ref = integral + impulse + 0.5 * T * (ctv_a + ctv) + T * residual
+        residual_ref = gain * (p - p0 - integral_ref)
+        filtered_ref = filtered + gain * T * (0.5 * (sensed_a + sensed) - filtered)
+        got = momentum_observer_step(
+            T,
+            gain,
+            (q_a, v_a, ctv_a, sensed_a),
+            (tau_ff, K, D, q_ref, v_ref),
+            (q, v, p, p0, ctv, sensed),
+            integral,
+            residual,
+            filtered,
+        )
+        assert _rel(got, residual_ref) < 1e-12
+        assert _rel(integral, integral_ref) < 1e-12
+        assert _rel(filtered, filtered_ref) < 1e-12
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-5, 1e-2, 1.0, 3.0, np.pi - 1e-7])
+def test_rotation_log_kernel_inverts_exp3(angle, rng):
+    """Against the exact rotation vector (exp3 round trip) and `pinocchio.log3`; at 1e-2 rad
+    pinocchio's own log3 is off by ~5e-13 relative, the quaternion path by ~4e-16."""
+    from spacepeg._kernels import rotation_log
+
+    for _ in range(50):
+        axis = rng.normal(size=3)
+        w = axis / np.linalg.norm(axis) * angle * (1.0 if angle > 1.0 else rng.uniform(0.5, 1.0))
+        R = pin.exp3(w)
+        got = rotation_log(R)
+        scale = max(np.linalg.norm(w), 1e-300)
+        assert np.abs(got - w).max() <= 1e-14 * scale + 1e-15 * (angle > 3.0)
+        assert np.abs(got - pin.log3(R)).max() <= 1e-12 * scale + 1e-8 * (angle > 3.0)
+
+
+def test_task_errors_kernel_is_the_se3_algebra(model, rng):
+    from spacepeg._kernels import task_errors
+
+    for q, v in _states(model, rng):
+        current = model.tool_pose(q)
+        target = current * pin.exp6(pin.Motion(rng.normal(0.0, 0.01, 6)))
+        twist, accel = rng.normal(size=6), rng.normal(size=6)
+        J = model.jacobian(q)
+        rel = current.actInv(target)
+        twist_d = rel.act(pin.Motion(twist)).vector
+        accel_d = rel.act(pin.Motion(accel)).vector
+        ref = (pose_error(current, target), twist_d, accel_d, twist_d - J @ v)
+        got = task_errors(current.homogeneous, target.homogeneous, twist, accel, J, v)
+        for a, b in zip(got, ref, strict=True):
+            assert _rel(a, b) < 1e-12
+
+
+@pytest.mark.parametrize("arm_name", ["paper_arm", "model"])
+def test_chain_kinematics_kernel_is_pinocchios(arm_name, request, rng):
+    from spacepeg._kernels import chain_kinematics
+    from spacepeg.control import _serial_chain
+
+    arm = request.getfixturevalue(arm_name)
+    chain = _serial_chain(arm)
+    assert chain is not None
+    for _ in range(30):
+        q = rng.uniform(-2.5, 2.5, arm.n)
+        H, J = chain_kinematics(*chain, q)
+        np.testing.assert_allclose(H, arm.tool_pose(q).homogeneous, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(J, arm.jacobian(q), rtol=0, atol=1e-14)
+
+
+def test_serial_chain_refuses_other_joints(paper_arm):
+    from spacepeg.control import _serial_chain
+
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelPZ(), pin.SE3.Identity(), "slide")
+    model.addJointFrame(joint)
+    model.appendBodyToJoint(joint, pin.Inertia.Random(), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tool", joint, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    assert _serial_chain(Arm(model, "tool")) is None
+    assert _serial_chain(paper_arm) is not None
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-8, 1e-4, 0.05, 0.0999, 0.1001, 0.5, 2.0, 3.0])
+def test_se3_log_kernels_are_pinocchios(angle, rng):
+    from spacepeg._kernels import se3_log, se3_log_jacobian
+
+    for _ in range(30):
+        x = np.concatenate([rng.normal(0.0, 0.1, 3), rng.normal(size=3)])
+        x[3:] *= angle / np.linalg.norm(x[3:])
+        M = pin.exp6(pin.Motion(x))
+        scale = np.abs(x).max()
+        assert np.abs(se3_log(M.homogeneous) - x).max() <= 1e-14 * scale + 1e-13 * (angle > 2)
+        Jlog = pin.Jlog6(M)
+        assert _rel(se3_log_jacobian(M.homogeneous), Jlog) < 1e-12
+
+
+def test_reference_ik_kernel_is_the_pinocchio_path(model, stiffness, rng):
+    """The compiled IK (one kernel) against the same steps through Pinocchio, call after call."""
+    from dataclasses import replace
+
+    kernel = ImpedanceController(model, stiffness)
+    slow = ImpedanceController(model, stiffness)
+    slow._chain = None  # the Pinocchio path with the same compiled pseudo-inverse steps
+    for c in (kernel, slow):
+        c.servo = replace(c.servo, algebra="compiled")
+        c.reset(Q0)
+    x0 = model.tool_pose(Q0)
+    for k in range(40):
+        step = pin.exp6(pin.Motion(rng.normal(0.0, 2e-3, 6) * min(k, 10)))
+        twist = rng.normal(0.0, 0.01, 6)
+        a = kernel._joint_reference(x0 * step, twist, CONTROL_DT)
+        b = slow._joint_reference(x0 * step, twist, CONTROL_DT)
+        assert _rel(a[0], b[0]) < 1e-12 and _rel(a[1], b[1]) < 1e-9
+        assert abs(a[2] - b[2]) < 1e-12
+
+
+def test_compiled_critic_step_is_the_numpy_step():
+    """`ZeroSumCritic.step` with `compiled` (`_kernels.critic_terms`) against numpy, beyond the
+    last update too (max_updates = 40 of 60 steps)."""
+    rng = np.random.default_rng(7)
+    params = CriticParams(max_updates=40)
+    fast, slow = ZeroSumCritic(params, seed=4), ZeroSumCritic(params, seed=4)
+    fast.compiled = True
+    for i in range(60):
+        t, s, d = 0.01 * i, rng.normal(0.0, 5e-3), rng.normal(0.0, 10.0)
+        a, b = fast.step(s, d, t), slow.step(s, d, t)
+        assert a == pytest.approx(b, rel=1e-12, abs=1e-12)
+        assert _rel(fast.weights, slow.weights) < 1e-12
+        np.testing.assert_allclose(fast.last_residual, slow.last_residual, rtol=1e-10, atol=1e-14)
+    assert fast.updates == slow.updates == 40
+    assert len(fast.samples) == len(slow.samples) == 40
+    np.testing.assert_allclose(fast.residual_history, slow.residual_history, rtol=1e-10)
+    with pytest.raises(ConfigurationError, match="does not advance"):
+        fast.step(0.0, 0.0, 0.0)
+
+
+def test_task_force_kernel_is_the_slow_force_sum(rng):
+    from spacepeg._kernels import task_force
+
+    for _ in range(20):
+        Mx, Cx = rng.normal(size=(6, 6)), rng.normal(size=(6, 6))
+        a, r, f_d, f_e, s = (rng.normal(size=6) for _ in range(5))
+        k_pf, K, eta, eps = rng.uniform(0.1, 2.0, 4)
+        ref = Mx @ a + Cx @ r + K * s + eta * np.tanh(s / eps) + f_d + k_pf * (f_d - f_e)
+        assert _rel(task_force(Mx, Cx, a, r, f_d, f_e, k_pf, s, K, eta, eps), ref) < 1e-12
+        ref = Mx @ a + Cx @ r + f_d + k_pf * (f_d - f_e)
+        assert _rel(task_force(Mx, Cx, a, r, f_d, f_e, k_pf, s, 0.0, 0.0, 1.0), ref) < 1e-12
+
+
+def test_unknown_algebra_raises():
+    with pytest.raises(ConfigurationError, match="algebra"):
+        ServoParams(algebra="fortran")
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_compiled_and_numpy_paths_give_the_same_commands(name, paper_arm, model, stiffness):
+    """One call after another on the same observations: the two `ServoParams.algebra` paths
+    differ by rounding only (the observer's and the critic's state included)."""
+    from dataclasses import replace
+
+    x0 = paper_arm.tool_pose(Q0)
+    target = x0 * pin.SE3(np.eye(3), np.array([0.001, -0.002, 0.003]))
+    rng = np.random.default_rng(5)
+    observations = []
+    for i in range(30):
+        q = Q0 + rng.normal(0.0, 1e-3, 7)
+        wrench = np.array([0.0, 0.0, -20.0, 0.1, 0.0, 0.0]) + rng.normal(0.0, 1.0, 6)
+        ref = hold(target, force=np.array([0.0, 0.0, 30.0, 0.0, 0.0, 0.0]))
+        obs = Observation(i * CONTROL_DT, q, rng.normal(0.0, 0.01, 7), wrench, ref, CONTROL_DT)
+        observations.append(obs)
+    commands = {}
+    for algebra in ("numpy", "compiled"):
+        controller = CONTROLLERS[name](model, stiffness)
+        controller.servo = replace(controller.servo, algebra=algebra)
+        controller.reset(Q0)
+        commands[algebra] = [controller(obs) for obs in observations]
+    for a, b in zip(commands["compiled"], commands["numpy"], strict=True):
+        for x, y in (
+            (a.tau_ff, b.tau_ff),
+            (a.q_ref, b.q_ref),
+            (a.v_ref, b.v_ref),
+            (a.stiffness, b.stiffness),
+            (a.damping, b.damping),
+        ):
+            assert _rel(x, y) < 1e-9, name
+    assert commands["compiled"][-1].internals.keys() == commands["numpy"][-1].internals.keys()
+
+
+def test_critic_step_is_update_then_optimal_control():
+    """`ZeroSumCritic.step` shares one feature evaluation between its update and u*: the same
+    bits as calling `update` and `optimal_control` in turn."""
+    rng = np.random.default_rng(2)
+    fast, slow = ZeroSumCritic(seed=4), ZeroSumCritic(seed=4)
+    s_prev = t_prev = u = 0.0
+    for i in range(60):
+        t, s, d = 0.01 * i, rng.normal(0.0, 2e-3), rng.normal(0.0, 5.0)
+        got = fast.step(s, d, t)
+        if i:
+            slow.update(s, u, d, (s - s_prev) / (t - t_prev))
+        u = slow.optimal_control(s, u, d)
+        s_prev, t_prev = s, t
+        assert got == u
+        np.testing.assert_array_equal(fast.weights, slow.weights)
+    assert fast.residual_history == slow.residual_history
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_compiled_algebra_reproduces_the_numpy_experiments(monkeypatch, seed):
+    """The compiled path (default) against the former numpy path, on the three experiments:
+    same phases and hole-found time, and the peaks of the contact force (over the run and
+    after the hole is found) and of the base force within the 2 % of the step-halving tests
+    (tests/test_simulate.py)."""
+    from dataclasses import replace
+
+    import spacepeg.experiments as experiments
+
+    fast = {n: experiments.run_experiment(n, seed=seed) for n in (1, 2, 3)}
+    simulate = experiments.simulate_assembly
+
+    def on_numpy(plant, controller, *args, **kwargs):
+        controller.servo = replace(controller.servo, algebra="numpy")
+        return simulate(plant, controller, *args, **kwargs)
+
+    monkeypatch.setattr(experiments, "simulate_assembly", on_numpy)
+    slow = {n: experiments.run_experiment(n, seed=seed) for n in (1, 2, 3)}
+    for n in (1, 2, 3):
+        a, b = fast[n], slow[n]
+        np.testing.assert_array_equal(a.phase, b.phase)
+        assert a.metrics.hole_found_time == b.metrics.hole_found_time
+        after = a.t >= a.metrics.hole_found_time
+        for key in ("contact_wrench", "base_wrench"):
+            x = np.linalg.norm(getattr(a, key)[:, :3], axis=1)
+            y = np.linalg.norm(getattr(b, key)[:, :3], axis=1)
+            assert x.max() == pytest.approx(y.max(), rel=0.02), (n, key)
+            assert x[after].max() == pytest.approx(y[after].max(), rel=0.02), (n, key)

@@ -33,12 +33,25 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
 
 from . import _linalg, paper
-from ._kernels import right_pinv
+from ._kernels import (
+    controller_terms,
+    gauss_newton_step,
+    modal_damping,
+    momentum_observer_step,
+    null_space_step,
+    operational_space_terms,
+    reference_ik,
+    right_pinv,
+    right_pinv_apply,
+    task_errors,
+    task_force,
+)
 from ._validate import as_array, as_vector, nonnegative_scalar, positive_scalar
 from .critic import ZeroSumCritic
 from .errors import ConfigurationError
@@ -65,6 +78,9 @@ __all__ = [
 PSEUDO_INVERSES = ("cholesky", "svd")
 """The ways `ServoParams.pseudo_inverse` can invert a full-row-rank Jacobian."""
 
+_ALGEBRAS = ("compiled", "numpy")  # the choices of `ServoParams.algebra`
+_FLOAT = np.dtype(np.float64)
+
 _TASK_AXIS = 2  # the insertion direction: tool z (translation)
 _IK_ITERATIONS = 3
 _IK_TOLERANCE = 1e-10  # [m, rad] |log6| at which the joint reference counts as converged
@@ -81,6 +97,30 @@ def _identity(n: int) -> np.ndarray:
     eye = np.eye(n)
     eye.flags.writeable = False
     return eye
+
+
+_AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+
+
+def _serial_chain(arm: Arm) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(placements (n, 4, 4), axes (n,), tool (4, 4)) of `_kernels.chain_kinematics` for an
+    arm whose joints 1..n form one chain of revolute x/y/z joints ending at the tool's joint;
+    None for any other model (the controller then evaluates its IK with Pinocchio)."""
+    model = arm.model
+    tool = model.frames[arm.tool_id]
+    n = model.njoints - 1
+    kinds = [model.joints[i].shortname() for i in range(1, n + 1)]
+    if (
+        n != arm.n
+        or model.nq != n
+        or tool.parentJoint != n
+        or any(model.parents[i] != i - 1 for i in range(1, n + 1))
+        or any(kind not in _AXES for kind in kinds)
+    ):
+        return None
+    placements = np.array([model.jointPlacements[i].homogeneous for i in range(1, n + 1)])
+    axes = np.array([_AXES[kind] for kind in kinds], dtype=np.int64)
+    return placements, axes, tool.placement.homogeneous.copy()
 
 
 # ------------------------------------------------------------------------------- parameters
@@ -105,6 +145,16 @@ class ServoParams:
             same matrix for a full-row-rank J and differ by rounding;
             `tests/test_control.py` shows that the experiments agree within the step-halving
             tolerance.
+        algebra: how each call evaluates its dense algebra: "compiled" (default) takes one
+            Pinocchio pass per call and numba kernels (`spacepeg._kernels`) for the
+            operational-space dynamics of Eq. (3), the modal damping and the servo gains
+            (`controller_terms`), the reference IK (`reference_ik`), the task errors, the slow
+            force, the observer's update and the critic's network; "numpy" is the former
+            path (`Arm.operational_space`, `task_damping`, `joint_servo_gains`, numpy and
+            Pinocchio step by step), kept as the reference. They differ by rounding;
+            `tests/test_control.py` shows that the experiments agree within the step-halving
+            tolerance. With pseudo_inverse="svd" the pseudo-inverses are numpy's on either
+            path.
     """
 
     damping_ratio: float = 1.0
@@ -112,12 +162,15 @@ class ServoParams:
     null_damping: float = 15.0
     posture_gain: float = 10.0
     pseudo_inverse: str = "cholesky"
+    algebra: str = "compiled"
 
     def __post_init__(self) -> None:
         if self.pseudo_inverse not in PSEUDO_INVERSES:
             raise ConfigurationError(
                 f"pseudo_inverse = {self.pseudo_inverse!r}; expected one of {PSEUDO_INVERSES}"
             )
+        if self.algebra not in _ALGEBRAS:
+            raise ConfigurationError(f"algebra = {self.algebra!r}; expected one of {_ALGEBRAS}")
         positive_scalar(self.damping_ratio, "damping_ratio")
         positive_scalar(self.null_stiffness, "null_stiffness [N m/rad]")
         positive_scalar(self.null_damping, "null_damping [N m s/rad]")
@@ -336,44 +389,39 @@ class TaskImpedance:
         self.q0: np.ndarray | None = None
         self.q_ref: np.ndarray | None = None
         self.internals: dict = {}
+        self._joint_terms: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # M, C, J
+        self._ref_jacobian: tuple[np.ndarray, np.ndarray] | None = None  # (q_ref, J(q_ref))
+        self._chain = _serial_chain(arm)  # the compiled IK's kinematics (None: Pinocchio's)
 
     # ---------------------------------------------------------------- protocol
     def reset(self, q0: np.ndarray) -> None:
         """Start a run at joint angles q0 [rad]; q0 is also the posture the self-motion keeps."""
         self.q0 = self.arm.check_q(q0, "q0").copy()
         self.q_ref = self.q0.copy()
+        self._ref_jacobian = None
         self.internals = {}
 
     def __call__(self, obs: Observation) -> JointCommand:
         """The servo command for the next control period (see the class docstring)."""
-        q, v, wrench = self._check(obs)
+        q, v, wrench, twist, accel, force_d = self._check(obs)
         if self.q0 is None:
             self.reset(q)
         ref = obs.reference
-        twist = as_vector(ref.twist, "reference.twist", 6)
         q_ref, v_ref, ik_residual = self._joint_reference(ref.pose, twist, obs.dt)
 
-        arm = self.arm
-        current = arm._tool_pose(q)  # q checked by _check
-        rel = current.actInv(ref.pose)  # X_e^-1 X_d: carries tool-frame motions of X_d to X_e
-        twist_d = rel.act(pin.Motion(twist)).vector
-        accel_d = rel.act(pin.Motion(as_vector(ref.accel, "reference.accel", 6))).vector
-        ops = arm._operational_space(q, v)
-        error = pose_error(current, ref.pose)
+        current, ops, K_q, D_q = self._servo_terms(q, v)
+        error, twist_d, accel_d, error_rate = self._task_errors(
+            current, ref.pose, twist, accel, ops, v
+        )
         state = TaskState(
             error=error,
-            error_rate=twist_d - ops.jacobian @ v,
+            error_rate=error_rate,
             twist_d=twist_d,
             accel_d=accel_d,
             contact=-wrench,
-            force_d=as_vector(ref.force, "reference.force", 6),
+            force_d=force_d,
             ops=ops,
         )
-        B_x = task_damping(ops.inertia, self.stiffness, self.servo.damping_ratio)
-        K_q, D_q = joint_servo_gains(
-            ops.jacobian, self.stiffness, B_x, self.servo.null_stiffness,
-            self.servo.null_damping, self.servo.pseudo_inverse,
-        )  # fmt: skip
         force, tau_extra, extra = self._slow_force(state, obs)
         tau_ff = ops.jacobian.T @ force + tau_extra
         self.internals = {
@@ -397,7 +445,37 @@ class TaskImpedance:
         return command
 
     # ---------------------------------------------------------------- pieces
-    def _check(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _check(self, obs: Observation) -> tuple[np.ndarray, ...]:
+        """(q, v, wrench, reference twist, accel, force) of a valid observation.
+
+        The fast path takes float64 arrays of the right shapes whose squares sum to a finite
+        number (then every entry is finite, unless the sum overflows); anything else goes
+        through the full checks, which raise `ConfigurationError` naming the field.
+        """
+        ref = obs.reference
+        q, v, w, twist, accel, force = arrays = (
+            obs.q, obs.v, obs.wrench, ref.twist, ref.accel, ref.force
+        )  # fmt: skip
+        pose, dt = ref.pose, obs.dt
+        try:
+            fast = (
+                q.dtype == v.dtype == w.dtype == twist.dtype == accel.dtype == force.dtype == _FLOAT
+                and q.shape == v.shape == (self.arm.n,)
+                and w.shape == twist.shape == accel.shape == force.shape == (6,)
+                and isinstance(pose, pin.SE3)
+                and type(dt) is float
+                and type(obs.t) is float
+                and 0.0 < dt < math.inf
+                and math.isfinite(obs.t)
+            )
+            if fast:  # one dot product is finite iff every entry is, unless squares overflow
+                x = np.concatenate((q, v, w, twist, accel, force, pose.homogeneous.ravel()))
+                fast = math.isfinite(x @ x)
+        except AttributeError:  # not arrays
+            fast = False
+        return arrays if fast else self._check_fully(obs)
+
+    def _check_fully(self, obs: Observation) -> tuple[np.ndarray, ...]:
         q = self.arm.check_q(obs.q, "obs.q")
         v = as_vector(obs.v, "obs.v", self.arm.n)
         wrench = as_vector(obs.wrench, "obs.wrench", 6)
@@ -411,7 +489,96 @@ class TaskImpedance:
         positive_scalar(obs.dt, "obs.dt [s]")
         if not np.isfinite(obs.t):
             raise ConfigurationError(f"obs.t = {obs.t!r} must be finite")
-        return q, v, wrench
+        ref = obs.reference
+        return (
+            q,
+            v,
+            wrench,
+            as_vector(ref.twist, "reference.twist", 6),
+            as_vector(ref.accel, "reference.accel", 6),
+            as_vector(ref.force, "reference.force", 6),
+        )
+
+    def _task_errors(
+        self,
+        current: pin.SE3,
+        target: pin.SE3,
+        twist: np.ndarray,
+        accel: np.ndarray,
+        ops: OperationalSpace,
+        v: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(e, X_d_dot, X_d_ddot, e_dot) in the current tool frame (`TaskState`'s fields).
+
+        ``rel = X_e^-1 X_d`` carries the plan's tool-frame motions of X_d to X_e;
+        e = `pose_error`(X_e, X_d); e_dot = X_d_dot - J v. Compiled: `_kernels.task_errors`.
+        """
+        if self.servo.algebra == "compiled":
+            return task_errors(current.homogeneous, target.homogeneous, twist, accel,
+                               ops.jacobian, v)  # fmt: skip
+        rel = current.actInv(target)
+        twist_d = rel.act(pin.Motion(twist)).vector
+        accel_d = rel.act(pin.Motion(accel)).vector
+        return pose_error(current, target), twist_d, accel_d, twist_d - ops.jacobian @ v
+
+    def _servo_terms(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[pin.SE3, OperationalSpace, np.ndarray, np.ndarray]:
+        """(X_e, Eq. (3)'s operational-space dynamics, K_q, D_q) of the model at (q, v).
+
+        K_q, D_q are `joint_servo_gains` with B_x = `task_damping`(M_x, K_m, zeta). The
+        compiled path (`ServoParams.algebra`) makes one Pinocchio pass (J, X_e, J_dot, M, C;
+        M, C and J kept for the observer in `_joint_terms`, M once the kernel has mirrored
+        crba's upper triangle) and one kernel call (`_kernels.controller_terms`); "numpy" is
+        the former path, function by function.
+
+        Raises:
+            ConfigurationError: M_x is not positive definite (the model is singular at q).
+        """
+        arm, servo, K_m = self.arm, self.servo, self.stiffness
+        if servo.algebra == "numpy":
+            self._joint_terms = None
+            current, ops = arm._tool_pose(q), arm._operational_space(q, v)
+            B_x = task_damping(ops.inertia, K_m, servo.damping_ratio)
+            K_q, D_q = joint_servo_gains(
+                ops.jacobian, K_m, B_x, servo.null_stiffness, servo.null_damping,
+                servo.pseudo_inverse,
+            )  # fmt: skip
+            return current, ops, K_q, D_q
+        model, data, tool_id, local = arm.model, arm.data, arm.tool_id, pin.LOCAL
+        J = pin.computeFrameJacobian(model, data, q, tool_id, local)
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)  # places the joints too
+        current = pin.updateFramePlacement(model, data, tool_id).copy()
+        Jdot = pin.getFrameJacobianTimeVariation(model, data, tool_id, local)
+        M = pin.crba(model, data, q)  # its upper triangle: the kernels mirror it
+        C = pin.computeCoriolisMatrix(model, data, q, v).copy()
+        self._joint_terms = (M, C, J)
+        if servo.pseudo_inverse == "cholesky":
+            Mx, Cx, Jbar, bias, K_q, D_q = controller_terms(
+                M, C, J, Jdot, v, K_m, servo.damping_ratio, servo.null_stiffness,
+                servo.null_damping,
+            )  # fmt: skip
+        else:
+            Mx, Cx, Jbar, bias = operational_space_terms(M, C, J, Jdot, v)
+            B_x = modal_damping(Mx, K_m, servo.damping_ratio)
+            K_q, D_q = joint_servo_gains(
+                J, K_m, B_x, servo.null_stiffness, servo.null_damping, servo.pseudo_inverse
+            )
+        # the kernels fill every entry with NaN where a Cholesky factor fails
+        if not math.isfinite(K_q[0, 0] + D_q[0, 0]):
+            raise ConfigurationError(
+                "the task inertia M_x of the controller's model is not positive definite at "
+                f"q = {q}; expected a posture away from singularities"
+            )
+        ops = OperationalSpace(
+            inertia=Mx,
+            coriolis=Cx,
+            jacobian=J,
+            jacobian_derivative=Jdot,
+            dyn_inverse=Jbar,
+            bias=bias,
+        )
+        return current, ops, K_q, D_q
 
     def _joint_reference(
         self, target: pin.SE3, twist: np.ndarray, dt: float
@@ -419,8 +586,20 @@ class TaskImpedance:
         """Differential IK onto X_d with a null-space pull to q0; returns (q_ref, v_ref, |log6|).
 
         The controller's own model is evaluated without input checks (q_ref is its own
-        state); the pseudo-inverse is `ServoParams.pseudo_inverse`'s.
+        state); the pseudo-inverse is `ServoParams.pseudo_inverse`'s. On the compiled path a
+        serial chain of revolute joints (`_serial_chain`, the paper's arm) takes the same
+        steps in one kernel, `_kernels.reference_ik`; otherwise Pinocchio evaluates them.
         """
+        pull = min(1.0, self.servo.posture_gain * dt)
+        compiled = self.servo.algebra == "compiled" and self.servo.pseudo_inverse == "cholesky"
+        q_ref, q0 = cast(np.ndarray, self.q_ref), cast(np.ndarray, self.q0)  # set by reset
+        if compiled and self._chain is not None:  # the same steps, one kernel call
+            q, v_ref, residual = reference_ik(
+                *self._chain, q_ref, q0, target.homogeneous, twist, pull, _IK_ITERATIONS,
+                _IK_TOLERANCE,
+            )  # fmt: skip
+            self.q_ref = q
+            return q.copy(), v_ref, residual
         arm, pinv = self.arm, _pinv(self.servo.pseudo_inverse)
         model, data, tool_id, local = arm.model, arm.data, arm.tool_id, pin.LOCAL
 
@@ -431,10 +610,13 @@ class TaskImpedance:
         def jacobian(q: np.ndarray) -> np.ndarray:
             return pin.computeFrameJacobian(model, data, q, tool_id, local)
 
-        q = self.q_ref.copy()  # type: ignore[union-attr]  # set by reset
-        J = jacobian(q)
-        pull = min(1.0, self.servo.posture_gain * dt)
-        q = q + (_identity(arm.n) - pinv(J) @ J) @ (pull * (self.q0 - q))
+        q = q_ref.copy()
+        cached = self._ref_jacobian  # J(q_ref) of the previous call's v_ref, the same bits
+        J = cached[1] if cached is not None and cached[0] is self.q_ref else jacobian(q)
+        if compiled:  # the same steps in `_kernels` (their docstrings)
+            q = null_space_step(J, q, q0, pull)
+        else:
+            q = q + (_identity(arm.n) - pinv(J) @ J) @ (pull * (q0 - q))
         residual = np.inf
         for _ in range(_IK_ITERATIONS):
             delta = pose(q).actInv(target)
@@ -442,11 +624,16 @@ class TaskImpedance:
             residual = _norm(err)
             if residual < _IK_TOLERANCE:
                 break
-            q = q + pinv(pin.Jlog6(delta) @ jacobian(q)) @ err
+            if compiled:
+                q = gauss_newton_step(pin.Jlog6(delta), jacobian(q), err, q)
+            else:
+                q = q + pinv(pin.Jlog6(delta) @ jacobian(q)) @ err
         else:
             residual = _norm(pin.log6(pose(q).actInv(target)).vector)
         self.q_ref = q
-        v_ref = pinv(jacobian(q)) @ twist
+        J = jacobian(q)
+        self._ref_jacobian = (q, J)
+        v_ref = right_pinv_apply(J, twist) if compiled else pinv(J) @ twist
         return q.copy(), v_ref, residual
 
     def _slow_force(
@@ -492,6 +679,11 @@ class ImpedanceController(TaskImpedance):
         self, state: TaskState, obs: Observation
     ) -> tuple[np.ndarray, np.ndarray, dict]:
         ops = state.ops
+        if self.servo.algebra == "compiled":  # the same sum, `_kernels.task_force`
+            force = task_force(ops.inertia, ops.coriolis, state.accel_d, state.twist_d,
+                               state.force_d, state.contact, self.k_pf, state.error, 0.0,
+                               0.0, 1.0)  # fmt: skip
+            return force, np.zeros(self.arm.n), {}
         feedforward = ops.inertia @ state.accel_d + ops.coriolis @ state.twist_d
         return feedforward + self._force_terms(state), np.zeros(self.arm.n), {}
 
@@ -554,6 +746,7 @@ class SlidingModeImpedanceController(TaskImpedance):
         super().reset(q0)
         if self.critic is not None:
             self.critic.reset(task_mass=self.task_mass(q0))
+            self.critic.compiled = self.servo.algebra == "compiled"
 
     def task_mass(self, q: np.ndarray) -> float:
         """Effective tool inertia along z, 1/(M_x^-1)_zz [kg], of the controller's model at q.
@@ -571,13 +764,17 @@ class SlidingModeImpedanceController(TaskImpedance):
         s = sliding_variable(state.error, state.error_rate, p.Lambda)
         xr_dot = state.twist_d + p.Lambda * state.error
         xr_ddot = state.accel_d + p.Lambda * state.error_rate
-        force = (
-            ops.inertia @ xr_ddot
-            + ops.coriolis @ xr_dot
-            + p.K * s
-            + p.eta * np.tanh(s / p.epsilon)
-            + self._force_terms(state)
-        )
+        if self.servo.algebra == "compiled":  # the same sum, `_kernels.task_force`
+            force = task_force(ops.inertia, ops.coriolis, xr_ddot, xr_dot, state.force_d,
+                               state.contact, self.k_pf, s, p.K, p.eta, p.epsilon)  # fmt: skip
+        else:
+            force = (
+                ops.inertia @ xr_ddot
+                + ops.coriolis @ xr_dot
+                + p.K * s
+                + p.eta * np.tanh(s / p.epsilon)
+                + self._force_terms(state)
+            )
         extra = {"s_z": float(s[_TASK_AXIS]), "s_norm": _norm(s)}
         if self.critic is not None:
             d_e = float(state.contact[_TASK_AXIS] - state.force_d[_TASK_AXIS])
@@ -671,9 +868,13 @@ class DisturbanceObserverImpedance(ImpedanceController):
         """Advance the residual r to time obs.t and set d_hat = r - F[J^T wrench]."""
         arm = self.arm
         q, v = np.asarray(obs.q, float), np.asarray(obs.v, float)
-        p = arm.mass_matrix(q) @ v
-        ctv = arm.coriolis_matrix(q, v).T @ v
-        sensed = arm.jacobian(q).T @ np.asarray(obs.wrench, float)
+        if self._joint_terms is None:  # the numpy path: the model evaluated again
+            M, C, J = arm.mass_matrix(q), arm.coriolis_matrix(q, v), arm.jacobian(q)
+        else:  # this call's Pinocchio pass, the same bits
+            M, C, J = self._joint_terms
+        p = M @ v
+        ctv = C.T @ v
+        sensed = J.T @ np.asarray(obs.wrench, float)
         if self._last is None:
             self._p0 = p
         else:
@@ -683,26 +884,40 @@ class DisturbanceObserverImpedance(ImpedanceController):
                 raise ConfigurationError(
                     f"obs.t = {obs.t} does not advance past the previous call at t = {t0}"
                 )
-            q_int = 0.5 * T * (q_a + q) + T * T / 12.0 * (v_a - v)  # Hermite: integral q dt
-            impulse = (
-                cmd.tau_ff * T
-                + cmd.stiffness @ (cmd.q_ref * T + 0.5 * cmd.v_ref * T * T - q_int)
-                + cmd.damping @ (cmd.v_ref * T - (q - q_a))
-            )
             gain = self.observer_params.observer_gain
             if gain * T >= 1.0:
                 raise ConfigurationError(
                     f"observer_gain * dt = {gain} * {T} = {gain * T:.3g} makes the discrete "
                     "observer unstable; expected below 1"
                 )
-            self._integral += impulse + 0.5 * T * (ctv_a + ctv) + T * self.residual
-            self.residual = gain * (p - self._p0 - self._integral)
-            self._sensed += gain * T * (0.5 * (sensed_a + sensed) - self._sensed)
+            if self._joint_terms is None:  # the numpy path
+                q_int = 0.5 * T * (q_a + q) + T * T / 12.0 * (v_a - v)  # Hermite: integral q dt
+                impulse = (
+                    cmd.tau_ff * T
+                    + cmd.stiffness @ (cmd.q_ref * T + 0.5 * cmd.v_ref * T * T - q_int)
+                    + cmd.damping @ (cmd.v_ref * T - (q - q_a))
+                )
+                self._integral += impulse + 0.5 * T * (ctv_a + ctv) + T * self.residual
+                self.residual = gain * (p - self._p0 - self._integral)
+                self._sensed += gain * T * (0.5 * (sensed_a + sensed) - self._sensed)
+            else:  # the same update, compiled
+                self.residual = momentum_observer_step(
+                    T,
+                    gain,
+                    (q_a, v_a, ctv_a, sensed_a),
+                    (cmd.tau_ff, cmd.stiffness, cmd.damping, cmd.q_ref, cmd.v_ref),
+                    (q, v, p, cast(np.ndarray, self._p0), ctv, sensed),  # set at the first call
+                    self._integral,
+                    self.residual,
+                    self._sensed,
+                )
         self._pending = (float(obs.t), q.copy(), v.copy(), ctv, sensed)
         self.disturbance = self.residual - self._sensed
         clipped = obs.saturated
-        if clipped is not None and np.any(clipped):  # anti-windup (class docstring)
-            jt = arm.jacobian(q).T
+        if clipped is not None and (  # anti-windup (class docstring)
+            clipped.any() if isinstance(clipped, np.ndarray) else np.any(clipped)
+        ):
+            jt = J.T
             w_hat = np.linalg.lstsq(jt, self.disturbance, rcond=None)[0]
             self.disturbance = self.disturbance - jt @ np.where(clipped, w_hat, 0.0)
 

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from . import paper
+from ._kernels import critic_terms
 from ._validate import finite_scalar, positive_scalar
 from .errors import ConfigurationError
 
@@ -162,11 +163,16 @@ class ZeroSumCritic:
         weight_history: |w_c| after each training update.
         updates: number of training updates so far.
         last_residual: H_hat of the last call to `update` (NaN before the first).
+        compiled: whether `step` evaluates the network and its update in one numba kernel
+            (`_kernels.critic_terms`, equal to numpy's to rounding: tests/test_control.py);
+            False by default, set by `SlidingModeImpedanceController` from its
+            `ServoParams.algebra`.
     """
 
     def __init__(self, params: CriticParams | None = None, seed: int = 0) -> None:
         self.params = params if params is not None else CriticParams()
         self.seed = int(seed)
+        self.compiled = False
         self.reset()
 
     # ---------------------------------------------------------------- state
@@ -234,7 +240,11 @@ class ZeroSumCritic:
         )
 
     def _pair(self, s: float, u: float, d: float) -> tuple[np.ndarray, np.ndarray]:
-        z = self.input_weights @ self.normalise(s, u, d)
+        return self._pair_at(self.normalise(s, u, d))
+
+    def _pair_at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(tanh(b + W x), tanh(b - W x)) at the normalised input x (3,)."""
+        z = self.input_weights @ x
         return np.tanh(self.biases + z), np.tanh(self.biases - z)
 
     def features(self, s: float, u: float, d: float) -> np.ndarray:
@@ -248,7 +258,11 @@ class ZeroSumCritic:
 
     def feature_gradient(self, s: float, u: float, d: float) -> np.ndarray:
         """d sigma / d s_n along the normalised s_n = s / s_scale, shape (hidden,)."""
-        plus, minus = self._pair(s, u, d)
+        return self._feature_gradient_at(self.normalise(s, u, d))
+
+    def _feature_gradient_at(self, x: np.ndarray) -> np.ndarray:
+        """`feature_gradient` at the normalised input x (3,)."""
+        plus, minus = self._pair_at(x)
         return 0.5 * self.input_weights[:, 0] * (minus * minus - plus * plus)
 
     def gradient(self, s: float, u: float, d: float) -> float:
@@ -270,12 +284,20 @@ class ZeroSumCritic:
         return self.utility(s, u, d) + self.gradient(s, u, d) * self.normalised_rate(s_dot)
 
     def _hji_terms(
-        self, s: float, u: float, d: float, s_dot: float
+        self,
+        s: float,
+        u: float,
+        d: float,
+        s_dot: float,
+        known: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[float, float, np.ndarray]:
-        """(A s_n^2, drift f, d sigma / d s_n) of a sample: H* = a + L' f - kappa/4 L'^2."""
-        x = self.normalise(s, u, d)
+        """(A s_n^2, drift f, d sigma / d s_n) of a sample: H* = a + L' f - kappa/4 L'^2.
+
+        known: the sample's (`normalise`, `feature_gradient`) if the caller has them already.
+        """
+        x, g = known if known is not None else (self.normalise(s, u, d), None)
         drift = self.normalised_rate(s_dot) - x[1] - x[2]
-        return self.params.A * x[0] ** 2, drift, self.feature_gradient(s, u, d)
+        return self.params.A * x[0] ** 2, drift, self._feature_gradient_at(x) if g is None else g
 
     @property
     def _kappa(self) -> float:
@@ -283,10 +305,16 @@ class ZeroSumCritic:
         return 1.0 / self.params.B - 1.0 / self.params.gamma**2
 
     def _hji(
-        self, s: float, u: float, d: float, s_dot: float, w: np.ndarray
+        self,
+        s: float,
+        u: float,
+        d: float,
+        s_dot: float,
+        w: np.ndarray,
+        known: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[float, np.ndarray]:
-        """(H*, dH*/dw) of `hji_residual` for the weights w."""
-        a, drift, g = self._hji_terms(s, u, d, s_dot)
+        """(H*, dH*/dw) of `hji_residual` for the weights w (known: as in `_hji_terms`)."""
+        a, drift, g = self._hji_terms(s, u, d, s_dot, known)
         slope, kappa = float(w @ g), self._kappa
         return a + slope * drift - 0.25 * kappa * slope * slope, g * (drift - 0.5 * kappa * slope)
 
@@ -327,11 +355,25 @@ class ZeroSumCritic:
         Returns:
             H* before the update (`hji_residual`).
         """
-        H, phi = self._hji(s, u, d, s_dot, self.weights)
+        return self._update(s, u, d, s_dot, None)
+
+    def _update(
+        self,
+        s: float,
+        u: float,
+        d: float,
+        s_dot: float,
+        known: tuple[np.ndarray, np.ndarray] | None,
+    ) -> float:
+        """`update`, given the sample's (`normalise`, `feature_gradient`) (None: computed)."""
+        H, phi = self._hji(s, u, d, s_dot, self.weights, known)
         p = self.params
         if self.updates < p.max_updates:
             step = self.learning_rate * H / (p.nlms_epsilon + phi @ phi) * phi
-            self.weights = np.clip(self.weights - step, -p.weight_bound, p.weight_bound)
+            # np.clip's values, without its Python-level dispatch
+            self.weights = np.minimum(
+                np.maximum(self.weights - step, -p.weight_bound), p.weight_bound
+            )
             self.updates += 1
             self.residual_history.append(H)
             self.weight_history.append(math.sqrt(self.weights @ self.weights))
@@ -354,13 +396,51 @@ class ZeroSumCritic:
             u* of Eq. (43) at (s, u_prev, d) after the update [N].
         """
         s, d, t = finite_scalar(s, "s"), finite_scalar(d, "d_e"), finite_scalar(t, "t")
+        u = self._u
+        # the update and u* both read the features at (s, u_prev, d): computed once
+        if self.compiled:
+            return self._step_compiled(s, u, d, t)
+        x = self.normalise(s, u, d)
+        g = self._feature_gradient_at(x)
         if self._previous is not None:
             t0, s0 = self._previous
             if t <= t0:
                 raise ConfigurationError(f"t = {t} does not advance past the previous step {t0}")
-            self.update(s, self._u, d, (s - s0) / (t - t0))
+            self._update(s, u, d, (s - s0) / (t - t0), (x, g))
         self._previous = (t, s)
-        self._u = self.optimal_control(s, self._u, d)
+        # optimal_control(s, u, d), Eq. (43), with the updated weights
+        self._u = -0.5 / self.params.B * float(self.weights @ g) * self.params.force_scale
+        return self._u
+
+    def _step_compiled(self, s: float, u: float, d: float, t: float) -> float:
+        """`step` after its checks (s, d, t finite; u is the critic's own output), the network
+        and the update by `_kernels.critic_terms`."""
+        p = self.params
+        x = np.array([s / p.s_scale, u / p.force_scale, d / p.force_scale])  # `normalise`
+        s_dot = rate = 0.0
+        if self._previous is not None:
+            t0, s0 = self._previous
+            if t <= t0:
+                raise ConfigurationError(f"t = {t} does not advance past the previous step {t0}")
+            s_dot = (s - s0) / (t - t0)
+            if not math.isfinite(s_dot):
+                finite_scalar(s_dot, "s_dot")  # raises, as `normalised_rate` does
+            rate = s_dot * self.time_scale / p.s_scale  # `normalised_rate`
+        g, H, trained = critic_terms(
+            self.input_weights, self.biases, self.weights, x, rate, p.A, self._kappa,
+            self.learning_rate, p.nlms_epsilon, p.weight_bound,
+        )  # fmt: skip
+        if self._previous is not None:
+            if self.updates < p.max_updates:
+                self.weights = trained
+                self.updates += 1
+                self.residual_history.append(H)
+                self.weight_history.append(math.sqrt(trained @ trained))
+                self.weight_trajectory.append(trained.copy())
+                self.samples.append((s, u, d, s_dot))
+            self.last_residual = H
+        self._previous = (t, s)
+        self._u = -0.5 / p.B * float(self.weights @ g) * p.force_scale
         return self._u
 
     def stream_error(self) -> np.ndarray:
