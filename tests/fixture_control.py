@@ -12,7 +12,11 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
+from spacepeg._kernels import _dense_matmul as _mm
+from spacepeg._kernels import _dense_matvec as _mv
+from spacepeg._kernels import _dense_symmetrised as _sym
 from spacepeg._kernels import right_pinv as _right_pinv
+from spacepeg._kernels import rotation_log
 from spacepeg.servo import JointCommand, pose_error
 
 
@@ -29,13 +33,16 @@ def right_pinv(J: np.ndarray) -> np.ndarray:
     return np.linalg.solve(J @ J.T, J).T
 
 
-def fixture_terms(Jr, e, q_ref, q0, J, Km, Bx, gains, force, twist):
-    """The fixture's algebra in numpy, the reference of the compiled `_fixture_terms`: one
-    Newton step of the reference IK at q_ref (tool Jacobian Jr there, pose error e) with a
-    null-space pull to q0, then the servo terms at the measured posture (Jacobian J):
-    (q_ref+, tau_ff = J^T F_d, v_ref = J^+ twist, K = J^T Km J + k_null P, D = J^T Bx J +
-    d_null P), K and D symmetrised; gains = (k_null, d_null)."""
+def fixture_terms(R, p, Rd, pd, Jr, q_ref, q0, J, Km, Bx, gains, force, twist):
+    """The fixture's algebra in numpy, the reference of the compiled `_fixture_terms`.
+
+    One Newton step of the reference IK at q_ref (tool at (R, p), Jacobian Jr there; the
+    plan's pose (Rd, pd)) with a null-space pull to q0, then the servo terms at the measured
+    posture (Jacobian J): (q_ref+, tau_ff = J^T F_d, v_ref = J^+ twist, K = J^T Km J +
+    k_null P, D = J^T Bx J + d_null P), K and D symmetrised; gains = (k_null, d_null).
+    """
     n = J.shape[1]
+    e = pose_error(pin.SE3(R, p), pin.SE3(Rd, pd))
     Jp = right_pinv(Jr)
     q_ref = q_ref + Jp @ e + (np.eye(n) - Jp @ Jr) @ (0.2 * (q0 - q_ref))
     Jp = right_pinv(J)
@@ -46,22 +53,27 @@ def fixture_terms(Jr, e, q_ref, q0, J, Km, Bx, gains, force, twist):
 
 
 @njit(cache=True)
-def _fixture_terms(Jr, e, q_ref, q0, J, Km, Bx, gains, force, twist):
-    """`fixture_terms` compiled (same operations, loops instead of BLAS)."""
+def _fixture_terms(R, p, Rd, pd, Jr, q_ref, q0, J, Km, Bx, gains, force, twist):
+    """`fixture_terms` compiled: loops instead of BLAS, the rotation log of `_kernels`."""
     n = J.shape[1]
+    e = np.empty(6)
+    e[:3] = _mv(R.T, pd - p)
+    e[3:] = rotation_log(_mm(R.T, Rd))
     Jp = _right_pinv(Jr)
     pull = 0.2 * (q0 - q_ref)
-    step = Jp @ e
-    JpJ = Jp @ Jr
-    out_q = q_ref + step + pull - JpJ @ pull
+    out_q = q_ref + _mv(Jp, e) + pull - _mv(Jp, _mv(Jr, pull))
     Jp = _right_pinv(J)
-    P = -(Jp @ J)
+    P = -_mm(Jp, J)
     for i in range(n):
         P[i, i] += 1.0
-    JT = np.ascontiguousarray(J.T)
-    K = JT @ (Km @ J) + gains[0] * P
-    D = JT @ (Bx @ J) + gains[1] * P
-    return out_q, JT @ force, Jp @ twist, 0.5 * (K + K.T), 0.5 * (D + D.T)
+    JT = J.T
+    K = _mm(JT, _mm(Km, J))
+    D = _mm(JT, _mm(Bx, J))
+    for i in range(n):
+        for j in range(n):
+            K[i, j] += gains[0] * P[i, j]
+            D[i, j] += gains[1] * P[i, j]
+    return out_q, _mv(JT, force), _mv(Jp, twist), _sym(K), _sym(D)
 
 
 class FixtureImpedance:
@@ -92,11 +104,13 @@ class FixtureImpedance:
         ref = obs.reference
         # one Newton step: the reference moves < 1 mm per control period
         pose, Jr = self._pose_jacobian(self.q_ref)
-        e = pose_error(pose, ref.pose)
-        Jr = Jr.copy()  # the next kinematic pass reuses Pinocchio's buffer
+        R, p = pose.rotation, pose.translation
+        Jr = Jr.copy()  # the next kinematic pass reuses Pinocchio's buffers
         _, J = self._pose_jacobian(obs.q)
+        target = ref.pose
         self.q_ref, tau, v_ref, K, D = _fixture_terms(
-            Jr, e, self.q_ref, self.q0, J, self.Km, self.Bx, self._gains, ref.force, ref.twist
-        )
+            R, p, target.rotation, target.translation, Jr, self.q_ref, self.q0, J, self.Km,
+            self.Bx, self._gains, ref.force, ref.twist,
+        )  # fmt: skip
         return JointCommand(tau, self.q_ref.copy(), v_ref, K, D,
                             {"force_z": float(-obs.wrench[2])})  # fmt: skip

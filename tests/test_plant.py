@@ -329,8 +329,10 @@ def test_fixture_terms_compiled_match_numpy(arm):
     Bx = X @ X.T
     for _ in range(10):
         q, q_ref = paper.Q_INI1 + rng.normal(0, 0.2, 7), paper.Q_INI1 + rng.normal(0, 0.2, 7)
-        args = (arm.jacobian(q_ref), rng.normal(size=6), q_ref, paper.Q_INI1.copy(),
-                arm.jacobian(q), Km, Bx, np.array([50.0, 5.0]), rng.normal(size=6),
-                rng.normal(size=6))  # fmt: skip
+        pose = arm.tool_pose(q_ref)
+        goal = pose * pin.exp6(pin.Motion(rng.normal(0, 0.01, 6)))
+        args = (pose.rotation, pose.translation, goal.rotation, goal.translation,
+                arm.jacobian(q_ref), q_ref, paper.Q_INI1.copy(), arm.jacobian(q), Km, Bx,
+                np.array([50.0, 5.0]), rng.normal(size=6), rng.normal(size=6))  # fmt: skip
         for got, want in zip(_fixture_terms(*args), fixture_terms(*args), strict=True):
             np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-9 * np.abs(want).max())
