@@ -1167,7 +1167,9 @@ def frozen_period(
         chain: `plant.chain_of(arm)`.
         state: (q, v, k_contact): joint state [rad, rad/s] (n,), updated in place, and the
             previous step's contact rate [N/m] in a (1,) array, updated.
-        servo: (K, D, tau_c, Kv, t_cmd): the held command (`plant._Held`).
+        servo: (K, D, tau_ff, q_ref, v_ref, t_cmd): the held `servo.JointCommand` and the
+            time its hold began [s]; regrouped here as `plant._hold` does (tau_c = tau_ff +
+            K q_ref + D v_ref, K_v = K v_ref).
         rule: (dt, factor, max_substeps, mass, energy_limit) as `frozen_step`'s rule, and the
             kinetic energy that counts as a blow-up [J].
         contact: `pack(environment)`.
@@ -1183,12 +1185,19 @@ def frozen_period(
         NaN too): then j + 1, `state` holds that step's end and row k0 + j is not written.
     """
     q, v, k_contact = state
-    K, D, tau_c, Kv, t_cmd = servo
+    K, D, tau_ff, q_ref, v_ref, t_cmd = servo
     dt, factor, max_substeps, mass, energy_limit = rule
+    n = q.shape[0]
+    tau_c, Kv = np.empty(n), np.empty(n)
+    for r in range(n):
+        acc_c, acc_v = tau_ff[r], 0.0
+        for c in range(n):
+            acc_c += K[r, c] * q_ref[c] + D[r, c] * v_ref[c]
+            acc_v += K[r, c] * v_ref[c]
+        tau_c[r], Kv[r] = acc_c, acc_v
     limits, total, clipped = sensor
     lq, lv, lp, lR, lw, lb, lsub, ltouch, limp = log
     t0, k0, steps = span
-    n = q.shape[0]
     M, b, J = np.empty((n, n)), np.empty(n), np.empty((6, n))
     p, R, dh = np.empty(3), np.empty((3, 3)), np.empty(6)
     dyn = (M, b, J, p, R, dh)

@@ -451,6 +451,7 @@ class FixedBasePlant:
         self._k_array = np.zeros(1)  # the compiled path's k_contact
         self._command: JointCommand | None = None
         self._held: _Held | None = None
+        self._t_cmd = 0.0
         model, data = self.arm.model, self._data
         pin.framesForwardKinematics(model, data, self._q)
         self._tool = data.oMf[self.arm.tool_id]
@@ -467,14 +468,15 @@ class FixedBasePlant:
         Raises:
             SimulationDiverged: NaN, inf or kinetic energy above `energy_limit`.
         """
-        held = self._held
-        if command is not self._command or held is None:
-            self._command, held = command, _hold(command, t)
-            self._held = held
+        if command is not self._command:  # a new command: its hold starts at t
+            self._command, self._t_cmd = command, t
+            self._held = _hold(command, t) if self._chain is None else None
         if self._chain is not None:
             record = StepRecord.zeros(1, self.n)
             scratch = ForceSensor()
-            return self._period(held, (t, 0, 1), record, scratch, dt)
+            return self._period(command, self._t_cmd, (t, 0, 1), record, scratch, dt)
+        held = self._held
+        assert held is not None  # set with the command on this path
         model, data, tool_id = self._model, self._data, self._tool_id
         q_start, v_start = self._q, self._v  # never modified in place
         wrench, impulse = self._wrench, self._impulse
@@ -531,17 +533,21 @@ class FixedBasePlant:
         """
         if self._chain is None:
             return record_steps(self, command, k0, dt, steps, record, sensor)
-        held = self._held
-        if command is not self._command or held is None:
-            self._command, held = command, _hold(command, k0 * dt)
-            self._held = held
-        return self._period(held, (0.0, k0, steps), record, sensor, dt)
+        if command is not self._command:  # a new command: its hold starts at step k0
+            self._command, self._t_cmd = command, k0 * dt
+        return self._period(command, self._t_cmd, (0.0, k0, steps), record, sensor, dt)
 
     def _period(
-        self, held: _Held, span: tuple, record: StepRecord, sensor: ForceSensor, dt: float
+        self,
+        command: JointCommand,
+        t_cmd: float,
+        span: tuple,
+        record: StepRecord,
+        sensor: ForceSensor,
+        dt: float,
     ) -> PlantState:
-        """Run `_kernels.frozen_period` over span = (t0, k0, steps) of dt [s] each; the state
-        at the end."""
+        """Run `_kernels.frozen_period` over span = (t0, k0, steps) of dt [s] each under
+        `command`, held since t_cmd [s]; the state at the end."""
         t0, k0, _ = span
         chain, packed = self._chain, self._packed
         assert chain is not None and packed is not None  # the compiled path's own state
@@ -550,7 +556,14 @@ class FixedBasePlant:
         taken, energy = frozen_period(
             chain,
             (q, v, self._k_array),
-            (held.K, held.D, held.tau_c, held.Kv, held.t_cmd),
+            (
+                command.stiffness,
+                command.damping,
+                command.tau_ff,
+                command.q_ref,
+                command.v_ref,
+                t_cmd,
+            ),
             (dt, self.substep_factor, self.max_substeps, self.peg_mass, self.energy_limit),
             packed,
             sensor.buffers(),
