@@ -110,6 +110,23 @@ def test_resume_refuses_other_parameters(client, tmp_path):
         run_specs([other], tmp_path / "c.parquet", client=client, resume=True, progress=False)
 
 
+def _worker_callbacks(dask_worker) -> list[str]:
+    return sorted(dask_worker.periodic_callbacks)
+
+
+def test_local_workers_run_without_the_profiler_unless_asked(client):
+    import dask
+    from dask.distributed import Client
+
+    key = "distributed.worker.profile.enabled"
+    for names in client.run(_worker_callbacks).values():  # the module's cluster: the default
+        assert "profile" not in names and "heartbeat" in names
+    with dask.config.set({key: False}):
+        with local_cluster(1, profile=True) as cluster, Client(cluster) as c:
+            assert all("profile" in names for names in c.run(_worker_callbacks).values())
+        assert dask.config.get(key) is False  # the cluster's setting did not leak out
+
+
 @pytest.mark.slow  # closed-loop runs on a dask cluster
 def test_hidden_partial_files_are_never_read(two_workers, tmp_path):
     import shutil

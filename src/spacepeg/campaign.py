@@ -504,21 +504,32 @@ def _dask_client(
         yield c
 
 
-def local_cluster(workers: int | None = None) -> LocalCluster:
+def local_cluster(workers: int | None = None, *, profile: bool = False) -> LocalCluster:
     """A dask LocalCluster as campaigns use it: `workers` processes of one thread each.
 
     Every server binds to 127.0.0.1; the dashboard is off and the scheduler's HTTP endpoints
     take a free port; the workers ignore Ctrl-C (the client handles it).
 
+    The workers' statistical profiler is off unless `profile`: by default dask samples every
+    thread's stack every 10 ms on the worker's event loop, holding the GIL, which makes each
+    run about 3 % slower in a worker (docs/campaigns.md, Speed). Without a dashboard nobody
+    reads those profiles; ``client.profile()`` needs ``profile=True``.
+
     Args:
         workers: worker processes (default: one per CPU), >= 1.
+        profile: keep dask's worker profiler (``distributed.worker.profile.enabled``).
     """
+    import dask
     from dask.distributed import LocalCluster
 
     n = default_workers() if workers is None else int(workers)
     if n < 1:
         raise ConfigurationError(f"workers = {workers} must be >= 1")
-    with _workers_ignore_ctrl_c():
+    # the nannies copy the configuration when they are made, and pass it to their workers
+    with (
+        _workers_ignore_ctrl_c(),
+        dask.config.set({"distributed.worker.profile.enabled": bool(profile)}),
+    ):
         return LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
             dashboard_address=None, silence_logs=logging.ERROR,
