@@ -1,32 +1,46 @@
 """Scale of the dask campaign: parallel efficiency, per-run overhead, a 1000-run campaign.
 
-Prints, for 40 runs (experiments 2 and 3 over seeds 0-19):
+Prints, for 40 runs (experiments 2 and 3 over seeds 0-19; ``--seeds N`` for others):
 
-* the wall time of a plain `run_experiment` loop in this process (the reference);
+* the wall time of a plain `run_experiment` loop in a separate, plain Python process (the
+  reference: started before any cluster, so with this shell's environment, not the one dask's
+  nannies put into this process);
 * the wall time of the same runs through `campaign.run_specs` (dask, Parquet rows, controller
-  terms) on a local cluster of 1 and of 2 worker processes, each warmed up first (its
-  start-up is printed apart);
-* the per-run overhead of the dask path on 1 worker against the loop (goal <= 5 %), and the
-  parallel efficiency T_1 / (2 T_2) (goal >= 80 %);
+  terms) on a `local_cluster` of 1 and of 2 worker processes;
+* the per-run overhead of the dask path on 1 worker against the loop (goal <= 5 %), split into
+  dask's own share (scheduling, transfer, Parquet writes: the wall time against the runs' own
+  time in the worker) and the runs' own time in the worker against the loop; and the parallel
+  efficiency T_1 / (2 T_2) (goal >= 80 %);
 * the wall time of a 1000-run campaign on 2 workers: measured with ``--measure-1000``
   (experiments 1, 2, 3 and the ablation over 250 seeds), else extrapolated from the 40 runs.
 
-The machine, its CPU count and its load averages before and after are printed: on a shared,
-loaded machine the figures are what they are, and a rerun on an idle one may differ.
+Every set-up is started and warmed up first (both controllers run once in each process, and
+one run goes through each cluster's campaign path; the start-up is printed apart) and stays
+alive, and the passes run in a palindromic order (loop, 1 worker, 2 workers, 2 workers,
+1 worker, loop, per round), so a load that drifts through the session weighs on every set-up
+alike; each figure is the median over its passes. The machine is shared: its load averages
+are printed before and after, and after each pass.
 
-Usage: ``python benchmarks/bench_campaign.py [--measure-1000]``.
+``--profile`` adds a 1-worker cluster with dask's statistical worker profiler on (dask's
+default, which `local_cluster` turns off) to the same rounds, to show what that costs.
+
+Usage: ``python benchmarks/bench_campaign.py [--rounds N] [--seeds N] [--profile]
+[--measure-1000]``.
 """
 
 from __future__ import annotations
 
+import argparse
+import multiprocessing
 import os
 import platform
+import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from spacepeg.campaign import campaign_specs, local_cluster, run_specs
+from spacepeg.campaign import RunSpec, campaign_specs, local_cluster, run_specs
 from spacepeg.experiments import run_experiment
 
 
@@ -47,74 +61,128 @@ def _load() -> str:
     return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def _warm_up() -> None:
-    """One short run in a worker: numba's cached kernels loaded, the arm built."""
-    run_experiment(2, seed=0)
+def _warm_up(design: tuple | None = None) -> None:
+    """One run of each controller in this process: numba's cached kernels loaded, the arm built."""
+    run_experiment(2, seed=0, design=design)
+    run_experiment(3, seed=0, design=design)
 
 
-def _cluster(workers: int):
-    from dask.distributed import Client
-
+def _loop(specs: list[RunSpec]) -> float:
+    """Wall time [s] of a plain `run_experiment` loop over `specs` (in the reference process)."""
     start = time.perf_counter()
-    cluster = local_cluster(workers)
-    client = Client(cluster)
-    client.run(_warm_up)
-    return cluster, client, time.perf_counter() - start
+    for s in specs:
+        run_experiment(s.experiment, seed=s.seed, design=s.design)
+    return time.perf_counter() - start
 
 
-def _dask(specs, workers: int) -> tuple[float, float, float]:
-    """(wall time [s], start-up [s], sum of the runs' own wall times in the workers [s])."""
-    cluster, client, startup = _cluster(workers)
-    try:
+class _Cluster:
+    """A warmed-up `local_cluster` and its client, kept for several passes."""
+
+    def __init__(self, workers: int, design: tuple | None, profile: bool = False) -> None:
+        from dask.distributed import Client
+
+        start = time.perf_counter()
+        self.cluster = local_cluster(workers, profile=profile)
+        self.client = Client(self.cluster)
+        self.client.run(_warm_up, design)
+        # and one run through the campaign path: the first call's imports and the workers'
+        # first task (unpickling `_execute`, its arm) are a campaign's start-up, not per run
+        self.run(campaign_specs([0], (2,)))
+        self.startup = time.perf_counter() - start
+
+    def run(self, specs: list[RunSpec]) -> tuple[float, float]:
+        """(wall time [s], sum of the runs' own wall times in the workers [s]) of one pass."""
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            result = run_specs(specs, Path(tmp) / "c.parquet", client=client, progress=False)
+            result = run_specs(specs, Path(tmp) / "c.parquet", client=self.client, progress=False)
             wall = time.perf_counter() - start
-            return wall, startup, float(result.frame["wall_time"].sum())
-    finally:
-        client.close()
-        cluster.close()
+            return wall, float(result.frame["wall_time"].sum())
+
+    def close(self) -> None:
+        self.client.close()
+        self.cluster.close()
 
 
 def main() -> int:
-    measure_1000 = "--measure-1000" in sys.argv[1:]
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=1, help="palindromic rounds (default 1)")
+    parser.add_argument("--seeds", type=int, default=20, help="seeds per pass (default 20)")
+    parser.add_argument("--profile", action="store_true", help="also 1 worker, profiler on")
+    parser.add_argument("--measure-1000", action="store_true", help="measure 1000 runs")
+    args = parser.parse_args()
+    if args.rounds < 1 or args.seeds < 1:
+        print(f"bench_campaign: --rounds {args.rounds} and --seeds {args.seeds} must be >= 1",
+              file=sys.stderr)  # fmt: skip
+        return 2
     print(_machine())
     print(f"before: {_load()}")
-    specs = campaign_specs(range(20), (2, 3))
+    specs = campaign_specs(range(args.seeds), (2, 3))
     n = len(specs)
+    design = specs[-1].design
 
-    def loop() -> float:
+    # the reference process first: dask's nannies put MALLOC_TRIM_THRESHOLD_ and the BLAS
+    # thread counts into this process's environment when they start their workers
+    reference = multiprocessing.get_context("spawn").Pool(1)
+    clusters: dict[str, _Cluster] = {}
+    try:
         start = time.perf_counter()
-        for s in specs:
-            run_experiment(s.experiment, seed=s.seed, design=s.design)
-        return time.perf_counter() - start
+        reference.apply(_warm_up, (design,))
+        print(f"reference process start-up and warm-up {time.perf_counter() - start:.1f} s")
+        clusters["1 worker"] = _Cluster(1, design)
+        clusters["2 workers"] = _Cluster(2, design)
+        if args.profile:
+            clusters["1 worker, profiler on"] = _Cluster(1, design, profile=True)
+        for name, c in clusters.items():
+            print(f"dask, {name}: start-up and warm-up {c.startup:.1f} s (not counted)")
 
-    _warm_up()
-    before = loop()
-    print(f"run_experiment loop, {n} runs, this process: {before:.1f} s ({before / n:.3f} s/run)")
-    t1, up1, busy1 = _dask(specs, 1)
-    print(f"dask, 1 worker:  {t1:.1f} s ({t1 / n:.3f} s/run; cluster start-up and warm-up "
-          f"{up1:.1f} s, not counted)")  # fmt: skip
-    after = loop()
-    print(f"run_experiment loop again: {after:.1f} s (the load changes between the two)")
-    t2, up2, _ = _dask(specs, 2)
-    print(f"dask, 2 workers: {t2:.1f} s ({t2 / n:.3f} s/run; start-up and warm-up {up2:.1f} s)")
-    reference = 0.5 * (before + after)
-    print(f"per-run overhead of the dask path on 1 worker against the mean loop: "
-          f"{100 * (t1 - reference) / reference:+.1f} % (goal <= 5 %)")  # fmt: skip
-    print(f"  of which scheduling, transfer and Parquet writes (wall time against the runs' own "
-          f"time in the worker): {100 * (t1 - busy1) / busy1:+.1f} %")  # fmt: skip
-    print(f"parallel efficiency, 2 workers against 1: {100 * t1 / (2 * t2):.0f} % (goal >= 80 %)")
+        order = ["loop", *clusters]
+        walls: dict[str, list[float]] = {name: [] for name in order}
+        busy: dict[str, list[float]] = {name: [] for name in clusters}
+        for _ in range(args.rounds):
+            for name in order + order[::-1]:
+                if name == "loop":
+                    wall = reference.apply(_loop, (specs,))
+                else:
+                    wall, own = clusters[name].run(specs)
+                    busy[name].append(own)
+                walls[name].append(wall)
+                print(f"  {name:24s} {wall:6.1f} s ({wall / n:.3f} s/run)  {_load()}", flush=True)
 
-    if measure_1000:
-        big = campaign_specs(range(250), (1, 2, 3), ablation=True)
-        t, up, _ = _dask(big, 2)
-        print(f"1000-run campaign (experiments 1-3 + ablation, 250 seeds), 2 workers: "
-              f"{t:.0f} s measured ({t / 60:.1f} min; + {up:.0f} s start-up)")  # fmt: skip
-    else:
-        print(f"1000-run campaign, 2 workers: about {1000 * t2 / n:.0f} s "
-              f"({1000 * t2 / n / 60:.1f} min) extrapolated from the 40 runs of experiments 2 "
-              "and 3 (experiment 1 differs; --measure-1000 measures it)")  # fmt: skip
+        t = {name: statistics.median(w) for name, w in walls.items()}
+        b = {name: statistics.median(w) for name, w in busy.items()}
+        passes = 2 * args.rounds
+        print(f"medians over {passes} passes of {n} runs each:")
+        print(f"run_experiment loop, plain process: {t['loop']:.1f} s ({t['loop'] / n:.3f} s/run)")
+        for name in clusters:
+            print(f"dask, {name}: {t[name]:.1f} s ({t[name] / n:.3f} s/run; the runs' own time in "
+                  f"the workers {b[name]:.1f} s)")  # fmt: skip
+        for name in [k for k in clusters if k.startswith("1 worker")]:
+            print(f"per-run overhead of the dask path ({name}) against the loop: "
+                  f"{100 * (t[name] - t['loop']) / t['loop']:+.1f} % (goal <= 5 %)")  # fmt: skip
+            print(f"  dask's own (scheduling, transfer, Parquet writes: wall time against the "
+                  f"runs' own time): {100 * (t[name] - b[name]) / b[name]:+.1f} %")  # fmt: skip
+            print(f"  the runs' own time in the worker against the loop: "
+                  f"{100 * (b[name] - t['loop']) / t['loop']:+.1f} %")  # fmt: skip
+        t1, t2 = t["1 worker"], t["2 workers"]
+        efficiency = 100 * t1 / (2 * t2)
+        print(f"parallel efficiency, 2 workers against 1: {efficiency:.0f} % (goal >= 80 %)")
+
+        if args.measure_1000:
+            big = campaign_specs(range(250), (1, 2, 3), ablation=True)
+            wall, _ = clusters["2 workers"].run(big)
+            print(f"1000-run campaign (experiments 1-3 + ablation, 250 seeds), 2 workers: "
+                  f"{wall:.0f} s measured ({wall / 60:.1f} min; + "
+                  f"{clusters['2 workers'].startup:.0f} s start-up)")  # fmt: skip
+        else:
+            print(f"1000-run campaign, 2 workers: about {1000 * t2 / n:.0f} s "
+                  f"({1000 * t2 / n / 60:.1f} min) extrapolated from the {n} runs of experiments "
+                  "2 and 3 (experiment 1 differs; --measure-1000 measures it)")  # fmt: skip
+    finally:
+        # in reverse: each cluster restores the logging level it found when it started
+        for c in reversed(clusters.values()):
+            c.close()
+        reference.terminate()
+        reference.join()
     print(f"after: {_load()}")
     return 0
 
