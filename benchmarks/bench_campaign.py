@@ -21,10 +21,13 @@ alive, and the passes run in a palindromic order (loop, 1 worker, 2 workers, 2 w
 alike; each figure is the median over its passes. The machine is shared: its load averages
 are printed before and after, and after each pass.
 
-``--profile`` adds a 1-worker cluster with dask's statistical worker profiler on (dask's
-default, which `local_cluster` turns off) to the same rounds, to show what that costs.
+``--paired`` then times each run in the reference process and in the 1-worker cluster in turn
+(no Parquet, no scheduling between them) and prints the median ratio: the in-worker slowdown
+alone, less sensitive to a drifting load than whole passes. ``--profile`` adds a 1-worker
+cluster with dask's statistical worker profiler on (dask's default, which `local_cluster`
+turns off) to the same rounds and pairs, to show what that costs.
 
-Usage: ``python benchmarks/bench_campaign.py [--rounds N] [--seeds N] [--profile]
+Usage: ``python benchmarks/bench_campaign.py [--rounds N] [--seeds N] [--paired] [--profile]
 [--measure-1000]``.
 """
 
@@ -65,6 +68,13 @@ def _warm_up(design: tuple | None = None) -> None:
     """One run of each controller in this process: numba's cached kernels loaded, the arm built."""
     run_experiment(2, seed=0, design=design)
     run_experiment(3, seed=0, design=design)
+
+
+def _one(spec: RunSpec) -> float:
+    """Wall time [s] of one `run_experiment` call, timed where it runs."""
+    start = time.perf_counter()
+    run_experiment(spec.experiment, seed=spec.seed, design=spec.design)
+    return time.perf_counter() - start
 
 
 def _loop(specs: list[RunSpec]) -> float:
@@ -108,6 +118,7 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=1, help="palindromic rounds (default 1)")
     parser.add_argument("--seeds", type=int, default=20, help="seeds per pass (default 20)")
     parser.add_argument("--profile", action="store_true", help="also 1 worker, profiler on")
+    parser.add_argument("--paired", action="store_true", help="also run by run, alternated")
     parser.add_argument("--measure-1000", action="store_true", help="measure 1000 runs")
     args = parser.parse_args()
     if args.rounds < 1 or args.seeds < 1:
@@ -166,6 +177,25 @@ def main() -> int:
         t1, t2 = t["1 worker"], t["2 workers"]
         efficiency = 100 * t1 / (2 * t2)
         print(f"parallel efficiency, 2 workers against 1: {efficiency:.0f} % (goal >= 80 %)")
+
+        if args.paired:
+            # each run in the reference process and in each 1-worker cluster in turn (the
+            # order alternating), timed inside the call: the load drifts little within a pair
+            ones = {k: c for k, c in clusters.items() if k.startswith("1 worker")}
+            names = ["loop", *ones]
+            times: dict[str, list[float]] = {name: [] for name in names}
+            for i, spec in enumerate(specs):
+                for name in names if i % 2 == 0 else names[::-1]:
+                    if name == "loop":
+                        times[name].append(reference.apply(_one, (spec,)))
+                    else:
+                        future = ones[name].client.submit(_one, spec, pure=False)
+                        times[name].append(future.result())
+            for name in ones:
+                ratios = [w / r for w, r in zip(times[name], times["loop"], strict=True)]
+                slower = 100 * (statistics.median(ratios) - 1)
+                print(f"paired, run by run ({n} pairs): a run in the worker ({name}) against the "
+                      f"plain process, median {slower:+.1f} %")  # fmt: skip
 
         if args.measure_1000:
             big = campaign_specs(range(250), (1, 2, 3), ablation=True)
