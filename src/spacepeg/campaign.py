@@ -511,8 +511,8 @@ def local_cluster(workers: int | None = None, *, profile: bool = False) -> Local
     take a free port; the workers ignore Ctrl-C (the client handles it).
 
     The workers' statistical profiler is off unless `profile`: by default dask samples every
-    thread's stack every 10 ms on the worker's event loop, holding the GIL, which makes each
-    run about 3 % slower in a worker (docs/campaigns.md, Speed). Without a dashboard nobody
+    thread's stack every 10 ms on the worker's event loop, holding the GIL, which made each
+    run 0.4-3.6 % slower in a worker (docs/campaigns.md, Speed). Without a dashboard nobody
     reads those profiles; ``client.profile()`` needs ``profile=True``.
 
     Args:
