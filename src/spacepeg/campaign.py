@@ -525,14 +525,17 @@ def local_cluster(workers: int | None = None, *, profile: bool = False) -> Local
     n = default_workers() if workers is None else int(workers)
     if n < 1:
         raise ConfigurationError(f"workers = {workers} must be >= 1")
-    # the nannies copy the configuration when they are made, and pass it to their workers
+    # the nannies copy the configuration when they are made, and pass it to their workers;
+    # dask's own logs are silenced below CRITICAL: a worker whose heartbeat outlives the
+    # scheduler at shutdown logs a traceback at ERROR, and a failed run reaches the client
+    # as its exception anyway
     with (
         _workers_ignore_ctrl_c(),
         dask.config.set({"distributed.worker.profile.enabled": bool(profile)}),
     ):
         return LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-            dashboard_address=None, silence_logs=logging.ERROR,
+            dashboard_address=None, silence_logs=logging.CRITICAL,
             scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
         )  # fmt: skip
 
