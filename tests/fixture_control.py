@@ -12,9 +12,6 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from spacepeg._kernels import _dense_matmul as _mm
-from spacepeg._kernels import _dense_matvec as _mv
-from spacepeg._kernels import _dense_symmetrised as _sym
 from spacepeg._kernels import right_pinv as _right_pinv
 from spacepeg._kernels import rotation_log
 from spacepeg.servo import JointCommand, pose_error
@@ -54,26 +51,58 @@ def fixture_terms(R, p, Rd, pd, Jr, q_ref, q0, J, Km, Bx, gains, force, twist):
 
 @njit(cache=True)
 def _fixture_terms(R, p, Rd, pd, Jr, q_ref, q0, J, Km, Bx, gains, force, twist):
-    """`fixture_terms` compiled: loops instead of BLAS, the rotation log of `_kernels`."""
-    n = J.shape[1]
+    """`fixture_terms` compiled: fused loops instead of BLAS, the rotation log of `_kernels`."""
+    m, n = J.shape
     e = np.empty(6)
-    e[:3] = _mv(R.T, pd - p)
-    e[3:] = rotation_log(_mm(R.T, Rd))
-    Jp = _right_pinv(Jr)
+    Rrel = np.empty((3, 3))
+    for i in range(3):
+        e[i] = R[0, i] * (pd[0] - p[0]) + R[1, i] * (pd[1] - p[1]) + R[2, i] * (pd[2] - p[2])
+        for j in range(3):
+            Rrel[i, j] = R[0, i] * Rd[0, j] + R[1, i] * Rd[1, j] + R[2, i] * Rd[2, j]
+    e[3:] = rotation_log(Rrel)
     pull = 0.2 * (q0 - q_ref)
-    out_q = q_ref + _mv(Jp, e) + pull - _mv(Jp, _mv(Jr, pull))
-    Jp = _right_pinv(J)
-    P = -_mm(Jp, J)
+    for r in range(m):  # e - Jr pull: the null-space term J^+ (e - J pull) + pull
+        acc = e[r]
+        for c in range(n):
+            acc -= Jr[r, c] * pull[c]
+        e[r] = acc
+    Jp = _right_pinv(Jr)
+    out_q = np.empty(n)
     for i in range(n):
-        P[i, i] += 1.0
-    JT = J.T
-    K = _mm(JT, _mm(Km, J))
-    D = _mm(JT, _mm(Bx, J))
+        acc = q_ref[i] + pull[i]
+        for r in range(m):
+            acc += Jp[i, r] * e[r]
+        out_q[i] = acc
+    Jp = _right_pinv(J)
+    KmJ, BxJ = np.zeros((m, n)), np.zeros((m, n))
+    for r in range(m):
+        for k in range(m):
+            km, bx = Km[r, k], Bx[r, k]
+            for c in range(n):
+                KmJ[r, c] += km * J[k, c]
+                BxJ[r, c] += bx * J[k, c]
+    K, D = np.empty((n, n)), np.empty((n, n))
     for i in range(n):
         for j in range(n):
-            K[i, j] += gains[0] * P[i, j]
-            D[i, j] += gains[1] * P[i, j]
-    return out_q, _mv(JT, force), _mv(Jp, twist), _sym(K), _sym(D)
+            k_acc, d_acc, proj = 0.0, 0.0, 1.0 if i == j else 0.0
+            for r in range(m):
+                k_acc += J[r, i] * KmJ[r, j]
+                d_acc += J[r, i] * BxJ[r, j]
+                proj -= Jp[i, r] * J[r, j]
+            K[i, j] = k_acc + gains[0] * proj
+            D[i, j] = d_acc + gains[1] * proj
+    tau, v_ref = np.empty(n), np.empty(n)
+    for i in range(n):
+        t_acc, v_acc = 0.0, 0.0
+        for r in range(m):
+            t_acc += J[r, i] * force[r]
+            v_acc += Jp[i, r] * twist[r]
+        tau[i], v_ref[i] = t_acc, v_acc
+    for i in range(n):  # symmetrised in place
+        for j in range(i + 1, n):
+            K[i, j] = K[j, i] = 0.5 * (K[i, j] + K[j, i])
+            D[i, j] = D[j, i] = 0.5 * (D[i, j] + D[j, i])
+    return out_q, tau, v_ref, K, D
 
 
 class FixtureImpedance:
