@@ -25,10 +25,13 @@ are printed before and after, and after each pass.
 (no Parquet, no scheduling between them) and prints the median ratio: the in-worker slowdown
 alone, less sensitive to a drifting load than whole passes. ``--profile`` adds a 1-worker
 cluster with dask's statistical worker profiler on (dask's default, which `local_cluster`
-turns off) to the same rounds and pairs, to show what that costs.
+turns off) to the same rounds and pairs, to show what that costs. ``--processes K`` repeats
+the overhead comparison K times, each on a fresh reference process and a fresh 1-worker
+cluster: one process's own speed differs from the next one's by a few per cent, so a single
+pair of processes is a single sample of that spread.
 
 Usage: ``python benchmarks/bench_campaign.py [--rounds N] [--seeds N] [--paired] [--profile]
-[--measure-1000]``.
+[--processes K] [--measure-1000]``.
 """
 
 from __future__ import annotations
@@ -113,6 +116,32 @@ class _Cluster:
         self.cluster.close()
 
 
+def _fresh_sample(specs: list[RunSpec], design: tuple | None) -> tuple[float, float, float]:
+    """One overhead sample on fresh processes: a new reference process and a new 1-worker
+    cluster, both warm, passes loop, dask, dask, loop; (loop, dask wall, dask runs' own) [s],
+    the means of the two passes each. A process's own speed varies by a few per cent from one
+    process to the next (memory layout), so one pair of processes is one sample of it."""
+    reference = multiprocessing.get_context("spawn").Pool(1)
+    cluster = None
+    try:
+        reference.apply(_warm_up, (design,))
+        cluster = _Cluster(1, design)
+        loop, wall, own = [], [], []
+        for name in ("loop", "dask", "dask", "loop"):
+            if name == "loop":
+                loop.append(reference.apply(_loop, (specs,)))
+            else:
+                w, o = cluster.run(specs)
+                wall.append(w)
+                own.append(o)
+        return statistics.mean(loop), statistics.mean(wall), statistics.mean(own)
+    finally:
+        if cluster is not None:
+            cluster.close()
+        reference.terminate()
+        reference.join()
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=1, help="palindromic rounds (default 1)")
@@ -120,6 +149,9 @@ def main() -> int:
     parser.add_argument("--profile", action="store_true", help="also 1 worker, profiler on")
     parser.add_argument("--paired", action="store_true", help="also run by run, alternated")
     parser.add_argument("--measure-1000", action="store_true", help="measure 1000 runs")
+    parser.add_argument("--processes", type=int, default=0, metavar="K",
+                        help="also K overhead samples, each on a fresh reference process and a "
+                        "fresh 1-worker cluster (default 0)")  # fmt: skip
     args = parser.parse_args()
     if args.rounds < 1 or args.seeds < 1:
         print(f"bench_campaign: --rounds {args.rounds} and --seeds {args.seeds} must be >= 1",
@@ -196,6 +228,20 @@ def main() -> int:
                 slower = 100 * (statistics.median(ratios) - 1)
                 print(f"paired, run by run ({n} pairs): a run in the worker ({name}) against the "
                       f"plain process, median {slower:+.1f} %")  # fmt: skip
+
+        if args.processes > 0:
+            # the process-to-process spread: fresh processes for every sample
+            overheads, own_share = [], []
+            for k in range(args.processes):
+                loop, wall, own = _fresh_sample(specs, design)
+                overheads.append(100 * (wall - loop) / loop)
+                own_share.append(100 * (wall - own) / own)
+                print(f"  fresh processes {k + 1}: loop {loop / n:.3f} s/run, dask {wall / n:.3f}"
+                      f" s/run: {overheads[-1]:+.1f} %  {_load()}", flush=True)  # fmt: skip
+            print(f"per-run overhead over {args.processes} fresh pairs of processes: median "
+                  f"{statistics.median(overheads):+.1f} % (range {min(overheads):+.1f} to "
+                  f"{max(overheads):+.1f} %; dask's own median "
+                  f"{statistics.median(own_share):+.1f} %; goal <= 5 %)")  # fmt: skip
 
         if args.measure_1000:
             big = campaign_specs(range(250), (1, 2, 3), ablation=True)
