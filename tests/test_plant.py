@@ -336,3 +336,29 @@ def test_fixture_terms_compiled_match_numpy(arm):
                 np.array([50.0, 5.0]), rng.normal(size=6), rng.normal(size=6))  # fmt: skip
         for got, want in zip(_fixture_terms(*args), fixture_terms(*args), strict=True):
             np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-9 * np.abs(want).max())
+
+
+def test_chain_of_a_one_joint_arm_matches_pinocchio():
+    """A single revolute joint (Pinocchio hands its Jacobians back as vectors): the packed
+    chain's dynamics are Pinocchio's; a prismatic joint is refused."""
+    from spacepeg._kernels import chain_dynamics
+    from spacepeg.model import Arm
+    from spacepeg.plant import chain_of
+
+    for joint_model, revolute in ((pin.JointModelRY(), True), (pin.JointModelPZ(), False)):
+        model = pin.Model()
+        joint = model.addJoint(0, joint_model, pin.SE3(np.eye(3), np.array([0.1, 0, 0.2])), "j")
+        model.addJointFrame(joint)
+        model.appendBodyToJoint(joint, pin.Inertia.FromBox(2.0, 0.1, 0.2, 0.3), pin.SE3.Identity())
+        tool = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.4]))
+        model.addFrame(pin.Frame("tool", joint, tool, pin.FrameType.OP_FRAME))
+        arm = Arm(model, "tool")
+        chain = chain_of(arm)
+        assert (chain is not None) == revolute
+        if revolute:
+            q, v, a = np.array([0.7]), np.array([-1.3]), np.array([2.0])
+            out = (np.empty((1, 1)), np.empty(1), np.empty((6, 1)), np.empty(3),
+                   np.empty((3, 3)), np.empty(6))  # fmt: skip
+            chain_dynamics(chain, q, v, a, out)
+            for got, want in zip(out, _pinocchio_terms(arm, q, v, a), strict=True):
+                np.testing.assert_allclose(got, np.reshape(want, got.shape), rtol=0, atol=1e-12)

@@ -1862,6 +1862,22 @@ def se3_log_jacobian(H: np.ndarray) -> np.ndarray:
     return out
 
 
+@njit(cache=True, inline="always")
+def _compose(
+    R: np.ndarray, p: np.ndarray, P: np.ndarray, R_out: np.ndarray, p_out: np.ndarray
+) -> None:
+    """(R_out, p_out) = (R, p) P: a rigid transform times a homogeneous one (4, 4)."""
+    for r in range(3):
+        p_out[r] = p[r]
+        for k in range(3):
+            p_out[r] += R[r, k] * P[k, 3]
+        for c in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += R[r, k] * P[k, c]
+            R_out[r, c] = acc
+
+
 @njit(cache=True)
 def chain_kinematics(
     placements: np.ndarray, axes: np.ndarray, tool: np.ndarray, q: np.ndarray
@@ -1884,19 +1900,10 @@ def chain_kinematics(
     R = np.eye(3)
     p = np.zeros(3)
     for i in range(n):
-        P = placements[i]
         # X_i = X_{i-1} P_i Rot(q_i)
         Rp = np.empty((3, 3))
         newp = np.empty(3)
-        for r in range(3):
-            newp[r] = p[r]
-            for k in range(3):
-                newp[r] += R[r, k] * P[k, 3]
-            for c in range(3):
-                acc = 0.0
-                for k in range(3):
-                    acc += R[r, k] * P[k, c]
-                Rp[r, c] = acc
+        _compose(R, p, placements[i], Rp, newp)
         c_, s_ = math.cos(q[i]), math.sin(q[i])
         a = axes[i]
         u, w_ = (a + 1) % 3, (a + 2) % 3  # Rot about a: columns u, w_ turn in their plane
@@ -1909,15 +1916,7 @@ def chain_kinematics(
         ps[i] = p
     R_f = np.empty((3, 3))
     p_f = np.empty(3)
-    for r in range(3):
-        p_f[r] = p[r]
-        for k in range(3):
-            p_f[r] += R[r, k] * tool[k, 3]
-        for c in range(3):
-            acc = 0.0
-            for k in range(3):
-                acc += R[r, k] * tool[k, c]
-            R_f[r, c] = acc
+    _compose(R, p, tool, R_f, p_f)
     H = np.zeros((4, 4))
     H[:3, :3] = R_f
     H[:3, 3] = p_f

@@ -56,6 +56,7 @@ from ._validate import as_array, as_vector, nonnegative_scalar, positive_scalar
 from .critic import ZeroSumCritic
 from .errors import ConfigurationError
 from .model import Arm, OperationalSpace
+from .plant import chain_of
 from .servo import JointCommand, Observation, pose_error
 
 __all__ = [
@@ -99,28 +100,23 @@ def _identity(n: int) -> np.ndarray:
     return eye
 
 
-_AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
-
-
 def _serial_chain(arm: Arm) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """(placements (n, 4, 4), axes (n,), tool (4, 4)) of `_kernels.chain_kinematics` for an
-    arm whose joints 1..n form one chain of revolute x/y/z joints ending at the tool's joint;
-    None for any other model (the controller then evaluates its IK with Pinocchio)."""
-    model = arm.model
-    tool = model.frames[arm.tool_id]
-    n = model.njoints - 1
-    kinds = [model.joints[i].shortname() for i in range(1, n + 1)]
-    if (
-        n != arm.n
-        or model.nq != n
-        or tool.parentJoint != n
-        or any(model.parents[i] != i - 1 for i in range(1, n + 1))
-        or any(kind not in _AXES for kind in kinds)
-    ):
+    """(placements (n, 4, 4), axes (n,), tool (4, 4)) of `_kernels.chain_kinematics`: the
+    serial chain `plant.chain_of` reads from the model, when every joint turns about its own
+    x, y or z axis (index 0, 1, 2); None for any other model (the controller then evaluates
+    its IK with Pinocchio)."""
+    chain = chain_of(arm)
+    if chain is None:
         return None
-    placements = np.array([model.jointPlacements[i].homogeneous for i in range(1, n + 1)])
-    axes = np.array([_AXES[kind] for kind in kinds], dtype=np.int64)
-    return placements, axes, tool.placement.homogeneous.copy()
+    Rp, pp, axis, _, _, _, (Rt, pt), _ = chain
+    axes = np.argmax(np.abs(axis), axis=1)
+    if not np.array_equal(axis, np.eye(3)[axes]):  # +x, +y or +z, exactly
+        return None
+    placements = np.zeros((len(axes), 4, 4))
+    placements[:, :3, :3], placements[:, :3, 3], placements[:, 3, 3] = Rp, pp, 1.0
+    tool = np.eye(4)
+    tool[:3, :3], tool[:3, 3] = Rt, pt
+    return placements, axes.astype(np.int64), tool
 
 
 # ------------------------------------------------------------------------------- parameters

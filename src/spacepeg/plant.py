@@ -369,7 +369,8 @@ def chain_of(arm: Arm) -> tuple | None:
         joint = model.joints[i]
         if model.parents[i] != i - 1 or joint.nq != 1 or joint.nv != 1:
             return None
-        column = pin.computeJointJacobian(model, data, q0, i)[:, joint.idx_v]
+        jacobian = pin.computeJointJacobian(model, data, q0, i).reshape(6, -1)  # (6,) if nv = 1
+        column = jacobian[:, joint.idx_v]
         if np.abs(column[:3]).max() > 1e-12 or abs(np.linalg.norm(column[3:]) - 1.0) > 1e-12:
             return None  # not a revolute joint about an axis through the joint's origin
         placement, body = model.jointPlacements[i], model.inertias[i]
