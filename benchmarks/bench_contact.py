@@ -131,32 +131,27 @@ def main() -> None:
         replay(unit)
 
 
-@njit(cache=True)
-def _sweep(consts, rim, edge, R, p, v, w, n, step):
-    """n calls of contact_load from compiled code, the tip moving by `step` [m] per call."""
-    wrench, q = np.zeros(6), p.copy()
-    points = 0
-    for i in range(n):
-        q[0] = p[0] + i * step[0]
-        q[1] = p[1] + i * step[1]
-        q[2] = p[2] + i * step[2]
-        count, _, _ = contact_load(consts, rim, edge, R, q, v, w, wrench)
-        points += count
-    return points
+def _sweeper(kernel):
+    """A compiled loop of n calls of `kernel` (a contact kernel), the tip moving by `step` [m]
+    per call: (consts, rim, edge, R, p, v, w, n, step) -> contact points summed."""
+
+    @njit
+    def sweep(consts, rim, edge, R, p, v, w, n, step):
+        wrench, q = np.zeros(6), p.copy()
+        points = 0
+        for i in range(n):
+            q[0] = p[0] + i * step[0]
+            q[1] = p[1] + i * step[1]
+            q[2] = p[2] + i * step[2]
+            count, _, _ = kernel(consts, rim, edge, R, q, v, w, wrench)
+            points += count
+        return points
+
+    return sweep
 
 
-@njit(cache=True)
-def _sweep_frozen(consts, rim, edge, R, p, v, w, n, step):
-    """`_sweep` of the frozen kernel."""
-    wrench, q = np.zeros(6), p.copy()
-    points = 0
-    for i in range(n):
-        q[0] = p[0] + i * step[0]
-        q[1] = p[1] + i * step[1]
-        q[2] = p[2] + i * step[2]
-        count, _, _ = frozen_contact_load(consts, rim, edge, R, q, v, w, wrench)
-        points += count
-    return points
+_sweep = _sweeper(contact_load)
+_sweep_frozen = _sweeper(frozen_contact_load)
 
 
 def _timed(f, *args) -> float:
@@ -178,7 +173,7 @@ def compiled(cases: dict, v: np.ndarray, w: np.ndarray, unit: float, n: int = 20
     for name, (rot, pos) in cases.items():
         R, p = np.ascontiguousarray(rot, dtype=float), np.array(pos, dtype=float)
         args = (consts, rim, edge, R, p, v, w)
-        _sweep(*args, 10, step), _sweep_frozen(*args, 10, step)  # compile or load the cache
+        _sweep(*args, 10, step), _sweep_frozen(*args, 10, step)  # compile
         t_new = t_old = math.inf
         for _ in range(15):
             t_new = min(t_new, _timed(_sweep, *args, n, step) / n)

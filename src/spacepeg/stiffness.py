@@ -67,13 +67,8 @@ _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevolute
 
 def _stiffness(value: ArrayLike, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
     """Broadcast a scalar or trailing-shape array to `shape`; entries > 0, +inf (rigid) allowed."""
-    if isinstance(value, float | int) and not isinstance(value, bool):  # the common scalar
-        if not value > 0:  # NaN too
-            raise ConfigurationError(
-                f"{name} = {value} [N m/rad] must be > 0 everywhere (inf means rigid); "
-                "got NaN or <= 0"
-            )
-        return np.full(shape, float(value))
+    if isinstance(value, float | int) and not isinstance(value, bool) and value > 0:
+        return np.full(shape, float(value))  # the common case, without broadcast_to's cost
     arr = np.asarray(value, dtype=float)
     allowed = [shape[k:] for k in range(len(shape) + 1)]
     if arr.shape not in allowed:
