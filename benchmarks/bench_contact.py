@@ -207,11 +207,17 @@ def _replay(consts, rim, edge, poses, frozen):
 
 
 def _record(arm: Arm, offset) -> tuple[Environment, np.ndarray]:
-    """The fixture's 10 s run (`bench_simulate.fixture_run`) with the contact kernel's inputs
-    at the start of every plant step: (environment, (steps, 19) rows R, p, v, w, in contact)."""
-    from bench_simulate import fixture_run
+    """The fixture's 10 s run (as `bench_simulate.fixture_run`) with the contact kernel's
+    inputs at the start of every plant step: (environment, (steps, 19) rows R, p, v, w, in
+    contact). The plant runs with ``dynamics="pinocchio"``: its steps call
+    `_kernels.frozen_step` from Python, where the spy sees them (the compiled period calls it
+    inside numba); the two agree to rounding (tests/test_plant.py)."""
+    from fixture_control import FixtureImpedance
 
     import spacepeg.plant as plant_module
+    from spacepeg.plant import FixedBasePlant, perturbed_arm
+    from spacepeg.simulate import simulate_assembly
+    from spacepeg.stiffness import compliance
 
     rows = []
     real = plant_module.frozen_step
@@ -224,12 +230,19 @@ def _record(arm: Arm, offset) -> tuple[Environment, np.ndarray]:
         rows.append(np.concatenate([np.ravel(R0), p0, twist, [result[1]]]))
         return result
 
+    env = Environment.default(center=paper.X_DST_POSITION[:2] + np.asarray(offset))
+    controller = FixtureImpedance(
+        perturbed_arm(arm), compliance(arm, paper.Q_INI1, 5000.0).stiffness
+    )
+    plant = FixedBasePlant(arm, env, paper.Q_INI1, dynamics="pinocchio")
     plant_module.frozen_step = spy
     try:
-        fixture_run(arm, offset)
+        simulate_assembly(plant, controller, t_end=10.0)
     finally:
         plant_module.frozen_step = real
-    env = Environment.default(center=paper.X_DST_POSITION[:2] + np.asarray(offset))
+    if not rows:
+        raise RuntimeError("no plant step reached the spy: the plant no longer calls "
+                           "plant.frozen_step per step")  # fmt: skip
     return env, np.array(rows)
 
 
