@@ -435,3 +435,26 @@ def test_compiled_plant_gives_the_pinocchio_plants_experiment(n, monkeypatch):
                  "transition_base_force", "peak_after_found"):  # fmt: skip
         a, b = getattr(fast.metrics, name), getattr(ref.metrics, name)
         assert a == pytest.approx(b, rel=1e-6, abs=1e-9), name
+
+
+def test_substep_factor_reaches_the_plant_and_is_checked():
+    """run_experiment's substep_factor sets the plant's sub-step rule (half the factor: about
+    twice the sub-steps) and a bad value is a ConfigurationError naming it."""
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ConfigurationError, match="substep_factor"):
+            run_experiment(2, seed=1, substep_factor=bad)
+
+
+@pytest.mark.slow
+def test_halving_the_substep_factor_in_an_experiment():
+    """Experiment 2, seed 1: halving the factor doubles the sub-steps in contact and moves the
+    transition metrics by less than the 2 % of the step-halving tests
+    (benchmarks/substep_factor.py: 0.03 % and 0.01 %)."""
+    default = run_experiment(2, seed=1)
+    finer = run_experiment(2, seed=1, substep_factor=0.0375)
+    contact = default.log.substeps > 1
+    ratio = finer.log.substeps[contact].mean() / default.log.substeps[contact].mean()
+    assert 1.7 < ratio < 2.3, ratio
+    for name in ("transition_peak", "transition_base_force", "peak_base_force"):
+        a, b = getattr(default.metrics, name), getattr(finer.metrics, name)
+        assert abs(b - a) < 0.02 * abs(a), (name, a, b)

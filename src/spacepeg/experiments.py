@@ -542,6 +542,7 @@ def run_experiment(
     spacecraft: SpacecraftBase | None = None,
     design: tuple[ArrayLike, ArrayLike] | None = None,
     sliding_mode: SlidingModeParams | None = None,
+    substep_factor: float | None = None,
 ) -> ExperimentResult:
     """Run experiment `n` (1, 2 or 3) of Section 5.2.
 
@@ -564,6 +565,8 @@ def run_experiment(
             for experiment 1, `optimum` for 2 and 3). Experiment 2 at (Q_INI1, K_C = 5000)
             isolates the stiffness optimisation from the controller.
         sliding_mode: experiment 3's `SlidingModeParams` (None: the paper's, `paper.SMC`).
+        substep_factor: the plant's contact sub-step bound omega_c h [-] (None: the plant's
+            default, 0.075); for convergence studies (benchmarks/step_convergence.py).
 
     Raises:
         ConfigurationError: an unknown experiment, a bad seed, or a hole offset that puts
@@ -615,10 +618,12 @@ def run_experiment(
             model, stiffness, params=sliding_mode, critic=critic
         )
     env = Environment.default(center=paper.X_DST_POSITION[:2] + offset)
+    # the plant checks the value (a positive finite number) and names it
+    settings = {} if substep_factor is None else {"substep_factor": substep_factor}
     if base == "fixed":
-        plant: Plant = FixedBasePlant(arm, env, q0)
+        plant: Plant = FixedBasePlant(arm, env, q0, **settings)
     else:
-        plant = FreeFloatingPlant(arm, env, q0, spacecraft=spacecraft)
+        plant = FreeFloatingPlant(arm, env, q0, spacecraft=spacecraft, **settings)
     task = TaskSettings()
     log = simulate_assembly(
         plant, controller, task, ForceSensor(), task.time_limit, progress=progress
