@@ -619,7 +619,7 @@ def run_experiment(
         )
     env = Environment.default(center=paper.X_DST_POSITION[:2] + offset)
     # the plant checks the value (a positive finite number) and names it
-    settings = {} if substep_factor is None else {"substep_factor": substep_factor}
+    settings: dict[str, Any] = {} if substep_factor is None else {"substep_factor": substep_factor}
     if base == "fixed":
         plant: Plant = FixedBasePlant(arm, env, q0, **settings)
     else:
