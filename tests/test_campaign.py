@@ -248,8 +248,10 @@ def test_load_of_a_missing_dataset_names_it(tmp_path):
 def test_ctrl_c_stops_cleanly_and_keeps_the_finished_runs(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
     out = tmp_path / "interrupted"
-    # 30 seeds (90 runs): far more than can finish between the second part file and the signal
-    argv = [sys.executable, "-m", "spacepeg", "campaign", "--seeds", "30", "--workers", "2",
+    # 200 seeds (600 runs, about a minute on 2 workers): far more than can finish between the
+    # second part file and the signal (with 90 runs, a loaded CI machine once saw the whole
+    # campaign end, compacted into one part, before the poll below caught two parts)
+    argv = [sys.executable, "-m", "spacepeg", "campaign", "--seeds", "200", "--workers", "2",
             "--batch", "1", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(argv, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
@@ -259,11 +261,12 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_finished_runs(tmp_path):
         if len(list(dataset.glob("part-*.parquet"))) >= 2:
             break
         time.sleep(0.05)
+    assert proc.poll() is None, f"the campaign ended before the signal: {proc.stderr.read()}"
     os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C: the CLI and its workers
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130
     lines = [x for x in err.replace("\r", "\n").splitlines() if x and not x.startswith("campaign")]
     assert len(lines) == 1 and "interrupted; finished runs are kept" in lines[0], lines
     kept = load_campaign(dataset)
-    assert 2 <= len(kept.frame) < 90
+    assert 2 <= len(kept.frame) < 600
     assert (kept.frame["error"] == "").all()
