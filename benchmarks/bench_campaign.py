@@ -28,10 +28,13 @@ cluster with dask's statistical worker profiler on (dask's default, which `local
 turns off) to the same rounds and pairs, to show what that costs. ``--processes K`` repeats
 the overhead comparison K times, each on a fresh reference process and a fresh 1-worker
 cluster: one process's own speed differs from the next one's by a few per cent, so a single
-pair of processes is a single sample of that spread.
+pair of processes is a single sample of that spread. ``--neighbour`` times the plain loop
+while another process keeps the other core idle, busy 10 % of the time (5 ms in every 50 ms,
+about what the client and scheduler take during a 1-worker campaign) or busy all the time: on
+a small virtual machine, work on one core slows the other.
 
 Usage: ``python benchmarks/bench_campaign.py [--rounds N] [--seeds N] [--paired] [--profile]
-[--processes K] [--measure-1000]``.
+[--processes K] [--neighbour] [--measure-1000]``.
 """
 
 from __future__ import annotations
@@ -116,6 +119,31 @@ class _Cluster:
         self.cluster.close()
 
 
+def _neighbour(duty: float) -> None:
+    """Keep a core busy `duty` of the time (5 ms of every 50 ms at 0.1) until killed."""
+    period = 0.05
+    while True:
+        start = time.perf_counter()
+        while time.perf_counter() - start < duty * period:
+            pass
+        if duty < 1.0:
+            time.sleep((1.0 - duty) * period)
+
+
+def _with_neighbour(reference, specs: list[RunSpec], duty: float) -> float:
+    """Wall time [s] of the plain loop in `reference` with a neighbour process at `duty`."""
+    if duty <= 0.0:
+        return reference.apply(_loop, (specs,))
+    other = multiprocessing.get_context("spawn").Process(target=_neighbour, args=(duty,))
+    other.start()
+    try:
+        time.sleep(0.5)  # the neighbour's interpreter up and spinning
+        return reference.apply(_loop, (specs,))
+    finally:
+        other.kill()
+        other.join()
+
+
 def _fresh_sample(specs: list[RunSpec], design: tuple | None) -> tuple[float, float, float]:
     """One overhead sample on fresh processes: a new reference process and a new 1-worker
     cluster, both warm, passes loop, dask, dask, loop; (loop, dask wall, dask runs' own) [s],
@@ -149,6 +177,9 @@ def main() -> int:
     parser.add_argument("--profile", action="store_true", help="also 1 worker, profiler on")
     parser.add_argument("--paired", action="store_true", help="also run by run, alternated")
     parser.add_argument("--measure-1000", action="store_true", help="measure 1000 runs")
+    parser.add_argument("--neighbour", action="store_true",
+                        help="also the loop beside a process busy 0, 10 or 100 %% of the "
+                        "time")  # fmt: skip
     parser.add_argument("--processes", type=int, default=0, metavar="K",
                         help="also K overhead samples, each on a fresh reference process and a "
                         "fresh 1-worker cluster (default 0)")  # fmt: skip
@@ -242,6 +273,20 @@ def main() -> int:
                   f"{statistics.median(overheads):+.1f} % (range {min(overheads):+.1f} to "
                   f"{max(overheads):+.1f} %; dask's own median "
                   f"{statistics.median(own_share):+.1f} %; goal <= 5 %)")  # fmt: skip
+
+        if args.neighbour:
+            # the plain loop with the other core idle, 10 % busy and 100 % busy, palindromic
+            duties = (0.0, 0.1, 1.0)
+            spent: dict[float, list[float]] = {d: [] for d in duties}
+            for _ in range(2 * args.rounds):
+                for d in duties + duties[::-1]:
+                    spent[d].append(_with_neighbour(reference, specs, d))
+            idle = statistics.median(spent[0.0])
+            for d in duties:
+                m = statistics.median(spent[d])
+                print(f"plain loop, the other core {100 * d:3.0f} % busy: {m / n:.3f} s/run, "
+                      f"{100 * (m - idle) / idle:+.1f} % (median of {len(spent[d])} passes; "
+                      f"range {min(spent[d]) / n:.3f}-{max(spent[d]) / n:.3f} s/run)")  # fmt: skip
 
         if args.measure_1000:
             big = campaign_specs(range(250), (1, 2, 3), ablation=True)
