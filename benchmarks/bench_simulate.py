@@ -4,8 +4,11 @@ Runs the test fixture (the simple Cartesian impedance of the tests, 10 s: a sear
 the hole, and one that never does) and the paper's three experiments (seed 1, with a spiral
 search), and prints for each the real-time factor (simulated seconds per wall-clock second)
 and the wall time per 1 ms plant step in units of one `pinocchio.crba` call on the paper's
-arm, timed in the same process just before (the machine's speed cancels out; compare runs
-only within one process). Best (and median) of `--repeat` runs each (default 3), after one
+arm, timed in the same process before and after the runs (the machine's speed cancels out;
+compare runs only within one process). The unit is the faster of the two timings, as each
+case's figure is the best of its runs: a crba timing taken while the shared machine was slow
+would flatter every figure, and a gap of more than 20 % between the two is printed as a
+warning. Best (and median) of `--repeat` runs each (default 3), after one
 run that loads the compiled kernels. Goal (issue 11): at most 30 units for every experiment,
 at most 15 for the fixture.
 
@@ -112,15 +115,29 @@ def main() -> None:
     fixture_run(arm, (0.0, 0.011), t_end=0.5)  # load the compiled kernels (numba's cache)
     run_experiment(1, seed=1)  # and the optimiser's posture (cached per process)
     run_experiment(2, seed=1)
-    unit = crba_time(arm)
-    print(f"one pinocchio.crba call on the paper's arm: {unit * 1e6:.2f} us")
-    print("closed loop, 1 kHz plant, 100 Hz control; best and median of", args.repeat, "runs")
+    before = crba_time(arm)
     cases = [
         ("fixture, hole found in the search", lambda: fixture_run(arm, (0.004, 0.002))),
         ("fixture, hole never found (10 s)", lambda: fixture_run(arm, (0.0, 0.011))),
     ] + [(f"experiment {n} (seed 1)", lambda n=n: experiment_run(n)) for n in (1, 2, 3)]
-    for label, run in cases:
-        runs = sorted((run() for _ in range(args.repeat)), key=lambda r: r[1])
+    timed = [(label, sorted((run() for _ in range(args.repeat)), key=lambda r: r[1]))
+             for label, run in cases]  # fmt: skip
+    parts: list[tuple[str, float, float, dict[str, float]]] = []
+    if args.parts:
+        for label, run in cases:
+            with Parts() as p:
+                sim, wall, _ = run()
+            parts.append((label, sim, wall, dict(p.spent)))
+    after = crba_time(arm)
+    # the unit: the faster of the two crba timings, like the best of the runs (a disturbed
+    # timing of the unit would flatter every figure)
+    unit = min(before, after)
+    print(f"one pinocchio.crba call on the paper's arm: {before * 1e6:.2f} us before the runs, "
+          f"{after * 1e6:.2f} us after; the unit below is {unit * 1e6:.2f} us")  # fmt: skip
+    if max(before, after) > 1.2 * unit:
+        print("  (the two differ by more than 20 %: the machine's speed changed during the runs)")
+    print("closed loop, 1 kHz plant, 100 Hz control; best and median of", args.repeat, "runs")
+    for label, runs in timed:
         sim, wall, sub = runs[0]
         per_step = wall / (sim / 1e-3)
         median = float(np.median([w for _, w, _ in runs])) / (sim / 1e-3)
@@ -129,18 +146,14 @@ def main() -> None:
             f" {per_step * 1e6:6.1f} us = {per_step / unit:5.1f} crba per 1 ms step"
             f" (median {median / unit:5.1f}; mean sub-steps {sub:.2f})"
         )
-    if args.parts:
+    if parts:
         print("where a 1 ms step goes, crba units (one more run each, calls timed):")
-        for label, run in cases:
-            with Parts() as parts:
-                sim, wall, _ = run()
+        for label, sim, wall, spent in parts:
             steps = sim / 1e-3
-            shares = {k: v / steps / unit for k, v in parts.spent.items()}
+            shares = {k: v / steps / unit for k, v in spent.items()}
             rest = wall / steps / unit - sum(shares.values())
             listed = ", ".join(f"{k} {v:5.1f}" for k, v in sorted(shares.items()))
             print(f"  {label:36s} {listed}, loop {rest:5.1f}")
-    unit_after = crba_time(arm)
-    print(f"one pinocchio.crba call, again after the runs: {unit_after * 1e6:.2f} us")
 
 
 if __name__ == "__main__":
