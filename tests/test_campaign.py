@@ -248,13 +248,20 @@ def test_load_of_a_missing_dataset_names_it(tmp_path):
 def test_ctrl_c_stops_cleanly_and_keeps_the_finished_runs(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
     out = tmp_path / "interrupted"
-    # 200 seeds (600 runs, about a minute on 2 workers): far more than can finish between the
-    # second part file and the signal (with 90 runs, a loaded CI machine once saw the whole
-    # campaign end, compacted into one part, before the poll below caught two parts)
-    argv = [sys.executable, "-m", "spacepeg", "campaign", "--seeds", "200", "--workers", "2",
+    # 30 seeds (90 runs): far more than can finish between the second part file and the signal
+    argv = [sys.executable, "-m", "spacepeg", "campaign", "--seeds", "30", "--workers", "2",
             "--batch", "1", "--out", str(out)]  # fmt: skip
+
+    # the CLI as a terminal starts it: SIGINT at its default disposition. A shell without job
+    # control starts background commands with SIGINT ignored, and Python keeps an ignored
+    # SIGINT ignored (no KeyboardInterrupt): a test suite run as such a job handed that on,
+    # and the campaign ran to its end through the signal
+    def default_sigint() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
     proc = subprocess.Popen(argv, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)  # fmt: skip
     dataset = out / "campaign.parquet"
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and proc.poll() is None:
@@ -268,5 +275,5 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_finished_runs(tmp_path):
     lines = [x for x in err.replace("\r", "\n").splitlines() if x and not x.startswith("campaign")]
     assert len(lines) == 1 and "interrupted; finished runs are kept" in lines[0], lines
     kept = load_campaign(dataset)
-    assert 2 <= len(kept.frame) < 600
+    assert 2 <= len(kept.frame) < 90
     assert (kept.frame["error"] == "").all()
