@@ -51,33 +51,39 @@ def screenshot(page: Path, folder: Path) -> np.ndarray:
     from PIL import Image
 
     out = folder / f"{page.stem}.png"
-    command = [
-        str(CHROMIUM),
-        "--headless=new",
-        "--no-sandbox",
-        "--enable-unsafe-swiftshader",
-        "--use-angle=swiftshader",
-        f"--window-size={WIDTH},{HEIGHT}",
-        "--virtual-time-budget=8000",
-        "--disable-gpu",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        f"--user-data-dir={folder / (page.stem + '-profile')}",
-        f"--screenshot={out}",
-        page.as_uri(),
-    ]
-    # its own session, so that a hung browser and its helper processes can all be ended
-    proc = subprocess.Popen(
-        command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
-    )
-    try:
-        _, err = proc.communicate(timeout=120)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.communicate()
-        pytest.fail(f"chromium did not finish rendering {page.name} within 120 s")
+    # a headless Chromium that hangs (seen once on a loaded CI machine: no output for 120 s,
+    # four times in a row, then fine) says nothing about the page: one more try with a fresh
+    # profile before the test fails
+    for attempt in (1, 2):
+        command = [
+            str(CHROMIUM),
+            "--headless=new",
+            "--no-sandbox",
+            "--enable-unsafe-swiftshader",
+            "--use-angle=swiftshader",
+            f"--window-size={WIDTH},{HEIGHT}",
+            "--virtual-time-budget=8000",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={folder / f'{page.stem}-profile-{attempt}'}",
+            f"--screenshot={out}",
+            page.as_uri(),
+        ]
+        # its own session, so that a hung browser and its helper processes can all be ended
+        proc = subprocess.Popen(
+            command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+        )
+        try:
+            _, err = proc.communicate(timeout=120)
+            break
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    else:
+        pytest.fail(f"chromium did not finish rendering {page.name} within 120 s, twice")
     assert out.exists(), f"chromium (exit {proc.returncode}) wrote no screenshot: {err[-2000:]}"
     return np.asarray(Image.open(out).convert("RGB")).astype(float)
 
