@@ -212,12 +212,10 @@ def _record(arm: Arm, offset) -> tuple[Environment, np.ndarray]:
     contact). The plant runs with ``dynamics="pinocchio"``: its steps call
     `_kernels.frozen_step` from Python, where the spy sees them (the compiled period calls it
     inside numba); the two agree to rounding (tests/test_plant.py)."""
-    from fixture_control import FixtureImpedance
+    from bench_simulate import fixture_setup
 
     import spacepeg.plant as plant_module
-    from spacepeg.plant import FixedBasePlant, perturbed_arm
     from spacepeg.simulate import simulate_assembly
-    from spacepeg.stiffness import compliance
 
     rows = []
     real = plant_module.frozen_step
@@ -230,11 +228,7 @@ def _record(arm: Arm, offset) -> tuple[Environment, np.ndarray]:
         rows.append(np.concatenate([np.ravel(R0), p0, twist, [result[1]]]))
         return result
 
-    env = Environment.default(center=paper.X_DST_POSITION[:2] + np.asarray(offset))
-    controller = FixtureImpedance(
-        perturbed_arm(arm), compliance(arm, paper.Q_INI1, 5000.0).stiffness
-    )
-    plant = FixedBasePlant(arm, env, paper.Q_INI1, dynamics="pinocchio")
+    plant, controller = fixture_setup(arm, offset, dynamics="pinocchio")
     plant_module.frozen_step = spy
     try:
         simulate_assembly(plant, controller, t_end=10.0)
@@ -243,7 +237,7 @@ def _record(arm: Arm, offset) -> tuple[Environment, np.ndarray]:
     if not rows:
         raise RuntimeError("no plant step reached the spy: the plant no longer calls "
                            "plant.frozen_step per step")  # fmt: skip
-    return env, np.array(rows)
+    return plant.environment, np.array(rows)
 
 
 def replay(unit: float) -> None:

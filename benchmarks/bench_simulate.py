@@ -51,13 +51,19 @@ def crba_time(arm: Arm) -> float:
     return min(timer.repeat(7, 20000)) / 20000
 
 
-def fixture_run(arm: Arm, offset, t_end: float = 10.0) -> tuple[float, float, float]:
-    """(simulated time [s], wall time [s], mean sub-steps) of one fixture run."""
+def fixture_setup(arm: Arm, offset, **plant_options) -> tuple[FixedBasePlant, FixtureImpedance]:
+    """The test fixture's plant (the hole at x_dst + offset [m], `FixedBasePlant` options
+    passed on) and its controller: the case every fixture figure here is measured on."""
     controller = FixtureImpedance(
         perturbed_arm(arm), compliance(arm, paper.Q_INI1, 5000.0).stiffness
     )
     env = Environment.default(center=paper.X_DST_POSITION[:2] + np.asarray(offset))
-    plant = FixedBasePlant(arm, env, paper.Q_INI1)
+    return FixedBasePlant(arm, env, paper.Q_INI1, **plant_options), controller
+
+
+def fixture_run(arm: Arm, offset, t_end: float = 10.0) -> tuple[float, float, float]:
+    """(simulated time [s], wall time [s], mean sub-steps) of one fixture run."""
+    plant, controller = fixture_setup(arm, offset)
     start = time.perf_counter()
     log = simulate_assembly(plant, controller, t_end=t_end)
     wall = time.perf_counter() - start

@@ -15,21 +15,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
+from bench_simulate import fixture_setup  # the fixture's set-up (it puts tests/ on the path)
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-from fixture_control import FixtureImpedance
-
-from spacepeg import paper
-from spacepeg.contact import Environment
 from spacepeg.experiments import run_experiment
 from spacepeg.model import Arm
-from spacepeg.plant import FixedBasePlant, perturbed_arm
 from spacepeg.simulate import simulate_assembly
-from spacepeg.stiffness import compliance
 
 FIXTURE_CASES = (("fixture, hole found", (0.004, 0.002), 4.0),
                  ("fixture, never found", (0.0, 0.011), 10.0))  # fmt: skip
@@ -37,11 +29,7 @@ EXPERIMENT_METRICS = ("peak_contact_force", "sudden_change", "transition_peak", 
 
 
 def _fixture(arm: Arm, offset: tuple[float, float], t_end: float, factor: float) -> dict:
-    controller = FixtureImpedance(
-        perturbed_arm(arm), compliance(arm, paper.Q_INI1, 5000.0).stiffness
-    )
-    env = Environment.default(center=paper.X_DST_POSITION[:2] + np.asarray(offset))
-    plant = FixedBasePlant(arm, env, paper.Q_INI1, substep_factor=factor)
+    plant, controller = fixture_setup(arm, offset, substep_factor=factor)
     log = simulate_assembly(plant, controller, t_end=t_end)
     force = np.linalg.norm(log.contact_wrench[:, :3], axis=1)
     return {"peak_contact_force": float(force.max()), "sub-steps": float(log.substeps.mean())}
@@ -49,17 +37,7 @@ def _fixture(arm: Arm, offset: tuple[float, float], t_end: float, factor: float)
 
 def _experiment(n: int, factor: float) -> dict:
     """run_experiment(n, seed=1) with the plant's sub-step factor set to `factor`."""
-    original = FixedBasePlant.__init__
-
-    def init(self, *args, **kwargs):  # type: ignore[no-untyped-def]
-        kwargs["substep_factor"] = factor
-        original(self, *args, **kwargs)
-
-    FixedBasePlant.__init__ = init  # type: ignore[method-assign]
-    try:
-        r = run_experiment(n, seed=1)
-    finally:
-        FixedBasePlant.__init__ = original  # type: ignore[method-assign]
+    r = run_experiment(n, seed=1, substep_factor=factor)
     out = {name: float(getattr(r.metrics, name)) for name in EXPERIMENT_METRICS}
     out["sub-steps"] = float(r.log.substeps.mean())
     return out

@@ -368,19 +368,35 @@ class ZeroSumCritic:
         """`update`, given the sample's (`normalise`, `feature_gradient`) (None: computed)."""
         H, phi = self._hji(s, u, d, s_dot, self.weights, known)
         p = self.params
+        trained = None
         if self.updates < p.max_updates:
             step = self.learning_rate * H / (p.nlms_epsilon + phi @ phi) * phi
             # np.clip's values, without its Python-level dispatch
-            self.weights = np.minimum(
-                np.maximum(self.weights - step, -p.weight_bound), p.weight_bound
-            )
+            trained = np.minimum(np.maximum(self.weights - step, -p.weight_bound), p.weight_bound)
+        self._record(H, trained, (s, u, d, s_dot))
+        return H
+
+    def _record(self, H: float, trained: np.ndarray | None, sample: tuple) -> None:
+        """Keep an update's weights `trained` (None, or once `max_updates` are done: none) and
+        its history; H is the sample's residual before it (both paths of `step`)."""
+        if trained is not None and self.updates < self.params.max_updates:
+            self.weights = trained
             self.updates += 1
             self.residual_history.append(H)
-            self.weight_history.append(math.sqrt(self.weights @ self.weights))
-            self.weight_trajectory.append(self.weights.copy())
-            self.samples.append((s, u, d, s_dot))
+            self.weight_history.append(math.sqrt(trained @ trained))
+            self.weight_trajectory.append(trained.copy())
+            self.samples.append(sample)
         self.last_residual = H
-        return H
+
+    def _rate(self, s: float, t: float) -> float | None:
+        """s_dot [m/s^2], the backward difference of s since the previous step (None on the
+        first); t must advance past the previous step's."""
+        if self._previous is None:
+            return None
+        t0, s0 = self._previous
+        if t <= t0:
+            raise ConfigurationError(f"t = {t} does not advance past the previous step {t0}")
+        return (s - s0) / (t - t0)
 
     def step(self, s: float, d: float, t: float) -> float:
         """The online loop at one control step: train on (s, u_prev, d), then return u* [N].
@@ -402,11 +418,9 @@ class ZeroSumCritic:
             return self._step_compiled(s, u, d, t)
         x = self.normalise(s, u, d)
         g = self._feature_gradient_at(x)
-        if self._previous is not None:
-            t0, s0 = self._previous
-            if t <= t0:
-                raise ConfigurationError(f"t = {t} does not advance past the previous step {t0}")
-            self._update(s, u, d, (s - s0) / (t - t0), (x, g))
+        s_dot = self._rate(s, t)
+        if s_dot is not None:
+            self._update(s, u, d, s_dot, (x, g))
         self._previous = (t, s)
         # optimal_control(s, u, d), Eq. (43), with the updated weights
         self._u = -0.5 / self.params.B * float(self.weights @ g) * self.params.force_scale
@@ -417,28 +431,14 @@ class ZeroSumCritic:
         and the update by `_kernels.critic_terms`."""
         p = self.params
         x = np.array([s / p.s_scale, u / p.force_scale, d / p.force_scale])  # `normalise`
-        s_dot = rate = 0.0
-        if self._previous is not None:
-            t0, s0 = self._previous
-            if t <= t0:
-                raise ConfigurationError(f"t = {t} does not advance past the previous step {t0}")
-            s_dot = (s - s0) / (t - t0)
-            if not math.isfinite(s_dot):
-                finite_scalar(s_dot, "s_dot")  # raises, as `normalised_rate` does
-            rate = s_dot * self.time_scale / p.s_scale  # `normalised_rate`
+        s_dot = self._rate(s, t)
+        rate = 0.0 if s_dot is None else self.normalised_rate(s_dot)
         g, H, trained = critic_terms(
             self.input_weights, self.biases, self.weights, x, rate, p.A, self._kappa,
             self.learning_rate, p.nlms_epsilon, p.weight_bound,
         )  # fmt: skip
-        if self._previous is not None:
-            if self.updates < p.max_updates:
-                self.weights = trained
-                self.updates += 1
-                self.residual_history.append(H)
-                self.weight_history.append(math.sqrt(trained @ trained))
-                self.weight_trajectory.append(trained.copy())
-                self.samples.append((s, u, d, s_dot))
-            self.last_residual = H
+        if s_dot is not None:
+            self._record(H, trained, (s, u, d, s_dot))
         self._previous = (t, s)
         self._u = -0.5 / p.B * float(self.weights @ g) * p.force_scale
         return self._u

@@ -422,19 +422,18 @@ class FixedBasePlant:
         self.arm, self.environment, self.n = arm, environment, arm.n
         self.q0 = arm.check_q(q0, "q0", limits=True).copy()
         self.integrator = integrator
-        self._chain = chain_of(arm) if integrator == "frozen" else None
+        # the compiled period's packed chain, read only where it may be used
+        chain = chain_of(arm) if integrator == "frozen" and dynamics != "pinocchio" else None
         if dynamics is None:
-            dynamics = "pinocchio" if self._chain is None else "compiled"
+            dynamics = "pinocchio" if chain is None else "compiled"
         if dynamics not in DYNAMICS:
             raise ConfigurationError(f"dynamics = {dynamics!r}; expected one of {DYNAMICS}")
-        if dynamics == "compiled" and self._chain is None:
+        if dynamics == "compiled" and chain is None:
             raise ConfigurationError(
                 'dynamics = "compiled" needs the "frozen" integrator and a serial chain of '
                 f"revolute joints carrying the tool (integrator = {integrator!r})"
             )
-        self.dynamics = dynamics
-        if dynamics == "pinocchio":
-            self._chain = None
+        self.dynamics, self._chain = dynamics, chain
         self.peg_mass = environment.peg.mass
         self._model, self._tool_id = arm.model, arm.tool_id
         self._data = arm.model.createData()

@@ -292,7 +292,7 @@ class Supervisor:
             force = self.force_at_found * (1.0 - ramp * ramp * (3.0 - 2.0 * ramp))
             floor = self.tip[2] - self.s.windup_limit
             if self.phase == "insertion" and p[2] < floor:  # no wind-up below the stuck tip
-                p[2], v, a = floor, np.zeros(3), np.zeros(3)
+                p[2], v, a = floor, _ZERO3, _ZERO3
         RT = self.rotation.T
         twist, accel, wrench = np.zeros(6), np.zeros(6), np.zeros(6)
         twist[:3], accel[:3], wrench[2] = RT @ v, RT @ a, force
