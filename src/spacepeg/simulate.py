@@ -143,9 +143,8 @@ def simulate_assembly(
 
     floating = bool(getattr(plant, "floating", False))
     rec = StepRecord.zeros(steps, n, floating)
-    log_pd = np.zeros((steps, 3))
-    log_phase = np.empty(steps, dtype=object)
-    issued: list[tuple[int, dict]] = []  # (first step, internals) of every command
+    # per command: (first step, internals, plan position, phase), spread over its steps at the end
+    issued: list[tuple[int, dict, np.ndarray, str]] = []
     advance = getattr(plant, "advance", None)
     if advance is None:  # a plant with `step` only
 
@@ -172,14 +171,13 @@ def simulate_assembly(
         plan_position = ref.pose.translation
         if floating:  # the controller's model stands on the base: the plan in its frame
             ref = replace(ref, pose=state.base.actInv(ref.pose))
+        # `saturated` is the sensor's last period's array, replaced (never changed) by each read
         obs = Observation(t, state.q.copy(), state.v.copy(), mean, ref, control_dt,
-                          sensor.saturated.copy())  # fmt: skip
+                          sensor.saturated)  # fmt: skip
         cmd = controller(obs)
-        issued.append((k, cmd.internals))
         count = min(per_control, steps - k)
         state = advance(cmd, k, dt, count, rec, sensor)
-        log_pd[k : k + count] = plan_position
-        log_phase[k : k + count] = supervisor.phase
+        issued.append((k, cmd.internals, plan_position, supervisor.phase))
         if bar is not None and (k + count) // 100 > k // 100:
             bar.update(((k + count) // 100 - k // 100) * 100 * dt)
         if supervisor.phase == "done":  # the run ends 0.5 s after the task is done
@@ -192,12 +190,15 @@ def simulate_assembly(
         bar.refresh()
         bar.close()
     sl = slice(0, last)
-    # the controller's internals are held between its calls: each command's over its steps
-    counts = np.diff([k0 for k0, _ in issued] + [last])
-    keys = dict.fromkeys(key for _, held in issued for key in held)  # first-seen order
+    # the controller's internals, the plan and the phase are held between control steps: each
+    # command's over its steps
+    counts = np.diff([k0 for k0, *_ in issued] + [last])
+    plan_positions = np.repeat(np.reshape([pd for *_, pd, _ in issued], (-1, 3)), counts, axis=0)
+    phases = np.repeat(np.array([phase for *_, phase in issued], dtype=str), counts)
+    keys = dict.fromkeys(key for _, held, *_ in issued for key in held)  # first-seen order
     packed = {}
     for key in keys:
-        values = [held.get(key) for _, held in issued]
+        values = [held.get(key) for _, held, *_ in issued]
         filled = [np.nan if x is None else x for x in values]
         try:
             column = np.asarray(filled, dtype=float)
@@ -210,10 +211,10 @@ def simulate_assembly(
         v=rec.v[sl],
         tool_position=rec.tool_position[sl],
         tool_rotation=rec.tool_rotation[sl],
-        plan_position=log_pd[sl],
+        plan_position=plan_positions,
         contact_wrench=rec.contact_wrench[sl],
         base_wrench=rec.base_wrench[sl],
-        phase=log_phase[sl].astype(str),
+        phase=phases,
         substeps=rec.substeps[sl],
         internals=packed,
         hole_found_time=supervisor.hole_found_time,
