@@ -10,7 +10,8 @@ case's figure is the best of its runs: a crba timing taken while the shared mach
 would flatter every figure, and a gap of more than 20 % between the two is printed as a
 warning. Best (and median) of `--repeat` runs each (default 3), after one
 run that loads the compiled kernels. Goal (issue 11): at most 30 units for every experiment,
-at most 15 for the fixture.
+at most 15 for the fixture run that finds the hole, the run the issue's figure (53 units) was
+measured on (docs/performance.md, "Which fixture run the goal is about").
 
 With ``--parts`` it runs each case once more with the controller, the supervisor and the
 plant timed separately and prints their shares per 1 ms step, in crba units (the rest is the
