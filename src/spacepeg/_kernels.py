@@ -3,6 +3,10 @@
 One module on purpose: numba's on-disk cache checks only the file that defines a function, so
 a compiled caller in another file would keep running a stale copy of an edited kernel.
 
+Every kernel releases the GIL while it runs (``nogil=True``: none touches a Python object, and
+the results are the same bits): in a dask worker the event loop's chores then run beside a
+run's compiled parts instead of stopping them (docs/performance.md, Campaigns).
+
 ## The contact kernel
 
 A compiled twin of `contact._contact_load` for the simulator's sub-step loop.
@@ -14,9 +18,9 @@ Hunt-Crossley normal forces max(0, K delta^1.5 (1 + 1.5 alpha delta_dot)), regul
 friction and the wrench about the tool origin. It follows `_rim`, `_edge`, `_points` and
 `_load` branch for branch, one sphere at a time in scalar loops without temporary arrays (rim
 points, then edge points, in the order of `contact`); only the rounding differs (summation
-order, no BLAS, x^-0.25 as 1 / sqrt(sqrt(x))). It is `@njit(cache=True)` without fastmath and
-with numpy's error model (a float division by zero gives inf / nan like numpy, never an
-exception), so other compiled code (`frozen_step`) calls it without Python overhead;
+order, no BLAS, x^-0.25 as 1 / sqrt(sqrt(x))). It is `@njit(cache=True, nogil=True)` without
+fastmath and with numpy's error model (a float division by zero gives inf / nan like numpy,
+never an exception), so other compiled code (`frozen_step`) calls it without Python overhead;
 `contact_load_compiled` is its Python wrapper with `_contact_load`'s return convention.
 
 The scalar bounds of `_points` (the peg's lowest point, the rim circle's reach, the edge
@@ -284,7 +288,7 @@ def _edge_depth_at(
     return _edge_depth_of(consts, px, py, pz, zx, zy, zz, rb * math.cos(psi), rb * math.sin(psi))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _golden_points(n: int, radius: float, out: np.ndarray) -> None:
     """The refinement's first evaluation points on a circle of n spheres, tabulated.
 
@@ -361,7 +365,7 @@ def _edge_depth_of(
     return consts[SIDE] - math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24)), ex, ey
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _golden_rim(
     consts: np.ndarray, rim: np.ndarray, i: int, R: np.ndarray, px: float, py: float, pz: float,
     x0: float, f0: float, half: float,
@@ -409,7 +413,7 @@ def _golden_rim(
     return bx, bf, bu, bv, bw
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _golden_edge(
     consts: np.ndarray, edge: np.ndarray, j: int, px: float, py: float, pz: float, zx: float,
     zy: float, zz: float, x0: float, f0: float, half: float,
@@ -498,7 +502,7 @@ def _edge_sphere_depth(
     return consts[SIDE] - d if za <= -consts[RHO] and za >= -consts[PEG_LENGTH] else -1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def contact_load(
     consts: np.ndarray,
     rim: np.ndarray,
@@ -724,7 +728,7 @@ def contact_load_compiled(
 # --- the plant's sub-steps ------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def substeps(k_contact: float, mass: float, dt: float, factor: float, max_substeps: int) -> int:
     """Sub-steps per measurement step so that omega_c h <= factor, omega_c = sqrt(k / mass).
 
@@ -740,7 +744,7 @@ def substeps(k_contact: float, mass: float, dt: float, factor: float, max_subste
     return max(1, math.ceil(x))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _rotation(rx: float, ry: float, rz: float, R0: np.ndarray, out: np.ndarray) -> None:
     """out = exp([r]x) R0 (Rodrigues), r [rad] in world axes."""
     th2 = rx * rx + ry * ry + rz * rz
@@ -764,7 +768,7 @@ def _rotation(rx: float, ry: float, rz: float, R0: np.ndarray, out: np.ndarray) 
         out[2, j] = e20 * x + e21 * y + e22 * z
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _matvec(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """out = A @ x for small dense A, without BLAS call overhead."""
     for r in range(A.shape[0]):
@@ -774,7 +778,7 @@ def _matvec(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
         out[r] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _implicit_factor(
     M: np.ndarray, D: np.ndarray, K: np.ndarray, h: float, L: np.ndarray, inv_diag: np.ndarray
 ) -> None:
@@ -795,7 +799,7 @@ def _implicit_factor(
                 L[i, j] = acc * inv_diag[j]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _implicit_velocity(
     L: np.ndarray,
     inv_diag: np.ndarray,
@@ -823,7 +827,7 @@ def _implicit_velocity(
         out[i] = acc * inv_diag[i]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def frozen_step(
     start: tuple, dynamics: tuple, servo: tuple, rule: tuple, contact: tuple, out: tuple
 ) -> tuple[int, bool, float, float]:
@@ -861,7 +865,7 @@ def frozen_step(
     return _frozen_step(start, dynamics, servo, rule, contact, out, _step_work(start[0].size))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _step_work(n: int) -> tuple:
     """The work arrays of `_frozen_step` for n joints (allocated once per period)."""
     e = np.empty
@@ -869,7 +873,7 @@ def _step_work(n: int) -> tuple:
             np.zeros(3), np.zeros(3), np.zeros(3), e(n))  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _frozen_step(
     start: tuple,
     dynamics: tuple,
@@ -955,7 +959,7 @@ def _frozen_step(
     return n_sub, touched, k_last, energy
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def sense(
     R: np.ndarray, wrench: np.ndarray, limits: np.ndarray, total: np.ndarray, clipped: np.ndarray
 ) -> None:
@@ -991,7 +995,7 @@ def sense(
 # joint's frame; gravity (3,) [m/s^2]).
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def chain_dynamics(chain: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: tuple) -> None:
     """Everything the plant needs of the arm at (q, v), and its momentum rate under a.
 
@@ -1006,7 +1010,7 @@ def chain_dynamics(chain: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, ou
     _chain_dynamics(chain, q, v, a, out, _chain_work(q.shape[0]))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _chain_work(n: int) -> tuple:
     """The work arrays of `_chain_dynamics` for n joints (allocated once per period)."""
     e = np.empty
@@ -1014,7 +1018,7 @@ def _chain_work(n: int) -> tuple:
             e(6), e(6), e(13), e(6), e(6), e(6), e(6))  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _chain_dynamics(
     chain: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: tuple, work: tuple
 ) -> None:
@@ -1145,7 +1149,7 @@ def _chain_dynamics(
         dh[r] += ftot[r]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def frozen_period(
     chain: tuple,
     state: tuple,
@@ -1258,7 +1262,7 @@ def _inertia_times(I: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
 # --- small dense helpers of the controllers ---------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def right_pinv(A: np.ndarray) -> np.ndarray:
     """A^+ = A^T (A A^T)^-1 of a full-row-rank A (m, n), m <= n, by Cholesky; shape (n, m).
 
@@ -1306,7 +1310,7 @@ def right_pinv(A: np.ndarray) -> np.ndarray:
 _JACOBI_SWEEPS = 50  # cyclic Jacobi converges quadratically: 6 x 6 takes 5-8 sweeps
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dense_matmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """A B of A (m, k) and B (k, n), shape (m, n)."""
     m, kk = A.shape
@@ -1321,7 +1325,7 @@ def _dense_matmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dense_matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     """A x of A (m, n) and x (n,), shape (m,)."""
     m, n = A.shape
@@ -1334,7 +1338,7 @@ def _dense_matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dense_symmetrised(A: np.ndarray) -> np.ndarray:
     """(A + A^T) / 2 of a square A, a fresh array."""
     n = A.shape[0]
@@ -1345,7 +1349,7 @@ def _dense_symmetrised(A: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dense_cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:
     """(L, ok): A = L L^T of a symmetric A (n, n), L lower triangular; ok False if A is not
     positive definite (L is then partial)."""
@@ -1365,7 +1369,7 @@ def _dense_cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:
     return L, True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dense_lower_inverse(L: np.ndarray) -> np.ndarray:
     """L^-1 of a lower-triangular L (n, n) with a non-zero diagonal, lower triangular."""
     n = L.shape[0]
@@ -1380,7 +1384,7 @@ def _dense_lower_inverse(L: np.ndarray) -> np.ndarray:
     return X
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dense_cholesky_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
     """X with L L^T X = B, for L (n, n) lower triangular and B (n, m)."""
     n, m = B.shape
@@ -1399,7 +1403,7 @@ def _dense_cholesky_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
     return X
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def jacobi_eigh(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues w and orthonormal eigenvectors V (columns) of a symmetric S (n, n).
 
@@ -1457,7 +1461,7 @@ def jacobi_eigh(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return w, V
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def operational_space_terms(
     M: np.ndarray, C: np.ndarray, J: np.ndarray, Jdot: np.ndarray, v: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -1496,7 +1500,7 @@ def operational_space_terms(
     return Mx, _dense_matmul(mu, Jbar), Jbar, _dense_matvec(mu, v)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def modal_damping(inertia: np.ndarray, stiffness: np.ndarray, ratio: float) -> np.ndarray:
     """Modal damping B_x = 2 zeta M^1/2 sqrtm(M^-1/2 K M^-1/2) M^1/2 (B_m of Eq. 25).
 
@@ -1528,7 +1532,7 @@ def modal_damping(inertia: np.ndarray, stiffness: np.ndarray, ratio: float) -> n
     return _dense_symmetrised((2.0 * ratio) * _dense_matmul(LU, L.T))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def servo_gains(
     J: np.ndarray,
     task_stiffness: np.ndarray,
@@ -1562,7 +1566,7 @@ def servo_gains(
     return _dense_symmetrised(K), _dense_symmetrised(D)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def controller_terms(
     M: np.ndarray,
     C: np.ndarray,
@@ -1585,7 +1589,7 @@ def controller_terms(
     return Mx, Cx, Jbar, bias, K, D
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def null_space_step(J: np.ndarray, q: np.ndarray, q0: np.ndarray, pull: float) -> np.ndarray:
     """q + (I - J^+ J) pull (q0 - q): the joint reference's posture step [rad], shape (n,).
 
@@ -1602,7 +1606,7 @@ def null_space_step(J: np.ndarray, q: np.ndarray, q0: np.ndarray, pull: float) -
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def gauss_newton_step(
     Jlog: np.ndarray, J: np.ndarray, err: np.ndarray, q: np.ndarray
 ) -> np.ndarray:
@@ -1617,13 +1621,13 @@ def gauss_newton_step(
     return q + _dense_matvec(right_pinv(_dense_matmul(Jlog, J)), err)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def right_pinv_apply(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     """A^+ x with `right_pinv`'s A^+ of a full-row-rank A (m, n), shape (n,)."""
     return _dense_matvec(right_pinv(np.ascontiguousarray(A)), x)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def momentum_observer_step(
     T: float,
     gain: float,
@@ -1676,7 +1680,7 @@ def momentum_observer_step(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rotation_log(R: np.ndarray) -> np.ndarray:
     """log3(R): the rotation vector [rad] of a rotation matrix R (3, 3), shape (3,).
 
@@ -1727,7 +1731,7 @@ def rotation_log(R: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def task_errors(
     H: np.ndarray,
     H_d: np.ndarray,
@@ -1774,7 +1778,7 @@ def task_errors(
 _SERIES = 0.1  # [rad] below it the SE(3) log's coefficients use their series (rel. < 1e-16)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _log_coefficients(t: float) -> tuple[float, float, float]:
     """(a, b, c) of the SE(3) log at rotation angle t [rad]: a = t sin t / (2 (1 - cos t)),
     b = 1/t^2 - sin t / (2 t (1 - cos t)), c = b'(t) / t."""
@@ -1797,7 +1801,7 @@ def _log_coefficients(t: float) -> tuple[float, float, float]:
     )
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def se3_log(H: np.ndarray) -> np.ndarray:
     """log6 of a rigid transform H (4, 4): the twist [v; w] [m, rad], shape (6,).
 
@@ -1817,7 +1821,7 @@ def se3_log(H: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def se3_log_jacobian(H: np.ndarray) -> np.ndarray:
     """Jlog6 of a rigid transform H (4, 4), shape (6, 6): d log6(H exp(x)) / dx at x = 0.
 
@@ -1878,7 +1882,7 @@ def _compose(
             R_out[r, c] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def chain_kinematics(
     placements: np.ndarray, axes: np.ndarray, tool: np.ndarray, q: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -1943,7 +1947,7 @@ def chain_kinematics(
     return H, J
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _relative(H: np.ndarray, H_d: np.ndarray) -> np.ndarray:
     """H^-1 H_d of two rigid transforms (4, 4)."""
     out = np.zeros((4, 4))
@@ -1961,7 +1965,7 @@ def _relative(H: np.ndarray, H_d: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def reference_ik(
     placements: np.ndarray,
     axes: np.ndarray,
@@ -2010,7 +2014,7 @@ def reference_ik(
     return q, _dense_matvec(right_pinv(J), twist), residual
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def critic_terms(
     W: np.ndarray,
     b: np.ndarray,
@@ -2060,7 +2064,7 @@ def critic_terms(
     return g, H, trained
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def task_force(
     Mx: np.ndarray,
     Cx: np.ndarray,

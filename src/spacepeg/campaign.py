@@ -478,6 +478,21 @@ def load_campaign(path: str | Path) -> CampaignResult:
 
 
 # --------------------------------------------------------------------------- dask
+_QUIET_CHORES = {
+    # the loop's health check (default every 20 ms): it only warns of a blocked loop
+    "distributed.admin.tick.interval": "1s",
+    # CPU, memory and network figures for the dashboard and heartbeats (default 500 ms)
+    "distributed.admin.system-monitor.interval": "5s",
+    # the nanny's and worker's memory limits (pause, spill, restart; default 100 ms): a run
+    # holds some 200 MB, and a second is soon enough to act on a limit
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+"""Periods of dask's periodic chores in `local_cluster`. With dask's defaults, the worker's event
+loop took 9 ms of CPU per 0.2 s run, and the compute thread spent 2.9 % of each run waiting
+for the GIL; with these and the compiled kernels releasing the GIL, 5 ms and 1.0 %
+(docs/performance.md, Campaigns)."""
+
+
 @contextlib.contextmanager
 def _dask_client(
     client: Client | None, workers: int | None, scheduler: str | None
@@ -513,7 +528,9 @@ def local_cluster(workers: int | None = None, *, profile: bool = False) -> Local
     The workers' statistical profiler is off unless `profile`: by default dask samples every
     thread's stack every 10 ms on the worker's event loop, holding the GIL, which made each
     run 0.4-3.6 % slower in a worker (docs/campaigns.md, Speed). Without a dashboard nobody
-    reads those profiles; ``client.profile()`` needs ``profile=True``.
+    reads those profiles; ``client.profile()`` needs ``profile=True``. The event loops' other
+    chores run less often (`_QUIET_CHORES`): a run's compute thread waits for the GIL while the
+    worker's event loop holds it, and the client's loop shares the machine with the workers.
 
     Args:
         workers: worker processes (default: one per CPU), >= 1.
@@ -531,7 +548,7 @@ def local_cluster(workers: int | None = None, *, profile: bool = False) -> Local
     # as its exception anyway
     with (
         _workers_ignore_ctrl_c(),
-        dask.config.set({"distributed.worker.profile.enabled": bool(profile)}),
+        dask.config.set({**_QUIET_CHORES, "distributed.worker.profile.enabled": bool(profile)}),
     ):
         return LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
