@@ -98,6 +98,9 @@ class _Cluster:
         from dask.distributed import Client
 
         start = time.perf_counter()
+        # per pass: (runs' own wall time, their threads' CPU, the workers' event loops' CPU,
+        # this process's CPU [s], runs)
+        self.cpu: list[tuple[float, float, float, float, int]] = []
         self.cluster = local_cluster(workers, profile=profile)
         self.client = Client(self.cluster)
         self.client.run(_warm_up, design)
@@ -108,15 +111,46 @@ class _Cluster:
 
     def run(self, specs: list[RunSpec]) -> tuple[float, float]:
         """(wall time [s], sum of the runs' own wall times in the workers [s]) of one pass."""
+        before, client_before = self.client.run(_thread_times), _process_cpu()
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
             result = run_specs(specs, Path(tmp) / "c.parquet", client=self.client, progress=False)
             wall = time.perf_counter() - start
-            return wall, float(result.frame["wall_time"].sum())
+        own = float(result.frame["wall_time"].sum())
+        after = self.client.run(_thread_times)
+        compute = loop = 0.0
+        for address, threads in after.items():
+            for name, cpu in threads.items():
+                spent = cpu - before[address].get(name, 0.0)
+                if "Dask-Default-Threads" in name:
+                    compute += spent
+                elif name == "MainThread":
+                    loop += spent
+        self.cpu.append((own, compute, loop, _process_cpu() - client_before, len(specs)))
+        return wall, own
 
     def close(self) -> None:
         self.client.close()
         self.cluster.close()
+
+
+def _thread_times() -> dict[str, float]:
+    """CPU time [s] of each thread of this process (user + system), by thread name."""
+    import threading
+
+    import psutil
+
+    names = {t.native_id: t.name for t in threading.enumerate()}
+    return {names.get(t.id, str(t.id)): t.user_time + t.system_time
+            for t in psutil.Process().threads()}  # fmt: skip
+
+
+def _process_cpu() -> float:
+    """CPU time [s] of this process, all threads (the client, the scheduler, the nannies)."""
+    import psutil
+
+    times = psutil.Process().cpu_times()
+    return times.user + times.system
 
 
 def _neighbour(duty: float) -> None:
@@ -237,6 +271,12 @@ def main() -> int:
                   f"runs' own time): {100 * (t[name] - b[name]) / b[name]:+.1f} %")  # fmt: skip
             print(f"  the runs' own time in the worker against the loop: "
                   f"{100 * (b[name] - t['loop']) / t['loop']:+.1f} %")  # fmt: skip
+            cpu = clusters[name].cpu[1:]  # without the warm-up pass
+            own, compute, loop, client, runs = (sum(c[i] for c in cpu) for i in range(5))
+            print(f"  in the worker: a run's thread off the CPU {100 * (own - compute) / own:.1f} %"
+                  f" of its time (waiting for the GIL or the core), the event loop "
+                  f"{1e3 * loop / runs:.1f} ms of CPU per run; this process (client, scheduler, "
+                  f"nanny) {1e3 * client / runs:.1f} ms per run")  # fmt: skip
         t1, t2 = t["1 worker"], t["2 workers"]
         efficiency = 100 * t1 / (2 * t2)
         print(f"parallel efficiency, 2 workers against 1: {efficiency:.0f} % (goal >= 80 %)")
