@@ -438,8 +438,8 @@ def test_compiled_plant_gives_the_pinocchio_plants_experiment(n, monkeypatch):
 
 
 def test_substep_factor_reaches_the_plant_and_is_checked():
-    """run_experiment's substep_factor sets the plant's sub-step rule (half the factor: about
-    twice the sub-steps) and a bad value is a ConfigurationError naming it."""
+    """run_experiment's substep_factor reaches the plant, whose check turns a bad value into a
+    ConfigurationError naming it (its effect on the sub-steps: the slow test below)."""
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ConfigurationError, match="substep_factor"):
             run_experiment(2, seed=1, substep_factor=bad)

@@ -168,7 +168,7 @@ def simulate_assembly(
         mean = sensor.read()
         tool = state.tool
         ref = supervisor.update(t, tool, tool.rotation @ mean[:3])
-        plan_position = ref.pose.translation
+        plan_position = ref.pose.translation.copy()  # kept until the end: not a view of the plan
         if floating:  # the controller's model stands on the base: the plan in its frame
             ref = replace(ref, pose=state.base.actInv(ref.pose))
         # `saturated` is the sensor's last period's array, replaced (never changed) by each read
