@@ -28,7 +28,10 @@ cluster with dask's statistical worker profiler on (dask's default, which `local
 turns off) to the same rounds and pairs, to show what that costs. ``--processes K`` repeats
 the overhead comparison K times, each on a fresh reference process and a fresh 1-worker
 cluster: one process's own speed differs from the next one's by a few per cent, so a single
-pair of processes is a single sample of that spread. ``--neighbour`` times the plain loop
+pair of processes is a single sample of that spread. Each sample also times the same loop as
+one task inside the worker, so that the dask path's own cost is measured in the very process
+it runs in; the figures over the samples come with seeded bootstrap 95 % intervals, and the
+goal's verdict is read from the interval. ``--neighbour`` times the plain loop
 while another process keeps the other core idle, busy 10 % of the time (5 ms in every 50 ms,
 about what the client and scheduler take during a 1-worker campaign) or busy all the time: on
 a small virtual machine, work on one core slows the other.
@@ -48,9 +51,13 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import cast
+
+import numpy as np
 
 from spacepeg.campaign import RunSpec, campaign_specs, local_cluster, run_specs
 from spacepeg.experiments import run_experiment
+from spacepeg.study import paired_comparison
 
 
 def _machine() -> str:
@@ -178,30 +185,53 @@ def _with_neighbour(reference, specs: list[RunSpec], duty: float) -> float:
         other.join()
 
 
-def _fresh_sample(specs: list[RunSpec], design: tuple | None) -> tuple[float, float, float]:
+def _fresh_sample(specs: list[RunSpec], design: tuple | None) -> tuple[float, float, float, float]:
     """One overhead sample on fresh processes: a new reference process and a new 1-worker
-    cluster, both warm, passes loop, dask, dask, loop; (loop, dask wall, dask runs' own) [s],
-    the means of the two passes each. A process's own speed varies by a few per cent from one
-    process to the next (memory layout), so one pair of processes is one sample of it."""
+    cluster, both warm, passes loop, loop in the worker, dask, dask, loop in the worker, loop;
+    (loop, dask wall, dask runs' own, loop in the worker) [s], the means of the two passes
+    each. A process's own speed varies by a few per cent from one process to the next (memory
+    layout), so one pair of processes is one sample of it. The loop in the worker (the same
+    `run_experiment` loop as one task on the worker's compute thread) is timed in the very
+    process the dask path runs in: against it, the dask path's own cost per run, free of that
+    spread."""
     reference = multiprocessing.get_context("spawn").Pool(1)
     cluster = None
     try:
         reference.apply(_warm_up, (design,))
         cluster = _Cluster(1, design)
-        loop, wall, own = [], [], []
-        for name in ("loop", "dask", "dask", "loop"):
+        loop, wall, own, inside = [], [], [], []
+        for name in ("loop", "inside", "dask", "dask", "inside", "loop"):
             if name == "loop":
                 loop.append(reference.apply(_loop, (specs,)))
+            elif name == "inside":
+                inside.append(cluster.client.submit(_loop, specs, pure=False).result())
             else:
                 w, o = cluster.run(specs)
                 wall.append(w)
                 own.append(o)
-        return statistics.mean(loop), statistics.mean(wall), statistics.mean(own)
+        means = (statistics.mean(x) for x in (loop, wall, own, inside))
+        return cast(tuple[float, float, float, float], tuple(means))
     finally:
         if cluster is not None:
             cluster.close()
         reference.terminate()
         reference.join()
+
+
+def _overhead(what: str, treated: np.ndarray, reference: np.ndarray, goal: bool = True) -> None:
+    """Print treated against reference [%]: per-sample median and range, and the ratio of the
+    means with its bootstrap interval; with `goal`, whether the <= 5 % goal is shown met."""
+    per = 100 * (treated / reference - 1)
+    c = paired_comparison(treated, reference, seed=0, resamples=10_000)
+    ratio, lo, hi = (-100 * x for x in (c.reduction, c.reduction_ci[1], c.reduction_ci[0]))
+    line = (f"{what}: median {np.median(per):+.1f} % (range {per.min():+.1f} to "
+            f"{per.max():+.1f} %), means {ratio:+.1f} % [{lo:+.1f}, {hi:+.1f}]")  # fmt: skip
+    if goal and len(per) < 10:
+        line += "; goal <= 5 %: too few samples for a verdict (--processes 10 or more)"
+    elif goal:
+        verdict = "met" if hi <= 5 else "not met" if lo > 5 else "not shown either way"
+        line += f"; goal <= 5 %: {verdict} (by the interval)"
+    print(line)
 
 
 def main() -> int:
@@ -302,17 +332,28 @@ def main() -> int:
 
         if args.processes > 0:
             # the process-to-process spread: fresh processes for every sample
-            overheads, own_share = [], []
+            samples = []
             for k in range(args.processes):
-                loop, wall, own = _fresh_sample(specs, design)
-                overheads.append(100 * (wall - loop) / loop)
-                own_share.append(100 * (wall - own) / own)
-                print(f"  fresh processes {k + 1}: loop {loop / n:.3f} s/run, dask {wall / n:.3f}"
-                      f" s/run: {overheads[-1]:+.1f} %  {_load()}", flush=True)  # fmt: skip
-            print(f"per-run overhead over {args.processes} fresh pairs of processes: median "
-                  f"{statistics.median(overheads):+.1f} % (range {min(overheads):+.1f} to "
-                  f"{max(overheads):+.1f} %; dask's own median "
-                  f"{statistics.median(own_share):+.1f} %; goal <= 5 %)")  # fmt: skip
+                loop, wall, own, inside = _fresh_sample(specs, design)
+                samples.append((loop, wall, own, inside))
+                print(f"  fresh processes {k + 1}: loop {loop / n:.3f} s/run, in the worker "
+                      f"{inside / n:.3f} s/run, dask {wall / n:.3f} s/run: "
+                      f"{100 * (wall - loop) / loop:+.1f} % against the loop, "
+                      f"{100 * (wall - inside) / inside:+.1f} % against the loop in the worker"
+                      f"  {_load()}", flush=True)  # fmt: skip
+            loops, walls_, owns, insides = (np.array(x) for x in zip(*samples, strict=True))
+            print(
+                f"over {args.processes} fresh pairs of processes (per-sample median, range; "
+                "the ratio of the mean times with its seeded bootstrap 95 % interval over "
+                "the samples):"
+            )
+            _overhead("per-run overhead of the dask path against the plain loop", walls_, loops)
+            _overhead("  the dask path against the loop in the same worker process", walls_,
+                      insides, goal=False)  # fmt: skip
+            _overhead("  dask's own (wall time against the runs' own time)", walls_, owns,
+                      goal=False)  # fmt: skip
+            _overhead("  the loop in the worker against the plain loop", insides, loops,
+                      goal=False)  # fmt: skip
 
         if args.neighbour:
             # the plain loop with the other core idle, 10 % busy and 100 % busy, palindromic

@@ -24,7 +24,7 @@ import os
 import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
@@ -128,6 +128,14 @@ def _paper_constants() -> dict:
 
 def params_hash(spec: RunSpec) -> str:
     """16 hex digits of SHA-256 over the run's parameters, the paper's constants and the version."""
+    try:  # the seed and label are not hashed: one computation per arm of a campaign
+        return _arm_hash(replace(spec, seed=0, label=""))
+    except TypeError:  # a field given as an unhashable list
+        return _arm_hash.__wrapped__(spec)
+
+
+@functools.lru_cache(maxsize=1024)
+def _arm_hash(spec: RunSpec) -> str:
     from . import __version__
 
     text = json.dumps(
@@ -204,6 +212,14 @@ def _arm() -> Arm:
 
 
 def _flexibilities(q0: ArrayLike, kc: ArrayLike) -> tuple[float, float]:
+    """The design's task-direction flexibility under both readings [m/N] (cached per design:
+    a campaign runs each design over many seeds)."""
+    key = tuple(float(x) for x in np.ravel(q0)), tuple(float(x) for x in np.ravel(kc))
+    return _design_flexibilities(*key)
+
+
+@functools.lru_cache(maxsize=1024)
+def _design_flexibilities(q0: tuple[float, ...], kc: tuple[float, ...]) -> tuple[float, float]:
     from .stiffness import compliance, task_flexibility
 
     C = compliance(_arm(), np.asarray(q0, float), np.asarray(kc, float)).total
@@ -677,8 +693,11 @@ def run_specs(
                             flush()
                         if on_run is not None:
                             on_run(row)
-                finally:
-                    c.cancel(futures)
+                finally:  # the unfinished ones (Ctrl-C, a failed write); the rest are
+                    # released with their futures
+                    pending = [f for f in futures if not f.done()]
+                    if pending:
+                        c.cancel(pending)
     finally:
         flush()
         if bar is not None:
