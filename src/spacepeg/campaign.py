@@ -321,6 +321,20 @@ def _execute(spec: RunSpec) -> dict:
     return row
 
 
+@dataclass(frozen=True)
+class _Row:
+    """A run's Parquet row on its way from a worker to the client. Dask serialises a dict value
+    by value (one pickle and one message frame each, some 40 per row: 0.7 ms of the worker's
+    event loop per run); wrapped, the row travels as one pickle (0.06 ms)."""
+
+    values: dict
+
+
+def _run_row(spec: RunSpec) -> _Row:
+    """The dask task of one run: `_execute`, its row wrapped for the trip."""
+    return _Row(_execute(spec))
+
+
 # --------------------------------------------------------------------------- storage
 def _dataset(path: str | Path) -> Path:
     path = Path(path)
@@ -678,14 +692,13 @@ def run_specs(
             with _dask_client(client, workers, scheduler) as c:
                 from dask.distributed import as_completed
 
-                futures = [
-                    c.submit(_execute, s, key=f"spacepeg-{params_hash(s)}-{s.label}-{s.seed}",
-                             pure=False)
-                    for s in todo
-                ]  # fmt: skip
+                # one message for all the tasks (a submit each took 0.3-0.7 ms before the
+                # first run could start)
+                names = [f"spacepeg-{params_hash(s)}-{s.label}-{s.seed}" for s in todo]
+                futures = c.map(_run_row, todo, key=names, pure=False)
                 try:
                     for future in as_completed(futures):
-                        row = future.result()
+                        row = future.result().values
                         buffer.append(row)
                         if bar is not None:
                             bar.update(1)
