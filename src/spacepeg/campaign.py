@@ -692,8 +692,8 @@ def run_specs(
             with _dask_client(client, workers, scheduler) as c:
                 from dask.distributed import as_completed
 
-                # one message for all the tasks (a submit each took 0.3-0.7 ms before the
-                # first run could start)
+                # one call for all the tasks: 40 submits took 12-27 ms of this process's
+                # CPU, one map 1 ms
                 names = [f"spacepeg-{params_hash(s)}-{s.label}-{s.seed}" for s in todo]
                 futures = c.map(_run_row, todo, key=names, pure=False)
                 try:
