@@ -185,12 +185,15 @@ def _with_neighbour(reference, specs: list[RunSpec], duty: float) -> float:
         other.join()
 
 
-def _fresh_sample(specs: list[RunSpec], design: tuple | None) -> tuple[float, float, float, float]:
+def _fresh_sample(
+    specs: list[RunSpec], design: tuple | None
+) -> tuple[float, float, float, float, float]:
     """One overhead sample on fresh processes: a new reference process and a new 1-worker
     cluster, both warm, passes loop, loop in the worker, dask, dask, loop in the worker, loop;
     (loop, dask wall, dask runs' own, loop in the worker) [s], the means of the two passes
-    each. A process's own speed varies by a few per cent from one process to the next (memory
-    layout), so one pair of processes is one sample of it. The loop in the worker (the same
+    each, and one crba call [us] in the reference process before the passes. A process's own
+    speed varies by a few per cent from one process to the next (memory layout), so one pair
+    of processes is one sample of it. The loop in the worker (the same
     `run_experiment` loop as one task on the worker's compute thread) is timed in the very
     process the dask path runs in: against it, the dask path's own cost per run, free of that
     spread."""
@@ -198,6 +201,7 @@ def _fresh_sample(specs: list[RunSpec], design: tuple | None) -> tuple[float, fl
     cluster = None
     try:
         reference.apply(_warm_up, (design,))
+        speed = reference.apply(_crba_us)
         cluster = _Cluster(1, design)
         loop, wall, own, inside = [], [], [], []
         for name in ("loop", "inside", "dask", "dask", "inside", "loop"):
@@ -210,7 +214,7 @@ def _fresh_sample(specs: list[RunSpec], design: tuple | None) -> tuple[float, fl
                 wall.append(w)
                 own.append(o)
         means = (statistics.mean(x) for x in (loop, wall, own, inside))
-        return cast(tuple[float, float, float, float], tuple(means))
+        return cast(tuple[float, float, float, float, float], (*means, speed))
     finally:
         if cluster is not None:
             cluster.close()
@@ -219,19 +223,42 @@ def _fresh_sample(specs: list[RunSpec], design: tuple | None) -> tuple[float, fl
 
 
 def _overhead(what: str, treated: np.ndarray, reference: np.ndarray, goal: bool = True) -> None:
-    """Print treated against reference [%]: per-sample median and range, and the ratio of the
-    means with its bootstrap interval; with `goal`, whether the <= 5 % goal is shown met."""
+    """Print treated against reference [%] over the samples: the median of the per-sample
+    figures and the ratio of the mean times, each with a seeded bootstrap 95 % interval; with
+    `goal`, whether each interval shows the <= 5 % goal met. The median is the robust one: the
+    host slows this machine for minutes at a time, which hits single passes."""
     per = 100 * (treated / reference - 1)
     c = paired_comparison(treated, reference, seed=0, resamples=10_000)
     ratio, lo, hi = (-100 * x for x in (c.reduction, c.reduction_ci[1], c.reduction_ci[0]))
-    line = (f"{what}: median {np.median(per):+.1f} % (range {per.min():+.1f} to "
-            f"{per.max():+.1f} %), means {ratio:+.1f} % [{lo:+.1f}, {hi:+.1f}]")  # fmt: skip
+    idx = np.random.default_rng(0).integers(0, len(per), (10_000, len(per)))
+    mlo, mhi = np.percentile(np.median(per[idx], axis=1), [2.5, 97.5])
+    line = (f"{what}: median {np.median(per):+.1f} % [{mlo:+.1f}, {mhi:+.1f}] (range "
+            f"{per.min():+.1f} to {per.max():+.1f} %), means {ratio:+.1f} % [{lo:+.1f}, "
+            f"{hi:+.1f}]")  # fmt: skip
     if goal and len(per) < 10:
         line += "; goal <= 5 %: too few samples for a verdict (--processes 10 or more)"
     elif goal:
-        verdict = "met" if hi <= 5 else "not met" if lo > 5 else "not shown either way"
-        line += f"; goal <= 5 %: {verdict} (by the interval)"
+
+        def verdict(lo: float, hi: float) -> str:
+            return "met" if hi <= 5 else "not met" if lo > 5 else "not shown either way"
+
+        line += (f"; goal <= 5 %: {verdict(mlo, mhi)} by the median's interval, "
+                 f"{verdict(lo, hi)} by the means'")  # fmt: skip
     print(line)
+
+
+def _crba_us() -> float:
+    """One `pinocchio.crba` call on the paper's arm [us], best of 5 x 2000: the machine's speed
+    at the moment, for the record beside each sample."""
+    import timeit
+
+    import pinocchio as pin
+
+    from spacepeg.model import Arm
+
+    model = Arm.paper().model
+    data, q = model.createData(), np.zeros(model.nq)
+    return 1e6 * min(timeit.repeat(lambda: pin.crba(model, data, q), number=2000, repeat=5)) / 2000
 
 
 def main() -> int:
@@ -334,10 +361,10 @@ def main() -> int:
             # the process-to-process spread: fresh processes for every sample
             samples = []
             for k in range(args.processes):
-                loop, wall, own, inside = _fresh_sample(specs, design)
+                loop, wall, own, inside, speed = _fresh_sample(specs, design)
                 samples.append((loop, wall, own, inside))
-                print(f"  fresh processes {k + 1}: loop {loop / n:.3f} s/run, in the worker "
-                      f"{inside / n:.3f} s/run, dask {wall / n:.3f} s/run: "
+                print(f"  fresh processes {k + 1} (crba {speed:.2f} us): loop {loop / n:.3f} "
+                      f"s/run, in the worker {inside / n:.3f} s/run, dask {wall / n:.3f} s/run: "
                       f"{100 * (wall - loop) / loop:+.1f} % against the loop, "
                       f"{100 * (wall - inside) / inside:+.1f} % against the loop in the worker"
                       f"  {_load()}", flush=True)  # fmt: skip
