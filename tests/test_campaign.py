@@ -19,6 +19,7 @@ from spacepeg.campaign import (
     CAMPAIGN_COLUMNS,
     METRIC_COLUMNS,
     RunSpec,
+    _Row,
     _write_part,
     campaign_specs,
     compact,
@@ -277,3 +278,18 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_finished_runs(tmp_path):
     kept = load_campaign(dataset)
     assert 2 <= len(kept.frame) < 90
     assert (kept.frame["error"] == "").all()
+
+
+def test_a_row_travels_as_one_pickle():
+    """The task's result crosses to the client in a few frames, not one per value: dask
+    serialises a bare dict value by value (some 40 frames for a row)."""
+    from distributed.protocol import dumps, loads
+    from distributed.protocol.serialize import Serialize
+
+    row = {name: float(i) for i, name in enumerate(CAMPAIGN_COLUMNS)}
+    row.update(experiment="3", version="x", params_hash="0" * 16, error="")
+    bare = dumps({"data": {"k": Serialize(row)}})
+    wrapped = dumps({"data": {"k": Serialize(_Row(row))}})
+    assert len(bare) > len(CAMPAIGN_COLUMNS) / 2  # what the wrapper is for
+    assert len(wrapped) <= 4
+    assert loads(wrapped)["data"]["k"].values == row
