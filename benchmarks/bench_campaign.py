@@ -54,6 +54,7 @@ from pathlib import Path
 from typing import cast
 
 import numpy as np
+from _crba import crba_time
 
 from spacepeg.campaign import RunSpec, campaign_specs, local_cluster, run_specs
 from spacepeg.experiments import run_experiment
@@ -193,15 +194,14 @@ def _fresh_sample(
     (loop, dask wall, dask runs' own, loop in the worker) [s], the means of the two passes
     each, and one crba call [us] in the reference process before the passes. A process's own
     speed varies by a few per cent from one process to the next (memory layout), so one pair
-    of processes is one sample of it. The loop in the worker (the same
-    `run_experiment` loop as one task on the worker's compute thread) is timed in the very
-    process the dask path runs in: against it, the dask path's own cost per run, free of that
-    spread."""
+    of processes is one sample of it. The loop in the worker (the same `run_experiment` loop
+    as one task on the worker's compute thread) is timed in the very process the dask path
+    runs in: against it, the dask path's own cost per run, free of that spread."""
     reference = multiprocessing.get_context("spawn").Pool(1)
     cluster = None
     try:
         reference.apply(_warm_up, (design,))
-        speed = reference.apply(_crba_us)
+        speed = 1e6 * reference.apply(crba_time, (), {"repeat": 5, "number": 2000})
         cluster = _Cluster(1, design)
         loop, wall, own, inside = [], [], [], []
         for name in ("loop", "inside", "dask", "dask", "inside", "loop"):
@@ -230,8 +230,7 @@ def _overhead(what: str, treated: np.ndarray, reference: np.ndarray, goal: bool 
     per = 100 * (treated / reference - 1)
     c = paired_comparison(treated, reference, seed=0, resamples=10_000)
     ratio, lo, hi = (-100 * x for x in (c.reduction, c.reduction_ci[1], c.reduction_ci[0]))
-    idx = np.random.default_rng(0).integers(0, len(per), (10_000, len(per)))
-    mlo, mhi = np.percentile(np.median(per[idx], axis=1), [2.5, 97.5])
+    mlo, mhi = paired_comparison(per, np.zeros_like(per), seed=0, resamples=10_000).median_ci
     line = (f"{what}: median {np.median(per):+.1f} % [{mlo:+.1f}, {mhi:+.1f}] (range "
             f"{per.min():+.1f} to {per.max():+.1f} %), means {ratio:+.1f} % [{lo:+.1f}, "
             f"{hi:+.1f}]")  # fmt: skip
@@ -245,20 +244,6 @@ def _overhead(what: str, treated: np.ndarray, reference: np.ndarray, goal: bool 
         line += (f"; goal <= 5 %: {verdict(mlo, mhi)} by the median's interval, "
                  f"{verdict(lo, hi)} by the means'")  # fmt: skip
     print(line)
-
-
-def _crba_us() -> float:
-    """One `pinocchio.crba` call on the paper's arm [us], best of 5 x 2000: the machine's speed
-    at the moment, for the record beside each sample."""
-    import timeit
-
-    import pinocchio as pin
-
-    from spacepeg.model import Arm
-
-    model = Arm.paper().model
-    data, q = model.createData(), np.zeros(model.nq)
-    return 1e6 * min(timeit.repeat(lambda: pin.crba(model, data, q), number=2000, repeat=5)) / 2000
 
 
 def main() -> int:

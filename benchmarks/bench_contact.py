@@ -23,15 +23,14 @@ from functools import partial
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from _crba import crba_time
 from frozen_kernel import frozen_contact_load
 
 import spacepeg.contact as contact_module
-from spacepeg import paper
 from spacepeg._kernels import contact_load, contact_load_compiled, pack
 from spacepeg.contact import Environment, _contact_load, contact
 from spacepeg.model import Arm
@@ -69,14 +68,6 @@ def pressed(R: np.ndarray, xy: tuple[float, float], force: float = 30.0) -> list
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if contact(ENV, R, [*xy, mid], v0, v0).wrench[2] > force else (lo, mid)
     return [*xy, hi]
-
-
-def crba_time(arm: Arm) -> float:
-    """Wall time of one `pinocchio.crba` call on `arm` at Q_INI1 [s], best of 7 x 20000."""
-    data = arm.model.createData()
-    q = np.asarray(paper.Q_INI1, float)
-    timer = timeit.Timer(lambda: pin.crba(arm.model, data, q))
-    return min(timer.repeat(7, 20000)) / 20000
 
 
 def refinements(env: Environment, R, p, v, w) -> tuple[int, int]:

@@ -31,28 +31,16 @@ import argparse
 import dataclasses
 import statistics
 import time
-import timeit
 from collections import defaultdict
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
+from _crba import crba_time
 
 import spacepeg.control as control
 import spacepeg.experiments as experiments
-from spacepeg import paper
 from spacepeg.servo import Observation
-
-
-def crba_time(repeat: int = 7, number: int = 20000) -> float:
-    """Wall time of one `pinocchio.crba` call on the paper's arm at Q_INI1 [s], best of
-    `repeat` x `number`."""
-    arm = experiments.paper_arm()
-    data = arm.model.createData()
-    q = np.asarray(paper.Q_INI1, float)
-    timer = timeit.Timer(lambda: pin.crba(arm.model, data, q))
-    return min(timer.repeat(repeat, number)) / number
 
 
 def record(n: int, seed: int) -> tuple[Any, np.ndarray, list[Observation]]:
@@ -165,7 +153,7 @@ def main() -> None:
             replay(controller, q0, observations)  # loads the compiled kernels
             walls, units = [], []
             for _ in range(args.repeat):  # a shared machine's speed drifts: crba beside each
-                local = crba_time(3, 5000)
+                local = crba_time(repeat=3, number=5000)
                 walls.append(replay(controller, q0, observations) / calls)
                 units.append(walls[-1] / local)
             best, median = min(walls), statistics.median(walls)
@@ -174,7 +162,7 @@ def main() -> None:
                 f" us; in crba units (timed beside each replay): best {min(units):5.1f}, "
                 f"median {statistics.median(units):5.1f}"
             )
-            local = crba_time(3, 5000)
+            local = crba_time(repeat=3, number=5000)
             for stage, seconds in breakdown(controller, q0, observations).items():
                 print(f"      {stage:24s} {seconds * 1e6:6.1f} us  {seconds / local:5.1f} crba")
         if has_paths:

@@ -25,14 +25,13 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import timeit
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from _crba import crba_time
 from fixture_control import FixtureImpedance
 
 from spacepeg import paper, task
@@ -42,14 +41,6 @@ from spacepeg.model import Arm
 from spacepeg.plant import FixedBasePlant, perturbed_arm
 from spacepeg.simulate import simulate_assembly
 from spacepeg.stiffness import compliance
-
-
-def crba_time(arm: Arm) -> float:
-    """Wall time of one `pinocchio.crba` call on `arm` at Q_INI1 [s], best of 7 x 20000."""
-    data = arm.model.createData()
-    q = np.asarray(paper.Q_INI1, float)
-    timer = timeit.Timer(lambda: pin.crba(arm.model, data, q))
-    return min(timer.repeat(7, 20000)) / 20000
 
 
 def fixture_setup(arm: Arm, offset, **plant_options) -> tuple[FixedBasePlant, FixtureImpedance]:
