@@ -4,6 +4,7 @@ and a campaign killed at any point leaves only whole rows behind."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -238,6 +239,15 @@ def test_unreachable_scheduler_is_a_configuration_error(tmp_path, monkeypatch):
     with pytest.raises(ConfigurationError, match="scheduler"):
         run_campaign([0], (2,), path=tmp_path / "c", scheduler="tcp://127.0.0.1:9",
                      progress=False)  # fmt: skip
+
+
+def test_the_scheduler_variable_is_used_when_no_address_is_given(tmp_path, monkeypatch):
+    """SPACEPEG_SCHEDULER names the cluster instead of a local one: an unreachable one is the
+    same clear error, naming the variable's address."""
+    monkeypatch.setattr("spacepeg.campaign.CONNECT_TIMEOUT", "1s")
+    monkeypatch.setenv("SPACEPEG_SCHEDULER", "tcp://127.0.0.1:9")
+    with pytest.raises(ConfigurationError, match=re.escape("tcp://127.0.0.1:9")):
+        run_campaign([0], (2,), path=tmp_path / "c", progress=False)
 
 
 def test_load_of_a_missing_dataset_names_it(tmp_path):
