@@ -2,7 +2,8 @@
 
 `spacepeg._kernels.contact_load` must return the same bits as this straightforward version
 (`tests/test_kernels.py`): the optimised kernel skips work only where it provably changes
-nothing. The code below is the kernel as it was, verbatim but for its name
+nothing. The code below is the kernel as it was, verbatim but for its name and the contact-events
+issue's two changes of the model (marked), which the optimised kernel must make too
 (`frozen_contact_load`); it reads the same `pack(env)` inputs (the index constants of
 `spacepeg._kernels`) and the refinement's parameters of `spacepeg.contact`.
 """
@@ -22,7 +23,6 @@ from spacepeg._kernels import (
     HALF,
     HC,
     HOLE_RADIUS,
-    INV_RE,
     INV_RHO,
     K_EDGE,
     L2,
@@ -41,7 +41,7 @@ from spacepeg._kernels import (
     V_EPS2,
     ZC,
 )
-from spacepeg.contact import INV_PHI, REFINE_GAIN, REFINE_STEPS
+from spacepeg.contact import INV_PHI, REFINE_GAIN, REFINE_REACH, REFINE_STEPS
 
 _S2 = math.sqrt(2.0)
 _INV_S2 = 1.0 / _S2  # the chamfer face's normal components, as contact._FACE_NR / _FACE_NZ
@@ -195,12 +195,8 @@ def _candidate(f: np.ndarray, j: int) -> bool:
     """contact._candidates' test of sphere j of the cyclic depths f."""
     n = f.shape[0]
     fm, f0, fp = f[j - 1 if j > 0 else n - 1], f[j], f[j + 1 if j + 1 < n else 0]
-    if not (f0 >= fm and f0 > fp):
-        return False
-    c2 = fm - 2.0 * f0 + fp
-    b = 0.5 * (fp - fm)
-    gain = -b * b / (2.0 * c2)
-    return gain >= REFINE_GAIN and f0 + 2.0 * gain > 0.0
+    # the contact-events issue: every local maximum near contact (was: a parabola's gain)
+    return f0 >= fm and f0 > fp and f0 > -REFINE_REACH
 
 
 @njit(cache=True, error_model="numpy")
@@ -248,7 +244,7 @@ def frozen_contact_load(
     if reach_r > consts[HOLE_RADIUS] - rho - _MARGIN:
         rb, zc, ub, l2 = consts[RB], consts[ZC], consts[UB], consts[L2]
         half, bottom = consts[HALF], consts[BOTTOM]
-        inv_rho, inv_re, ck = consts[INV_RHO], consts[INV_RE], consts[CK]
+        inv_rho, ck = consts[INV_RHO], consts[CK]
         r00, r01, r02 = R[0, 0], R[0, 1], R[0, 2]
         r10, r11, r12 = R[1, 0], R[1, 1], R[1, 2]
         r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
@@ -308,12 +304,11 @@ def frozen_contact_load(
                         nr, nz, dist = -_INV_S2, _INV_S2, g2
                     else:
                         nr, nz, dist = 0.0, 1.0, g0
-                    v2 = vertex = False
+                    v2 = False
                 else:
                     nr, nz = nr / dist, nz / dist
-                    bore, top = s <= 0.0, u >= ub
+                    bore = s <= 0.0
                     v2 = t2 <= 0.0 and not bore  # on the entry-edge arc
-                    vertex = v2 or (t2 >= l2 and not top)
                 q = nr / r
                 nx, ny = x * q, y * q  # radial part; z is nz
                 # the entry-edge arc beyond the fillet belongs to "edge-side"
@@ -324,9 +319,9 @@ def frozen_contact_load(
                     continue
                 depth = reach - dist
                 lever = rho - 0.5 * depth
-                kmer = (inv_re if vertex else 0.0) + inv_rho
+                # the contact-events issue: one K for every point (was: the local curvature)
                 # K = ck x^-0.25 as ck / sqrt(sqrt(x)): within 2 ulp of pow, a third of its time
-                stiff = ck / math.sqrt(math.sqrt(kmer * (nr / (r - lever * nr) + inv_rho)))
+                stiff = stiff_top
             # contact point, relative to the tool origin
             ax = ((x + cx) - lever * nx) - px
             ay = ((y + cy) - lever * ny) - py

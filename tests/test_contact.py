@@ -125,11 +125,11 @@ def test_normal_force_derivative_is_one_and_a_half_k_sqrt_delta():
 
 def test_bore_and_edge_stiffness_and_finite_differences():
     # a vertical peg pushed 1 um past the clearance touches the bore with rim sphere 0 and the
-    # entry edge with edge point 0, both 1 um deep; R_eff is the documented geometric mean
-    a, rp, delta = ENV.hole.radius, ENV.peg.radius, 1e-6
+    # entry edge with edge point 0, both 1 um deep; every point has the fillet's K on a plane
+    # (the contact is then conservative: contact.py)
+    delta = 1e-6
     ck = 4 / 3 * effective_modulus(STEEL, ALUMINIUM_6061)
-    k_bore = ck * ((1 / RHO) * (1 / RHO - 1 / (a + delta / 2))) ** -0.25  # point mid-overlap
-    k_edge = ck * ((1 / RE) * (1 / RE + 1 / rp)) ** -0.25
+    k_bore = k_edge = ck * RHO**0.5
     pos = np.array([ENV.hole.clearance + delta, 0.0, S - 0.010])
     st = state(pos)
     assert st.kinds == ("rim-bore", "edge-side")
@@ -296,11 +296,11 @@ def test_entry_edge_hands_over_from_fillet_to_side_without_double_counting():
         if st.in_contact:
             assert st.kinds == (("edge-side",) if shift >= 0 else ("rim-chamfer",))
             assert st.depths[0] <= depth * (1 + 1e-9)
-    # on the side the depth is the lateral overlap itself; the force steps only by the change
-    # of curvature (fillet rho -> flat side) in R_eff
+    # on the side the depth is the lateral overlap itself, and every point has the same K:
+    # the force does not step at the hand-over (the contact stays conservative)
     fillet, side = state(p0 - 1e-9 * zt, rot), state(p0 + 1e-9 * zt, rot)
     assert fillet.depths[0] == pytest.approx(depth, rel=1e-3)
-    assert 1.0 < fillet.normal_forces[0] / side.normal_forces[0] < 1.2
+    assert fillet.normal_forces[0] == pytest.approx(side.normal_forces[0], rel=2e-3)
 
 
 def test_deep_overlap_still_pushes_out_and_plate_has_edges():

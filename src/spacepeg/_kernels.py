@@ -70,7 +70,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contact import INV_PHI, REFINE_GAIN, REFINE_STEPS, Environment
+from .contact import INV_PHI, REFINE_GAIN, REFINE_REACH, REFINE_STEPS, Environment
 
 __all__ = [
     "N_CONSTS",
@@ -461,12 +461,7 @@ def _golden_edge(
 @njit(cache=True, inline="always")
 def _candidate(fm: float, f0: float, fp: float) -> bool:
     """contact._candidates' test of a sphere of depth f0 between its neighbours' fm and fp."""
-    if not (f0 >= fm and f0 > fp):
-        return False
-    c2 = fm - 2.0 * f0 + fp
-    b = 0.5 * (fp - fm)
-    gain = -b * b / (2.0 * c2)
-    return gain >= REFINE_GAIN and f0 + 2.0 * gain > 0.0
+    return f0 >= fm and f0 > fp and f0 > -REFINE_REACH
 
 
 @njit(cache=True, inline="always")
@@ -549,7 +544,7 @@ def contact_load(
     if reach_r > consts[HOLE_RADIUS] - rho - _MARGIN:
         rb, zc, ub, l2 = consts[RB], consts[ZC], consts[UB], consts[L2]
         half, bottom = consts[HALF], consts[BOTTOM]
-        inv_rho, inv_re, ck = consts[INV_RHO], consts[INV_RE], consts[CK]
+        inv_rho, ck = consts[INV_RHO], consts[CK]
         ox, oy, oz = px - cx, py - cy, pz - 0.0  # p - ctr
         stiff_top = ck / math.sqrt(math.sqrt(inv_rho * (0.0 + inv_rho)))
         n_rim = rim.shape[0]
@@ -617,12 +612,11 @@ def contact_load(
                         nr, nz, dist = -_INV_S2, _INV_S2, g2
                     else:
                         nr, nz, dist = 0.0, 1.0, g0
-                    v2 = vertex = False
+                    v2 = False
                 else:
                     nr, nz = nr / dist, nz / dist
-                    bore, top = s <= 0.0, u >= ub
+                    bore = s <= 0.0
                     v2 = t2 <= 0.0 and not bore  # on the entry-edge arc
-                    vertex = v2 or (t2 >= l2 and not top)
                 q = nr / r
                 nx, ny = x * q, y * q  # radial part; z is nz
                 # the entry-edge arc beyond the fillet belongs to "edge-side"
@@ -633,9 +627,9 @@ def contact_load(
                     continue
                 depth = reach - dist
                 lever = rho - 0.5 * depth
-                kmer = (inv_re if vertex else 0.0) + inv_rho
-                # K = ck x^-0.25 as ck / sqrt(sqrt(x)): within 2 ulp of pow, a third of its time
-                stiff = ck / math.sqrt(math.sqrt(kmer * (nr / (r - lever * nr) + inv_rho)))
+                # one K for every rim point (the fillet on a plane): F = -grad (2/5) K delta^2.5
+                # with delta a distance, so the contact is conservative (contact.py docstring)
+                stiff = stiff_top
             # contact point, relative to the tool origin
             ax = ((x + cx) - lever * nx) - px
             ay = ((y + cy) - lever * ny) - py
@@ -830,7 +824,7 @@ def _implicit_velocity(
 @njit(cache=True, nogil=True)
 def frozen_step(
     start: tuple, dynamics: tuple, servo: tuple, rule: tuple, contact: tuple, out: tuple
-) -> tuple[int, bool, float, float]:
+) -> tuple[int, bool, float, float, float]:
     """One measurement step of dt [s] from (q0, v0) with M, b, J frozen at its start.
 
     The arguments are plain tuples (a numba call with tuples costs a third of one with named
@@ -849,7 +843,8 @@ def frozen_step(
         rule: (dt, k_previous, factor, max_substeps, mass): the step [s], the previous
             step's contact rate [N/m] that sets the first sub-step count (omega_c h <= factor,
             omega_c = sqrt(k / mass), mass the peg's [kg]); a step meeting a stiffer contact
-            than its sub-steps resolve is taken again from its start with enough of them, up
+            than its sub-steps resolve, at any sub-step or at its end state (a contact that
+            begins inside the step), is taken again from its start with enough of them, up
             to `max_substeps`.
         contact: `pack(environment)`, (consts, rim, edge).
         out: (q, v, wrench, impulse), written: the state at the end (n,); the mean contact
@@ -858,9 +853,10 @@ def frozen_step(
             [N s, N m s] (6,).
 
     Returns:
-        (sub-steps taken, touched: any sub-step in contact, the last sub-step's contact rate
+        (sub-steps taken, touched: any sub-step in contact, the end state's contact rate
         k = max(k_normal, c_friction^2 / mass) [N/m] for the next step's sub-step count,
-        the kinetic energy 1/2 v^T M v at the end [J], NaN if the state is not finite).
+        the kinetic energy 1/2 v^T M v at the end [J], NaN if the state is not finite, the
+        largest contact force |f| of any sub-step [N]: the instant peak the 1 ms mean hides).
     """
     return _frozen_step(start, dynamics, servo, rule, contact, out, _step_work(start[0].size))
 
@@ -882,7 +878,7 @@ def _frozen_step(
     contact: tuple,
     out: tuple,
     work: tuple,
-) -> tuple[int, bool, float, float]:
+) -> tuple[int, bool, float, float, float]:
     """`frozen_step` in the work arrays of `_step_work` (no allocation)."""
     q0, v0 = start
     M, b, J, p0, R0 = dynamics
@@ -903,8 +899,8 @@ def _frozen_step(
         for i in range(6):
             wrench_out[i] = 0.0
             impulse_out[i] = 0.0
-        k_max, k_last, touched = 0.0, 0.0, False
-        for s in range(n_sub):
+        k_max, touched, peak = 0.0, False, 0.0
+        for s in range(n_sub + 1):
             for r in range(3):
                 acc_p, acc_r, acc_l, acc_a = p0[r], 0.0, 0.0, 0.0
                 for i in range(n):
@@ -917,7 +913,15 @@ def _frozen_step(
             _rotation(rot[0], rot[1], rot[2], R0, R)
             points, k_c, c_f = contact_load(consts, rim, edge, R, p, lin, ang, w)
             k_c = max(k_c, c_f * c_f / mass)  # friction's viscous rate, as a spring's
-            k_max, k_last = max(k_max, k_c), k_c
+            k_max = max(k_max, k_c)
+            if s == n_sub:
+                # the step's end state: a contact that began inside the step must have been
+                # integrated with the sub-steps its stiffness needs (else the state enters the
+                # next step inside the plate with elastic energy no sub-step paid for)
+                break
+            f2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+            if f2 > peak:
+                peak = f2
             t_s = elapsed + s * h
             for r in range(n):  # tau = tau_c + K_v t - K q - b (+ J^T w)
                 acc = tau_c[r] + Kv[r] * t_s - b[r]
@@ -956,7 +960,8 @@ def _frozen_step(
         energy += 0.5 * v[i] * Mv[i]
         if not (math.isfinite(q[i]) and math.isfinite(v[i])):
             energy = math.nan
-    return n_sub, touched, k_last, energy
+    # k_c: the end state's contact rate, which sets the next step's first sub-step count
+    return n_sub, touched, k_c, energy, math.sqrt(peak)
 
 
 @njit(cache=True, nogil=True)
@@ -1180,7 +1185,8 @@ def frozen_period(
         sensor: (limits, total, clipped) of `sensor.ForceSensor.buffers`: every step in contact
             adds its mean wrench in tool axes, clipped (`sense`).
         log: (q, v, tool_position, tool_rotation, contact_wrench, base_wrench, substeps,
-            in_contact, contact_impulse) arrays with one row per step.
+            in_contact, contact_impulse, contact_peak) arrays with one row per step
+            (`plant.StepRecord.compiled`: by name).
         span: (t0, k0, steps).
 
     Returns:
@@ -1200,7 +1206,7 @@ def frozen_period(
             acc_v += K[r, c] * v_ref[c]
         tau_c[r], Kv[r] = acc_c, acc_v
     limits, total, clipped = sensor
-    lq, lv, lp, lR, lw, lb, lsub, ltouch, limp = log
+    lq, lv, lp, lR, lw, lb, lsub, ltouch, limp, lpeak = log
     t0, k0, steps = span
     M, b, J = np.empty((n, n)), np.empty(n), np.empty((6, n))
     p, R, dh = np.empty(3), np.empty((3, 3)), np.empty(6)
@@ -1213,7 +1219,7 @@ def frozen_period(
     for j in range(steps):
         k = k0 + j
         t = t0 + k * dt
-        n_sub, touched, k_c, energy = _frozen_step(
+        n_sub, touched, k_c, energy, f_peak = _frozen_step(
             (q, v), (M, b, J, p, R), (K, D, tau_c, Kv, t - t_cmd),
             (dt, k_contact[0], factor, max_substeps, mass), contact, (q1, v1, wrench, impulse),
             step_work,
@@ -1240,6 +1246,7 @@ def frozen_period(
         lsub[k] = n_sub
         ltouch[k] = touched
         limp[k, :] = impulse
+        lpeak[k] = f_peak
         if touched:
             sense(R, wrench, limits, total, clipped)
     return steps, energy

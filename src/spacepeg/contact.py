@@ -30,22 +30,34 @@ Refinement (no blind spots between spheres): the penetration of a sphere, as a f
 angle on its circle (rim spheres on the tip circle, edge spheres on the entry-edge circle),
 has its maxima between the fixed spheres in general, up to ~18 um above the nearest sphere's
 on the chamfer with 24 rim spheres. Every sphere that is a discrete local maximum of that
-function (strictly above its next neighbour, at least its previous one) and whose parabola
-through its neighbours predicts a gain of at least `REFINE_GAIN` (1 nm) to a positive depth is
-moved, within +-1 sphere spacing, to the maximum found by `REFINE_STEPS` golden-section steps,
-when that is at least REFINE_GAIN deeper. The moved sphere keeps its kind rules and filters.
-A flat peg (equal depths) is left as it is; where the maximum crosses the midpoint between two
-spheres, the moved sphere hands over to its neighbour (equal depths, mirrored positions).
+function (strictly above its next neighbour, at least its previous one) within `REFINE_REACH`
+of contact is moved, within +-1 sphere spacing, to the maximum found by `REFINE_STEPS`
+golden-section steps, when that is at least REFINE_GAIN (1 nm) deeper. The moved sphere keeps
+its kind rules and filters. A flat peg (equal depths) is left as it is; where the maximum
+crosses the midpoint between two spheres, the moved sphere hands over to its neighbour (equal
+depths, mirrored positions). An earlier rule refined only where a parabola through the
+neighbours predicted a gain: a tilted peg over the top corner has two maxima 4 degrees either
+side of its lowest sphere and a minimum between, the parabola saw none, and the depth jumped
+by 2.2 um when the refinement set in, making energy (tests/test_contact_events.py). At the
+maximum the depth's derivative along the circle is zero, so the moved sphere's force is still
+the gradient of its potential.
 tests/test_contact.py checks the model against an independent geometric oracle: no pose whose
 solids overlap by more than 1 um without a contact force, and no contact depth more than 1 um
 below the solids' true overlap.
 
-R_eff: a sphere of radius rho on a surface of principal normal curvatures k1, k2 (concave < 0)
-has relative curvatures 1/rho + k1 and 1/rho + k2; the elliptical Hertz contact is replaced by
-the circular one of Johnson's equivalent radius R_eff = ((1/rho + k1)(1/rho + k2))^(-1/2), exact
-on the plane. The hole's circumferential curvature is n_r / r at the contact (bore -1/a, chamfer
--cos45/r, plane 0, n_r the radial normal component); the corner arcs add 1/r_e along the
-meridian. Edge spheres see the peg side: 1/r_e + 1/peg_radius and 1/r_e.
+Stiffness: every contact point, rim or edge, has one Hertz constant K = (4/3) E* sqrt(rho),
+that of the tip fillet's sphere on a plane. Since the depth of a sphere is a distance (to a
+convex profile, or to the peg's side) whose gradient is the contact normal, each point's force
+K delta^1.5 n is the gradient of (2/5) K delta^2.5, and the hand-over of a rim sphere to
+"edge-side" (below) keeps the depth and K: the elastic contact is conservative, and a rebound
+returns exactly the energy the Hunt-Crossley damping leaves it (tests/test_contact_events.py).
+A K that followed the local curvatures (Johnson's equivalent radius R_eff from the hole's
+curvatures at the contact point) is not: the top corner's meridian curvature 1/r_e drops to 0
+where the arc meets the flat top, K jumps by 25 % there, and a peg that lands on the arc and
+leaves from the flat rebounded with 27 % more kinetic energy than it arrived with (measured at
+10 mm/s before this choice). The price is in K where R_eff differs from rho: on the corner arcs
+(R_eff 0.57 mm: K 1.32 times Hertz's), for the entry edge against the peg side (R_eff 0.49
+mm: 1.42 times) and on the bore (1.3 % off); a Hertz peak grows as K^(2/5), by 12-15 % there.
 
 Damping (Hunt & Crossley 1975, in Marhefka & Orin's 1999 form lambda = 1.5 alpha K):
 F_n = max(0, K delta^1.5 (1 + 1.5 alpha delta_dot)), never adhesive. A free impact
@@ -75,6 +87,7 @@ __all__ = [
     "ALUMINIUM_6061",
     "KINDS",
     "REFINE_GAIN",
+    "REFINE_REACH",
     "REFINE_STEPS",
     "STEEL",
     "ContactState",
@@ -96,6 +109,9 @@ KINDS = ("rim-plane", "rim-chamfer", "rim-bore", "edge-side")
 """Contact kinds; a point's kind code indexes this tuple."""
 REFINE_GAIN = 1e-9
 """Least depth gain [m] for which a sphere is moved to the maximum of its circle's penetration."""
+REFINE_REACH = 50e-6
+"""A discrete local maximum of depth above -REFINE_REACH [m] (within 50 um of contact) is
+refined: more than any maximum between two spheres gains (18 um on the chamfer)."""
 REFINE_STEPS = 16
 """Golden-section steps of that refinement: bracket 2 spacings x 0.618^16 (~3e-4 rad)."""
 INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
@@ -332,7 +348,9 @@ class Environment:
         c.cx, c.cy, c.ctr, c.v_eps2 = cx, cy, np.array([cx, cy, 0.0]), v_eps**2
         c.alpha = damping_from_restitution(e, v_ref)
         c.ck = 4.0 / 3.0 * effective_modulus(peg.material, hole.material)
-        k_edge = c.ck * ((1.0 / re) * (1.0 / re + 1.0 / peg.radius)) ** -0.25
+        # every contact point has the fillet's K on a plane, rim and edge alike (module
+        # docstring: the elastic contact is then conservative, hand-overs included)
+        k_edge = c.ck / math.sqrt(math.sqrt((1.0 / rho) * (0.0 + 1.0 / rho)))
         c.k_edge, c.code_edge = np.full(self.n_edge, k_edge), np.full(self.n_edge, 3, np.int8)
         c.rim_radius = peg.radius - rho
         th = 2.0 * np.pi * np.arange(self.n_rim) / self.n_rim
@@ -564,15 +582,7 @@ def _golden(f: Callable[[float], float], x0: float, f0: float, half: float) -> t
 def _candidates(f: np.ndarray) -> list[int]:
     """Discrete local maxima of the cyclic depths f worth refining (module docstring)."""
     fm, fp = np.roll(f, 1), np.roll(f, -1)
-    c2 = fm - 2.0 * f + fp
-    cand = (f >= fm) & (f > fp)
-    out = []
-    for j in cand.nonzero()[0].tolist():
-        b = 0.5 * (fp[j] - fm[j])
-        gain = -b * b / (2.0 * c2[j])  # c2 < 0 at a strict local maximum
-        if gain >= REFINE_GAIN and f[j] + 2.0 * gain > 0.0:
-            out.append(j)
-    return out
+    return ((f >= fm) & (f > fp) & (f > -REFINE_REACH)).nonzero()[0].tolist()
 
 
 def _rim_depth_at(c: _Cache, R: Sequence[Sequence[float]], p: Sequence[float], phi: float) -> float:
@@ -678,14 +688,13 @@ def _rim(
     rel, ins = rel.take(j, 0), nr > nz
     nr, nz, bore, top = nr / dist, nz / dist, s <= k.zero, u >= k.ub
     v2 = (t2 <= k.zero) > bore  # on the entry-edge arc
-    vertex = v2 | ((t2 >= k.l2) > top)
     if np.count_nonzero(ins):  # more than rho + r_e deep: push out along the nearest face
         g = np.stack([s - c.ub, -u, (s - u) / _S2])
         face = g.argmax(axis=0)
         nr, nz = np.where(ins, _FACE_NR[face], nr), np.where(ins, _FACE_NZ[face], nz)
         dist = np.where(ins, g.max(axis=0), dist)
         bore, top = np.where(ins, face == 1, bore), np.where(ins, face == 0, top)
-        v2, vertex = v2 & ~ins, vertex & ~ins
+        v2 = v2 & ~ins
     n = rel * (nr / r)[:, None]  # radial part; z replaced next
     n[:, 2] = nz
     if far or low or np.count_nonzero(v2):
@@ -699,13 +708,11 @@ def _rim(
         j = keep.nonzero()[0]
         if not j.size:
             return None
-        n, rel, dist, nr, r, vertex, bore, top = [
-            x[j] for x in (n, rel, dist, nr, r, vertex, bore, top)
-        ]
+        n, rel, dist, nr, r, bore, top = [x[j] for x in (n, rel, dist, nr, r, bore, top)]
     depth = k.reach - dist
     lever = k.rho - k.half * depth
-    kmer = vertex * k.inv_re + k.inv_rho
-    stiff = k.ck * (kmer * (nr / (r - lever * nr) + k.inv_rho)) ** k.quarter
+    # one K for every rim point, the fillet's on a plane (module docstring: conservative)
+    stiff = np.broadcast_to(k.ck / np.sqrt(np.sqrt(k.inv_rho * (k.zero + k.inv_rho))), depth.shape)
     return (rel + c.ctr) - lever[:, None] * n, n, depth, stiff, bore, top
 
 

@@ -103,6 +103,9 @@ class PlantState(NamedTuple):
         base_twist: the base's twist in its own frame [m/s; rad/s], (6,); zeros when fixed.
         contact_impulse: the contact's impulse on the peg over the step, world axes, about
             the world origin [N s; N m s], (6,).
+        contact_peak: the largest contact force |f| of any sub-step of the step [N]: the
+            instant value that the step's mean `contact_wrench` (the sensor's 1 ms mean)
+            hides.
     """
 
     q: np.ndarray
@@ -115,6 +118,7 @@ class PlantState(NamedTuple):
     base: pin.SE3
     base_twist: np.ndarray
     contact_impulse: np.ndarray
+    contact_peak: float = 0.0
 
 
 @runtime_checkable
@@ -132,8 +136,9 @@ class Plant(Protocol):
     q0: np.ndarray
     floating: bool
 
-    def reset(self, q0: ArrayLike | None = None) -> PlantState:
-        """Start at rest at joint angles q0 [rad] (default: `self.q0`); the state there."""
+    def reset(self, q0: ArrayLike | None = None, v0: ArrayLike | None = None) -> PlantState:
+        """Start at joint angles q0 [rad] (default: `self.q0`) with joint rates v0 [rad/s]
+        (default: at rest), (n,) each; the state there."""
 
     def step(self, command: JointCommand, t: float, dt: float) -> PlantState:
         """Advance from t to t + dt [s] under `command` (held: a new command object starts
@@ -163,6 +168,7 @@ class StepRecord(NamedTuple):
         base_wrench: the arm's wrench on its base [N; N m], (N, 6).
         substeps: integration sub-steps, (N,) int; in_contact: (N,) bool.
         contact_impulse: world axes, about the world origin [N s; N m s], (N, 6).
+        contact_peak: the largest contact force |f| of any sub-step of each step [N], (N,).
         base_position, base_rotation, base_twist: a floating base's origin [m] (N, 3),
             orientation (N, 3, 3) and twist in its own frame (N, 6); None for a fixed base.
     """
@@ -176,6 +182,7 @@ class StepRecord(NamedTuple):
     substeps: np.ndarray
     in_contact: np.ndarray
     contact_impulse: np.ndarray
+    contact_peak: np.ndarray
     base_position: np.ndarray | None = None
     base_rotation: np.ndarray | None = None
     base_twist: np.ndarray | None = None
@@ -187,7 +194,14 @@ class StepRecord(NamedTuple):
         base = (z((steps, 3)), z((steps, 3, 3)), z((steps, 6))) if floating else (None,) * 3
         return cls(z((steps, n)), z((steps, n)), z((steps, 3)), z((steps, 3, 3)), z((steps, 6)),
                    z((steps, 6)), z(steps, dtype=int), z(steps, dtype=bool), z((steps, 6)),
-                   *base)  # fmt: skip
+                   z(steps), *base)  # fmt: skip
+
+    def compiled(self) -> tuple:
+        """The arm's columns in the order `_kernels.frozen_period` writes them, taken by
+        name (a new field anywhere in the record cannot shift them)."""
+        return (self.q, self.v, self.tool_position, self.tool_rotation, self.contact_wrench,
+                self.base_wrench, self.substeps, self.in_contact, self.contact_impulse,
+                self.contact_peak)  # fmt: skip
 
 
 def record_steps(
@@ -210,6 +224,7 @@ def record_steps(
         record.contact_wrench[k], record.base_wrench[k] = state.contact_wrench, state.base_wrench
         record.substeps[k], record.in_contact[k] = state.substeps, state.in_contact
         record.contact_impulse[k] = state.contact_impulse
+        record.contact_peak[k] = state.contact_peak
         if record.base_position is not None:
             assert record.base_rotation is not None and record.base_twist is not None
             record.base_position[k] = state.base.translation
@@ -443,10 +458,12 @@ class FixedBasePlant:
         self._wrench, self._impulse = np.zeros(6), np.zeros(6)
         self.reset()
 
-    def reset(self, q0: ArrayLike | None = None) -> PlantState:
-        """Start at rest at q0 [rad] (default: the constructor's); returns the state there."""
+    def reset(self, q0: ArrayLike | None = None, v0: ArrayLike | None = None) -> PlantState:
+        """Start at q0 [rad] (default: the constructor's) with joint rates v0 [rad/s]
+        (default: at rest), (n,) each; returns the state there."""
         q = self.q0 if q0 is None else self.arm.check_q(q0, "q0", limits=True)
-        self._q, self._v = q.copy(), np.zeros(self.n)
+        self._q = q.copy()
+        self._v = np.zeros(self.n) if v0 is None else as_vector(v0, "v0", self.n).copy()
         self._k_contact = 0.0
         self._k_array = np.zeros(1)  # the compiled path's k_contact
         self._command: JointCommand | None = None
@@ -490,7 +507,7 @@ class FixedBasePlant:
             q, v = np.empty(self.n), np.empty(self.n)
             # sub-steps from the stiffest contact met; a step that meets a stiffer contact than
             # its sub-steps resolve is taken again from its start with enough of them
-            n_sub, touched, k_contact, energy = frozen_step(
+            n_sub, touched, k_contact, energy, peak = frozen_step(
                 (q_start, v_start),
                 (M, b, J, tool.translation, tool.rotation),
                 (held.K, held.D, held.tau_c, held.Kv, t - held.t_cmd),
@@ -501,7 +518,7 @@ class FixedBasePlant:
         else:
             n_sub = substeps(self._k_contact, self.peg_mass, dt, self.substep_factor,
                              self.max_substeps)  # fmt: skip
-            q, v, wrench, impulse, n_sub, touched, k_contact, energy = _full_step(
+            q, v, wrench, impulse, n_sub, touched, k_contact, energy, peak = _full_step(
                 self, q_start, v_start, held.servo(t), dt, n_sub
             )
         if not energy < self.energy_limit:  # NaN too
@@ -513,7 +530,7 @@ class FixedBasePlant:
         accel /= dt
         base = self._base(q, v, accel, wrench, tool.translation.tolist())
         return PlantState(q, v, tool, wrench.copy(), base, n_sub, touched, _IDENTITY, _ZERO6,
-                          impulse.copy())  # fmt: skip
+                          impulse.copy(), peak)  # fmt: skip
 
     def advance(
         self,
@@ -567,7 +584,7 @@ class FixedBasePlant:
             (dt, self.substep_factor, self.max_substeps, self.peg_mass, self.energy_limit),
             packed,
             sensor.buffers(),
-            record[:9],
+            record.compiled(),
             span,
         )
         self._q, self._v, self._k_contact = q, v, float(self._k_array[0])
@@ -580,7 +597,8 @@ class FixedBasePlant:
         # the wrenches: rows of the record, each written once
         return PlantState(q, v, tool, record.contact_wrench[last], record.base_wrench[last],
                           int(record.substeps[last]), bool(record.in_contact[last]), _IDENTITY,
-                          _ZERO6, record.contact_impulse[last])  # fmt: skip
+                          _ZERO6, record.contact_impulse[last],
+                          float(record.contact_peak[last]))  # fmt: skip
 
 
 def _full_step(
@@ -598,7 +616,9 @@ def _full_step(
     nothing held over the step. For a floating base q0 is the full configuration (nq,), v0
     and the servo terms have nv = 6 + n entries and q advances on the manifold. Returns (q,
     v, mean contact wrench, contact impulse about the world origin, sub-steps, touched, the
-    last sub-step's contact rate k [N/m], kinetic energy [J], NaN if not finite).
+    end state's contact rate k [N/m], kinetic energy [J], NaN if not finite, the largest
+    sub-step contact force |f| [N]). Like the compiled step, a step whose sub-steps or end
+    state meet a stiffer contact than its sub-steps resolve is taken again.
     """
     model, data, env, tool_id = plant._model, plant._data, plant.environment, plant._tool_id
     world = pin.LOCAL_WORLD_ALIGNED
@@ -609,8 +629,8 @@ def _full_step(
         h = dt / n_sub
         hD, h2K = h * D, (h * h) * K
         w_sum, impulse = np.zeros(6), np.zeros(6)
-        k_max, touched = 0.0, False
-        for i in range(n_sub):
+        k_max, touched, peak = 0.0, False, 0.0
+        for i in range(n_sub + 1):
             pin.forwardKinematics(model, data, q, v)
             tool = pin.updateFramePlacement(model, data, tool_id)
             vel = pin.getFrameVelocity(model, data, tool_id, world)
@@ -621,11 +641,14 @@ def _full_step(
             # spring of the same rate, k = c^2 / m
             k_contact = max(k_contact, c_friction * c_friction / peg_mass)
             k_max = max(k_max, k_contact)
+            if i == n_sub:  # the end state: a contact begun inside the step (compiled twin)
+                break
             M = _symmetric_crba(model, data, q, plant._lower)
             b = pin.nonLinearEffects(model, data, q, v)
             stiff = K[:, 6:] @ q[7:] if floating else K @ q
             tau = tau_c + Kv * (elapsed + i * h) - stiff - b
             if w is not None:  # in contact
+                peak = max(peak, math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]))
                 w_sum += w
                 impulse += h * np.concatenate([w[:3], w[3:] + np.cross(tool.translation, w[:3])])
                 touched = True
@@ -639,10 +662,11 @@ def _full_step(
         if needed <= n_sub or n_sub >= max_sub:
             break
         n_sub = needed
+    M = _symmetric_crba(model, data, q, plant._lower)
     energy = 0.5 * v @ (M @ v)
     if not (np.isfinite(q).all() and np.isfinite(v).all()):
         energy = math.nan
-    return q, v, w_sum / n_sub, impulse, n_sub, touched, k_contact, energy
+    return q, v, w_sum / n_sub, impulse, n_sub, touched, k_contact, energy, peak
 
 
 class _Stepwise:
@@ -750,22 +774,41 @@ class FreeFloatingPlant(_Stepwise):
         """The full state (q (7 + n,), v (6 + n,)) in `floating.FloatingArm`'s conventions."""
         return self._q.copy(), self._v.copy()
 
-    def reset(self, q0: ArrayLike | None = None) -> PlantState:
-        """Start at rest at joint angles q0 [rad] (default: the constructor's), the bus at
-        `base_pose`; returns the state there."""
+    def reset(self, q0: ArrayLike | None = None, v0: ArrayLike | None = None) -> PlantState:
+        """Start at joint angles q0 [rad] (default: the constructor's), the bus at
+        `base_pose`; returns the state there.
+
+        Args:
+            q0: joint angles [rad], (n,).
+            v0: None (all at rest); joint rates [rad/s] (n,), the bus moving so that the
+                system's momentum is zero (an arm that starts moving on a bus at rest in its
+                own centre-of-mass frame); or the full velocity (6 + n,): the bus twist in
+                its own frame [m/s; rad/s] then the joint rates, whose momentum is kept.
+        """
         joints = self.q0 if q0 is None else self._check_joints(q0)
         self._q = self.farm.configuration(self.base_pose, joints)
-        self._v = np.zeros(self._model.nv)
-        self._h = np.zeros(6)
+        model, data = self._model, self._data
+        nv = model.nv
+        v = np.zeros(nv)
+        if v0 is not None:
+            given = np.asarray(v0, dtype=float)
+            if given.shape == (self.n,):
+                v[6:] = as_vector(given, "v0", self.n)
+            else:
+                v = as_vector(given, "v0", nv).copy()
         self._k_contact = 0.0
         self._command: JointCommand | None = None
         self._held: _Held | None = None
-        model, data = self._model, self._data
         self._com = pin.centerOfMass(model, data, self._q).copy()
         self._mass = float(data.mass[0])
         pin.framesForwardKinematics(model, data, self._q)
-        self._M = _symmetric_crba(model, data, self._q, self._lower)
-        self._bus_momentum = np.zeros(6)
+        M = self._M = _symmetric_crba(model, data, self._q, self._lower)
+        if v0 is not None and np.asarray(v0).shape == (self.n,):
+            v[:6] = _solve(M[:6, :6], -M[:6, 6:] @ v[6:])  # zero momentum
+        self._v = v
+        bus = data.oMi[1]
+        self._h = bus.act(pin.Force(M[:6] @ v)).vector.copy()  # world axes, about the origin
+        self._bus_momentum = bus.act(self._bus * pin.Motion(v[:6])).vector
         return self._state(0, False, np.zeros(6), np.zeros(6), np.zeros(6))
 
     def _state(
@@ -775,11 +818,12 @@ class FreeFloatingPlant(_Stepwise):
         wrench: np.ndarray,
         base_wrench: np.ndarray,
         impulse: np.ndarray,
+        peak: float = 0.0,
     ) -> PlantState:
         data = self._data
         return PlantState(self._q[7:].copy(), self._v[6:].copy(),
                           data.oMf[self._tool_id].copy(), wrench, base_wrench, n_sub, touched,
-                          data.oMi[1].copy(), self._v[:6].copy(), impulse)  # fmt: skip
+                          data.oMi[1].copy(), self._v[:6].copy(), impulse, peak)  # fmt: skip
 
     def step(self, command: JointCommand, t: float, dt: float) -> PlantState:
         """One measurement step from t to t + dt [s] under the held `command`.
@@ -801,7 +845,7 @@ class FreeFloatingPlant(_Stepwise):
             x0 = np.concatenate([np.zeros(6), q_start[7:]])
             x, v = np.empty(model.nv), np.empty(model.nv)
             wrench, impulse = self._wrench, self._impulse
-            n_sub, touched, k_contact, energy = frozen_step(
+            n_sub, touched, k_contact, energy, peak = frozen_step(
                 (x0, v_start),
                 (self._M, b, J, tool.translation.copy(), tool.rotation.copy()),
                 held.servo(t),
@@ -814,7 +858,7 @@ class FreeFloatingPlant(_Stepwise):
         else:
             n_sub = substeps(self._k_contact, self.peg_mass, dt, self.substep_factor,
                              self.max_substeps)  # fmt: skip
-            q, v, wrench, impulse, n_sub, touched, k_contact, energy = _full_step(
+            q, v, wrench, impulse, n_sub, touched, k_contact, energy, peak = _full_step(
                 self, q_start, v_start, held.servo(t), dt, n_sub, floating=True
             )
             _diverged(energy, self.energy_limit, t, q, v)
@@ -838,7 +882,7 @@ class FreeFloatingPlant(_Stepwise):
         bus_momentum = bus.act(self._bus * pin.Motion(v[:6])).vector
         base_wrench = (bus_momentum - self._bus_momentum) / dt
         self._bus_momentum = bus_momentum
-        return self._state(n_sub, touched, wrench.copy(), base_wrench, impulse.copy())
+        return self._state(n_sub, touched, wrench.copy(), base_wrench, impulse.copy(), peak)
 
 
 _IDENTITY = pin.SE3.Identity()
