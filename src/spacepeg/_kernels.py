@@ -840,12 +840,12 @@ def frozen_step(
             tau_c = tau_ff + K q_ref + D v_ref and Kv = K v_ref (n,), and the time since the
             command [s]. The servo torque tau_c + Kv (elapsed + s) - K q - D v is
             `servo.JointCommand.torque` (the reference definition) regrouped.
-        rule: (dt, k_previous, factor, max_substeps, mass): the step [s], the previous
+        rule: (dt, k_previous, factor, max_substeps, mass, floor): the step [s], the previous
             step's contact rate [N/m] that sets the first sub-step count (omega_c h <= factor,
             omega_c = sqrt(k / mass), mass the peg's [kg]); a step meeting a stiffer contact
             than its sub-steps resolve, at any sub-step or at its end state (a contact that
             begins inside the step), is taken again from its start with enough of them, up
-            to `max_substeps`.
+            to `max_substeps`, and never fewer than `floor` (a fine reference).
         contact: `pack(environment)`, (consts, rim, edge).
         out: (q, v, wrench, impulse), written: the state at the end (n,); the mean contact
             wrench over the sub-steps (world axes, about the tool origin, on the peg) [N, N m]
@@ -883,11 +883,11 @@ def _frozen_step(
     q0, v0 = start
     M, b, J, p0, R0 = dynamics
     K, D, tau_c, Kv, elapsed = servo
-    dt, k_previous, factor, max_substeps, mass = rule
+    dt, k_previous, factor, max_substeps, mass, floor = rule
     consts, rim, edge = contact
     q_out, v_out, wrench_out, impulse_out = out
     w, L, inv_diag, q, v, tau, y, R, p, lin, ang, rot, Mv = work
-    n_sub = substeps(k_previous, mass, dt, factor, max_substeps)
+    n_sub = max(floor, substeps(k_previous, mass, dt, factor, max_substeps))
     n = q0.size
     for i in range(6):
         w[i] = 0.0
@@ -946,7 +946,7 @@ def _frozen_step(
             _implicit_velocity(L, inv_diag, M, v, h, tau, y, v)
             for i in range(n):
                 q[i] += h * v[i]
-        needed = substeps(k_max, mass, dt, factor, max_substeps)
+        needed = max(floor, substeps(k_max, mass, dt, factor, max_substeps))
         if needed <= n_sub or n_sub >= max_substeps:
             break
         n_sub = needed
@@ -1179,7 +1179,7 @@ def frozen_period(
         servo: (K, D, tau_ff, q_ref, v_ref, t_cmd): the held `servo.JointCommand` and the
             time its hold began [s]; regrouped here as `plant._hold` does (tau_c = tau_ff +
             K q_ref + D v_ref, K_v = K v_ref).
-        rule: (dt, factor, max_substeps, mass, energy_limit) as `frozen_step`'s rule, and the
+        rule: (dt, factor, max_substeps, mass, energy_limit, floor) as `frozen_step`'s rule, and the
             kinetic energy that counts as a blow-up [J].
         contact: `pack(environment)`.
         sensor: (limits, total, clipped) of `sensor.ForceSensor.buffers`: every step in contact
@@ -1196,7 +1196,7 @@ def frozen_period(
     """
     q, v, k_contact = state
     K, D, tau_ff, q_ref, v_ref, t_cmd = servo
-    dt, factor, max_substeps, mass, energy_limit = rule
+    dt, factor, max_substeps, mass, energy_limit, floor = rule
     n = q.shape[0]
     tau_c, Kv = np.empty(n), np.empty(n)
     for r in range(n):
@@ -1221,7 +1221,8 @@ def frozen_period(
         t = t0 + k * dt
         n_sub, touched, k_c, energy, f_peak = _frozen_step(
             (q, v), (M, b, J, p, R), (K, D, tau_c, Kv, t - t_cmd),
-            (dt, k_contact[0], factor, max_substeps, mass), contact, (q1, v1, wrench, impulse),
+            (dt, k_contact[0], factor, max_substeps, mass, floor), contact,
+            (q1, v1, wrench, impulse),
             step_work,
         )  # fmt: skip
         for i in range(n):

@@ -121,6 +121,9 @@ METRICS: dict[str, Metric] = {
     "peak_base_attitude_error": Metric("base attitude error peak", "deg"),
     "peak_base_displacement": Metric("base displacement peak", "m"),
     "peak_base_rate": Metric("base angular rate peak", "deg/s"),
+    "landing_peak": Metric("landing contact peak (first touch to search start)", "N"),
+    "peak_contact_instant": Metric("contact peak, whole run, instant", "N"),
+    "transition_peak_instant": Metric("transition contact peak, instant", "N"),
 }
 """The one vocabulary of the metrics: `ExperimentMetrics` field name -> label and unit.
 
@@ -173,6 +176,15 @@ class ExperimentMetrics:
         peak_base_displacement: largest distance of a floating base's origin from its start
             [m]; NaN on a fixed base.
         peak_base_rate: largest angular speed of a floating base [deg/s]; NaN on a fixed base.
+        landing_peak: largest |f| from the first touch of the plate until the search starts
+            (until the hole is found, without a search) [N]; NaN without contact.
+        peak_contact_instant: largest |f| of any integration sub-step over the run [N]: the
+            instant value beside `peak_contact_force`, the largest 1 ms mean (what the
+            sensor averages).
+        transition_peak_instant: largest instant |f| in the transition window [N]; NaN if
+            the hole is not found.
+
+    Every other force metric is of the 1 ms means (the sensor's sample).
     """
 
     peak_contact_force: float
@@ -190,6 +202,9 @@ class ExperimentMetrics:
     peak_base_attitude_error: float = np.nan
     peak_base_displacement: float = np.nan
     peak_base_rate: float = np.nan
+    landing_peak: float = np.nan
+    peak_contact_instant: float = np.nan
+    transition_peak_instant: float = np.nan
 
     def as_json(self) -> dict:
         """A JSON-ready dict (NaN becomes None)."""
@@ -240,12 +255,14 @@ class ExperimentResult:
         phase: phase names, (N,).
         metrics: the `ExperimentMetrics`.
         q0: initial posture [rad]; kc: joint gains [N m/rad]; hole_offset: true hole offset
-            from x_dst [m], (2,); seed; compensation: the zero-sum term was on.
+            from x_dst [m], (3,) (z: the plate's height offset); seed; compensation: the
+            zero-sum term was on.
         log: the full `SimulationLog`.
         critic: experiment 3's trained `ZeroSumCritic` (None otherwise).
         scenario: where the hole offset came from: "paper" (`paper_hole_offset`), "seed"
             (`draw_hole_offset`) or "given".
         base: "fixed" or "floating".
+        transition: the reading of the transition the run used ("hold" or "release").
     """
 
     n: int
@@ -263,6 +280,7 @@ class ExperimentResult:
     critic: ZeroSumCritic | None = None
     scenario: str = "seed"
     base: str = "fixed"
+    transition: str = "hold"
 
     def save(self, path: str | Path) -> Path:
         """Write the run to `path` as a NumPy ``.npz`` archive, atomically.
@@ -293,6 +311,7 @@ class ExperimentResult:
             "hole_offset": np.asarray(self.hole_offset, float).tolist(),
             "scenario": self.scenario,
             "base": self.base,
+            "transition": self.transition,
         }
         arrays: dict[str, np.ndarray] = {
             "metrics": np.array(json.dumps(self.metrics.as_json())),
@@ -339,6 +358,8 @@ def load_experiment(path: str | Path) -> ExperimentResult:
             "ExperimentResult.save"
         ) from None
     offset = np.asarray(parameters["hole_offset"], float)
+    if offset.shape == (2,):  # written before the plate height was part of the offset
+        offset = np.array([offset[0], offset[1], 0.0])
     internals = {
         k.removeprefix("log.internals."): v
         for k, v in data.items()
@@ -349,7 +370,7 @@ def load_experiment(path: str | Path) -> ExperimentResult:
         if f.name == "internals":
             log_fields[f.name] = internals
         elif f.name == "environment":
-            log_fields[f.name] = Environment.default(center=paper.X_DST_POSITION[:2] + offset)
+            log_fields[f.name] = _placed(Environment.default(), offset)
         elif f.name in scalars:
             log_fields[f.name] = scalars[f.name]
         elif f"log.{f.name}" in data:
@@ -370,14 +391,18 @@ def load_experiment(path: str | Path) -> ExperimentResult:
         log=log,
         scenario=str(parameters.get("scenario", "seed")),
         base=str(parameters.get("base", "fixed")),
+        transition=str(parameters.get("transition", "release")),
     )
 
 
 def draw_hole_offset(seed: int, half_side: float = paper.X_DST_UNCERTAINTY) -> np.ndarray:
-    """The true hole's offset from x_dst [m], (2,): uniform over the square |x|, |y| <=
-    `half_side` (the paper's "error of +-5 mm in x_dst", per axis), seeded."""
-    rng = np.random.default_rng([int(seed), 5])
-    return rng.uniform(-half_side, half_side, 2)
+    """The true hole's offset from x_dst [m], (3,): x, y uniform over the square |x|, |y| <=
+    `half_side` and the plate's height z uniform in +-`half_side` (the paper's "error of
+    +-5 mm in x_dst", per axis, x_dst as a whole), seeded. The x, y draw is the one of the
+    plane-only draw before the height was added (its own stream)."""
+    xy = np.random.default_rng([int(seed), 5]).uniform(-half_side, half_side, 2)
+    z = np.random.default_rng([int(seed), 6]).uniform(-half_side, half_side)
+    return np.array([xy[0], xy[1], z])
 
 
 def hole_offset_range(environment: Environment | None = None) -> tuple[float, float]:
@@ -392,8 +417,16 @@ def hole_offset_range(environment: Environment | None = None) -> tuple[float, fl
 
 
 def _check_offset(offset: np.ndarray, env: Environment) -> None:
-    """ConfigurationError for an offset off the plate or out of the search's reach."""
+    """ConfigurationError for an offset off the plate, out of the search's reach, or a plate
+    height beyond the task's uncertainty (offset (3,) [m])."""
     mm = np.round(offset * 1e3, 3).tolist()
+    dz = float(offset[2])
+    if abs(dz) > paper.X_DST_UNCERTAINTY + 1e-12:
+        raise ConfigurationError(
+            f"hole_offset {mm} mm moves the plate {dz * 1e3:.2f} mm; expected |z| <="
+            f" {paper.X_DST_UNCERTAINTY * 1e3:.0f} mm (the plan's standoff is built for it)"
+        )
+    offset = offset[:2]
     half = env.hole.plate_half_size
     reach, limit = hole_offset_range(env)
     if np.any(np.abs(offset) > half):
@@ -411,36 +444,43 @@ def _check_offset(offset: np.ndarray, env: Environment) -> None:
         )
 
 
-def paper_hole_offset(settings: TaskSettings | None = None) -> np.ndarray:
-    """The paper's scenario: a hole offset [m], (2,), on the search path, found at ~4 s.
+PAPER_SEARCH_TIME = paper.SEARCH_END_TIME - (APPROACH_DURATION + 0.5)
+"""How long the paper's scenario searches [s]: its "about the 4th second" less the approach
+and the 0.5 s settle of the plan without a guarded landing (1.0 s)."""
 
-    Derived from the spiral's geometry alone, without running an experiment: the search
-    starts when the approach (APPROACH_DURATION) has touched the plate and the press has
-    settled (`settle_time`); a peg whose axis comes within the contact model's capture range
-    of the hole's slides into the chamfer. The hole is the first point of the spiral, outside
-    the capture range of x_dst (so that the peg lands on the plate and a real search runs),
-    that the path first brings within the capture range at paper.SEARCH_END_TIME: (-0.36,
-    5.64) mm, 5.65 mm from x_dst, with the defaults.
+
+def paper_hole_offset(settings: TaskSettings | None = None) -> np.ndarray:
+    """The paper's scenario: a hole offset [m], (3,) (the plate at its nominal height), on the
+    search path, inside the +-5 mm square, found after PAPER_SEARCH_TIME of search.
+
+    Derived from the spiral's geometry alone, without running an experiment: a peg whose axis
+    comes within the contact model's capture range of the hole's slides into the chamfer. The
+    hole is the first point of the spiral inside the square and outside the capture range of
+    x_dst (so that the peg lands on the plate and a real search runs) that the path first
+    brings within the capture range after PAPER_SEARCH_TIME of search. The guarded landing
+    (`TaskSettings.standoff` at `guard_speed`, then `touch_persist` and `settle_time`) starts
+    the search later than the paper's timeline: the hole is found at about 6 s, not 4 s
+    (docs/paper-deviations.md).
     """
-    s = TaskSettings() if settings is None else settings
-    return _paper_hole_offset(float(s.settle_time)).copy()
+    del settings  # the offset depends on the search time alone
+    return _paper_hole_offset(PAPER_SEARCH_TIME).copy()
 
 
 @functools.cache
-def _paper_hole_offset(settle_time: float) -> np.ndarray:
-    """`paper_hole_offset`'s search, once per settle time (it scans the spiral: ~0.8 s)."""
+def _paper_hole_offset(search_time: float) -> np.ndarray:
+    """`paper_hole_offset`'s search, once (it scans the spiral: ~0.8 s)."""
     capture = Environment.default().capture_range
     plan = spiral_search(np.zeros(3))
     xy = plan.position[:, :2]
     # the path resampled finely in time (straight between 10 ms samples: 0.12 mm apart)
     t = np.linspace(0.0, plan.t[-1], 20 * len(plan.t))
     path = np.column_stack([np.interp(t, plan.t, xy[:, 0]), np.interp(t, plan.t, xy[:, 1])])
-    target = paper.SEARCH_END_TIME - (APPROACH_DURATION + settle_time)
-    for k in np.flatnonzero(np.hypot(path[:, 0], path[:, 1]) > capture):
+    inside = np.all(np.abs(path) <= paper.X_DST_UNCERTAINTY, axis=1)
+    for k in np.flatnonzero((np.hypot(path[:, 0], path[:, 1]) > capture) & inside):
         first = np.argmax(np.hypot(*(path - path[k]).T) < capture)
-        if t[first] >= target:
-            return path[k].copy()
-    raise ConfigurationError("the spiral never reaches the paper's search end time")
+        if t[first] >= search_time:
+            return np.array([path[k, 0], path[k, 1], 0.0])
+    raise ConfigurationError("the spiral never reaches the paper's search time inside the square")
 
 
 @functools.cache
@@ -468,9 +508,10 @@ def experiment_metrics(
     """Table 3's metrics of one `SimulationLog` (F_d = `force` [N], transition `window` [s])."""
     f = np.linalg.norm(log.contact_wrench[:, :3], axis=1)
     fb = np.linalg.norm(log.base_wrench[:, :3], axis=1)
+    instant = np.asarray(log.contact_peak, float) if log.contact_peak is not None else f
     found = log.hole_found_time
     nan = float("nan")
-    trans_peak = trans_base = loss = after_peak = nan
+    trans_peak = trans_base = loss = after_peak = trans_instant = nan
     if found is not None and len(f):
         after = log.t >= found
         after_peak = float(f[after].max()) if after.any() else nan
@@ -479,6 +520,7 @@ def experiment_metrics(
         if win.any():
             trans_peak, trans_base = float(f[win].max()), float(fb[win].max())
             loss = float(f[win].min())
+            trans_instant = float(instant[win].max())
     search = log.phase == "search"
     rms = (
         float(np.sqrt(np.mean((log.contact_wrench[search, 2] - force) ** 2)))
@@ -499,7 +541,23 @@ def experiment_metrics(
         jammed=bool(log.jammed),
         jam_retries=int(log.jam_retries),
         **_base_motion(log),
+        landing_peak=_landing_peak(log, f),
+        peak_contact_instant=float(instant.max()) if len(instant) else np.nan,
+        transition_peak_instant=trans_instant,
     )
+
+
+def _landing_peak(log: SimulationLog, f: np.ndarray) -> float:
+    """Largest |f| [N] from the first step in contact until the search starts (until the
+    hole is found, or the run's end, without a search); NaN without contact."""
+    touched = np.flatnonzero(np.linalg.norm(log.contact_wrench[:, :3], axis=1) > 0.0)
+    if not touched.size:
+        return float("nan")
+    first = touched[0]
+    ends = np.flatnonzero(np.isin(log.phase, ("search", "insertion", "backoff", "done")))
+    ends = ends[ends > first]
+    last = ends[0] if ends.size else len(f)
+    return float(f[first : max(last, first + 1)].max())
 
 
 def _transition_start(log: SimulationLog, found: float) -> float:
@@ -543,6 +601,9 @@ def run_experiment(
     design: tuple[ArrayLike, ArrayLike] | None = None,
     sliding_mode: SlidingModeParams | None = None,
     substep_factor: float | None = None,
+    task: TaskSettings | None = None,
+    environment: Environment | None = None,
+    min_substeps: int | None = None,
 ) -> ExperimentResult:
     """Run experiment `n` (1, 2 or 3) of Section 5.2.
 
@@ -550,9 +611,10 @@ def run_experiment(
         n: the experiment.
         seed: draws the hole offset (unless given), the controller model's 5 % errors and the
             critic's initial weights; the same seed gives the same draws in all experiments.
-        hole_offset: the true hole's (x, y) offset from x_dst [m]; None draws it from `seed`
-            (uniform in the +-5 mm square); "paper" is the paper's scenario,
-            `paper_hole_offset()`.
+        hole_offset: the true hole's offset from x_dst [m], (x, y) or (x, y, z): z raises
+            the plate above its nominal height (at most +-5 mm, the paper's uncertainty of
+            x_dst); None draws all three from `seed` (`draw_hole_offset`); "paper" is the
+            paper's scenario, `paper_hole_offset()`.
         optimum: the posture and gains of experiments 2 and 3; None uses `paper_optimum()`.
         compensation: experiment 3 with (True) or without (False) the zero-sum term.
         progress: show a progress bar over simulated time.
@@ -567,6 +629,13 @@ def run_experiment(
         sliding_mode: experiment 3's `SlidingModeParams` (None: the paper's, `paper.SMC`).
         substep_factor: the plant's contact sub-step bound omega_c h [-] (None: the plant's
             default, 0.075); for convergence studies (benchmarks/step_convergence.py).
+        task: the `TaskSettings` (None: the defaults, the paper's reading of the transition,
+            "hold"); its nominal_surface_z, when None, becomes the environment's plate height
+            before the offset (the plan does not know the offset's z).
+        environment: the simulated peg, plate and contact law (None: `Environment.default`);
+            the experiment places its hole at x_dst + hole_offset (centre and plate height).
+        min_substeps: a floor on the plant's sub-steps per 1 ms step (None: 1); a fine
+            reference for convergence tests.
 
     Raises:
         ConfigurationError: an unknown experiment, a bad seed, or a hole offset that puts
@@ -580,17 +649,27 @@ def run_experiment(
         raise ConfigurationError(f"experiment {n!r} is unknown; expected one of 1, 2, 3")
     if int(seed) != seed or seed < 0:
         raise ConfigurationError(f"seed {seed!r} must be a non-negative integer")
+    if task is not None and not isinstance(task, TaskSettings):
+        raise ConfigurationError(f"task = {task!r}; expected a TaskSettings")
+    if environment is not None and not isinstance(environment, Environment):
+        raise ConfigurationError(f"environment = {environment!r}; expected an Environment")
+    nominal_env = Environment.default() if environment is None else environment
     if isinstance(hole_offset, str):
         if hole_offset != "paper":
             raise ConfigurationError(
-                f"hole_offset {hole_offset!r} is unknown; expected 'paper', None or (x, y) [m]"
+                f"hole_offset {hole_offset!r} is unknown; expected 'paper', None or (x, y) or"
+                " (x, y, z) [m]"
             )
         offset, scenario = paper_hole_offset(), "paper"
     elif hole_offset is None:
         offset, scenario = draw_hole_offset(seed), "seed"
     else:
-        offset, scenario = as_vector(hole_offset, "hole_offset", 2), "given"
-    _check_offset(offset, Environment.default())
+        given = np.asarray(hole_offset, dtype=float)
+        size = 3 if given.shape == (3,) else 2
+        offset, scenario = as_vector(hole_offset, "hole_offset", size), "given"
+        if size == 2:
+            offset = np.array([offset[0], offset[1], 0.0])
+    _check_offset(offset, nominal_env)
     arm = paper_arm()
     if design is not None:
         if len(design) != 2:
@@ -617,14 +696,18 @@ def run_experiment(
         controller = SlidingModeImpedanceController(
             model, stiffness, params=sliding_mode, critic=critic
         )
-    env = Environment.default(center=paper.X_DST_POSITION[:2] + offset)
+    env = _placed(nominal_env, offset)
     # the plant checks the value (a positive finite number) and names it
     settings: dict[str, Any] = {} if substep_factor is None else {"substep_factor": substep_factor}
+    if min_substeps is not None:
+        settings["min_substeps"] = min_substeps
     if base == "fixed":
         plant: Plant = FixedBasePlant(arm, env, q0, **settings)
     else:
         plant = FreeFloatingPlant(arm, env, q0, spacecraft=spacecraft, **settings)
-    task = TaskSettings()
+    task = TaskSettings() if task is None else task
+    if task.nominal_surface_z is None:  # the plan believes in the nominal plate
+        task = dataclasses.replace(task, nominal_surface_z=nominal_env.hole.surface_z)
     log = simulate_assembly(
         plant, controller, task, ForceSensor(), task.time_limit, progress=progress
     )
@@ -644,7 +727,21 @@ def run_experiment(
         critic=critic,
         scenario=scenario,
         base=base,
+        transition=task.transition,
     )
+
+
+def _placed(env: Environment, offset: np.ndarray) -> Environment:
+    """`env` with its hole at x_dst + offset[:2] and its plate offset[2] above its height [m]."""
+    hole = dataclasses.replace(
+        env.hole,
+        center=(
+            float(paper.X_DST_POSITION[0] + offset[0]),
+            float(paper.X_DST_POSITION[1] + offset[1]),
+        ),
+        surface_z=env.hole.surface_z + float(offset[2]),
+    )
+    return dataclasses.replace(env, hole=hole)
 
 
 @dataclass(frozen=True)

@@ -335,6 +335,15 @@ def _check_settings(
     )
 
 
+def _check_floor(min_substeps: object, max_substeps: int) -> int:
+    if not isinstance(min_substeps, int | np.integer) or not 1 <= min_substeps <= max_substeps:
+        raise ConfigurationError(
+            f"min_substeps = {min_substeps!r}; expected an integer in [1, max_substeps ="
+            f" {max_substeps}]"
+        )
+    return int(min_substeps)
+
+
 def _diverged(energy: float, limit: float, t: float, q: np.ndarray, v: np.ndarray) -> None:
     if not energy < limit:  # NaN too
         raise SimulationDiverged(
@@ -415,6 +424,8 @@ class FixedBasePlant:
         substep_factor: omega_c h bound for contact sub-steps [-].
         max_substeps: upper bound of sub-steps per step.
         energy_limit: kinetic energy that counts as a blow-up [J].
+        min_substeps: lower bound of sub-steps per step (1: the contact decides; more: a
+            fine reference for convergence tests).
     """
 
     floating = False
@@ -430,10 +441,12 @@ class FixedBasePlant:
         substep_factor: float = 0.075,
         max_substeps: int = 256,
         energy_limit: float = 50.0,
+        min_substeps: int = 1,
     ) -> None:
         self.substep_factor, self.max_substeps, self.energy_limit = _check_settings(
             environment, integrator, substep_factor, max_substeps, energy_limit
         )
+        self.min_substeps = _check_floor(min_substeps, self.max_substeps)
         self.arm, self.environment, self.n = arm, environment, arm.n
         self.q0 = arm.check_q(q0, "q0", limits=True).copy()
         self.integrator = integrator
@@ -511,13 +524,21 @@ class FixedBasePlant:
                 (q_start, v_start),
                 (M, b, J, tool.translation, tool.rotation),
                 (held.K, held.D, held.tau_c, held.Kv, t - held.t_cmd),
-                (dt, self._k_contact, self.substep_factor, self.max_substeps, self.peg_mass),
+                (
+                    dt,
+                    self._k_contact,
+                    self.substep_factor,
+                    self.max_substeps,
+                    self.peg_mass,
+                    self.min_substeps,
+                ),
                 self._packed,
                 (q, v, wrench, impulse),
             )
         else:
-            n_sub = substeps(self._k_contact, self.peg_mass, dt, self.substep_factor,
-                             self.max_substeps)  # fmt: skip
+            rate = self._k_contact
+            n_sub = substeps(rate, self.peg_mass, dt, self.substep_factor, self.max_substeps)
+            n_sub = max(self.min_substeps, n_sub)
             q, v, wrench, impulse, n_sub, touched, k_contact, energy, peak = _full_step(
                 self, q_start, v_start, held.servo(t), dt, n_sub
             )
@@ -581,7 +602,14 @@ class FixedBasePlant:
                 command.v_ref,
                 t_cmd,
             ),
-            (dt, self.substep_factor, self.max_substeps, self.peg_mass, self.energy_limit),
+            (
+                dt,
+                self.substep_factor,
+                self.max_substeps,
+                self.peg_mass,
+                self.energy_limit,
+                self.min_substeps,
+            ),
             packed,
             sensor.buffers(),
             record.compiled(),
@@ -609,7 +637,7 @@ def _full_step(
     dt: float,
     n_sub: int,
     floating: bool = False,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, bool, float, float]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, bool, float, float, float]:
     """`_kernels.frozen_step` with Pinocchio and the numpy contact model at every sub-step.
 
     The reference integrator (``integrator="full"``): same scheme, same sub-step rule,
@@ -658,7 +686,7 @@ def _full_step(
             A += h2K
             v = _solve(A, M @ v + h * tau)
             q = pin.integrate(model, q, h * v) if floating else q + h * v
-        needed = substeps(k_max, peg_mass, dt, factor, max_sub)
+        needed = max(plant.min_substeps, substeps(k_max, peg_mass, dt, factor, max_sub))
         if needed <= n_sub or n_sub >= max_sub:
             break
         n_sub = needed
@@ -708,7 +736,8 @@ class FreeFloatingPlant(_Stepwise):
         spacecraft: the bus (default `SpacecraftBase()`: 500 kg, 1.2 m cube).
         base_pose: the bus frame's initial placement in the world (default: the world frame,
             where the fixed base stands).
-        integrator, substep_factor, max_substeps, energy_limit: as `FixedBasePlant`'s (the
+        integrator, substep_factor, max_substeps, energy_limit, min_substeps: as
+            `FixedBasePlant`'s (the
             "frozen" strategy in the base's tangent space at the step's start).
     """
 
@@ -726,10 +755,12 @@ class FreeFloatingPlant(_Stepwise):
         substep_factor: float = 0.075,
         max_substeps: int = 256,
         energy_limit: float = 50.0,
+        min_substeps: int = 1,
     ) -> None:
         self.substep_factor, self.max_substeps, self.energy_limit = _check_settings(
             environment, integrator, substep_factor, max_substeps, energy_limit
         )
+        self.min_substeps = _check_floor(min_substeps, self.max_substeps)
         if spacecraft is not None and not isinstance(spacecraft, SpacecraftBase):
             raise ConfigurationError(f"spacecraft = {spacecraft!r}; expected a SpacecraftBase")
         if base_pose is not None and not isinstance(base_pose, pin.SE3):
@@ -849,15 +880,23 @@ class FreeFloatingPlant(_Stepwise):
                 (x0, v_start),
                 (self._M, b, J, tool.translation.copy(), tool.rotation.copy()),
                 held.servo(t),
-                (dt, self._k_contact, self.substep_factor, self.max_substeps, self.peg_mass),
+                (
+                    dt,
+                    self._k_contact,
+                    self.substep_factor,
+                    self.max_substeps,
+                    self.peg_mass,
+                    self.min_substeps,
+                ),
                 self._packed,
                 (x, v, wrench, impulse),
             )
             _diverged(energy, self.energy_limit, t, x, v)
             q = pin.integrate(model, q_start, x - x0)
         else:
-            n_sub = substeps(self._k_contact, self.peg_mass, dt, self.substep_factor,
-                             self.max_substeps)  # fmt: skip
+            rate = self._k_contact
+            n_sub = substeps(rate, self.peg_mass, dt, self.substep_factor, self.max_substeps)
+            n_sub = max(self.min_substeps, n_sub)
             q, v, wrench, impulse, n_sub, touched, k_contact, energy, peak = _full_step(
                 self, q_start, v_start, held.servo(t), dt, n_sub, floating=True
             )

@@ -62,6 +62,8 @@ class SimulationLog:
         jam_retries: insertions restarted after a jam (`TaskSettings.jam_retries` at most).
         contact_impulse: the contact's impulse on the peg in each step, world axes, about
             the world origin [N s; N m s], (N, 6).
+        contact_peak: the largest contact force |f| of any integration sub-step of each step
+            [N], (N,): the instant value beside `contact_wrench`'s 1 ms mean.
         base_position, base_rotation, base_twist: a floating base's origin in the world [m]
             (N, 3), orientation (N, 3, 3) and twist in its own frame [m/s; rad/s] (N, 6);
             None for a fixed base.
@@ -85,6 +87,7 @@ class SimulationLog:
     jammed: bool = False
     jam_retries: int = 0
     contact_impulse: np.ndarray | None = None
+    contact_peak: np.ndarray | None = None
     base_position: np.ndarray | None = None
     base_rotation: np.ndarray | None = None
     base_twist: np.ndarray | None = None
@@ -224,6 +227,7 @@ def simulate_assembly(
         jammed=supervisor.jammed,
         jam_retries=supervisor.jam_retries,
         contact_impulse=rec.contact_impulse[sl],
+        contact_peak=rec.contact_peak[sl],
         base_position=None if rec.base_position is None else rec.base_position[sl],
         base_rotation=None if rec.base_rotation is None else rec.base_rotation[sl],
         base_twist=None if rec.base_twist is None else rec.base_twist[sl],

@@ -3,14 +3,23 @@
 A `Supervisor` turns measurements (time, tool pose, sensed force) into the controller's
 `Reference`; nothing else. Its phases:
 
-* "approach": straight down from the start pose to the nominal plate surface;
-* "settle": a guarded move down at `TaskSettings.guard_speed` until the sensor feels the
-  plate, then F_d ramps to 30 N; a peg over the hole goes on into it;
+* "approach": straight down from the start pose to `standoff` above the nominal plate surface
+  (the plate may lie `surface_uncertainty` above or below it: the paper's +-5 mm of x_dst);
+* "settle": a guarded move down at `TaskSettings.guard_speed` makes the first contact; the
+  plan holds there, and once the peg has stayed on the plate (force felt, or the tip within
+  `lift_tolerance` of the touch height) for `touch_persist`, F_d ramps to 30 N. The ramp
+  advances only while the peg is on the plate and runs back while it is not, so a peg that
+  bounces off is never pushed by a growing force; the measured tip height at the first
+  contact is the plate surface from then on;
 * "search": a spiral in the plate plane around the nominal hole position;
-* "insertion": the hole is found when the tip is `found_depth` below the surface: F_d is
-  released over `release_time` and the tip moves straight down to the insertion depth, its
-  lateral reference following the measured tip (`lateral_follow`). The plan never commands
-  the tip more than `windup_limit` below the measured tip: a stuck peg does not wind it up;
+* "insertion": the hole is found when the tip is `found_depth` below the measured surface.
+  ``transition="hold"`` (the paper's reading, Section 5.2: the contact force "is maintained at
+  F_d", and "after finding the hole, the space manipulator moves in a straight line through
+  the hole"): F_d is held and the tip moves straight down from where it is to the insertion
+  depth. ``transition="release"`` (an engineered alternative): F_d is released over
+  `release_time` and the straight line starts at the plate surface. In both the lateral
+  reference follows the measured tip (`lateral_follow`) and the plan never commands the tip
+  more than `windup_limit` below the measured tip: a stuck peg does not wind it up;
 * "backoff": a jam is detected when the axial force exceeds `jam_force` while the tip gains
   less than `jam_progress` of depth for `jam_time`: the peg backs off by `jam_backoff` over
   `backoff_time`, re-centred on the measured tip, and the insertion starts again from there,
@@ -41,10 +50,13 @@ from .trajectory import PathPlan, SpiralPlan, approach_plan, insertion_plan, spi
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
 
-__all__ = ["PHASES", "Supervisor", "TaskSettings"]
+__all__ = ["PHASES", "TRANSITIONS", "Supervisor", "TaskSettings"]
 
 PHASES = ("approach", "settle", "search", "insertion", "done", "backoff")
 """Phase names; a run without a jam passes through the first five in this order."""
+
+TRANSITIONS = ("hold", "release")
+"""Readings of the transition: "hold" keeps F_d through it (the paper's), "release" lets go."""
 
 
 @dataclass(frozen=True)
@@ -55,13 +67,27 @@ class TaskSettings:
         nominal_xy: where the plan believes the hole is (the paper's x_dst) [m], shape (2,).
         control_dt: the period of the supervisor and the controller [s] (Section 5.1: 100 Hz).
         force: desired pressing force F_d along the tool z-axis [N].
-        settle_time: duration of the "settle" phase after first contact, F_d ramping up over
-            its first 60 % [s].
-        guard_speed: speed of the guarded move down when the approach ends without contact:
-            F_d is applied only once the sensor feels the plate [m/s].
-        release_time: once the hole is found, the press F_d is released over this time and
-            the insertion is a straight position-controlled line [s].
-        found_depth: the hole counts as found when the tip is this far below the surface [m].
+        settle_time: time in contact of the "settle" phase once the contact has persisted, F_d
+            ramping up over its first 60 % [s].
+        guard_speed: speed of the guarded move that makes the first contact: slow enough
+            that the landing's impact stays well inside the sensor range [m/s]
+            (docs/paper-deviations.md).
+        standoff: the approach stops this far above the nominal plate surface; more than
+            `surface_uncertainty`, so a plate that high is met by the guarded move [m].
+        surface_uncertainty: how far above or below `nominal_surface_z` the plate may lie
+            [m] (the paper's +-5 mm of x_dst).
+        nominal_surface_z: the plate surface height the plan believes in [m]; None: the
+            simulated plate's own (a plan that knows the height).
+        touch_persist: how long the peg must stay on the plate before F_d ramps [s].
+        lift_tolerance: after the first contact, a tip more than this above the measured
+            surface with no force felt has left the plate [m].
+        transition: "hold" (F_d kept through the transition, the insertion straight from
+            the measured tip: the paper's reading) or "release" (F_d released over
+            `release_time`, the insertion from the plate surface).
+        release_time: the time over which F_d is released: at the hole ("release") or once
+            the peg is inserted ("hold") [s].
+        found_depth: the hole counts as found when the tip is this far below the measured
+            surface [m].
         contact_threshold: sensor force that counts as first contact [N].
         lateral_follow: time constant with which the insertion's lateral reference follows
             the measured tip, so that the bore, not the servo, centres the peg [s].
@@ -84,7 +110,13 @@ class TaskSettings:
     control_dt: float = 1.0 / paper.CONTROL_RATE
     force: float = float(paper.FORCE_DESIRED[2])
     settle_time: float = 0.5
-    guard_speed: float = 0.005
+    guard_speed: float = 0.002
+    standoff: float = 0.006
+    surface_uncertainty: float = paper.X_DST_UNCERTAINTY
+    nominal_surface_z: float | None = None
+    touch_persist: float = 0.05
+    lift_tolerance: float = 1.0e-4
+    transition: str = "hold"
     release_time: float = 0.2
     found_depth: float = 1.0e-3
     contact_threshold: float = 2.0
@@ -105,6 +137,10 @@ class TaskSettings:
             "control_dt",
             "settle_time",
             "guard_speed",
+            "standoff",
+            "surface_uncertainty",
+            "touch_persist",
+            "lift_tolerance",
             "release_time",
             "found_depth",
             "contact_threshold",
@@ -126,6 +162,21 @@ class TaskSettings:
         object.__setattr__(self, "jam_retries", int(self.jam_retries))
         if self.force < 0 or not np.isfinite(self.force):
             raise ConfigurationError(f"task force {self.force} N must be finite and >= 0")
+        if self.transition not in TRANSITIONS:
+            raise ConfigurationError(
+                f"task transition = {self.transition!r}; expected one of {TRANSITIONS}"
+            )
+        if self.nominal_surface_z is not None:
+            z = float(self.nominal_surface_z)
+            if not np.isfinite(z):
+                raise ConfigurationError(f"task nominal_surface_z = {z} m; expected finite")
+            object.__setattr__(self, "nominal_surface_z", z)
+        if self.standoff <= self.surface_uncertainty:
+            raise ConfigurationError(
+                f"task standoff = {self.standoff} m; expected above surface_uncertainty ="
+                f" {self.surface_uncertainty} m (a plate that high would be struck at the"
+                " approach's speed)"
+            )
 
 
 class Supervisor:
@@ -135,27 +186,34 @@ class Supervisor:
 
     Args:
         settings: the `TaskSettings`.
-        hole: the plate's hole (its surface height and insertion depth; the plan's idea of
-            the hole's position is `settings.nominal_xy`).
+        hole: the simulated plate's hole: its insertion depth, and its surface height only when
+            `settings.nominal_surface_z` is None (the plan's idea of the hole's position is
+            `settings.nominal_xy`; after the first contact the plan uses the measured height).
         start: the tool placement at the start.
     """
 
     def __init__(self, settings: TaskSettings, hole: HoleGeometry, start: pin.SE3) -> None:
         self.s = settings
         self.rotation = start.rotation.copy()
-        self.surface_z = hole.surface_z
+        nominal = settings.nominal_surface_z
+        self.nominal_z = hole.surface_z if nominal is None else float(nominal)
+        self.surface_z = self.nominal_z  # the measured surface once the plate is felt [m]
         self.depth = hole.insertion_depth
         self.phase = "approach"
         self.t_phase = 0.0
-        self.approach = approach_plan(start.translation, self.surface_z)
+        self.approach = approach_plan(start.translation, self.nominal_z, standoff=settings.standoff)
         self.hold = start.translation.copy()
         self.plan: PathPlan | SpiralPlan = self.approach
         self.hole_found_time: float | None = None
+        self.search_start_time: float | None = None
         self.inserted = False
         self.search_exhausted = False
         self.lateral = np.zeros(2)
         self.t_done = np.inf
-        self.t_touch: float | None = None
+        self.t_touch: float | None = None  # the first contact [s]
+        self._since: float | None = None  # when the present uninterrupted contact began [s]
+        self._pressed = 0.0  # the settle phase's time in contact after touch_persist [s]
+        self._t_last = 0.0
         self.force_at_found = 0.0
         self.tip = start.translation.copy()  # the measured tip at the last update [m]
         self.jammed = False
@@ -166,6 +224,20 @@ class Supervisor:
 
     def _enter(self, phase: str, t: float) -> None:
         self.phase, self.t_phase = phase, t
+
+    def _found(self, t: float, tool: pin.SE3) -> None:
+        """The hole is found at t: the insertion's plan, by the transition's reading."""
+        s = self.s
+        self.hole_found_time = t
+        self.force_at_found = float(self.reference(t).force[2])
+        target = self.surface_z - self.depth
+        if s.transition == "hold":  # straight on from the measured tip, F_d kept
+            start = tool.translation.copy()
+        else:  # from the plate surface, F_d released over release_time
+            start = np.array([tool.translation[0], tool.translation[1], self.surface_z])
+        self.plan = insertion_plan(start, max(float(start[2]) - target, 1e-4))
+        self.lateral = start[:2].copy()
+        self._enter("insertion", t)
 
     def update(self, t: float, tool: pin.SE3, force_world: np.ndarray) -> Reference:
         """Advance the phase machine with the measured tool pose and sensed force; plan at t.
@@ -178,28 +250,41 @@ class Supervisor:
         self.tip, z = tip, float(tip[2])
         fx, fy, fz = force_world[:3].tolist()
         pressing = math.sqrt(fx * fx + fy * fy + fz * fz) > s.contact_threshold
+        dt, self._t_last = t - self._t_last, t
+        # on the plate: felt, or resting within lift_tolerance of the measured surface
+        on_plate = pressing or (self.t_touch is not None and z - self.surface_z < s.lift_tolerance)
+        if on_plate and self._since is None:
+            self._since = t
+        elif not on_plate:
+            self._since = None
         if self.phase == "approach" and (pressing or t - self.t_phase > self.approach.duration):
-            self.hold = np.array(
-                [*self.approach.sample(self.approach.duration)[0][:2], self.surface_z]
-            )
+            self.hold = self.approach.sample(self.approach.duration)[0].copy()
             self._enter("settle", t)
-            self.t_touch = t if pressing else None
+            if pressing:  # met the plate before the standoff: hold at the measured tip
+                self.hold = np.array([*self.hold[:2], z])
+                self._touch(t, z)
         elif self.phase == "settle" and self.t_touch is None and pressing:
-            # the guarded move felt the plate: hold where it is and start pressing
-            self.hold = self.reference(t).pose.translation.copy()
-            self.t_touch = t
+            # the guarded move felt the plate: hold at the measured tip, not where the plan
+            # has crept to (a control period below the plate: its spring would throw the
+            # rebounding peg back at the plate faster than it landed)
+            self.hold = np.array([*self.reference(t).pose.translation[:2], z])
+            self._touch(t, z)
         elif self.phase == "settle" and self.t_touch is not None:
-            if t - self.t_touch >= s.settle_time:
+            persisted = self._since is not None and t - self._since >= s.touch_persist
+            # the press ramps only while the plate is felt, and runs back while it is not
+            self._pressed = max(self._pressed + (dt if persisted else -dt), 0.0)
+            if self._pressed >= s.settle_time:
                 centre = np.array([*s.nominal_xy, self.surface_z])
                 self.plan = spiral_search(centre, start_radius=0.0)
+                self.search_start_time = t
                 self._enter("search", t)
-        if self.phase in ("settle", "search") and z < self.surface_z - s.found_depth:
-            self.hole_found_time = t
-            self.force_at_found = float(self.reference(t).force[2])
-            start = np.array([tool.translation[0], tool.translation[1], self.surface_z])
-            self.plan = insertion_plan(start, self.depth)
-            self.lateral = start[:2].copy()
-            self._enter("insertion", t)
+        if self.phase in ("settle", "search") and self.t_touch is not None:
+            if z < self.surface_z - s.found_depth:
+                self._found(t, tool)
+        elif self.phase == "settle" and z < self.nominal_z - s.surface_uncertainty - s.found_depth:
+            # below the lowest plate without touching it: the peg went straight into the hole
+            self.surface_z = self.nominal_z
+            self._found(t, tool)
         if (
             self.phase == "search"
             and self.search_exhausted
@@ -230,6 +315,11 @@ class Supervisor:
                 self._watch_jam(t, z, -float(force_world[:3] @ tool.rotation[:, 2]))
         return self.reference(t)
 
+    def _touch(self, t: float, z: float) -> None:
+        """The first contact at t [s], the tip at height z [m]: the plate's measured surface."""
+        self.t_touch = t
+        self.surface_z = z
+
     def _watch_jam(self, t: float, z: float, axial: float) -> None:
         """Jam detection: `axial` [N] (sensed, resisting the insertion) above jam_force while
         the tip at height z [m] gains less than jam_progress of depth for jam_time."""
@@ -257,6 +347,7 @@ class Supervisor:
 
     def reference(self, t: float) -> Reference:
         """The `Reference` of the current phase at time t [s]."""
+        s = self.s
         tau = t - self.t_phase
         v = a = _ZERO3
         force = 0.0
@@ -265,32 +356,34 @@ class Supervisor:
         elif self.phase == "settle" and self.t_touch is None:
             # guarded move: creep down until the sensor feels the plate; F_d waits for contact,
             # since Eq. (26)'s F_d pushed in free space would throw the peg at whatever is below
-            v = np.array([0.0, 0.0, -self.s.guard_speed])
+            v = np.array([0.0, 0.0, -s.guard_speed])
             p = self.hold + v * tau
         elif self.phase == "settle":
             p = self.hold
-            # the branch above took t_touch None
-            ramp = min((t - cast(float, self.t_touch)) / (0.6 * self.s.settle_time), 1.0)
-            force = self.s.force * ramp * ramp * (3.0 - 2.0 * ramp)
+            ramp = min(self._pressed / (0.6 * s.settle_time), 1.0)
+            force = s.force * ramp * ramp * (3.0 - 2.0 * ramp)
         elif self.phase == "search":
             p, v, a = self.plan.sample(tau)
             # the search phase follows the spiral (set on entering it)
             self.search_exhausted = bool(cast(SpiralPlan, self.plan).exhausted(tau))
-            force = self.s.force
+            force = s.force
         elif self.phase == "backoff" or (self.phase == "done" and not self.inserted):
             # smooth retreat along the axis from the stuck tip (and, done, stay there)
             tau = t - self.t_done if self.phase == "done" else tau
-            u = min(tau / self.s.backoff_time, 1.0)
-            (z0, z1), rate = self._backoff_z, 6.0 * u * (1.0 - u) / self.s.backoff_time
+            u = min(tau / s.backoff_time, 1.0)
+            (z0, z1), rate = self._backoff_z, 6.0 * u * (1.0 - u) / s.backoff_time
             p = np.array([*self.lateral, z0 + (z1 - z0) * u * u * (3.0 - 2.0 * u)])
             v = np.array([0.0, 0.0, (z1 - z0) * rate])
-        else:  # insertion and done: a straight line into the hole (Section 5.2), the press of
-            # the search released over `release_time` (nothing is left to press against)
+        else:  # insertion and done: a straight line into the hole (Section 5.2)
             p, v, a = self.plan.sample(tau)
             p = np.array([*self.lateral, p[2]])
-            ramp = min(tau / self.s.release_time, 1.0)
+            if s.transition == "hold":  # F_d kept until the peg is in, then released
+                since = t - self.t_done if self.phase == "done" else 0.0
+            else:  # the press released as the hole is found
+                since = tau
+            ramp = min(since / s.release_time, 1.0)
             force = self.force_at_found * (1.0 - ramp * ramp * (3.0 - 2.0 * ramp))
-            floor = self.tip[2] - self.s.windup_limit
+            floor = self.tip[2] - s.windup_limit
             if self.phase == "insertion" and p[2] < floor:  # no wind-up below the stuck tip
                 p[2], v, a = floor, _ZERO3, _ZERO3
         RT = self.rotation.T
