@@ -143,3 +143,15 @@ class FixtureImpedance:
         )  # fmt: skip
         return JointCommand(tau, self.q_ref.copy(), v_ref, K, D,
                             {"force_z": float(-obs.wrench[2])})  # fmt: skip
+
+
+def _landing_delay() -> float:
+    from spacepeg.task import TaskSettings
+
+    task = TaskSettings()
+    return task.standoff / task.guard_speed
+
+
+LANDING = _landing_delay()
+"""The guarded landing's time [s] (standoff / guard speed, 3 s with the defaults): the tests'
+windows written for a plan that ended its approach on the plate are this much later now."""

@@ -79,12 +79,14 @@ def test_metrics_follow_their_definitions(results):
 
 def test_hole_offsets_are_uniform_in_the_square():
     draws = np.array([draw_hole_offset(seed) for seed in range(4000)])
+    assert draws.shape == (4000, 3)
     assert np.all(np.abs(draws) <= paper.X_DST_UNCERTAINTY)
-    # uniform per axis: each quarter of [-5, 5] mm holds a quarter of the draws, the corners too
-    for axis in (0, 1):
+    # uniform per axis (the plate's height too): each quarter of [-5, 5] mm holds a quarter of
+    # the draws, the corners too
+    for axis in (0, 1, 2):
         counts = np.histogram(draws[:, axis], bins=4, range=(-5e-3, 5e-3))[0]
         assert np.all(np.abs(counts - 1000) < 100), counts
-    corners = np.all(np.abs(draws) > 4e-3, axis=1).mean()
+    corners = np.all(np.abs(draws[:, :2]) > 4e-3, axis=1).mean()
     assert corners == pytest.approx(0.04, abs=0.012)  # (1 mm / 5 mm)^2 of the square
     np.testing.assert_array_equal(draw_hole_offset(7), draw_hole_offset(7))
 
@@ -104,9 +106,11 @@ def test_offsets_off_the_plate_or_out_of_reach_are_errors():
 def test_paper_offset_is_on_the_search_path_outside_the_capture_range():
     offset = paper_hole_offset()
     env = Environment.default()
-    assert np.hypot(*offset) > env.capture_range
+    assert offset.shape == (3,) and offset[2] == 0.0  # the plate at its nominal height
+    assert np.hypot(*offset[:2]) > env.capture_range
+    assert np.all(np.abs(offset[:2]) <= paper.X_DST_UNCERTAINTY)  # inside the +-5 mm square
     plan = spiral_search(np.zeros(3))
-    assert np.min(np.linalg.norm(plan.position[:, :2] - offset, axis=1)) < 1e-4
+    assert np.min(np.linalg.norm(plan.position[:, :2] - offset[:2], axis=1)) < 1e-4
 
 
 @pytest.mark.slow
@@ -169,7 +173,10 @@ def test_given_hole_offset_is_used():
         ({"n": 4}, "experiment 4"),
         ({"n": 1, "seed": -1}, "seed -1"),
         ({"n": 1, "hole_offset": (np.nan, 0.0)}, "NaN"),
-        ({"n": 1, "hole_offset": (0.0, 0.0, 0.0)}, "shape"),
+        ({"n": 1, "hole_offset": (0.0, 0.0, 0.0, 0.0)}, "shape"),
+        ({"n": 1, "hole_offset": (0.0, 0.0, 0.006)}, "moves the plate"),
+        ({"n": 1, "task": object()}, "TaskSettings"),
+        ({"n": 1, "environment": object()}, "Environment"),
         ({"n": 1, "base": "moving"}, "base"),
         ({"n": 1, "spacecraft": object()}, "spacecraft"),
         ({"n": 1, "base": "floating", "spacecraft": object()}, "SpacecraftBase"),
@@ -207,52 +214,56 @@ def paper_run():
     return run_experiment(1, hole_offset="paper")
 
 
-def test_paper_scenario_finds_the_hole_at_the_fourth_second(paper_run):
+def test_paper_scenario_finds_the_hole_after_its_search_time(paper_run):
+    """The scenario searches as long as the paper's (PAPER_SEARCH_TIME, 1 s); the guarded
+    landing starts the search later than the paper's timeline (docs/paper-deviations.md)."""
+    from spacepeg.experiments import PAPER_SEARCH_TIME
+
     r = paper_run
     assert r.scenario == "paper" and r.metrics.inserted
-    assert r.metrics.hole_found_time == pytest.approx(paper.SEARCH_END_TIME, abs=0.2)
+    search = r.t[np.flatnonzero(r.phase == "search")[0]]
+    # the peg must slide into the chamfer and sink found_depth below the measured surface
+    assert r.metrics.hole_found_time - search == pytest.approx(PAPER_SEARCH_TIME, abs=0.4)
     assert "search" in set(r.phase)  # a real search ran: the peg landed on the plate
     # the contact is lost in the transition window: the peg leaves the plate for the hole
     assert r.metrics.contact_loss < 2.0
 
 
-def _longest(mask: np.ndarray, dt: float) -> float:
-    """Longest run of True in `mask` [s] at sample period dt."""
-    best = cur = 0
-    for m in mask:
-        cur = cur + 1 if m else 0
-        best = max(best, cur)
-    return best * dt
+def test_a_stalled_insertion_backs_off_retries_and_ends_jammed():
+    """The supervisor's jam logic on a peg held stuck 2 mm into the hole with 40 N of axial
+    force: it backs off after jam_time, re-inserts from the measured tip after backoff_time,
+    and after jam_retries retries ends jammed; the plan never winds up more than
+    windup_limit below the stuck tip. (No closed-loop run jams since the guarded landing:
+    seeds 0-59 of experiments 1-3 and a chamfer landing at friction up to 0.8 all insert.)"""
+    import pinocchio as pin
 
+    from spacepeg.task import Supervisor
 
-def test_a_jam_on_the_chamfer_backs_off_and_ends_bounded():
-    """The peg lands on the chamfer 2.6 mm off the hole's axis (experiment 1, a case that
-    wedged 2-3 mm deep before jam handling): the supervisor backs off at least once, and the
-    run ends inserted or jammed, the axial force above 1.5 jam_force never for longer than
-    the detection time."""
     task = TaskSettings()
-    r = run_experiment(1, seed=4, hole_offset=(-2.1648e-3, 1.4943e-3))
-    m = r.metrics
-    assert m.jam_retries >= 1 and "backoff" in set(r.phase)
-    assert m.inserted or (m.jammed and not m.inserted)
-    assert m.jam_retries <= task.jam_retries
-    f = r.contact_wrench[:, :3]
-    axial = -np.einsum("ij,ij->i", f, r.log.tool_rotation[:, :, 2])  # resisting the insertion
-    assert _longest(axial > 1.5 * task.jam_force, r.t[1] - r.t[0]) <= task.jam_time
-    # no wind-up: the insertion's plan never more than windup_limit below the measured tip (the
-    # tip moves at most ~0.15 mm between two control steps)
-    ins = r.phase == "insertion"
-    lag = r.log.tool_position[ins, 2] - r.log.plan_position[ins, 2]
-    assert lag.max() <= task.windup_limit + 2e-4
-    assert lag.max() > 0.5 * task.windup_limit  # the bound was reached: the plan was held
-
-
-JAM_1 = "experiment 1, seed 8: jams on the chamfer, inserted=False, jammed=True (docs/results.md)"
+    hole = Environment.default().hole
+    start = pin.SE3(np.diag([1.0, -1.0, -1.0]), np.array([0.05, 0.8, hole.surface_z + 0.1]))
+    sup = Supervisor(task, hole, start)
+    sup.t_touch, sup.surface_z = 1.0, hole.surface_z  # landed on the plate
+    sup.phase = "settle"
+    stuck = pin.SE3(start.rotation, np.array([0.05, 0.8, hole.surface_z - 2e-3]))
+    axial = np.array([0.0, 0.0, 40.0])  # the plate pushes the peg back up (tool z is down)
+    t, dt, phases, lowest = 2.0, task.control_dt, [], np.inf
+    while t < 2.0 + 4 * (task.jam_time + task.backoff_time + 0.5) and sup.phase != "done":
+        ref = sup.update(t, stuck, axial)
+        phases.append(sup.phase)
+        if sup.phase == "insertion":
+            lowest = min(lowest, float(ref.pose.translation[2]))
+        t += dt
+    assert sup.jammed and not sup.inserted and sup.phase == "done"
+    assert sup.jam_retries == task.jam_retries and len(sup.jam_times) == task.jam_retries + 1
+    assert phases.count("backoff") > 0
+    assert lowest >= stuck.translation[2] - task.windup_limit - 1e-12
+    gaps = np.diff(sup.jam_times)
+    assert np.all(gaps >= task.jam_time + task.backoff_time - 1e-9)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("n", [pytest.param(1, marks=pytest.mark.xfail(strict=True, reason=JAM_1)),
-                               2, 3])  # fmt: skip
+@pytest.mark.parametrize("n", [1, 2, 3])
 def test_all_experiments_insert_over_the_whole_square(n):
     """The square's corners and edge midpoints, and seeds 0-19 (docs/results.md). A run that
     does not insert must at least end as a detected jam."""
@@ -337,7 +348,7 @@ def _synthetic_result(tmp_path=None) -> ExperimentResult:
     m = experiment_metrics(log)
     return ExperimentResult(
         3, log.t, log.contact_wrench, log.base_wrench, log.phase, m, paper.Q_INI2,
-        paper.KC_PAPER_OPTIMUM, np.array([0.001, -0.002]), 4, True, log,
+        paper.KC_PAPER_OPTIMUM, np.array([0.001, -0.002, 0.0]), 4, True, log,
     )  # fmt: skip
 
 
@@ -357,7 +368,7 @@ def _assert_same(loaded: ExperimentResult, saved: ExperimentResult) -> None:
         elif f.name != "environment":
             assert a == b, f.name
     np.testing.assert_allclose(
-        loaded.log.environment.hole.center, paper.X_DST_POSITION[:2] + saved.hole_offset
+        loaded.log.environment.hole.center, paper.X_DST_POSITION[:2] + saved.hole_offset[:2]
     )
 
 

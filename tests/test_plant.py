@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 import pytest
-from fixture_control import FixtureImpedance
+from fixture_control import LANDING, FixtureImpedance
 
 from spacepeg import paper
 from spacepeg.contact import Environment, HoleGeometry, PegGeometry
@@ -43,7 +43,7 @@ def env():
 def floating_run(arm, fixture, env):
     """4 s on the default 500 kg bus: approach, landing, settle, into the search."""
     plant = FreeFloatingPlant(arm, env, paper.Q_INI1)
-    return plant, simulate_assembly(plant, fixture(), t_end=4.0)
+    return plant, simulate_assembly(plant, fixture(), t_end=4.0 + LANDING)
 
 
 def _momentum(plant: FreeFloatingPlant, log) -> np.ndarray:
@@ -113,9 +113,11 @@ def test_floating_momentum_is_conserved_without_contact(arm, fixture):
 
 def test_heavy_bus_recovers_the_fixed_base_plant(arm, fixture, env):
     """On a 1e9 kg bus the floating plant is the fixed-base plant: same path, same peaks."""
-    fixed = simulate_assembly(FixedBasePlant(arm, env, paper.Q_INI1), fixture(), t_end=4.0)
+    fixed = simulate_assembly(
+        FixedBasePlant(arm, env, paper.Q_INI1), fixture(), t_end=4.0 + LANDING
+    )
     heavy = FreeFloatingPlant(arm, env, paper.Q_INI1, spacecraft=SpacecraftBase(mass=1e9))
-    log = simulate_assembly(heavy, fixture(), t_end=4.0)
+    log = simulate_assembly(heavy, fixture(), t_end=4.0 + LANDING)
     np.testing.assert_array_equal(log.phase, fixed.phase)
     assert np.abs(log.tool_position - fixed.tool_position).max() < 1e-6
     f_fixed, f_heavy = (np.linalg.norm(x.contact_wrench[:, :3], axis=1) for x in (fixed, log))
@@ -129,7 +131,7 @@ def test_heavy_bus_recovers_the_fixed_base_plant(arm, fixture, env):
 def test_floating_frozen_matches_full(arm, fixture, env, floating_run):
     """The frozen sub-steps in the base's tangent space agree with Pinocchio at every one."""
     full = FreeFloatingPlant(arm, env, paper.Q_INI1, integrator="full")
-    ref = simulate_assembly(full, fixture(), t_end=4.0)
+    ref = simulate_assembly(full, fixture(), t_end=4.0 + LANDING)
     log = floating_run[1]
     np.testing.assert_array_equal(ref.phase, log.phase)
     # With the contact refinement (golden-section search of each sphere's deepest point) the
@@ -154,7 +156,7 @@ def test_sub_steps_use_the_simulated_peg_mass(arm, fixture):
         env = Environment(peg=PegGeometry(mass=mass), hole=HoleGeometry(center=centre))
         plant = FixedBasePlant(arm, env, paper.Q_INI1)
         assert plant.peg_mass == mass
-        runs.append(simulate_assembly(plant, fixture(), t_end=3.5).substeps)
+        runs.append(simulate_assembly(plant, fixture(), t_end=3.5 + LANDING).substeps)
     light, heavy = runs
     assert light.max() > 1
     # omega_c = sqrt(k / m): 16 times the mass, a quarter of the sub-steps (to rounding up)
@@ -305,7 +307,7 @@ def test_compiled_plant_matches_the_pinocchio_plant(arm, fixture, env):
     logs = {}
     for dynamics in ("compiled", "pinocchio"):
         plant = FixedBasePlant(arm, env, paper.Q_INI1, dynamics=dynamics)
-        logs[dynamics] = simulate_assembly(plant, fixture(), t_end=paper.PLANNING_TIME)
+        logs[dynamics] = simulate_assembly(plant, fixture(), t_end=paper.PLANNING_TIME + LANDING)
     fast, ref = logs["compiled"], logs["pinocchio"]
     assert fast.inserted and ref.inserted
     assert fast.hole_found_time == ref.hole_found_time

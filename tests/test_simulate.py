@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from fixture_control import FixtureImpedance
+from fixture_control import LANDING, FixtureImpedance
 
 from spacepeg import paper
 from spacepeg.contact import Environment, contact
@@ -38,7 +39,7 @@ def fixture(plant):
 _PLANT_KEYS = ("integrator", "dynamics", "substep_factor", "max_substeps", "energy_limit")
 
 
-def _run(arm, controller, offset, t_end=paper.PLANNING_TIME, **kw):
+def _run(arm, controller, offset, t_end=paper.PLANNING_TIME + LANDING, **kw):
     """One run of `controller` on `arm` with the hole at NOMINAL + offset [m]; `kw` sets the
     plant's integration settings and the task's."""
     env = Environment.default(center=NOMINAL + np.asarray(offset, float))
@@ -69,7 +70,7 @@ def test_phases_in_order_and_inserted(reference_run):
 @pytest.mark.slow
 def test_fixture_holds_30N_in_steady_state(plant, fixture):
     # hole far outside the spiral: the peg rests on the plate; a long settle shows the hold
-    log = _run(plant, fixture(), (0.03, 0.0), settle_time=2.0, t_end=5.0)
+    log = _run(plant, fixture(), (0.03, 0.0), settle_time=2.0, t_end=5.0 + LANDING)
     settle = log.t[log.phase == "settle"]
     steady = (log.phase == "settle") & (log.t > settle[-1] - 0.8)
     fz = log.contact_wrench[steady, 2]
@@ -81,7 +82,7 @@ def test_halving_the_step_changes_the_peak_by_less_than_2_percent(plant, fixture
     peaks = []
     default = PLANT_DEFAULTS["substep_factor"].default
     for factor in (default, default / 2):
-        log = _run(plant, fixture(), (0.004, 0.002), substep_factor=factor, t_end=4.0)
+        log = _run(plant, fixture(), (0.004, 0.002), substep_factor=factor, t_end=4.0 + LANDING)
         peaks.append(np.linalg.norm(log.contact_wrench[:, :3], axis=1).max())
         assert log.substeps.max() > 1  # contact did need sub-steps
     assert peaks[0] > 10.0
@@ -105,7 +106,7 @@ def test_centred_peg_falls_in_without_landing(plant, fixture):
 def test_offset_beyond_capture_lands_on_plate(plant, fixture):
     env = Environment.default(center=NOMINAL + np.array([0.006, 0.0]))
     assert 0.006 > env.hole.capture_range
-    log = _run(plant, fixture(), (0.006, 0.0), t_end=3.0)
+    log = _run(plant, fixture(), (0.006, 0.0), t_end=3.0 + LANDING)
     first = np.argmax(np.linalg.norm(log.contact_wrench[:, :3], axis=1) > 0)
     state = contact(
         env, log.tool_rotation[first], log.tool_position[first], np.zeros(3), np.zeros(3)
@@ -127,8 +128,8 @@ def test_search_runs_out_cleanly(plant, fixture):
 
 @pytest.mark.slow
 def test_deterministic(plant, fixture):
-    a = _run(plant, fixture(), (0.004, 0.002), t_end=3.2)
-    b = _run(plant, fixture(), (0.004, 0.002), t_end=3.2)
+    a = _run(plant, fixture(), (0.004, 0.002), t_end=3.2 + LANDING)
+    b = _run(plant, fixture(), (0.004, 0.002), t_end=3.2 + LANDING)
     np.testing.assert_array_equal(a.q, b.q)
     np.testing.assert_array_equal(a.contact_wrench, b.contact_wrench)
 
@@ -178,7 +179,7 @@ class _Wild:
 @pytest.mark.slow
 def test_divergence_raises_with_time_and_state(plant):
     with pytest.raises(SimulationDiverged, match="diverged at t") as info:
-        _run(plant, _Wild(), (0.0, 0.0), t_end=3.0)
+        _run(plant, _Wild(), (0.0, 0.0), t_end=3.0 + LANDING)
     assert info.value.time > 0 and "q" in info.value.state
 
 
@@ -258,42 +259,106 @@ def test_halving_the_step_changes_the_peak_after_the_hole_is_found_by_less_than_
     peaks = []
     default = PLANT_DEFAULTS["substep_factor"].default
     for factor in (default, default / 2):
-        log = _run(plant, fixture(), (0.004, 0.002), substep_factor=factor, t_end=4.0)
+        log = _run(plant, fixture(), (0.004, 0.002), substep_factor=factor, t_end=4.0 + LANDING)
         assert log.hole_found_time is not None
         after = log.t >= log.hole_found_time
         peaks.append(np.linalg.norm(log.contact_wrench[after, :3], axis=1).max())
     assert abs(peaks[1] - peaks[0]) / peaks[1] < 0.02, peaks
 
 
-def test_supervisor_presses_only_after_contact_and_releases_in_the_hole(plant):
-    """Guarded move: F_d waits for the sensor to feel the plate; found: F_d is released."""
+def _landed_supervisor(plant, **settings):
+    """A supervisor whose approach ran out at the standoff without contact, then whose guarded
+    move felt the plate: (supervisor, settings, tool pose on the plate, time of the touch)."""
     from spacepeg.task import Supervisor
 
-    sc = TaskSettings()
+    sc = TaskSettings(**settings)
     hole = Environment.default(center=NOMINAL + np.array([0.03, 0.0])).hole
     start = plant.tool_pose(paper.Q_INI1)
     sup = Supervisor(sc, hole, start)
     surface = hole.surface_z
-    lowered = pin.SE3(start.rotation, np.array([*start.translation[:2], surface]))
+    above = pin.SE3(start.rotation, np.array([*start.translation[:2], surface + sc.standoff]))
     free = np.zeros(3)
     t_end = sup.approach.duration + 0.02
-    sup.update(t_end, lowered, free)  # the approach ran out without contact
+    sup.update(t_end, above, free)  # the approach ran out at the standoff, without contact
     assert sup.phase == "settle"
-    a, b = sup.update(t_end + 0.1, lowered, free), sup.update(t_end + 0.2, lowered, free)
+    a, b = sup.update(t_end + 0.1, above, free), sup.update(t_end + 0.2, above, free)
     assert a.force[2] == 0.0 and b.force[2] == 0.0  # no press in free space
     dz = a.pose.translation[2] - b.pose.translation[2]
     assert dz == pytest.approx(sc.guard_speed * 0.1, rel=1e-9)  # creeping down
-    touch = sup.update(t_end + 0.3, lowered, np.array([0.0, 0.0, 5.0]))  # the plate pushes up
-    later = sup.update(t_end + 0.3 + 0.6 * sc.settle_time, lowered, np.array([0.0, 0.0, 30.0]))
-    assert touch.force[2] == 0.0 and later.force[2] == pytest.approx(sc.force)
-    np.testing.assert_allclose(later.pose.translation, touch.pose.translation)  # held
-    sunk = pin.SE3(start.rotation, lowered.translation - [0.0, 0.0, 2 * sc.found_depth])
-    t_found = t_end + 0.3 + 0.7 * sc.settle_time
-    found = sup.update(t_found, sunk, np.zeros(3))
-    assert sup.phase == "insertion" and sup.hole_found_time == t_found
+    assert a.pose.translation[2] == pytest.approx(surface + sc.standoff - sc.guard_speed * 0.1)
+    on = pin.SE3(start.rotation, np.array([*start.translation[:2], surface]))
+    touch = sup.update(t_end + 0.3, on, np.array([0.0, 0.0, 5.0]))  # the plate pushes up
+    assert touch.force[2] == 0.0 and sup.surface_z == surface
+    np.testing.assert_allclose(touch.pose.translation[2], surface)  # held at the measured tip
+    return sup, sc, on, t_end + 0.3
+
+
+def test_supervisor_presses_only_on_the_plate_and_holds_f_d_through_the_transition(plant):
+    """Guarded move: F_d waits until the peg has stayed on the plate, ramps only while it
+    does and runs back while it is off; found ("hold"): F_d is kept and the insertion runs
+    straight on from the measured tip."""
+    sup, sc, on, t0 = _landed_supervisor(plant)
+    dt = sc.control_dt
+    t = t0
+    while t < t0 + sc.touch_persist - 1.5 * dt:  # resting: not yet pressing
+        t += dt
+        assert sup.update(t, on, np.zeros(3)).force[2] == 0.0
+    forces = []
+    for _ in range(10):  # on the plate: the ramp advances
+        t += dt
+        forces.append(sup.update(t, on, np.zeros(3)).force[2])
+    pressed = np.array(forces)[np.array(forces) > 0.0]
+    assert pressed.size >= 7 and np.all(np.diff(pressed) > 0.0)
+    lifted = pin.SE3(on.rotation, on.translation + np.array([0.0, 0.0, 2 * sc.lift_tolerance]))
+    off = [sup.update(t + (k + 1) * dt, lifted, np.zeros(3)).force[2] for k in range(5)]
+    assert np.all(np.diff(off) < 0.0) and off[-1] < forces[-1]  # never pushed while off
+    t += 5 * dt
+    while sup.phase == "settle":  # back on the plate: the ramp completes, the search starts
+        t += dt
+        sup.update(t, on, np.array([0.0, 0.0, sc.force]))
+    assert sup.phase == "search" and sup.update(t, on, np.zeros(3)).force[2] == sc.force
+    sunk = pin.SE3(on.rotation, on.translation - [0.0, 0.0, 2 * sc.found_depth])
+    found = sup.update(t + dt, sunk, np.zeros(3))
+    assert sup.phase == "insertion" and sup.hole_found_time == t + dt
     assert found.force[2] == pytest.approx(sc.force)
-    released = sup.update(t_found + sc.release_time, sunk, np.zeros(3))
+    np.testing.assert_allclose(found.pose.translation[2], sunk.translation[2])  # from the tip
+    later = sup.update(t + dt + 5 * sc.release_time, sunk, np.zeros(3))
+    assert later.force[2] == pytest.approx(sc.force)  # still pressing: the paper's reading
+
+
+def test_supervisor_release_reading_lets_go_of_f_d_in_the_hole(plant):
+    """Found ("release"): F_d is released over release_time, the line from the surface."""
+    sup, sc, on, t0 = _landed_supervisor(plant, transition="release")
+    t, dt = t0, sc.control_dt
+    while sup.phase == "settle":
+        t += dt
+        sup.update(t, on, np.array([0.0, 0.0, sc.force]))
+    sunk = pin.SE3(on.rotation, on.translation - [0.0, 0.0, 2 * sc.found_depth])
+    found = sup.update(t + dt, sunk, np.zeros(3))
+    assert sup.phase == "insertion" and found.force[2] == pytest.approx(sc.force)
+    np.testing.assert_allclose(found.pose.translation[2], on.translation[2])  # from the surface
+    released = sup.update(t + dt + sc.release_time, sunk, np.zeros(3))
     assert released.force[2] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.slow
+def test_a_plate_at_either_end_of_its_uncertainty_is_met_by_the_guarded_move(plant, fixture):
+    """x_dst's +-5 mm includes the plate's height: 5 mm above the nominal it is below the
+    standoff; 5 mm below, the guarded move reaches it before the deepest plate ends it."""
+    sc = TaskSettings()
+    assert sc.standoff > sc.surface_uncertainty
+    for dz in (-5e-3, 5e-3):
+        env = Environment.default(center=NOMINAL + np.array([0.03, 0.0]))
+        env = Environment(hole=dataclasses.replace(env.hole, surface_z=env.hole.surface_z + dz))
+        task = TaskSettings(nominal_surface_z=Environment.default().hole.surface_z)
+        arm_plant = FixedBasePlant(plant, env, paper.Q_INI1)
+        log = simulate_assembly(arm_plant, fixture(), task, ForceSensor(), 6.0 + LANDING)
+        f = np.linalg.norm(log.contact_wrench[:, :3], axis=1)
+        assert "search" in set(log.phase), dz  # landed, pressed, searched
+        first = np.flatnonzero(f > 0)[0]
+        assert log.phase[first] == "settle", dz  # met by the guarded move, not the approach
+        land = f[first : np.flatnonzero(log.phase == "search")[0]]
+        assert land.max() < 100.0, (dz, land.max())
 
 
 @pytest.mark.slow

@@ -47,6 +47,7 @@ if TYPE_CHECKING:
 __all__ = [
     "CAMPAIGN_COLUMNS",
     "METRIC_COLUMNS",
+    "RESTITUTION_SPEED",
     "CampaignResult",
     "RunSpec",
     "campaign_specs",
@@ -94,9 +95,13 @@ class RunSpec:
         design: (q0 [rad], kc [N m/rad]) as tuples of 7 floats, overriding the experiment's
             posture and gains (`run_experiment`'s ``design``); None keeps them.
         epsilon: the boundary layer of experiment 3's tanh(s/epsilon) [m/s]; None: the paper's.
-        hole_offset: the true hole offset (x, y) [m]; None draws it from the seed; "paper" is
-            the paper's scenario (`experiments.paper_hole_offset`).
+        hole_offset: the true hole offset (x, y) or (x, y, z) [m]; None draws it from the
+            seed; "paper" is the paper's scenario (`experiments.paper_hole_offset`).
         base: "fixed" (the paper's set-up) or another base kind `run_experiment` accepts.
+        transition: the reading of the transition, "hold" (the paper's) or "release"
+            (`task.TaskSettings.transition`).
+        restitution: the contact's coefficient of restitution at RESTITUTION_SPEED [-]; None:
+            the environment's default (docs/environment.md).
     """
 
     label: str
@@ -105,8 +110,10 @@ class RunSpec:
     compensation: bool = True
     design: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     epsilon: float | None = None
-    hole_offset: tuple[float, float] | str | None = None
+    hole_offset: tuple[float, ...] | str | None = None
     base: str = "fixed"
+    transition: str = "hold"
+    restitution: float | None = None
 
     def parameters(self) -> dict:
         """The run's parameters apart from its seed (what `params_hash` covers)."""
@@ -114,6 +121,11 @@ class RunSpec:
         out.pop("seed")
         out.pop("label")
         return out
+
+
+RESTITUTION_SPEED = 0.01
+"""The approach speed [m/s] at which a run's `RunSpec.restitution` is the contact's: the
+assembly's own speeds (1-30 mm/s), not the 1 m/s of the default's reference."""
 
 
 def _paper_constants() -> dict:
@@ -159,8 +171,11 @@ def _schema() -> pa.Schema:
             pa.field("seed", pa.int64()),
             pa.field("hole_offset_x", pa.float64()),
             pa.field("hole_offset_y", pa.float64()),
+            pa.field("hole_offset_z", pa.float64()),
             *metric_fields,
             pa.field("base", pa.string()),
+            pa.field("transition", pa.string()),
+            pa.field("restitution", pa.float64()),
             pa.field("controller", pa.int64()),
             pa.field("compensation", pa.bool_()),
             pa.field("epsilon", pa.float64()),
@@ -198,10 +213,10 @@ enters s_dot with the gain (1 + k_pf) while the critic's model gives it 1.
 """
 
 CAMPAIGN_COLUMNS = tuple(_schema().names)
-"""The Parquet columns, in order: experiment, seed, hole_offset_x/y [m], every
-`ExperimentMetrics` field, base, controller, compensation, epsilon [m/s], the design's
-flexibility under both readings [m/N], `TERM_COLUMNS`, version, params_hash, wall_time [s] and
-error (empty unless the run raised)."""
+"""The Parquet columns, in order: experiment, seed, hole_offset_x/y/z [m], every
+`ExperimentMetrics` field, base, transition, restitution [-] (NaN: the default), controller,
+compensation, epsilon [m/s], the design's flexibility under both readings [m/N],
+`TERM_COLUMNS`, version, params_hash, wall_time [s] and error (empty unless the run raised)."""
 
 
 @functools.cache
@@ -280,8 +295,10 @@ def controller_terms(result: ExperimentResult, epsilon: float | None = None) -> 
 def _execute(spec: RunSpec) -> dict:
     """Run one spec (in a dask worker) and return its Parquet row."""
     from . import __version__
+    from .contact import Environment
     from .control import SlidingModeParams
     from .experiments import run_experiment
+    from .task import TaskSettings
 
     start = time.perf_counter()
     row: dict = {"experiment": spec.label, "seed": int(spec.seed)}
@@ -290,11 +307,16 @@ def _execute(spec: RunSpec) -> dict:
         kwargs["base"] = spec.base
     if spec.epsilon is not None:
         kwargs["sliding_mode"] = SlidingModeParams(epsilon=spec.epsilon)
+    if spec.restitution is not None:
+        kwargs["environment"] = Environment(
+            restitution=spec.restitution, restitution_speed=RESTITUTION_SPEED
+        )
     error = ""
     try:
         r = run_experiment(
             spec.experiment, seed=spec.seed, hole_offset=spec.hole_offset,
-            compensation=spec.compensation, design=spec.design, **kwargs,
+            compensation=spec.compensation, design=spec.design,
+            task=TaskSettings(transition=spec.transition), **kwargs,
         )  # fmt: skip
         metrics = asdict(r.metrics)
         offset = [float(x) for x in r.hole_offset]
@@ -306,12 +328,16 @@ def _execute(spec: RunSpec) -> dict:
         fill = {"bool": False, "int": -1}
         metrics = {k: fill.get(t, float("nan")) for k, t in kinds.items()}
         given = spec.hole_offset is not None and not isinstance(spec.hole_offset, str)
-        offset = list(cast(tuple[float, float], spec.hole_offset)) if given else [np.nan, np.nan]
+        offset = list(cast(tuple[float, ...], spec.hole_offset)) if given else [np.nan] * 3
+        offset += [0.0] * (3 - len(offset))
         terms = dict.fromkeys(TERM_COLUMNS, float("nan"))
         flex = _flexibilities(*spec.design) if spec.design is not None else (np.nan, np.nan)
-    row.update(hole_offset_x=offset[0], hole_offset_y=offset[1], **metrics)
+    row.update(hole_offset_x=offset[0], hole_offset_y=offset[1], hole_offset_z=offset[2],
+               **metrics)  # fmt: skip
     row.update(
-        base=spec.base, controller=int(spec.experiment),
+        base=spec.base, transition=spec.transition,
+        restitution=float("nan") if spec.restitution is None else float(spec.restitution),
+        controller=int(spec.experiment),
         compensation=bool(spec.compensation) and spec.experiment == 3,
         epsilon=float("nan") if spec.epsilon is None else float(spec.epsilon),
         flexibility_radius=float(flex[0]), flexibility_axial=float(flex[1]), **terms,

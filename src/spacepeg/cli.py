@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from .experiments import ExperimentMetrics, ExperimentResult
     from .model import Arm
     from .optimize import StiffnessOptimum
+    from .task import TaskSettings
 
 __all__ = ["main"]
 
@@ -141,6 +142,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     result = run_experiment(
         args.experiment, seed=args.seed, hole_offset="paper" if args.paper else args.offset,
         optimum=optimum, compensation=not args.no_compensation, progress=True, base=args.base,
+        task=_task(args),
     )  # fmt: skip
     offset = np.round(result.hole_offset * 1e3, 2).tolist()
     print(f"hole offset from x_dst: {offset} mm")
@@ -219,11 +221,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     for n in (1, 2, 3):
         print(f"running experiment {n} ...")
         results[n] = run_experiment(n, seed=args.seed, optimum=opt, hole_offset=scenario,
-                                    progress=True)  # fmt: skip
+                                    progress=True, task=_task(args))  # fmt: skip
         _print_metrics(n, results[n].metrics)
     print("running experiment 3 without the zero-sum compensation (ablation) ...")
     ablation = run_experiment(3, seed=args.seed, optimum=opt, compensation=False,
-                              hole_offset=scenario, progress=True)  # fmt: skip
+                              hole_offset=scenario, progress=True, task=_task(args))  # fmt: skip
     _print_metrics(3, ablation.metrics)
     table = table3(results)
     print("\nTable 3, ours (the paper's in brackets):")
@@ -248,6 +250,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             "version": __version__,
             "seed": args.seed,
             "scenario": args.scenario,
+            "transition": args.transition,
             "hole_offset_mm": (results[1].hole_offset * 1e3).round(4).tolist(),
             "transition_window_s": TRANSITION_WINDOW,
             # the settings objects the runs used (their defaults come from `paper`)
@@ -270,6 +273,23 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if args.view:
         return _live_view(_arm(), results[3])
     return 0
+
+
+def _task(args: argparse.Namespace) -> TaskSettings:
+    """The task of a command with a --transition option (the paper's reading by default)."""
+    from .task import TaskSettings
+
+    return TaskSettings(transition=args.transition)
+
+
+_TRANSITIONS = ("hold", "release")  # task.TRANSITIONS, without importing the simulator
+
+
+def _transition_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--transition", choices=_TRANSITIONS, default="hold",
+                   help="hold: F_d kept through the transition and the insertion straight from "
+                   "the measured tip (the paper's reading, default); release: F_d released as "
+                   "the hole is found")  # fmt: skip
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
@@ -376,6 +396,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", choices=("paper", "seed"), default="paper",
                    help="hole offset: the paper's (found at ~4 s, default) or drawn from the seed"
                    " in the +-5 mm square")  # fmt: skip
+    _transition_option(p)
     p.add_argument("--view", action="store_true", help="then show experiment 3 in meshcat")
     p.set_defaults(func=_cmd_reproduce)
 
@@ -398,6 +419,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="the paper's scenario (hole found at ~4 s)")  # fmt: skip
     p.add_argument("--no-compensation", action="store_true",
                    help="experiment 3 without the zero-sum term")  # fmt: skip
+    _transition_option(p)
     p.add_argument("--optimum", default=None, metavar="FILE",
                    help="posture and gains of experiments 2, 3 from an optimum.json written "
                    "by 'spacepeg optimize --out' (default: optimise with the seed 0)")  # fmt: skip

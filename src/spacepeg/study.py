@@ -39,6 +39,7 @@ from . import paper
 from ._io import strict_json
 from .campaign import CampaignResult, RunSpec, compact, load_campaign, run_specs
 from .errors import ConfigurationError
+from .task import TRANSITIONS
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -55,6 +56,8 @@ __all__ = [
     "PairedComparison",
     "StudyReport",
     "analyse",
+    "analyse_readings",
+    "claims_by_reading_markdown",
     "flexibility_designs",
     "paired_comparison",
     "plot_comparisons",
@@ -70,6 +73,11 @@ __all__ = [
 FORCE_DESIRED = 30.0
 """F_d [N], the offset of the paper's "sudden change" (peak - F_d)."""
 
+LOSSY_RESTITUTION = 0.5
+"""The restitution-sensitivity arms' coefficient of restitution at 10 mm/s [-]
+(`campaign.RESTITUTION_SPEED`): a contact that loses three quarters of its impact energy,
+against the default's e = 0.998 there (docs/environment.md)."""
+
 ARMS = {
     "1": "experiment 1: observer impedance at q_ini1, K_C = 5000",
     "2": "experiment 2: impedance at the optimum",
@@ -78,8 +86,14 @@ ARMS = {
     "2-at-q_ini1": "experiment 2's impedance at q_ini1, K_C = 5000 (stiffness not optimised)",
     "3-eps0.05": "experiment 3 with epsilon = 0.05 m/s",
     "3-eps0.005": "experiment 3 with epsilon = 0.005 m/s",
+    "1-lossy": f"experiment 1 with a lossy contact (e = {LOSSY_RESTITUTION} at 10 mm/s)",
+    "3-lossy": f"experiment 3 with a lossy contact (e = {LOSSY_RESTITUTION} at 10 mm/s)",
 }
 """The study's arms: label -> what runs."""
+
+SENSITIVITY_ARMS = ("3-eps0.05", "3-eps0.005", "1-lossy", "3-lossy")
+"""Arms that check a sensitivity, not a claim of the paper: they run over the first
+`epsilon_seeds` seeds only."""
 
 COMPARISONS = {
     "2 vs 1": ("2", "1", "optimum + impedance against the baseline (the paper's exp. 2 vs 1)"),
@@ -89,6 +103,8 @@ COMPARISONS = {
     "3 vs 3-no-compensation": ("3", "3-no-compensation", "the zero-sum compensation"),
     "3-eps0.05 vs 3": ("3-eps0.05", "3", "boundary layer 0.05 against 0.5 m/s"),
     "3-eps0.005 vs 3": ("3-eps0.005", "3", "boundary layer 0.005 against 0.5 m/s"),
+    "1-lossy vs 1": ("1-lossy", "1", "a lossy contact (restitution sensitivity), experiment 1"),
+    "3-lossy vs 3": ("3-lossy", "3", "a lossy contact (restitution sensitivity), experiment 3"),
 }
 """name -> (treated arm, reference arm, what it isolates); differences are treated - reference."""
 
@@ -290,6 +306,24 @@ def _paired(
     return a.loc[seeds].to_numpy(float), b.loc[seeds].to_numpy(float)
 
 
+def _landing(rows: pd.DataFrame) -> dict:
+    """The landing's peak over an arm's rows: median, 99.9th percentile, largest [N] and the
+    share of seeds above the sensor range [-] (NaN-free rows only)."""
+    if "landing_peak" not in rows.columns:
+        return {}
+    v = rows["landing_peak"].to_numpy(float)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return {"n": 0}
+    return {
+        "n": int(v.size),
+        "median": float(np.median(v)),
+        "p999": float(np.quantile(v, 0.999)),
+        "max": float(v.max()),
+        "above_range": float(np.mean(v > paper.SENSOR_RANGE)),
+    }
+
+
 # --------------------------------------------------------------------------- designs
 def flexibility_designs(
     count: int = 30, *, seed: int = 0
@@ -335,12 +369,14 @@ def study_specs(
     epsilon_seeds: int | None = 50,
     first_seed: int = 0,
     optimum: StiffnessOptimum | None = None,
+    transitions: Iterable[str] = TRANSITIONS,
 ) -> list[RunSpec]:
-    """Every run of the study: `ARMS` over `seeds` seeds, then the designs over `offsets` seeds.
+    """Every run of the study, under each reading of the transition in `transitions`: `ARMS`
+    over `seeds` seeds, then the designs over `offsets` seeds.
 
-    The two boundary-layer arms ("3-eps...") are a sensitivity check, not a claim of the
-    paper: they run over the first `epsilon_seeds` seeds only (None: all `seeds`), and their
-    comparison with experiment 3 pairs those seeds.
+    The `SENSITIVITY_ARMS` (boundary layer "3-eps...", restitution "...-lossy") check a
+    sensitivity, not a claim of the paper: they run over the first `epsilon_seeds` seeds only
+    (None: all `seeds`), and their comparison with their reference pairs those seeds.
     """
     from .experiments import paper_optimum
 
@@ -349,28 +385,46 @@ def study_specs(
     opt = optimum if optimum is not None else paper_optimum()
     best = _design(opt.q, opt.kc)
     ini = _design(paper.Q_INI1, paper.KC_INITIAL)
+    lossy = LOSSY_RESTITUTION
     arms = [
-        ("1", 1, True, None, None),
-        ("2", 2, True, best, None),
-        ("3", 3, True, best, None),
-        ("3-no-compensation", 3, False, best, None),
-        ("2-at-q_ini1", 2, True, ini, None),
-        ("3-eps0.05", 3, True, best, 0.05),
-        ("3-eps0.005", 3, True, best, 0.005),
+        ("1", 1, True, None, None, None),
+        ("2", 2, True, best, None, None),
+        ("3", 3, True, best, None, None),
+        ("3-no-compensation", 3, False, best, None, None),
+        ("2-at-q_ini1", 2, True, ini, None, None),
+        ("3-eps0.05", 3, True, best, 0.05, None),
+        ("3-eps0.005", 3, True, best, 0.005, None),
+        ("1-lossy", 1, True, None, None, lossy),
+        ("3-lossy", 3, True, best, None, lossy),
     ]
+    readings = list(transitions)
+    for reading in readings:
+        if reading not in TRANSITIONS:
+            raise ConfigurationError(f"transition {reading!r}; expected one of {TRANSITIONS}")
     run_seeds = range(int(first_seed), int(first_seed) + int(seeds))
     eps_count = int(seeds) if epsilon_seeds is None else min(int(epsilon_seeds), int(seeds))
     eps_seeds = range(int(first_seed), int(first_seed) + eps_count)
-    specs = [
-        RunSpec(label, s, n, compensation=comp, design=design, epsilon=eps)
-        for label, n, comp, design, eps in arms
-        for s in (run_seeds if eps is None else eps_seeds)
-    ]
-    for label, q, kc in flexibility_designs(designs, seed=0):
+    specs = []
+    for reading in readings:
         specs += [
-            RunSpec(label, s, 2, design=_design(q, kc))
-            for s in range(int(first_seed), int(first_seed) + int(offsets))
+            RunSpec(
+                label,
+                s,
+                n,
+                compensation=comp,
+                design=design,
+                epsilon=eps,
+                transition=reading,
+                restitution=e,
+            )
+            for label, n, comp, design, eps, e in arms
+            for s in (eps_seeds if label in SENSITIVITY_ARMS else run_seeds)
         ]
+        for label, q, kc in flexibility_designs(designs, seed=0):
+            specs += [
+                RunSpec(label, s, 2, design=_design(q, kc), transition=reading)
+                for s in range(int(first_seed), int(first_seed) + int(offsets))
+            ]
     return specs
 
 
@@ -567,15 +621,27 @@ def _optimum_table() -> dict:
     }
 
 
-def analyse(result: CampaignResult, *, seed: int = 0, resamples: int = 2000) -> StudyReport:
-    """The study's statistics, claims table, flexibility correlations and controller terms.
+def analyse(
+    result: CampaignResult,
+    *,
+    transition: str = "hold",
+    seed: int = 0,
+    resamples: int = 2000,
+) -> StudyReport:
+    """The study's statistics, claims table, flexibility correlations and controller terms,
+    under one reading of the transition.
 
     Args:
         result: the study's rows (`load_campaign` of DIR/study.parquet).
+        transition: the reading whose rows are analysed ("hold", the paper's, or "release").
         seed: seeds every bootstrap (comparison i uses the seed sequence [seed, i]).
         resamples: bootstrap resamples.
     """
+    if transition not in TRANSITIONS:
+        raise ConfigurationError(f"transition = {transition!r}; expected one of {TRANSITIONS}")
     frame = result.to_frame()
+    if "transition" in frame.columns:
+        frame = frame[frame["transition"] == transition]
     labels = set(frame["experiment"])
     missing = [a for a in ARMS if a not in labels]
     if missing:
@@ -592,7 +658,7 @@ def analyse(result: CampaignResult, *, seed: int = 0, resamples: int = 2000) -> 
             for j, (role, column) in enumerate(roles.items())
         }
     # the claims' arms run over every seed; the epsilon sensitivity arms may run over fewer
-    seeds = int(min((frame["experiment"] == a).sum() for a in ARMS if "eps" not in a))
+    seeds = int(min((frame["experiment"] == a).sum() for a in ARMS if a not in SENSITIVITY_ARMS))
     arms: dict[str, dict] = {}
     for a in ARMS:
         rows = frame[frame["experiment"] == a]
@@ -605,6 +671,7 @@ def analyse(result: CampaignResult, *, seed: int = 0, resamples: int = 2000) -> 
                 "median": float(np.median(v)) if v.size else None,
                 "n": int(v.size),
             }
+        arms[a]["landing"] = _landing(rows)
         arms[a]["inserted"] = float(rows["inserted"].mean())
         arms[a]["jammed"] = float(rows["jammed"].mean())
         arms[a]["runs"] = len(rows)
@@ -805,7 +872,7 @@ def run_study(
         resamples: bootstrap resamples.
         command: the command line to record in study-run.json.
     """
-    from ._io import atomic_write_json, atomic_write_text
+    from ._io import atomic_write_json
 
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -833,45 +900,97 @@ def run_study(
         "load_average_end": [round(x, 2) for x in os.getloadavg()],
     }
     atomic_write_json(folder / "study-run.json", strict_json(run))
-    report = analyse(result, resamples=resamples)
-    atomic_write_text(folder / "claims.md", _claims_document(report, run))
-    atomic_write_json(folder / "study.json", report.as_json())
-    plot_flexibility(report, folder / "flexibility.png")
-    plot_comparisons(report, folder / "comparisons.png")
-    return report
+    reports = analyse_readings(result, resamples=resamples)
+    _write_outputs(folder, reports, run)
+    return reports["hold"] if "hold" in reports else next(iter(reports.values()))
+
+
+READING_LABEL = {
+    "hold": 'the paper\'s reading, "hold": F_d kept through the transition, the insertion '
+    "straight on from the measured tip",
+    "release": 'the engineered reading, "release": F_d released over 0.2 s as the hole is '
+    "found, the insertion from the plate surface",
+}
+"""How each reading of the transition is named on the pages."""
+
+
+def analyse_readings(
+    result: CampaignResult, *, seed: int = 0, resamples: int = 2000
+) -> dict[str, StudyReport]:
+    """`analyse` under every reading of the transition the rows hold: reading -> report."""
+    frame = result.to_frame()
+    present = set(frame["transition"]) if "transition" in frame.columns else {"hold"}
+    return {
+        r: analyse(result, transition=r, seed=seed, resamples=resamples)
+        for r in TRANSITIONS
+        if r in present
+    }
+
+
+def _suffix(reading: str) -> str:
+    """The figures' file-name suffix of a reading: none for the paper's."""
+    return "" if reading == "hold" else f"-{reading}"
+
+
+def _write_outputs(folder: Path, reports: dict[str, StudyReport], run: dict | None) -> None:
+    from ._io import atomic_write_json, atomic_write_text
+
+    atomic_write_text(folder / "claims.md", _claims_document(reports, run))
+    atomic_write_json(folder / "study.json", {r: rep.as_json() for r, rep in reports.items()})
+    for reading, report in reports.items():
+        plot_flexibility(report, folder / f"flexibility{_suffix(reading)}.png")
+        plot_comparisons(report, folder / f"comparisons{_suffix(reading)}.png")
 
 
 def _cpus() -> int | None:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 
-def _claims_document(report: StudyReport, run: dict | None) -> str:
+def claims_by_reading_markdown(reports: dict[str, StudyReport]) -> str:
+    """Each claim's verdict under each reading of the transition, side by side (Markdown)."""
+    readings = list(reports)
+    head = "| claim of the paper | paper | " + " | ".join(
+        f"{r}: ours, transition (95 % CI) | {r}: verdict" for r in readings
+    )
+    lines = [head + " |", "|---|---|" + "---|---|" * len(readings)]
+    first = reports[readings[0]]
+    for i, c in enumerate(first.claims):
+        cells = [
+            f"{reports[r].claims[i].ours} | **{reports[r].claims[i].verdict}**" for r in readings
+        ]
+        lines.append(f"| {c.claim} | {c.paper} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _claims_document(reports: dict[str, StudyReport], run: dict | None) -> str:
+    seeds = min(r.seeds for r in reports.values())
     note = ""
     if run:
         note = (
-            f"\n\nFrom {run['runs']} runs ({report.seeds} seeds per arm, {run.get('designs')} "
-            f"designs x {run.get('offsets')} offsets); `{run.get('command') or 'run_study'}`, "
-            f"wall time {run['wall_time_s']:.0f} s on {run['machine']}."
+            f"\n\nFrom {run['runs']} runs ({seeds} seeds per arm and reading, "
+            f"{run.get('designs')} designs x {run.get('offsets')} offsets); "
+            f"`{run.get('command') or 'run_study'}`, wall time {run['wall_time_s']:.0f} s on "
+            f"{run['machine']}."
         )
-    return (
-        f"# The paper's claims, settled over {report.seeds} paired seeds\n\n"
-        + report.claims_markdown()
-        + note
-        + "\n"
-    )
+    parts = [
+        f"# The paper's claims, settled over {seeds} paired seeds\n",
+        "Each claim under each reading of the transition (the verdict rule below is the same "
+        "for both):\n",
+        claims_by_reading_markdown(reports),
+    ]
+    for reading, report in reports.items():
+        parts += [f"\n## Under {READING_LABEL[reading]}\n", report.claims_markdown()]
+    return "\n".join(parts) + note + "\n"
 
 
 def write_report(folder: str | Path, results_path: str | Path = "docs/results.md") -> Path:
     """Regenerate DIR/claims.md, DIR/study.json, the figures and `results_path` from the rows."""
-    from ._io import atomic_write_json, atomic_write_text
+    from ._io import atomic_write_text
 
     folder = Path(folder)
-    report = analyse(load_campaign(folder / "study.parquet"))
-    atomic_write_text(folder / "claims.md", _claims_document(report, load_run_info(folder)))
-    atomic_write_json(folder / "study.json", report.as_json())
-    plot_flexibility(report, folder / "flexibility.png")
-    plot_comparisons(report, folder / "comparisons.png")
-    return atomic_write_text(results_path, results_markdown(folder, results_path, report=report))
+    reports = analyse_readings(load_campaign(folder / "study.parquet"))
+    _write_outputs(folder, reports, load_run_info(folder))
+    return atomic_write_text(results_path, results_markdown(folder, results_path, reports=reports))
 
 
 def load_run_info(folder: str | Path) -> dict | None:
@@ -885,7 +1004,7 @@ def results_markdown(
     results_path: str | Path = "docs/results.md",
     *,
     resamples: int = 2000,
-    report: StudyReport | None = None,
+    reports: dict[str, StudyReport] | None = None,
 ) -> str:
     """docs/results.md, written entirely from DIR/study.parquet (and DIR/study-run.json).
 
@@ -893,22 +1012,17 @@ def results_markdown(
         folder: the study's output folder DIR.
         results_path: where the page will be written (its links to DIR are relative to it).
         resamples: bootstrap resamples.
-        report: the `analyse` of the folder's rows, if already computed.
+        reports: the `analyse_readings` of the folder's rows, if already computed.
     """
     folder = Path(folder)
     link = Path(os.path.relpath(folder.resolve(), Path(results_path).resolve().parent)).as_posix()
-    if report is None:
-        report = analyse(load_campaign(folder / "study.parquet"), resamples=resamples)
+    if reports is None:
+        reports = analyse_readings(load_campaign(folder / "study.parquet"), resamples=resamples)
     run = load_run_info(folder)
-    arms = "\n".join(
-        f"| {a} | {ARMS[a]} | {v.get('runs', 'n/a')} | "
-        f"{_g(v['transition']['mean'])} ({_g(v['transition']['median'])}) | "
-        f"{_g(v['transition_base']['mean'])} ({_g(v['transition_base']['median'])}) | "
-        f"{_g(v['peak_contact']['mean'])} | {_pct(v['inserted'])} | "
-        f"{_pct(v.get('jammed', float('nan')))} |"
-        for a, v in report.arms.items()
+    main = reports["hold"] if "hold" in reports else next(iter(reports.values()))
+    sens_runs = min(
+        (v.get("runs", 0) for a, v in main.arms.items() if a in SENSITIVITY_ARMS), default=0
     )
-    eps_runs = min((v.get("runs", 0) for a, v in report.arms.items() if "eps" in a), default=0)
     closing = "The study's command and wall time were not recorded."
     if run:
         closing = (
@@ -922,61 +1036,128 @@ def results_markdown(
             )
             + ")."
         )
+    sections = "".join(
+        _reading_section(reading, report, link) for reading, report in reports.items()
+    )
     return f"""# Results: the paper's claims, measured
 
 Every number on this page is computed by `spacepeg study --report` from the study's Parquet
 rows (`{link}/study.parquet`, a Parquet dataset folder that `spacepeg.load_campaign` and
-pandas read): {report.seeds} seeds per arm of the claims
-({eps_runs} for each epsilon sensitivity arm), each seed's
-hole offset, model errors and critic weights shared by every arm, so every comparison is
-paired. How the paper's gaps were filled is in [paper-deviations.md](paper-deviations.md).
+pandas read): {main.seeds} seeds per arm of the claims
+({sens_runs} for each sensitivity arm), each seed's
+hole offset (plate height included), model errors and critic weights shared by every arm, so
+every comparison is paired; every arm runs under both readings of the transition. How the
+paper's gaps were filled is in [paper-deviations.md](paper-deviations.md).
 
-## The claims
+## Definitions
+
+- **Transition window**: from the change of contact state (the last sample before the hole is
+  found with the tip on the plate, at most 0.1 mm below its measured surface) for 0.5 s.
+- **transition peak**: the largest contact force |f| in the window, of the sensor's 1 ms
+  means; **sudden change** = transition peak - F_d (F_d = 30 N), the paper's arithmetic;
+  **transition_peak_instant**: the largest |f| of any integration sub-step in the window (what
+  the 1 ms mean hides).
+- **peak_contact_force** / **peak_contact_instant**: the same over the whole run.
+- **landing_peak**: the largest 1 ms mean |f| from the first touch of the plate until the
+  search starts: the guarded landing and the ramp of F_d.
+- **transition base force**: the largest |F| of the arm's force on its base in the window.
+- **Readings of the transition**: {READING_LABEL["hold"]} (the paper's, Section 5.2); and
+  {READING_LABEL["release"]}.
+
+## The claims under both readings
+
+{claims_by_reading_markdown(reports)}
+
+Rule: {VERDICT_RULE}
+
+## The landing
+
+The first contact is a guarded move at 2 mm/s from a 6 mm standoff; the goal is a landing
+peak of at most 100 N (the sensor's range) in at least 99.9 % of the seeds and a median of at
+most 50 N, for every experiment.
+
+{_landing_markdown(main)}
+{sections}
+## What experiment 3's controller terms do
+
+Along the tool z-axis, over the contact phases of experiment 3's runs under the paper's
+reading (the sensitivity runs at other epsilon are in the comparisons above). The critic's
+drift identification f = ds_n/dt_n - u_n - d_n gives d_e the gain 1, while the closed loop
+gives it (1 + k_pf) (`control.SlidingModeImpedanceController`: the force feedback
+k_pf (F_d - F_e) adds to the contact force), so the identified drift carries k_pf d_n. The
+critic keeps the gain 1 because Eq. (35) presumes u and d_e enter s_dot with one gain, and its
+saddle policies and their scales (`critic.CriticParams`) are built on that form. The last row
+fits the identified drift on (1, s_n, d_n): it would be k_pf = 0.35 if the rest of the drift
+did not move with d_e; through the contact it does, so the slope measures the confounded sum,
+not the gain alone.
+
+{main.terms_markdown()}
+{_scenario_section(folder, link)}{_window_section(folder, link)}
+---
+
+{closing}
+"""
+
+
+def _landing_markdown(report: StudyReport) -> str:
+    lines = [
+        "| arm | seeds | landing peak median [N] | 99.9th percentile [N] | largest [N] | "
+        "above 100 N |",
+        "|---|---|---|---|---|---|",
+    ]
+    for a, v in report.arms.items():
+        land = v.get("landing") or {}
+        if not land.get("n"):
+            continue
+        lines.append(
+            f"| {a} | {land['n']} | {_g(land['median'])} | {_g(land['p999'])} | "
+            f"{_g(land['max'])} | {_pct(land['above_range'])} |"
+        )
+    return "\n".join(lines)
+
+
+def _reading_section(reading: str, report: StudyReport, link: str) -> str:
+    """The arms, the paired comparisons and the flexibility hypothesis under one reading."""
+    arms = "\n".join(
+        f"| {a} | {ARMS[a]} | {v.get('runs', 'n/a')} | "
+        f"{_g(v['transition']['mean'])} ({_g(v['transition']['median'])}) | "
+        f"{_g(v['transition_base']['mean'])} ({_g(v['transition_base']['median'])}) | "
+        f"{_g(v['peak_contact']['mean'])} | {_pct(v['inserted'])} | "
+        f"{_pct(v.get('jammed', float('nan')))} |"
+        for a, v in report.arms.items()
+    )
+    suffix = _suffix(reading)
+    return f"""
+## Under {READING_LABEL[reading]}
+
+### The claims
 
 {report.claims_markdown()}
 
-## The arms
+### The arms
 
 {_ARMS_HEAD}
 {arms}
 
-## Every paired comparison
+### Every paired comparison
 
 Treated minus reference; negative differences and positive reductions favour the treated arm.
 
 {report.comparisons_markdown()}
 
-![paired comparisons]({link}/comparisons.png)
+![paired comparisons, {reading}]({link}/comparisons{suffix}.png)
 
-## The flexibility hypothesis
+### The flexibility hypothesis
 
 Does a larger task-direction flexibility lower the contact force when the contact state
 changes? Each stiffness design (random gains within the bounds, at q_ini1 and along its
 self-motion) runs experiment 2's impedance controller over the same hole offsets; the table
 gives the rank correlation of each design's flexibility with its mean transition peak (a
-negative rho supports the paper), and the index of the optima under both readings.
+negative rho supports the paper), and the index of the optima under both readings of Eq. (19).
 
 {report.flexibility_markdown()}
 
-![flexibility]({link}/flexibility.png)
-
-## What experiment 3's controller terms do
-
-Along the tool z-axis, over the contact phases of experiment 3's runs (the sensitivity runs
-at other epsilon are in the comparisons above). The critic's drift identification
-f = ds_n/dt_n - u_n - d_n gives d_e the gain 1, while the closed loop gives it (1 + k_pf)
-(`control.SlidingModeImpedanceController`: the force feedback k_pf (F_d - F_e) adds to the
-contact force), so the identified drift carries k_pf d_n. The critic keeps the gain 1 because
-Eq. (35) presumes u and d_e enter s_dot with one gain, and its saddle policies and their
-scales (`critic.CriticParams`) are built on that form. The last row fits the identified drift
-on (1, s_n, d_n): it would be k_pf = 0.35 if the rest of the drift did not move with d_e;
-through the contact it does, so the slope measures the confounded sum, not the gain alone.
-
-{report.terms_markdown()}
-{_scenario_section(folder, link)}{_window_section(folder, link)}
----
-
-{closing}
+![flexibility, {reading}]({link}/flexibility{suffix}.png)
 """
 
 

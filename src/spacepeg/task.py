@@ -121,7 +121,7 @@ class TaskSettings:
     found_depth: float = 1.0e-3
     contact_threshold: float = 2.0
     lateral_follow: float = 0.05
-    time_limit: float = 20.0
+    time_limit: float = 25.0
     exhausted_hold: float = 0.5
     windup_limit: float = 5.0e-3
     jam_force: float = 20.0
