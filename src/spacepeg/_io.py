@@ -43,14 +43,39 @@ def _probe(folder: Path, what: str = "output folder") -> None:
 
 
 def check_output_folder(path: str | Path) -> Path:
-    """Create the folder `path` if needed and prove it is writable, before any long work.
+    """Prove that `path` is, or can be made, a writable folder, creating nothing.
+
+    A command calls this before any long work and `make_output_folder` only when it writes,
+    so an input rejected later, or an interrupted run, leaves no empty folder behind.
 
     Raises:
-        ConfigurationError: `path` is a file, or cannot be created or written.
+        ConfigurationError: `path` or an existing parent is a file, or the nearest existing
+            folder is not writable.
     """
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
         raise ConfigurationError(f"output folder {folder} is not writable: it is a file")
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ConfigurationError(
+            f"output folder {folder} is not writable: {existing} is a file; expected a folder"
+        )
+    if existing == folder:
+        _probe(folder)
+    else:
+        _probe(existing, f"output folder {folder} cannot be created: folder")
+    return folder
+
+
+def make_output_folder(path: str | Path) -> Path:
+    """Create the folder `path` (and its parents) if needed and prove it is writable.
+
+    Raises:
+        ConfigurationError: `path` is a file, or cannot be created or written.
+    """
+    folder = check_output_folder(path)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
