@@ -121,19 +121,28 @@ CRITIC: dict[str, Any] = {
 """Zero-sum critic settings of experiment 3 (Eqs. 29-44)."""
 
 TABLE3 = {
-    "1": {"sudden_change": 114.0, "peak_base_force": 1086.0},
+    "1": {"transition_peak": 114.0, "sudden_change": 84.0, "transition_base_force": 1086.0},
     "2": {
-        "sudden_change": 77.0,
-        "peak_base_force": 534.0,
+        "transition_peak": 77.0,
+        "sudden_change": 47.0,
+        "transition_base_force": 534.0,
         "reduction_sudden": 0.47,
         "reduction_base": 0.51,
     },
     "3": {
-        "sudden_change": 38.0,
-        "peak_base_force": 500.0,
+        "transition_peak": 38.0,
+        "sudden_change": 8.0,
+        "transition_base_force": 500.0,
         "reduction_sudden": 0.90,
         "reduction_base": 0.54,
     },
 }
-"""Table 3 as printed: contact force peaks [N] (labelled "sudden change"), base force peaks [N]
-and the reductions against experiment 1 the paper states."""
+"""Table 3 of the paper, each key named for what it holds (the `ExperimentMetrics` names).
+
+transition_peak: the contact force peak at the transition [N], what the paper prints in its
+"sudden change in contact force" column; sudden_change: that peak minus F_d = 30 N [N], the
+quantity the paper's stated reductions are computed from ((114 - 30) = 84 N against
+(38 - 30) = 8 N is its 90 %); transition_base_force: the base force peak "at the moment of
+collision" [N]; reduction_sudden, reduction_base: the reductions against experiment 1 the
+paper states [-] (experiment 2's 47 % matches neither definition exactly:
+docs/paper-deviations.md)."""

@@ -1009,10 +1009,10 @@ def _scenario_section(folder: Path, link: str) -> str:
         t = doc["table3"][key]
         rows.append(
             f"| {key} | {_cell(m['hole_found_time'], 2)} | {_cell(m['contact_loss'])} | "
-            f"{_cell(t['transition_peak'])} ({t['paper_sudden_change']:.0f}) | "
+            f"{_cell(t['transition_peak'])} ({t['paper_transition_peak']:.0f}) | "
             f"{_cell(t['sudden_change'])} | {_share(t['reduction_sudden'])} "
             f"({_share(t['paper_reduction_sudden'])}) | {_cell(t['transition_base_force'])} "
-            f"({t['paper_peak_base_force']:.0f}) | {_share(t['reduction_base'])} "
+            f"({t['paper_transition_base_force']:.0f}) | {_share(t['reduction_base'])} "
             f"({_share(t['paper_reduction_base'])}) | {_cell(m['peak_contact_force'])} | "
             f"{m['inserted']} |"
         )
