@@ -53,19 +53,24 @@ __all__ = [
     "BASES",
     "EXPERIMENTS",
     "METRICS",
+    "SCENARIOS",
+    "SUMMARY_METRICS",
     "TRANSITION_WINDOW",
     "ExperimentMetrics",
     "ExperimentResult",
     "Table3",
     "draw_hole_offset",
     "experiment_metrics",
+    "format_metric",
     "hole_offset_range",
     "load_experiment",
     "metric_header",
+    "metrics_table",
     "paper_arm",
     "paper_hole_offset",
     "paper_optimum",
     "plot_experiment",
+    "resolve_hole_offset",
     "run_experiment",
     "table3",
 ]
@@ -143,6 +148,67 @@ def metric_header(name: str) -> str:
     return f"{label} [{unit}]" if unit else label
 
 
+SUMMARY_METRICS = (
+    "hole_found_time",
+    "inserted",
+    "jammed",
+    "transition_peak",
+    "sudden_change",
+    "transition_base_force",
+    "peak_contact_force",
+    "peak_base_force",
+    "force_rms_error_search",
+)
+"""The metrics `metrics_table` shows by default (Table 3's and whether the task succeeded); a
+floating base's motion joins them where defined. Every metric is in metrics.json and
+results.json."""
+
+_FLOATING_METRICS = ("peak_base_attitude_error", "peak_base_displacement", "peak_base_rate")
+
+
+def format_metric(value: float | bool) -> str:
+    """One metric's value as text, without its unit: "yes"/"no" for a yes/no, a count as an
+    integer, "n/a" where undefined (NaN), else four significant digits (114.2, 0.01234, 1086)."""
+    if isinstance(value, bool | np.bool_):
+        return "yes" if value else "no"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if not np.isfinite(value):
+        return "n/a"
+    return f"{value:.0f}" if abs(value) >= 1000 else f"{value:.4g}"
+
+
+def metrics_table(
+    columns: Mapping[str, ExperimentMetrics], names: Sequence[str] | None = None
+) -> str:
+    """A short plain-text table: one row per metric ("label [unit]"), one column per run.
+
+    Args:
+        columns: {column title: metrics}, e.g. {"experiment 1": result.metrics}.
+        names: the `METRICS` fields to show, in order; None: `SUMMARY_METRICS`, plus a
+            floating base's motion where any run defines it.
+
+    Raises:
+        ConfigurationError: a name is not in `METRICS`.
+    """
+    if names is None:
+        floating = [
+            n for n in _FLOATING_METRICS
+            if any(np.isfinite(getattr(m, n)) for m in columns.values())
+        ]  # fmt: skip
+        names = [*SUMMARY_METRICS, *floating]
+    heads = [metric_header(n) for n in names]
+    width = max(len(h) for h in heads)
+    titles = list(columns)
+    cells = [[format_metric(getattr(m, n)) for m in columns.values()] for n in names]
+    widths = [max(len(t), *(len(row[j]) for row in cells)) for j, t in enumerate(titles)]
+    lines = ["  ".join([" " * width, *(t.rjust(w) for t, w in zip(titles, widths, strict=True))])]
+    for head, row in zip(heads, cells, strict=True):
+        values = (c.rjust(w) for c, w in zip(row, widths, strict=True))
+        lines.append("  ".join([head.ljust(width), *values]))
+    return "\n".join(lines)
+
+
 @dataclass(frozen=True)
 class ExperimentMetrics:
     """What Table 3 and the text of Section 5.2 report, measured on one run (flat fields).
@@ -199,17 +265,48 @@ class ExperimentMetrics:
         }
 
     @classmethod
-    def from_json(cls, data: dict) -> ExperimentMetrics:
-        """The inverse of `as_json` (None becomes NaN), field by field."""
-        values: dict[str, Any] = {}
-        for f in dataclasses.fields(cls):
-            v = data[f.name]
-            if f.type in ("bool", bool):
-                values[f.name] = bool(v)
-            elif f.type in ("int", int):
-                values[f.name] = int(v)
-            else:
-                values[f.name] = np.nan if v is None else float(v)
+    def from_json(cls, data: Mapping[str, Any] | str | Path) -> ExperimentMetrics:
+        """The inverse of `as_json` (None becomes NaN), field by field.
+
+        Args:
+            data: the dict `as_json` returns; or its JSON text (a str starting with "{");
+                or the path (str or Path) of a file holding it, such as the ``metrics.json``
+                of ``spacepeg simulate --out``.
+
+        Raises:
+            ConfigurationError: the file cannot be read, the text is not JSON, or a field is
+                missing or not a number.
+        """
+        source = "the metrics"
+        try:
+            if isinstance(data, Path) or (
+                isinstance(data, str) and not data.lstrip().startswith("{")
+            ):
+                source = str(data)
+                data = Path(data).read_text(encoding="utf-8")
+            if isinstance(data, str):
+                data = json.loads(data)
+            if not isinstance(data, Mapping):
+                raise TypeError(f"got {type(data).__name__}")
+            values: dict[str, Any] = {}
+            for f in dataclasses.fields(cls):
+                v = data[f.name]
+                if f.type in ("bool", bool):
+                    values[f.name] = bool(v)
+                elif f.type in ("int", int):
+                    values[f.name] = int(v)
+                else:
+                    values[f.name] = np.nan if v is None else float(v)
+        except KeyError as exc:
+            raise ConfigurationError(
+                f"cannot read experiment metrics from {source}: no field {exc}; expected every "
+                "field of ExperimentMetrics.as_json"
+            ) from None
+        except (OSError, ValueError, TypeError) as exc:
+            raise ConfigurationError(
+                f"cannot read experiment metrics from {source}: {exc}; expected a dict, JSON "
+                "text or the path of a metrics.json written by ExperimentMetrics.as_json"
+            ) from None
         return cls(**values)
 
     def line(self) -> str:
@@ -218,12 +315,11 @@ class ExperimentMetrics:
         for f in dataclasses.fields(self):
             label, unit = METRICS[f.name]
             v = getattr(self, f.name)
-            if isinstance(v, bool | int):  # a yes/no or a count: no unit, no decimals
-                parts.append(f"{label} {v}")
-            elif not np.isfinite(v):  # undefined in this run (e.g. no search phase)
-                parts.append(f"{label} n/a")
-            else:
-                parts.append(f"{label} {v:.2f}{' ' + unit if unit else ''}")
+            text = format_metric(v)
+            if isinstance(v, bool | int) or text == "n/a":  # a yes/no, a count, undefined
+                parts.append(f"{label} {text}")
+            else:  # four significant digits: a base displacement of 0.01234 m keeps them
+                parts.append(f"{label} {text}{' ' + unit if unit else ''}")
         return ", ".join(parts)
 
 
@@ -411,6 +507,50 @@ def _check_offset(offset: np.ndarray, env: Environment) -> None:
         )
 
 
+SCENARIOS = ("paper", "seed")
+"""The named hole-offset scenarios, the same words in the API (`run_experiment`'s
+``hole_offset``) and on the command line (``--scenario``): "paper", the paper's scenario
+(`paper_hole_offset`: the hole found at about 4 s), and "seed", drawn from the seed
+(`draw_hole_offset`). A run given an explicit (x, y) offset has the scenario "given"."""
+
+
+def resolve_hole_offset(
+    hole_offset: ArrayLike | str | None, seed: int = 0
+) -> tuple[np.ndarray, str]:
+    """The true hole offset [m], (2,), and its scenario name, checked, without running anything.
+
+    Args:
+        hole_offset: a scenario of `SCENARIOS` ("paper" or "seed"), None (the same as
+            "seed"), or the (x, y) offset from x_dst [m].
+        seed: draws the offset of the "seed" scenario.
+
+    Returns:
+        (offset [m], scenario): scenario is "paper", "seed" or "given".
+
+    Raises:
+        ConfigurationError: an unknown scenario, an offset that is not two finite numbers, or
+            one that puts x_dst off the plate or out of the search's reach
+            (`hole_offset_range`).
+    """
+    if isinstance(hole_offset, str):
+        if hole_offset not in SCENARIOS:
+            raise ConfigurationError(
+                f"hole_offset {hole_offset!r} is unknown; expected one of "
+                f"{', '.join(map(repr, SCENARIOS))}, None or (x, y) [m]"
+            )
+        scenario = hole_offset
+    else:
+        scenario = "seed" if hole_offset is None else "given"
+    if scenario == "paper":
+        offset = paper_hole_offset()
+    elif scenario == "seed":
+        offset = draw_hole_offset(seed)
+    else:
+        offset = as_vector(hole_offset, "hole_offset", 2)
+    _check_offset(offset, Environment.default())
+    return offset, scenario
+
+
 def paper_hole_offset(settings: TaskSettings | None = None) -> np.ndarray:
     """The paper's scenario: a hole offset [m], (2,), on the search path, found at ~4 s.
 
@@ -550,9 +690,10 @@ def run_experiment(
         n: the experiment.
         seed: draws the hole offset (unless given), the controller model's 5 % errors and the
             critic's initial weights; the same seed gives the same draws in all experiments.
-        hole_offset: the true hole's (x, y) offset from x_dst [m]; None draws it from `seed`
-            (uniform in the +-5 mm square); "paper" is the paper's scenario,
-            `paper_hole_offset()`.
+        hole_offset: the true hole's (x, y) offset from x_dst [m], or a scenario of
+            `SCENARIOS`: "seed" or None draws it from `seed` (uniform in the +-5 mm square);
+            "paper" is the paper's scenario, `paper_hole_offset()` (what ``spacepeg
+            reproduce`` runs by default). Checked by `resolve_hole_offset`.
         optimum: the posture and gains of experiments 2 and 3; None uses `paper_optimum()`.
         compensation: experiment 3 with (True) or without (False) the zero-sum term.
         progress: show a progress bar over simulated time.
@@ -580,17 +721,7 @@ def run_experiment(
         raise ConfigurationError(f"experiment {n!r} is unknown; expected one of 1, 2, 3")
     if int(seed) != seed or seed < 0:
         raise ConfigurationError(f"seed {seed!r} must be a non-negative integer")
-    if isinstance(hole_offset, str):
-        if hole_offset != "paper":
-            raise ConfigurationError(
-                f"hole_offset {hole_offset!r} is unknown; expected 'paper', None or (x, y) [m]"
-            )
-        offset, scenario = paper_hole_offset(), "paper"
-    elif hole_offset is None:
-        offset, scenario = draw_hole_offset(seed), "seed"
-    else:
-        offset, scenario = as_vector(hole_offset, "hole_offset", 2), "given"
-    _check_offset(offset, Environment.default())
+    offset, scenario = resolve_hole_offset(hole_offset, seed)
     arm = paper_arm()
     if design is not None:
         if len(design) != 2:
@@ -652,9 +783,13 @@ class Table3:
     """Table 3 of the paper beside ours.
 
     Attributes:
-        rows: per experiment {"transition_peak", "sudden_change", "transition_base_force",
-            "peak_base_force", "reduction_sudden", "reduction_base", "paper_sudden_change",
-            "paper_peak_base_force", ...}.
+        rows: per experiment (the keys "1", "2", "3"), ours and the paper's side by side:
+            "transition_peak", "sudden_change" (transition peak - F_d),
+            "transition_base_force", "peak_base_force" (whole run) [N]; "reduction_sudden",
+            "reduction_base" [-] (None where undefined); and the paper's
+            "paper_transition_peak" (114, 77, 38 N), "paper_sudden_change" (84, 47, 8 N),
+            "paper_transition_base_force" (1086, 534, 500 N), "paper_reduction_sudden",
+            "paper_reduction_base" [-] (`paper.TABLE3`).
     """
 
     rows: dict
@@ -681,10 +816,10 @@ class Table3:
         for key, r in self.rows.items():
             ours = "reference" if key == "1" else "undefined"
             lines.append(
-                f"| {key} | {r['transition_peak']:.1f} ({r['paper_sudden_change']:.0f}) | "
+                f"| {key} | {r['transition_peak']:.1f} ({r['paper_transition_peak']:.0f}) | "
                 f"{r['sudden_change']:.1f} | {pct(r['reduction_sudden'], ours)} "
                 f"({pct(r['paper_reduction_sudden'], 'reference')}) | "
-                f"{r['transition_base_force']:.1f} ({r['paper_peak_base_force']:.0f}) | "
+                f"{r['transition_base_force']:.1f} ({r['paper_transition_base_force']:.0f}) | "
                 f"{pct(r['reduction_base'], 'reference')} "
                 f"({pct(r['paper_reduction_base'], 'reference')}) |"
             )
@@ -707,7 +842,8 @@ def table3(
     """Table 3 from experiments 1-3: transition peaks and reductions against experiment 1.
 
     The paper's event is the transition at the end of the search (`ExperimentMetrics`): its
-    contact peak (the paper's "sudden change" column prints it: 114, 77, 38 N) and the base
+    contact peak (the paper's "sudden change" column prints it: 114, 77, 38 N; its sudden
+    changes, peak - F_d, are 84, 47, 8 N) and the base
     force "at the moment of collision". The reductions follow the paper's own arithmetic
     (docs/paper-deviations.md): the sudden change as 1 - (peak_n - F_d) / (peak_1 - F_d), the
     base force as 1 - peak_n / peak_1. The first is undefined (None) when experiment 1's
@@ -738,8 +874,9 @@ def table3(
             "reduction_base": None
             if key == 1 or not ref.transition_base_force > 0
             else 1.0 - m.transition_base_force / ref.transition_base_force,
+            "paper_transition_peak": p["transition_peak"],
             "paper_sudden_change": p["sudden_change"],
-            "paper_peak_base_force": p["peak_base_force"],
+            "paper_transition_base_force": p["transition_base_force"],
             "paper_reduction_sudden": p.get("reduction_sudden"),
             "paper_reduction_base": p.get("reduction_base"),
         }
