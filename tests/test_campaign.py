@@ -239,6 +239,7 @@ def test_unreachable_scheduler_is_a_configuration_error(tmp_path, monkeypatch):
     with pytest.raises(ConfigurationError, match="scheduler"):
         run_campaign([0], (2,), path=tmp_path / "c", scheduler="tcp://127.0.0.1:9",
                      progress=False)  # fmt: skip
+    assert not (tmp_path / "c").exists(), "the dataset folder is made only once connected"
 
 
 def test_the_scheduler_variable_is_used_when_no_address_is_given(tmp_path, monkeypatch):

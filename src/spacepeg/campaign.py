@@ -46,21 +46,27 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CAMPAIGN_COLUMNS",
+    "CONNECT_TIMEOUT",
     "METRIC_COLUMNS",
     "CampaignResult",
     "RunSpec",
     "campaign_specs",
+    "cluster_description",
     "compact",
+    "connect",
     "load_campaign",
     "local_cluster",
     "metric_unit",
     "plot_campaign",
     "run_campaign",
     "run_specs",
+    "scheduler_address",
 ]
 
-CONNECT_TIMEOUT = "20s"
-"""How long to wait for an existing scheduler before giving up."""
+CONNECT_TIMEOUT = "5s"
+"""How long to wait for an existing scheduler before giving up (a scheduler on the network
+answers in milliseconds; an address that does not answer fails in this time, before any
+output folder or progress bar is made)."""
 
 SCHEDULER_VARIABLE = "SPACEPEG_SCHEDULER"
 """The environment variable naming an existing dask scheduler (e.g. tcp://10.0.0.5:8786)."""
@@ -461,16 +467,27 @@ class CampaignResult:
         """The summary, JSON-ready (derived from the rows)."""
         return {"runs": len(self.frame), "summary": self.summary()}
 
-    def markdown(self) -> str:
-        """Mean ± standard deviation (median) of each metric per experiment, units in headers."""
+    def markdown(self, metrics: Sequence[str] | None = None) -> str:
+        """Mean ± standard deviation (median) of each metric per experiment, units in headers.
+
+        Args:
+            metrics: the `METRIC_COLUMNS` to show, in order (None: all of them).
+
+        Raises:
+            ConfigurationError: a metric is not in `METRIC_COLUMNS`.
+        """
+        shown = list(METRIC_COLUMNS if metrics is None else metrics)
+        unknown = [m for m in shown if m not in METRIC_COLUMNS]
+        if unknown:
+            raise ConfigurationError(
+                f"metrics {unknown} are unknown; expected some of {', '.join(METRIC_COLUMNS)}"
+            )
         summary = self.summary()
-        head = " | ".join(
-            f"{METRIC_VOCABULARY[m].label} [{metric_unit(m)}]" for m in METRIC_COLUMNS
-        )
-        lines = [f"| experiment | runs | {head} |", "|" + "---|" * (len(METRIC_COLUMNS) + 2)]
+        head = " | ".join(f"{METRIC_VOCABULARY[m].label} [{metric_unit(m)}]" for m in shown)
+        lines = [f"| experiment | runs | {head} |", "|" + "---|" * (len(shown) + 2)]
         for e, stats in summary.items():
             cells = []
-            for m in METRIC_COLUMNS:
+            for m in shown:
                 s = stats[m]
                 if s["mean"] is None:
                     cells.append("n/a")
@@ -523,6 +540,35 @@ for the GIL; with these and the compiled kernels releasing the GIL, 5 ms and 1.0
 (docs/performance.md, Campaigns)."""
 
 
+def scheduler_address(scheduler: str | None = None) -> str | None:
+    """The scheduler a campaign connects to: `scheduler`, else $SPACEPEG_SCHEDULER, else None
+    (a local cluster)."""
+    return scheduler or os.environ.get(SCHEDULER_VARIABLE) or None
+
+
+def cluster_description(workers: int | None = None, scheduler: str | None = None) -> str:
+    """Where a campaign's runs go, for a reader: "the dask scheduler at ADDRESS" (from
+    `scheduler` or $SPACEPEG_SCHEDULER) or "a local cluster of W workers"."""
+    address = scheduler_address(scheduler)
+    if address:
+        return f"the dask scheduler at {address}"
+    n = default_workers() if workers is None else int(workers)
+    return f"a local cluster of {n} worker{'s' if n != 1 else ''}"
+
+
+@contextlib.contextmanager
+def connect(workers: int | None = None, scheduler: str | None = None) -> Iterator[Client]:
+    """A dask client for campaigns: connected to `scheduler` (or $SPACEPEG_SCHEDULER) within
+    `CONNECT_TIMEOUT`, else on a `local_cluster` of `workers` processes, closed on exit.
+
+    Raises:
+        ConfigurationError: the scheduler does not answer within `CONNECT_TIMEOUT`, or its
+            address is malformed.
+    """
+    with _dask_client(None, workers, scheduler) as c:
+        yield c
+
+
 @contextlib.contextmanager
 def _dask_client(
     client: Client | None, workers: int | None, scheduler: str | None
@@ -533,14 +579,14 @@ def _dask_client(
         return
     from dask.distributed import Client
 
-    address = scheduler or os.environ.get(SCHEDULER_VARIABLE) or None
+    address = scheduler_address(scheduler)
     if address:
         try:
             c = Client(address, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigurationError(
-                f"cannot reach the dask scheduler at {address!r}: {exc}; expected a running "
-                "`dask scheduler` (tcp://HOST:8786)"
+                f"cannot reach the dask scheduler at {address!r} within {CONNECT_TIMEOUT}: "
+                f"{exc}; expected a running `dask scheduler` (tcp://HOST:8786)"
             ) from None
         with c:
             yield c
@@ -624,10 +670,12 @@ def run_specs(
 
     Args:
         specs: the runs; (label, seed) pairs must be unique.
-        path: the dataset folder (created). Without `resume` it must hold no runs yet.
+        path: the dataset folder, created once the cluster is reached (a scheduler that does
+            not answer leaves nothing behind). Without `resume` it must hold no runs yet.
         client: a `dask.distributed.Client` to use; None starts (and stops) a cluster.
         workers: processes of the local cluster (default: one per CPU).
-        scheduler: address of an existing scheduler instead (default: $SPACEPEG_SCHEDULER).
+        scheduler: address of an existing scheduler instead (default: $SPACEPEG_SCHEDULER),
+            reached within `CONNECT_TIMEOUT`.
         resume: skip the (label, seed) pairs already in `path`; their parameter hashes must
             match the specs'.
         progress: a tqdm bar counting finished runs.
@@ -649,8 +697,7 @@ def run_specs(
     if len(set(keys)) != len(keys):
         raise ConfigurationError("specs repeat an (experiment, seed) pair; expected unique pairs")
     path = _dataset(path)
-    path.mkdir(parents=True, exist_ok=True)
-    existing = _read_table(path)
+    existing = _read_table(path) if path.is_dir() else _schema().empty_table()
     done: dict[tuple[str, int], str] = {}
     if existing.num_rows:
         if not resume:
@@ -672,11 +719,31 @@ def run_specs(
                 )
         else:
             todo.append(spec)
+    if not todo:
+        return load_campaign(path) if path.is_dir() else CampaignResult(_frame(existing), path)
+    # connected (or the clear error) before any folder or progress bar is made
+    with _dask_client(client, workers, scheduler) as c:
+        path.mkdir(parents=True, exist_ok=True)
+        _run_todo(c, todo, path, len(specs), progress, batch, flush_seconds, on_run)
+    return load_campaign(path)
+
+
+def _run_todo(
+    c: Client,
+    todo: list[RunSpec],
+    path: Path,
+    total: int,
+    progress: bool,
+    batch: int,
+    flush_seconds: float,
+    on_run: Callable[[dict], None] | None,
+) -> None:
+    """`run_specs`'s loop: the runs of `todo` on `c`, their rows written as they arrive."""
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="campaign", unit="run")
+        bar = tqdm(total=total, initial=total - len(todo), desc="campaign", unit="run")
     buffer: list[dict] = []
     last = time.monotonic()
 
@@ -688,34 +755,31 @@ def run_specs(
         last = time.monotonic()
 
     try:
-        if todo:
-            with _dask_client(client, workers, scheduler) as c:
-                from dask.distributed import as_completed
+        from dask.distributed import as_completed
 
-                # one call for all the tasks: 40 submits took 12-27 ms of this process's
-                # CPU, one map 1 ms
-                names = [f"spacepeg-{params_hash(s)}-{s.label}-{s.seed}" for s in todo]
-                futures = c.map(_run_row, todo, key=names, pure=False)
-                try:
-                    for future in as_completed(futures):
-                        row = future.result().values
-                        buffer.append(row)
-                        if bar is not None:
-                            bar.update(1)
-                        if len(buffer) >= batch or time.monotonic() - last > flush_seconds:
-                            flush()
-                        if on_run is not None:
-                            on_run(row)
-                finally:  # the unfinished ones (Ctrl-C, a failed write); the rest are
-                    # released with their futures
-                    pending = [f for f in futures if not f.done()]
-                    if pending:
-                        c.cancel(pending)
+        # one call for all the tasks: 40 submits took 12-27 ms of this process's
+        # CPU, one map 1 ms
+        names = [f"spacepeg-{params_hash(s)}-{s.label}-{s.seed}" for s in todo]
+        futures = c.map(_run_row, todo, key=names, pure=False)
+        try:
+            for future in as_completed(futures):
+                row = future.result().values
+                buffer.append(row)
+                if bar is not None:
+                    bar.update(1)
+                if len(buffer) >= batch or time.monotonic() - last > flush_seconds:
+                    flush()
+                if on_run is not None:
+                    on_run(row)
+        finally:  # the unfinished ones (Ctrl-C, a failed write); the rest are
+            # released with their futures
+            pending = [f for f in futures if not f.done()]
+            if pending:
+                c.cancel(pending)
     finally:
         flush()
         if bar is not None:
             bar.close()
-    return load_campaign(path)
 
 
 def campaign_specs(
@@ -811,10 +875,12 @@ def plot_campaign(result: CampaignResult, path: str | Path) -> Path:
     ):
         data = [v[np.isfinite(v)] for v in (result.values(e, metric) for e in labels)]
         ax.boxplot(data, tick_labels=[e.replace("-no-compensation", "\nno comp.") for e in labels])
-        ax.set(title=metric.replace("_", " "), ylabel=f"[{metric_unit(metric)}]",
-               xlabel="experiment")  # fmt: skip
+        label, unit = METRIC_VOCABULARY[metric]
+        quantity = {"N": "force", "s": "time", "m": "distance", "deg": "angle"}.get(unit, "")
+        ax.set(title=label, ylabel=f"{quantity} [{unit}]".strip(), xlabel="experiment")
+        ax.title.set_fontsize(9)
     n = result.frame["seed"].nunique()
-    fig.suptitle(f"{n} seeded hole offsets and model errors")
+    fig.suptitle(f"{n} seeded hole offset{'s' if n != 1 else ''} and model errors")
     return atomic_savefig(fig, path)
 
 
