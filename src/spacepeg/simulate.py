@@ -159,6 +159,9 @@ def simulate_assembly(
     if progress:
         from tqdm.auto import tqdm
 
+        from ._first_run import announce_compilation
+
+        announce_compilation()  # else the bar sits at 0.1 s while the kernels compile
         # in simulated seconds, out of the plan's T
         fmt = "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}]"
         bar = tqdm(total=steps * dt, desc="simulate", bar_format=fmt, leave=False)
