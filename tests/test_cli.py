@@ -31,8 +31,11 @@ def _run(*args, cwd=None):
         (["simulate", "--experiment", "1", "--seed", "x"], "not an integer"),
         (["frobnicate"], "invalid choice"),
         # x_dst off the plate, and a hole beyond the search's reach plus the capture range
-        (["simulate", "--experiment", "3", "--offset", "1", "1"], "off the plate"),
-        (["simulate", "--experiment", "3", "--offset", "0.02", "0.02"], "<= 12.43 mm"),
+        (["simulate", "--experiment", "3", "--offset", "1000", "1000"], "off the plate"),
+        (["simulate", "--experiment", "3", "--offset", "20", "20"], "<= 12.43 mm"),
+        (["simulate", "--experiment", "3", "--paper"], "replaced by --scenario paper"),
+        (["view", "--scenario", "given"], "invalid choice"),
+        (["simulate", "--experiment", "1", "--no-compensation"], "expected --experiment 3"),
         (["simulate", "--experiment", "1", "--base", "moving"], "invalid choice"),
         (["campaign", "--seeds", "0"], "count 0 must be >= 1"),
         (["campaign", "--workers", "two"], "not an integer"),
@@ -58,10 +61,97 @@ def test_unwritable_output_folder_is_one_line_and_exit_2(tmp_path):
 
 
 def test_spacepeg_errors_become_one_line(capsys):
-    code = main(["simulate", "--experiment", "1", "--offset", "nan", "0"])
+    code = main(["simulate", "--experiment", "1", "--offset", "30", "0"])
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("spacepeg: error:") and "NaN" in err[0]
+    assert len(err) == 1 and err[0].startswith("spacepeg: error:") and "[30.0, 0.0] mm" in err[0]
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["simulate", "--experiment", "3", "--offset", "1000", "1000"],
+        ["simulate", "--experiment", "3", "--offset", "nan", "0"],
+        ["simulate", "--experiment", "3", "--offset", "20", "0"],
+        ["simulate", "--experiment", "3", "--scenario", "paper", "--offset", "1", "1"],
+        ["simulate", "--experiment", "3", "--paper", "--offset", "1", "1"],
+        ["simulate", "--experiment", "2", "--no-compensation"],
+        ["simulate", "--experiment", "1", "--optimum", "optimum.json"],
+        ["simulate", "--experiment", "2", "--optimum", "missing.json"],
+        ["optimize", "--out", "file/o1"],
+    ],
+)
+def test_a_rejected_input_leaves_no_output_folder(args, tmp_path, monkeypatch, capsys):
+    """Issue 26, 1: every input is checked before the output folder is made."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "file").write_text("not a folder")
+    (tmp_path / "optimum.json").write_text("{}")
+    out_args = [] if "--out" in args else ["--out", "o1/deeper"]
+    with pytest.raises(SystemExit) if "nan" in args or "--paper" in args else _no_raise():
+        code = main([*args, *out_args])
+        assert code == 2
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "error:" in lines[0], err
+    assert out == ""
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "optimum.json"]
+
+
+def _no_raise():
+    import contextlib
+
+    return contextlib.nullcontext()
+
+
+def test_an_unreachable_scheduler_is_one_line_before_any_output(tmp_path, monkeypatch, capsys):
+    """Issue 26, 2: connected (here: refused) before a folder or a progress bar is made, within
+    the documented timeout."""
+    import time
+
+    from spacepeg import campaign
+
+    assert campaign.CONNECT_TIMEOUT == "5s"
+    monkeypatch.setattr(campaign, "CONNECT_TIMEOUT", "1s")
+    monkeypatch.delenv("SPACEPEG_SCHEDULER", raising=False)
+    start = time.monotonic()
+    code = main(["campaign", "--scheduler", "tcp://127.0.0.1:1", "--seeds", "3",
+                 "--out", str(tmp_path / "c3")])  # fmt: skip
+    assert time.monotonic() - start < 15
+    out, err = capsys.readouterr()
+    assert code == 2
+    assert out.strip() == "3 seeds x experiments 1-3 on the dask scheduler at tcp://127.0.0.1:1 ..."
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "cannot reach the dask scheduler" in lines[0], err
+    assert not (tmp_path / "c3").exists()
+
+
+def test_the_campaign_names_the_scheduler_of_the_variable(tmp_path, monkeypatch, capsys):
+    from spacepeg import campaign
+
+    monkeypatch.setattr(campaign, "CONNECT_TIMEOUT", "1s")
+    monkeypatch.setenv("SPACEPEG_SCHEDULER", "tcp://127.0.0.1:1")
+    code = main(["campaign", "--seeds", "1", "--out", str(tmp_path / "c1")])
+    out, err = capsys.readouterr()
+    assert code == 2 and "tcp://127.0.0.1:1" in err
+    assert out.strip() == "1 seed x experiments 1-3 on the dask scheduler at tcp://127.0.0.1:1 ..."
+    assert not (tmp_path / "c1").exists()
+
+
+def test_every_command_with_a_scenario_spells_it_the_same():
+    """Issue 26, 3: one option, one word: --scenario paper|seed, the API's words."""
+    from spacepeg.cli import SCENARIOS, _parser
+
+    assert SCENARIOS == spacepeg.SCENARIOS
+    sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for name in ("reproduce", "simulate", "view"):
+        action = next(a for a in sub.choices[name]._actions if "--scenario" in a.option_strings)
+        assert tuple(action.choices) == SCENARIOS, name
+        args = sub.choices[name].parse_args(["--experiment", "2"] if name == "simulate" else [])
+        from spacepeg.cli import _scenario
+
+        assert _scenario(args) == "paper", name  # the same default everywhere
+    args = sub.choices["simulate"].parse_args(["--experiment", "2", "--offset", "3", "-2"])
+    assert _scenario(args) == pytest.approx((0.003, -0.002))  # mm on the command line
 
 
 def test_model_prints_the_arm():
@@ -78,11 +168,17 @@ def test_urdf_writes_the_committed_file(tmp_path):
     assert target.read_text() == PAPER_URDF.read_text()
 
 
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    """`spacepeg reproduce` once for the module: (its output folder, the process's result)."""
+    folder = tmp_path_factory.mktemp("reproduce") / "results"
+    return folder, _run("reproduce", "--out", str(folder))
+
+
 @pytest.mark.slow
-def test_reproduce_writes_results(tmp_path):
-    out = _run("reproduce", "--out", str(tmp_path / "results"))
+def test_reproduce_writes_results(reproduced):
+    folder, out = reproduced
     assert out.returncode == 0, out.stderr[-2000:]
-    folder = tmp_path / "results"
     doc = json.loads((folder / "results.json").read_text())
     assert set(doc) >= {"optimization", "experiments", "paper", "meta"}
     keys = {"q_deg", "kc", "flexibility", "flexibility_initial", "pose_error_mm"}
@@ -103,7 +199,13 @@ def test_reproduce_writes_results(tmp_path):
     assert doc["metrics"] == {k: {"label": m.label, "unit": m.unit} for k, m in METRICS.items()}
     assert doc["meta"]["scenario"] == "paper"
     assert 3.8 <= doc["experiments"]["1"]["hole_found_time"] <= 4.2
-    assert doc["paper"]["1"]["sudden_change"] == 114.0
+    # each key names what it holds (issue 26, 5): the paper's peaks and its sudden changes
+    assert doc["paper"]["1"]["transition_peak"] == 114.0
+    assert doc["paper"]["1"]["sudden_change"] == 84.0
+    assert [doc["table3"][k]["paper_sudden_change"] for k in "123"] == [84.0, 47.0, 8.0]
+    assert [doc["table3"][k]["paper_transition_peak"] for k in "123"] == [114.0, 77.0, 38.0]
+    assert doc["table3"]["1"]["paper_transition_base_force"] == 1086.0
+    assert "paper_peak_base_force" not in doc["table3"]["1"]
     # the metadata is the settings objects the runs used, whose defaults are the paper's
     parameters = doc["meta"]["parameters"]
     assert parameters["pso"] == asdict(PSOSettings.paper())
@@ -124,6 +226,29 @@ def test_reproduce_writes_results(tmp_path):
     ):
         assert (folder / f"{fig}.png").stat().st_size > 5000, fig  # fmt: skip
     assert not list(folder.glob(".*.tmp")), "temporary files left behind"
+
+
+def _readme_python() -> str:
+    """The README's "In Python" snippet up to Table 3 (the viewer and the files after it)."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = readme.split("## In Python", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    head, sep, _ = block.partition("print(sp.table3(results).markdown())")
+    assert sep, "the README's snippet no longer prints Table 3"
+    return head + sep + "\n"
+
+
+@pytest.mark.slow
+def test_readme_python_snippet_prints_reproduces_table3(reproduced, capsys):
+    """Issue 26, 3: the README's snippet and `spacepeg reproduce` print the same Table 3, both
+    computed in this run (the physics may change the numbers, never their agreement)."""
+    folder, out = reproduced
+    assert out.returncode == 0, out.stderr[-2000:]
+    exec(compile(_readme_python(), "README.md", "exec"), {})
+    printed = capsys.readouterr().out
+    table = (folder / "table3.md").read_text().split("\n\n", 1)[1].strip()
+    assert table.startswith("| experiment |")
+    assert printed.rstrip().endswith(table), (printed[-1500:], table)
+    assert table in out.stdout
 
 
 @pytest.mark.slow
@@ -202,7 +327,10 @@ def test_readme_command_table_matches_the_cli():
         assert row is not None, f"spacepeg {name} is missing from the README"
         cell = row.split("|")[1]
         shown = set(re.findall(r"--[a-z-]+", cell.split(f"spacepeg {name}", 1)[1].split("`")[0]))
-        options = {o for a in p._actions for o in a.option_strings if o.startswith("--")}
+        options = {
+            o for a in p._actions for o in a.option_strings
+            if o.startswith("--") and a.help != argparse.SUPPRESS  # a removed option's error
+        }  # fmt: skip
         options.discard("--help")
         assert shown == options, f"spacepeg {name}: README {sorted(shown)}, CLI {sorted(options)}"
         for a in p._actions:

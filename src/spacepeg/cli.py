@@ -50,12 +50,41 @@ def _integer(name: str, minimum: int) -> Callable[[str], int]:
 _seed = _integer("seed", 0)
 _positive_int = _integer("count", 1)
 
+SCENARIOS = ("paper", "seed")
+"""--scenario's words: `experiments.SCENARIOS` (kept here so that --help needs no import)."""
+
+
+def _millimetres(text: str) -> float:
+    """An argparse type: a finite number [mm], its error naming the value."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"offset {text!r} mm is not a number") from None
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"offset {text} mm must be a finite number")
+    return value
+
+
+class _Replaced(argparse.Action):
+    """A removed option: its use is one line naming the option that replaced it."""
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        parser.error("--paper was replaced by --scenario paper (the default)")
+
 
 def _output_folder(path: str | Path) -> Path:
-    """Create `path` if needed and prove it is writable before any long work starts."""
+    """Prove `path` can be written as a folder before any long work starts; nothing is created
+    (`_make_folder` does that when the results are written)."""
     from ._io import check_output_folder
 
     return check_output_folder(path)
+
+
+def _make_folder(path: Path) -> Path:
+    """Create the output folder checked by `_output_folder`, when there is something to write."""
+    from ._io import make_output_folder
+
+    return make_output_folder(path)
 
 
 def _output_file(path: str | Path) -> Path:
@@ -76,8 +105,23 @@ def _optimum_json(opt: StiffnessOptimum) -> dict:
     }
 
 
-def _print_metrics(n: int, m: ExperimentMetrics) -> None:
-    print(f"experiment {n}: {m.line()}")
+def _print_metrics(columns: dict[str, ExperimentMetrics]) -> None:
+    """The short table of `experiments.metrics_table` (every metric is in the JSON files)."""
+    from .experiments import metrics_table
+
+    print(metrics_table(columns))
+
+
+def _scenario(args: argparse.Namespace) -> str | tuple[float, float]:
+    """`run_experiment`'s hole_offset from --scenario (default "paper") and --offset [mm]."""
+    offset = getattr(args, "offset", None)
+    if offset is not None:
+        if args.scenario is not None:
+            raise ConfigurationError(
+                f"--scenario {args.scenario} and --offset exclude each other; give one"
+            )
+        return (offset[0] * 1e-3, offset[1] * 1e-3)
+    return str(args.scenario or "paper")
 
 
 # ------------------------------------------------------------------------------- commands
@@ -115,6 +159,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         f" x the initial {opt.flexibility_initial:.4e}); pose error {info['pose_error_mm']:.2e} mm"
     )
     if folder is not None:
+        _make_folder(folder)
         written = [
             opt.save(folder / "optimum.json"),
             plot_convergence(opt, folder / "fig8a_convergence.png"),
@@ -127,39 +172,48 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from ._io import atomic_write_json
-    from .experiments import plot_experiment, run_experiment
+    from .experiments import plot_experiment, resolve_hole_offset, run_experiment
     from .optimize import StiffnessOptimum
 
-    optimum = StiffnessOptimum.load(args.optimum) if args.optimum else None
-    if optimum is not None and args.experiment == 1:
+    # every input is checked before anything is created or run
+    if args.no_compensation and args.experiment != 3:
+        raise ConfigurationError(
+            f"--no-compensation removes experiment 3's zero-sum term; experiment "
+            f"{args.experiment} has none (expected --experiment 3)"
+        )
+    if args.optimum and args.experiment == 1:
         raise ConfigurationError(
             "--optimum is used by experiments 2 and 3; experiment 1 runs at q_ini1"
         )
+    hole_offset = _scenario(args)
+    resolve_hole_offset(hole_offset, args.seed)
+    optimum = StiffnessOptimum.load(args.optimum) if args.optimum else None
     folder = _output_folder(args.out) if args.out else None
-    if args.paper and args.offset is not None:
-        raise ConfigurationError("--paper and --offset exclude each other; give one")
     result = run_experiment(
-        args.experiment, seed=args.seed, hole_offset="paper" if args.paper else args.offset,
-        optimum=optimum, compensation=not args.no_compensation, progress=True, base=args.base,
+        args.experiment, seed=args.seed, hole_offset=hole_offset, optimum=optimum,
+        compensation=not args.no_compensation, progress=True, base=args.base,
     )  # fmt: skip
     offset = np.round(result.hole_offset * 1e3, 2).tolist()
-    print(f"hole offset from x_dst: {offset} mm")
-    _print_metrics(args.experiment, result.metrics)
+    print(f"hole offset from x_dst: {offset} mm (scenario {result.scenario})")
+    n = args.experiment
+    title = f"experiment {n}" + (", no compensation" if args.no_compensation else "")
+    _print_metrics({title: result.metrics})
     if folder is not None:
-        n = args.experiment
+        _make_folder(folder)
         written = plot_experiment(result, folder)
         written.append(atomic_write_json(folder / "metrics.json", result.metrics.as_json()))
         written.append(result.save(folder / f"experiment{n}.npz"))
-        for path in written:
-            print(f"wrote {path}")
+        print("wrote " + ", ".join(str(p) for p in written))
     return 0
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
     from .experiments import paper_arm, run_experiment
 
+    hole_offset = _scenario(args)
     path = _output_file(args.html) if args.html else None
-    result = run_experiment(args.experiment, seed=args.seed, progress=True)
+    result = run_experiment(args.experiment, seed=args.seed, hole_offset=hole_offset,
+                            progress=True)  # fmt: skip
     arm = paper_arm()
     if path is not None:
         from .viz import export_html
@@ -214,20 +268,24 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         f"  K_C = {np.round(info['kc'], 0).tolist()} N m/rad, flexibility "
         f"{opt.flexibility:.3e} m/N = {opt.flexibility / opt.flexibility_initial:.2f} x initial"
     )
-    scenario = "paper" if args.scenario == "paper" else None
+    scenario = args.scenario or "paper"
     results = {}
     for n in (1, 2, 3):
         print(f"running experiment {n} ...")
         results[n] = run_experiment(n, seed=args.seed, optimum=opt, hole_offset=scenario,
                                     progress=True)  # fmt: skip
-        _print_metrics(n, results[n].metrics)
     print("running experiment 3 without the zero-sum compensation (ablation) ...")
     ablation = run_experiment(3, seed=args.seed, optimum=opt, compensation=False,
                               hole_offset=scenario, progress=True)  # fmt: skip
-    _print_metrics(3, ablation.metrics)
+    offset = np.round(results[1].hole_offset * 1e3, 2).tolist()
+    print(f"\nhole offset from x_dst: {offset} mm (scenario {scenario}); every metric is in "
+          f"{folder / 'results.json'}")  # fmt: skip
+    columns = {f"experiment {n}": r.metrics for n, r in results.items()}
+    _print_metrics({**columns, "3, no compensation": ablation.metrics})
     table = table3(results)
     print("\nTable 3, ours (the paper's in brackets):")
     print(table.markdown())
+    _make_folder(folder)
     figures = [
         plot_convergence(opt, folder / "fig8a_convergence.png"),
         plot_posture(_arm(), paper.Q_INI1, opt.q, paper.KC_INITIAL, opt.kc,
@@ -247,7 +305,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         "meta": {
             "version": __version__,
             "seed": args.seed,
-            "scenario": args.scenario,
+            "scenario": scenario,
             "hole_offset_mm": (results[1].hole_offset * 1e3).round(4).tolist(),
             "transition_window_s": TRANSITION_WINDOW,
             # the settings objects the runs used (their defaults come from `paper`)
@@ -272,36 +330,59 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+CAMPAIGN_SUMMARY = (
+    "inserted",
+    "jammed",
+    "hole_found_time",
+    "sudden_change",
+    "transition_base_force",
+    "peak_base_force",
+)
+"""The metrics `spacepeg campaign` prints; campaign.md and campaign.json hold all of them."""
+
+
 def _cmd_campaign(args: argparse.Namespace) -> int:
     from ._io import atomic_write_json, atomic_write_text, strict_json
-    from .campaign import campaign_specs, compact, plot_campaign, run_specs
+    from .campaign import (
+        campaign_specs,
+        cluster_description,
+        compact,
+        connect,
+        plot_campaign,
+        run_specs,
+    )
 
     folder = _output_folder(args.out)
-    seeds = range(args.first_seed, args.first_seed + args.seeds)
-    specs = campaign_specs(seeds, ablation=args.ablation)
-    where = args.scheduler or "a local cluster"
-    print(f"{args.seeds} seeds x experiments 1-3{' + ablation' if args.ablation else ''} "
-          f"on {where} ...")  # fmt: skip
     dataset = folder / "campaign.parquet"
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    where = cluster_description(args.workers, args.scheduler)
+    print(f"{_plural(args.seeds, 'seed')} x experiments 1-3"
+          f"{' + ablation' if args.ablation else ''} on {where} ...")  # fmt: skip
     try:
-        result = run_specs(
-            specs, dataset, workers=args.workers, scheduler=args.scheduler,
-            resume=args.resume, batch=args.batch,
-        )  # fmt: skip
+        # the scheduler is reached (or the clear error given) before anything is written
+        with connect(args.workers, args.scheduler) as client:
+            specs = campaign_specs(seeds, ablation=args.ablation)
+            result = run_specs(specs, dataset, client=client, resume=args.resume,
+                               batch=args.batch)  # fmt: skip
     except KeyboardInterrupt:
         print(f"spacepeg: interrupted; finished runs are kept in {dataset} (continue with "
               "--resume)", file=sys.stderr)  # fmt: skip
         return 130
     compact(dataset)
-    table = result.markdown()
-    print(table)
+    print(result.markdown(CAMPAIGN_SUMMARY))
     atomic_write_json(folder / "campaign.json", strict_json(result.as_json()))
     title = (f"# Campaign over seeds {seeds.start}-{seeds.stop - 1}: mean ± standard deviation "
              "(median), from campaign.parquet")  # fmt: skip
-    atomic_write_text(folder / "campaign.md", f"{title}\n\n{table}\n")
+    atomic_write_text(folder / "campaign.md", f"{title}\n\n{result.markdown()}\n")
     plot_campaign(result, folder / "campaign.png")
-    print(f"wrote {dataset}, campaign.json, campaign.md and campaign.png in {folder}")
+    print(f"wrote {dataset}, campaign.json, campaign.md (every metric) and campaign.png in "
+          f"{folder}")  # fmt: skip
     return 0
+
+
+def _plural(n: int, word: str) -> str:
+    """ "1 seed", "3 seeds"."""
+    return f"{n} {word}{'' if n == 1 else 's'}"
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
@@ -320,15 +401,19 @@ def _cmd_study(args: argparse.Namespace) -> int:
         print(f"wrote {target}, and claims.md, study.json and the figures in {folder}, from "
               f"{folder / 'study.parquet'}")  # fmt: skip
         return 0
+    from .campaign import cluster_description, connect
+
     folder = _output_folder(args.out)
     command = "spacepeg study " + " ".join(sys.argv[2:] if args.argv is None else args.argv)
+    print(f"the study on {cluster_description(args.workers, args.scheduler)} ...")
     try:
-        report = run_study(
-            folder, seeds=args.seeds, designs=args.designs, offsets=args.offsets,
-            epsilon_seeds=args.epsilon_seeds, workers=args.workers, scheduler=args.scheduler,
-            resume=args.resume,
-            command=command.strip(),
-        )  # fmt: skip
+        # the scheduler is reached (or the clear error given) before anything is written
+        with connect(args.workers, args.scheduler) as client:
+            report = run_study(
+                folder, seeds=args.seeds, designs=args.designs, offsets=args.offsets,
+                epsilon_seeds=args.epsilon_seeds, client=client, resume=args.resume,
+                command=command.strip(),
+            )  # fmt: skip
     except KeyboardInterrupt:
         print(f"spacepeg: interrupted; finished runs are kept in {folder / 'study.parquet'} "
               "(continue with --resume)", file=sys.stderr)  # fmt: skip
@@ -366,16 +451,21 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"spacepeg {__version__}",
                         help="print the version and exit")  # fmt: skip
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    seed_help = "seed of every random draw: hole offset, model errors, critic (default 0)"
+    seed_help = (
+        "seed of every random draw: the model errors, the critic's weights and, with "
+        "--scenario seed, the hole offset (default 0)"
+    )
+    scenario_help = (
+        "where the true hole is: 'paper', the paper's scenario (the hole found at ~4 s, "
+        "default) or 'seed', drawn from the seed in the +-5 mm square about x_dst"
+    )
 
     p = sub.add_parser("reproduce", help="the optimisation, the three experiments and Table 3")
     p.add_argument(
         "--out", default="results", metavar="DIR", help="output folder (default: results/)"
     )
     p.add_argument("--seed", type=_seed, default=0, metavar="N", help=seed_help)
-    p.add_argument("--scenario", choices=("paper", "seed"), default="paper",
-                   help="hole offset: the paper's (found at ~4 s, default) or drawn from the seed"
-                   " in the +-5 mm square")  # fmt: skip
+    p.add_argument("--scenario", choices=SCENARIOS, default=None, help=scenario_help)
     p.add_argument("--view", action="store_true", help="then show experiment 3 in meshcat")
     p.set_defaults(func=_cmd_reproduce)
 
@@ -391,11 +481,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="1: baseline at q_ini1, 2: impedance at the optimum, "
                    "3: sliding-mode impedance with zero-sum compensation")  # fmt: skip
     p.add_argument("--seed", type=_seed, default=0, metavar="N", help=seed_help)
-    p.add_argument("--offset", type=float, nargs=2, metavar=("X", "Y"), default=None,
-                   help="true hole offset from x_dst, in metres (e.g. 0.003 -0.002); default:"
-                   " drawn from the seed in the +-5 mm square")  # fmt: skip
-    p.add_argument("--paper", action="store_true",
-                   help="the paper's scenario (hole found at ~4 s)")  # fmt: skip
+    p.add_argument("--scenario", choices=SCENARIOS, default=None, help=scenario_help)
+    p.add_argument("--offset", type=_millimetres, nargs=2, metavar=("X", "Y"), default=None,
+                   help="the true hole's offset from x_dst instead of a scenario, in mm like "
+                   "every output (e.g. 3 -2)")  # fmt: skip
+    p.add_argument("--paper", nargs=0, action=_Replaced, help=argparse.SUPPRESS)
     p.add_argument("--no-compensation", action="store_true",
                    help="experiment 3 without the zero-sum term")  # fmt: skip
     p.add_argument("--optimum", default=None, metavar="FILE",
@@ -448,6 +538,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--experiment", type=int, choices=(1, 2, 3), default=3, metavar="N",
                    help="the experiment to play (default 3)")  # fmt: skip
     p.add_argument("--seed", type=_seed, default=0, metavar="N", help=seed_help)
+    p.add_argument("--scenario", choices=SCENARIOS, default=None, help=scenario_help)
     p.add_argument("--html", default=None, metavar="FILE",
                    help="write a self-contained HTML file, not a live view")  # fmt: skip
     p.set_defaults(func=_cmd_view)
