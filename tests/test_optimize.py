@@ -414,3 +414,15 @@ def test_the_axial_reading_is_optimised_and_reported(paper_arm):
     assert opt.flexibility > opt.flexibility_initial
     with pytest.raises(ConfigurationError, match="reading"):
         optimize_stiffness(paper_arm, paper.Q_INI1, progress=False, reading="x", **SMALL)
+
+
+@pytest.mark.parametrize(("iterations", "velocity_tol"), [(30, 0.0), (400, 1.0)])
+def test_the_progress_bar_ends_at_the_iterations_run(paper_arm, capsys, iterations, velocity_tol):
+    """Issue 26, 6: the bar's last frame shows every iteration that ran (all of them, or as many
+    as a converged swarm needed), not the last one tqdm happened to draw."""
+    pso = PSOSettings(n_particles=8, iterations=iterations, velocity_tol=velocity_tol)
+    opt = optimize_stiffness(paper_arm, paper.Q_INI1, pso=pso, seed=0, progress=True)
+    assert opt.converged == (velocity_tol > 0) and opt.iterations_run <= iterations
+    frames = [f for f in capsys.readouterr().err.replace("\n", "\r").split("\r") if f.strip()]
+    n = opt.iterations_run
+    assert "100%" in frames[-1] and f" {n}/{n} " in frames[-1], frames[-3:]

@@ -635,7 +635,7 @@ def optimize_stiffness(
 
     history, flex_history = [], []
     converged, rejected = False, 0
-    with tqdm(total=iterations, desc="stiffness PSO", disable=not progress, leave=False) as bar:
+    with tqdm(total=iterations, desc="stiffness PSO", disable=not progress) as bar:
         for _ in range(iterations):
             x = swarm.position
             # Eq. (22), with the run's own generator
@@ -675,6 +675,10 @@ def optimize_stiffness(
             if np.max(np.abs(v) / scale) < vtol:
                 converged = True
                 break
+        # tqdm draws at most every 0.1 s: the last iterations are drawn here, and a converged
+        # swarm's bar ends full at the iterations it ran
+        bar.total = len(history)
+        bar.refresh()
 
     best = int(np.argmin(swarm.pbest_cost))
     q_opt = swarm.pbest_pos[best, :n].copy()
