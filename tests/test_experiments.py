@@ -151,6 +151,21 @@ def test_table3_markdown_has_every_experiment(results):
         assert n in text
 
 
+def test_table3_keys_name_what_they_hold():
+    """Issue 26, 5: the paper's transition peaks, its sudden changes (peak - F_d) and its base
+    force at the collision, each under its own name beside ours."""
+    rows = table3([_fake(1, 84.0, 1086), _fake(2, 47.0, 534), _fake(3, 8.0, 500)]).rows
+    assert [rows[k]["paper_transition_peak"] for k in "123"] == [114.0, 77.0, 38.0]
+    assert [rows[k]["paper_sudden_change"] for k in "123"] == [84.0, 47.0, 8.0]
+    assert [rows[k]["paper_transition_base_force"] for k in "123"] == [1086.0, 534.0, 500.0]
+    for k in "123":  # ours and the paper's measure the same quantity under each name
+        assert rows[k]["sudden_change"] == rows[k]["paper_sudden_change"]
+        assert rows[k]["transition_peak"] == rows[k]["paper_transition_peak"]
+        assert rows[k]["transition_base_force"] == rows[k]["paper_transition_base_force"]
+    assert not {"paper_peak_base_force"} & set(rows["1"])
+    assert paper.TABLE3["3"]["sudden_change"] == paper.TABLE3["3"]["transition_peak"] - 30.0
+
+
 def test_hole_offsets_are_seeded_and_distinct():
     draws = np.array([draw_hole_offset(s) for s in range(200)])
     assert len({tuple(d) for d in draws}) == 200
@@ -207,6 +222,7 @@ def paper_run():
     return run_experiment(1, hole_offset="paper")
 
 
+@pytest.mark.slow  # full closed-loop experiments
 def test_paper_scenario_finds_the_hole_at_the_fourth_second(paper_run):
     r = paper_run
     assert r.scenario == "paper" and r.metrics.inserted
@@ -225,6 +241,7 @@ def _longest(mask: np.ndarray, dt: float) -> float:
     return best * dt
 
 
+@pytest.mark.slow  # full closed-loop experiments
 def test_a_jam_on_the_chamfer_backs_off_and_ends_bounded():
     """The peg lands on the chamfer 2.6 mm off the hole's axis (experiment 1, a case that
     wedged 2-3 mm deep before jam handling): the supervisor backs off at least once, and the
@@ -247,26 +264,31 @@ def test_a_jam_on_the_chamfer_backs_off_and_ends_bounded():
     assert lag.max() > 0.5 * task.windup_limit  # the bound was reached: the plan was held
 
 
-JAM_1 = "experiment 1, seed 8: jams on the chamfer, inserted=False, jammed=True (docs/results.md)"
+EXPECTED_NOT_INSERTED = {(1, ("seed", 8))}
+"""The (experiment, case) runs of the square that end jammed instead of inserted, as measured:
+experiment 1, seed 8 jams on the chamfer (inserted=False, jammed=True; docs/results.md). A
+change of the physics that changes this set must update it here, with the reason."""
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("n", [pytest.param(1, marks=pytest.mark.xfail(strict=True, reason=JAM_1)),
-                               2, 3])  # fmt: skip
+@pytest.mark.parametrize("n", [1, 2, 3])
 def test_all_experiments_insert_over_the_whole_square(n):
-    """The square's corners and edge midpoints, and seeds 0-19 (docs/results.md). A run that
-    does not insert must at least end as a detected jam."""
+    """The square's corners and edge midpoints, and seeds 0-19 (docs/results.md): exactly the
+    runs of EXPECTED_NOT_INSERTED fail to insert, and those end as a detected jam."""
     edges = [(5e-3, 5e-3), (5e-3, -5e-3), (-5e-3, 5e-3), (-5e-3, -5e-3),
              (5e-3, 0.0), (-5e-3, 0.0), (0.0, 5e-3), (0.0, -5e-3)]  # fmt: skip
-    failed = []
-    for case in [{"hole_offset": offset} for offset in edges] + [{"seed": s} for s in range(20)]:
+    cases = [("offset", o) for o in edges] + [("seed", s) for s in range(20)]
+    failed = set()
+    for kind, value in cases:
+        case = {"hole_offset": value} if kind == "offset" else {"seed": value}
         m = run_experiment(n, **case).metrics
         assert m.inserted or m.jammed, (case, m)
         if not m.inserted:
-            failed.append(case)
-    assert not failed, failed
+            failed.add((n, (kind, value)))
+    assert failed == {e for e in EXPECTED_NOT_INSERTED if e[0] == n}
 
 
+@pytest.mark.slow  # full closed-loop experiments
 def test_experiment_3_on_a_floating_base(results):
     """The arm on the default 500 kg bus: it still inserts, and the bus turns and moves."""
     r = run_experiment(3, seed=0, base="floating")
@@ -306,10 +328,48 @@ def test_metrics_line_and_json_use_the_vocabulary_and_round_trip():
     line = m.line()
     for name, (label, _unit) in METRICS.items():
         assert label in line, name
-    assert "contact peak, whole run 41.50 N" in line and "hole found at 2.50 s" in line
-    assert "contact force RMS error in search n/a" in line and "inserted True" in line
+    assert "contact peak, whole run 41.5 N" in line and "hole found at 2.5 s" in line
+    assert "contact force RMS error in search n/a" in line and "inserted yes" in line
     back = ExperimentMetrics.from_json(m.as_json())
     assert back.as_json() == m.as_json() and np.isnan(back.force_rms_error_search)
+
+
+def test_metrics_from_json_take_a_path_its_text_or_the_dict(tmp_path):
+    """Issue 26, 4: the metrics.json of `spacepeg simulate --out` reads back from its path (str
+    or Path), its text or its dict; anything else is a ConfigurationError naming the source."""
+    import json
+
+    m = ExperimentMetrics(41.5, 11.5, 8.0, np.nan, 2.5, True, jam_retries=2)
+    path = tmp_path / "metrics.json"
+    path.write_text(json.dumps(m.as_json()))
+    for given in (path, str(path), path.read_text(), json.loads(path.read_text())):
+        assert ExperimentMetrics.from_json(given).as_json() == m.as_json(), type(given)
+    with pytest.raises(ConfigurationError, match=r"missing\.json"):
+        ExperimentMetrics.from_json(tmp_path / "missing.json")
+    with pytest.raises(ConfigurationError, match="no field 'jammed'"):
+        ExperimentMetrics.from_json({k: v for k, v in m.as_json().items() if k != "jammed"})
+    with pytest.raises(ConfigurationError, match="got list"):
+        ExperimentMetrics.from_json([1, 2])  # type: ignore[arg-type]
+
+
+def test_metrics_print_as_a_short_table_with_units_and_their_digits():
+    """Issue 26, 9: a short table, one metric per row with its unit; small values keep their
+    significant digits."""
+    from spacepeg.experiments import SUMMARY_METRICS, format_metric, metrics_table
+
+    m = ExperimentMetrics(41.5, 11.5, 1086.4, np.nan, 2.5, True, transition_peak=41.5,
+                          peak_base_displacement=0.012345)  # fmt: skip
+    text = metrics_table({"experiment 1": m, "3, no compensation": m})
+    lines = text.splitlines()
+    assert len(lines) == 1 + len(SUMMARY_METRICS) + 1  # the header, the summary, the bus shift
+    assert lines[0].split() == ["experiment", "1", "3,", "no", "compensation"]
+    assert max(len(line) for line in lines) < 100
+    row = next(line for line in lines if line.startswith("base displacement peak [m]"))
+    assert row.split()[-2:] == ["0.01235", "0.01235"]
+    assert next(x for x in lines if x.startswith("inserted")).split()[-2:] == ["yes", "yes"]
+    assert format_metric(1086.4) == "1086" and format_metric(np.nan) == "n/a"
+    assert format_metric(3) == "3" and format_metric(False) == "no"
+    assert "jam retries" not in text and "base force peak, whole run [N]" in text
 
 
 def test_table3_footnotes_explain_every_slash():
@@ -388,6 +448,7 @@ def test_a_real_run_round_trips(results, tmp_path):
     _assert_same(load_experiment(saved.save(tmp_path / "exp3.npz")), saved)
 
 
+@pytest.mark.slow  # full closed-loop experiments
 def test_design_overrides_the_posture_and_gains(results):
     # experiment 2 at its own optimum through `design`: the same run, bit for bit
     same = run_experiment(2, seed=0, design=(results[2].q0, results[2].kc))
@@ -404,6 +465,7 @@ def test_design_overrides_the_posture_and_gains(results):
         run_experiment(2, design=(paper.Q_INI1, -paper.KC_INITIAL))
 
 
+@pytest.mark.slow  # full closed-loop experiments
 def test_sliding_mode_parameters_reach_the_controller(results):
     from spacepeg.control import SlidingModeParams
 

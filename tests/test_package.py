@@ -9,6 +9,8 @@ import sys
 import types
 from pathlib import Path
 
+import pytest
+
 import spacepeg
 from spacepeg import errors
 
@@ -76,3 +78,34 @@ def test_the_private_import_scan_sees_a_crossing(tmp_path, monkeypatch):
     fake.write_text("from .experiments import _paper_arm\n")
     monkeypatch.setattr(sys.modules[__name__], "SRC", tmp_path)
     assert _private_imports() == {("fake", "experiments", "_paper_arm")}
+
+
+_Q = spacepeg.paper.Q_INI1
+_BAD_NUMBERS = {
+    "compliance kc": lambda arm: spacepeg.compliance(arm, _Q, "stiff"),
+    "compliance q": lambda arm: spacepeg.compliance(arm, "up", 5000.0),
+    "compliance torsional": lambda arm: spacepeg.compliance(arm, _Q, 5000.0, torsional="soft"),
+    "compliance_batch kc": lambda arm: spacepeg.compliance_batch(arm, [_Q], "x"),
+    "task_flexibility": lambda arm: spacepeg.task_flexibility("C"),
+    "compliance_ellipsoid": lambda arm: spacepeg.compliance_ellipsoid("C"),
+    "optimize kc0": lambda arm: spacepeg.optimize_stiffness(arm, _Q, kc0="x", progress=False),
+    "null_space_projector": lambda arm: spacepeg.null_space_projector(arm, "q"),
+    "gain_sensitivity": lambda arm: spacepeg.gain_sensitivity(arm, _Q, "k"),
+    "Arm.jacobian": lambda arm: arm.jacobian("q"),
+    "spiral_search": lambda arm: spacepeg.spiral_search("x"),
+    "straight_line": lambda arm: spacepeg.straight_line("a", [0, 0, 1], 1.0),
+    "draw_hole_offset": lambda arm: spacepeg.draw_hole_offset("a"),
+    "run_experiment seed": lambda arm: spacepeg.run_experiment(2, seed="a"),
+    "run_experiment offset": lambda arm: spacepeg.run_experiment(2, hole_offset=("a", 0)),
+    "ExperimentMetrics.from_json": lambda arm: spacepeg.ExperimentMetrics.from_json("{'a'"),
+}
+
+
+@pytest.mark.parametrize("call", _BAD_NUMBERS.values(), ids=_BAD_NUMBERS.keys())
+def test_a_string_for_a_number_is_a_spacepeg_error_naming_it(call, paper_arm):
+    """Issue 26, 7: bad input to a public function is a SpacepegError, never numpy's bare
+    ValueError or TypeError, and the message shows the value."""
+    with pytest.raises(errors.SpacepegError) as info:
+        call(paper_arm)
+    assert any(v in str(info.value) for v in ("'stiff'", "'up'", "'soft'", "'x'", "'C'", "'q'",
+                                              "'k'", "'a'", "{'a'")), info.value  # fmt: skip

@@ -285,6 +285,8 @@ class ExperimentMetrics:
                 source = str(data)
                 data = Path(data).read_text(encoding="utf-8")
             if isinstance(data, str):
+                if source == "the metrics":  # text given, not read from a file
+                    source = f"the JSON text {data[:40]!r}" + ("..." if len(data) > 40 else "")
                 data = json.loads(data)
             if not isinstance(data, Mapping):
                 raise TypeError(f"got {type(data).__name__}")
@@ -472,8 +474,19 @@ def load_experiment(path: str | Path) -> ExperimentResult:
 def draw_hole_offset(seed: int, half_side: float = paper.X_DST_UNCERTAINTY) -> np.ndarray:
     """The true hole's offset from x_dst [m], (2,): uniform over the square |x|, |y| <=
     `half_side` (the paper's "error of +-5 mm in x_dst", per axis), seeded."""
-    rng = np.random.default_rng([int(seed), 5])
+    rng = np.random.default_rng([_check_seed(seed), 5])
     return rng.uniform(-half_side, half_side, 2)
+
+
+def _check_seed(seed: object) -> int:
+    """`seed` as an int, or a ConfigurationError unless it is a non-negative integer."""
+    try:
+        ok = int(seed) == seed and int(seed) >= 0  # type: ignore[call-overload]
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ConfigurationError(f"seed {seed!r} must be a non-negative integer")
+    return int(seed)  # type: ignore[call-overload]
 
 
 def hole_offset_range(environment: Environment | None = None) -> tuple[float, float]:
@@ -719,8 +732,7 @@ def run_experiment(
         raise ConfigurationError('a spacecraft is given but base = "fixed"; expected "floating"')
     if n not in EXPERIMENTS:
         raise ConfigurationError(f"experiment {n!r} is unknown; expected one of 1, 2, 3")
-    if int(seed) != seed or seed < 0:
-        raise ConfigurationError(f"seed {seed!r} must be a non-negative integer")
+    _check_seed(seed)
     offset, scenario = resolve_hole_offset(hole_offset, seed)
     arm = paper_arm()
     if design is not None:

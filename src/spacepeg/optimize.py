@@ -358,7 +358,7 @@ def null_space_projector(arm: Arm, Q: ArrayLike, *, task: Task = "pose") -> NDAr
         The orthogonal projectors, shape (p, n, n), or (n, n) for a single posture.
     """
     task = _check_task(task)
-    Q = np.asarray(Q, dtype=float)
+    Q = _validate.as_float_array(Q, "Q")
     single = Q.ndim == 1
     Q2 = np.atleast_2d(Q)
     if Q2.ndim != 2 or Q2.shape[1] != arm.n or not np.all(np.isfinite(Q2)):
@@ -590,7 +590,7 @@ def optimize_stiffness(
     if kc0 is None:
         kc0 = np.full(n, hi)
     else:
-        kc0 = np.broadcast_to(np.asarray(kc0, dtype=float), (n,)).copy()
+        kc0 = np.broadcast_to(_validate.as_float_array(kc0, "kc0"), (n,)).copy()
         if not np.all(np.isfinite(kc0)) or np.any(kc0 <= 0):
             raise ConfigurationError(f"kc0 = {kc0} N m/rad; expected finite gains > 0")
     model_kw: dict[str, Any] = {"torsional": torsional, "bending": bending, "links": links}

@@ -69,7 +69,7 @@ def _stiffness(value: ArrayLike, name: str, shape: tuple[int, ...]) -> NDArray[n
     """Broadcast a scalar or trailing-shape array to `shape`; entries > 0, +inf (rigid) allowed."""
     if isinstance(value, float | int) and not isinstance(value, bool) and value > 0:
         return np.full(shape, float(value))  # the common case, without broadcast_to's cost
-    arr = np.asarray(value, dtype=float)
+    arr = as_float_array(value, name)
     allowed = [shape[k:] for k in range(len(shape) + 1)]
     if arr.shape not in allowed:
         want = ", ".join(str(a) for a in allowed)
@@ -219,7 +219,7 @@ class Compliance:
         With the tool's world rotation this is the LOCAL_WORLD_ALIGNED compliance
         Ad C Ad^T, Ad = diag(R, R).
         """
-        R = np.asarray(rotation, dtype=float)
+        R = as_float_array(rotation, "rotation")
         if R.shape[-2:] != (3, 3):
             raise ConfigurationError(f"rotation has shape {R.shape}; expected (3, 3) or (p, 3, 3)")
         B = np.zeros((*R.shape[:-2], 6, 6))
@@ -434,8 +434,8 @@ def _joint_stiffness(
                 a.setflags(write=False)
         return hit
     return JointStiffness(
-        DEFAULT_TORSIONAL if torsional is None else np.asarray(torsional, dtype=float),
-        DEFAULT_BENDING if bending is None else np.asarray(bending, dtype=float),
+        DEFAULT_TORSIONAL if torsional is None else as_float_array(torsional, "torsional"),
+        DEFAULT_BENDING if bending is None else as_float_array(bending, "bending"),
     ).vectors(n)
 
 

@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
-from ._validate import as_array, as_vector, finite_scalar, positive_scalar
+from ._validate import as_array, as_float_array, as_vector, finite_scalar, positive_scalar
 from .errors import ConfigurationError
 
 __all__ = [
@@ -227,7 +227,7 @@ class _SampledPlan:
         if isinstance(t, float | int) and math.isfinite(t):  # the simulator's scalar path
             out = _sample_at(self.t, self._stack, float(t))  # type: ignore[attr-defined]
             return out[:3], out[3:6], out[6:]
-        tq = np.asarray(t, dtype=float)
+        tq = as_float_array(t, "t")
         if not np.all(np.isfinite(tq)):
             raise ConfigurationError(f"t = {t!r} contains NaN or inf; expected finite times")
         flat = np.atleast_1d(tq).ravel()
@@ -355,7 +355,8 @@ class PathPlan(_SampledPlan):
 
     def at_arclength(self, s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact geometry at arc lengths `s` [m]: point (M,3), unit tangent, curvature vector."""
-        return _evaluate(self._pieces, np.clip(np.atleast_1d(np.asarray(s, float)), 0, self.length))
+        s = np.atleast_1d(as_float_array(s, "s"))
+        return _evaluate(self._pieces, np.clip(s, 0, self.length))
 
 
 def blended_path(
