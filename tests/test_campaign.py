@@ -304,3 +304,51 @@ def test_a_row_travels_as_one_pickle():
     assert len(bare) > len(CAMPAIGN_COLUMNS) / 2  # what the wrapper is for
     assert len(wrapped) <= 4
     assert loads(wrapped)["data"]["k"].values == row
+
+
+def _in_memory(seeds=(0,)):
+    """A CampaignResult of made-up rows (no runs): experiments 1 and 2 over `seeds`."""
+    import pandas as pd
+
+    from spacepeg.campaign import CampaignResult
+
+    rows = []
+    for e in ("1", "2"):
+        for s in seeds:
+            row = dict.fromkeys(METRIC_COLUMNS, 1.0 + s)
+            row.update(experiment=e, seed=s, inserted=True, jammed=False, jam_retries=0,
+                       error="")  # fmt: skip
+            rows.append(row)
+    return CampaignResult(pd.DataFrame(rows))
+
+
+def test_the_short_table_has_the_chosen_metrics_only():
+    """Issue 26, 9: the command prints a few columns; campaign.md keeps every metric."""
+    result = _in_memory((0, 1))
+    short = result.markdown(["inserted", "sudden_change"])
+    head = short.splitlines()[0]
+    assert (
+        head
+        == "| experiment | runs | inserted [share] | sudden change (transition peak - F_d) [N] |"
+    )
+    assert "| 1 | 2 | 100% | 1.50 ± 0.71 (1.50) |" in short
+    assert result.markdown().splitlines()[0].count("|") == len(METRIC_COLUMNS) + 3
+    with pytest.raises(ConfigurationError, match=r"metrics \['peak'\] are unknown"):
+        result.markdown(["peak"])
+
+
+def test_the_campaign_figure_speaks_the_metric_vocabulary(tmp_path, monkeypatch):
+    """Issue 26, 9: panel titles are the metrics' labels, y axes a quantity with its unit, and
+    one seed is "1 seeded hole offset"."""
+    from spacepeg import _io
+    from spacepeg.experiments import METRICS
+
+    drawn = []
+    monkeypatch.setattr(_io, "atomic_savefig", lambda fig, path: drawn.append(fig) or path)
+    plot_campaign(_in_memory(), tmp_path / "c.png")
+    (fig,) = drawn
+    titles = [ax.get_title() for ax in fig.axes]
+    names = ("sudden_change", "peak_base_force", "force_rms_error_search")
+    assert titles == [METRICS[n].label for n in names]
+    assert [ax.get_ylabel() for ax in fig.axes] == ["force [N]"] * 3
+    assert fig._suptitle.get_text() == "1 seeded hole offset and model errors"
