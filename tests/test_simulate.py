@@ -386,3 +386,25 @@ def test_progress_bar_ends_at_100_percent_in_simulated_seconds(plant, fixture, c
     assert log.t[-1] < 0.9 * paper.PLANNING_TIME  # the run did end early
     simulated = len(log.t) * (log.t[1] - log.t[0])
     assert "100%" in last and f"{simulated:.1f}/{simulated:.1f} s simulated" in last, last
+
+
+def test_the_first_run_says_once_that_the_kernels_compile(tmp_path, monkeypatch, capsys):
+    """Issue 26, 8: with no compiled kernel in the process or in numba's disk cache, the first
+    progress bar is preceded by one line saying so; never again in the process, and never
+    once the cache holds the kernels."""
+    import types
+
+    from spacepeg import _first_run, _kernels
+
+    index = tmp_path / "frozen_period.nbi"
+    cache = types.SimpleNamespace(_cache_file=types.SimpleNamespace(_index_path=str(index)))
+    for name in _first_run._KERNELS:
+        monkeypatch.setattr(_kernels, name, types.SimpleNamespace(signatures=[], _cache=cache))
+    monkeypatch.setattr(_first_run, "_announced", False)
+    assert not _first_run.kernels_compiled()
+    assert _first_run.announce_compilation() and not _first_run.announce_compilation()
+    assert capsys.readouterr().err == _first_run.COMPILING_NOTICE + "\n"
+    index.write_text("")  # numba's cache index: the kernels load from disk
+    monkeypatch.setattr(_first_run, "_announced", False)
+    assert _first_run.kernels_compiled() and not _first_run.announce_compilation()
+    assert "first run only" in _first_run.COMPILING_NOTICE
