@@ -426,3 +426,21 @@ def test_the_progress_bar_ends_at_the_iterations_run(paper_arm, capsys, iteratio
     frames = [f for f in capsys.readouterr().err.replace("\n", "\r").split("\r") if f.strip()]
     n = opt.iterations_run
     assert "100%" in frames[-1] and f" {n}/{n} " in frames[-1], frames[-3:]
+
+
+def test_the_posture_figures_labels_do_not_overlap(paper_arm, tmp_path, monkeypatch):
+    """Issue 26, 10: Fig. 8(b)'s 3-D panel keeps its "z [m]" clear of the middle panel's label."""
+    from spacepeg import optimize
+
+    drawn = []
+    monkeypatch.setattr(optimize, "atomic_savefig", lambda fig, path, **_: drawn.append(fig))
+    plot_posture(paper_arm, paper.Q_INI1, paper.Q_INI2, paper.KC_INITIAL,
+                 paper.KC_PAPER_OPTIMUM, tmp_path / "f.png")  # fmt: skip
+    (fig,) = drawn
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    z_label = fig.axes[0].zaxis.label
+    assert z_label.get_text() == "z [m]"
+    z_box = z_label.get_window_extent(renderer)
+    y_box = fig.axes[1].yaxis.label.get_window_extent(renderer)
+    assert z_box.x1 < y_box.x0, (z_box, y_box)

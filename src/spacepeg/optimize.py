@@ -889,6 +889,13 @@ def plot_posture(
     ax.set_zlabel("z [m]")
     ax.set_title(f"posture; ellipsoid: deflection under {force:.0f} N", fontsize=10)
     ax.legend(loc="upper left", fontsize=8)
+    # the constrained layout does not see a 3-D panel's z label outside its box: room for it
+    # beside the middle panel's y label
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    engine = fig.get_layout_engine()
+    if isinstance(engine, ConstrainedLayoutEngine):
+        engine.set(wspace=0.12)
 
     # the section plane: the task axis and the lateral direction of largest flexibility
     C_after = blocks[1]
