@@ -12,6 +12,7 @@ import re
 import socket
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -506,10 +507,15 @@ def test_module_export_html_of_a_simulation_log(paper_arm, tmp_path):
     assert last(commands, "set_animation", "")["animations"]
 
 
-def test_show_draws_q_ini1_and_the_ellipsoid(paper_arm):
+def test_show_draws_q_ini1_and_the_ellipsoid(paper_arm, capsys):
     C = np.diag([2e-4, 2e-4, 1e-4, 1e-5, 1e-5, 1e-5])
     viewer = show(paper_arm, environment=ENV, compliance=C)
     try:
+        # issue 26, 10: the URL is printed, and a script can wait on the viewer
+        assert capsys.readouterr().out.startswith(f"meshcat viewer at {viewer.url()} ")
+        start = time.monotonic()
+        viewer.wait(timeout=0.3)
+        assert 0.3 <= time.monotonic() - start < 2.0 and viewer.server.alive
         np.testing.assert_array_equal(viewer.q, paper.Q_INI1)
         commands = scene(viewer.static_html())
         assert last(commands, "set_object", "/meshcat/spacepeg/ellipsoid/compliance")

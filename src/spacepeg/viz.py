@@ -34,7 +34,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from ._io import atomic_write_text
-from ._validate import as_array, as_vector, positive_scalar
+from ._validate import as_array, as_vector, nonnegative_scalar, positive_scalar
 from .errors import ConfigurationError, ViewerError
 from .meshcat_server import HOST, MeshcatServer, check_zmq_url, probe_server
 from .model import Arm
@@ -280,6 +280,24 @@ class Viewer:
     def jupyter_cell(self, height: int = 400) -> Any:
         """An IPython HTML iframe of the live viewer, for a notebook cell's last line."""
         return self.vis.jupyter_cell(height=height)
+
+    def wait(self, timeout: float | None = None) -> None:
+        """Keep this process, and so the viewer's server, alive until Ctrl-C or `timeout` [s].
+
+        The server this viewer started is a child of this process and stops with it: a script
+        that shows something ends with ``viewer.wait()`` (a notebook's kernel keeps it alive).
+
+        Args:
+            timeout: return after this many seconds [s], >= 0; None: only on Ctrl-C.
+        """
+        import time
+
+        end = None if timeout is None else time.monotonic() + nonnegative_scalar(timeout, "timeout")
+        try:
+            while end is None or time.monotonic() < end:
+                time.sleep(0.2 if end is None else max(0.0, min(0.2, end - time.monotonic())))
+        except KeyboardInterrupt:
+            pass
 
     def close(self) -> None:
         """Close the connection and stop the server this viewer started (idempotent)."""
@@ -713,10 +731,12 @@ def export_html(
 
 def show(arm: Arm, q: ArrayLike | None = None, *, environment: Environment | None = None,
          compliance: Compliance | ArrayLike | None = None, open: bool = False,
-         zmq_url: str | None = None) -> Viewer:  # fmt: skip
+         zmq_url: str | None = None, quiet: bool = False) -> Viewer:  # fmt: skip
     """A `Viewer` of the arm at q [rad] (default: paper.Q_INI1 for the paper's arm, else neutral).
 
-    For a notebook, end the cell with ``viewer.jupyter_cell()``; close the viewer when done.
+    It prints the viewer's URL. For a notebook, end the cell with ``viewer.jupyter_cell()``; in
+    a script, end with ``viewer.wait()``: the server stops when the script does. Close the
+    viewer when done.
 
     Args:
         arm: the arm.
@@ -725,6 +745,7 @@ def show(arm: Arm, q: ArrayLike | None = None, *, environment: Environment | Non
         compliance: a (6, 6) tool-frame compliance (or `Compliance`) whose ellipsoid is drawn.
         open: open the viewer in a web browser.
         zmq_url: connect to a running local server instead of starting one.
+        quiet: do not print the URL.
     """
     from . import paper
 
@@ -740,4 +761,6 @@ def show(arm: Arm, q: ArrayLike | None = None, *, environment: Environment | Non
     except BaseException:
         viewer.close()
         raise
+    if not quiet:
+        print(f"meshcat viewer at {viewer.url()} (in a script, viewer.wait() keeps it open)")
     return viewer
