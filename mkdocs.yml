@@ -44,6 +44,7 @@ nav:
       - The closed loop in parts: loop.md
       - Free-floating base: floating.md
       - Results: results.md
+      - "The paper's claims, settled": study/claims.md
       - Campaigns on dask: campaigns.md
       - Performance: performance.md
   - Reference:
@@ -63,6 +64,7 @@ nav:
       - spacepeg.simulate: reference/simulate.md
       - spacepeg.experiments: reference/experiments.md
       - spacepeg.campaign: reference/campaign.md
+      - spacepeg.study: reference/study.md
       - spacepeg.floating: reference/floating.md
       - spacepeg.viz: reference/viz.md
       - spacepeg.meshcat_server: reference/meshcat_server.md

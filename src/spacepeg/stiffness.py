@@ -109,9 +109,15 @@ class TubeSection:
     """A straight tube link seen as a cantilever beam (Section 2.2.2).
 
     Attributes:
-        outer_diameter: [m]. wall: wall thickness [m], at most half the diameter (a solid rod).
-        length: beam length l [m]; the beam runs along x of its end frame from x = -length.
-        youngs_modulus: E [Pa]. shear_modulus: G [Pa]. Defaults: aluminium (`paper`).
+        outer_diameter: the tube's outer diameter [m], > 0.
+        wall: wall thickness [m], > 0 and at most half the diameter (a solid rod).
+        length: beam length l [m], > 0; the beam runs along x of its end frame from x = -length.
+        youngs_modulus: E [Pa], > 0; default aluminium's, `paper.ALUMINIUM_E`.
+        shear_modulus: G [Pa], > 0; default aluminium's, `paper.ALUMINIUM_G`.
+
+    Raises:
+        ConfigurationError: a value that is not a finite number > 0, or a wall thicker than the
+            outer radius.
     """
 
     outer_diameter: float
@@ -478,7 +484,9 @@ def compliance(
         arm: any serial revolute arm (joints off the tool's chain are ignored).
         q: joint angles [rad], shape (n,).
         kc: joint controller gains K_C [N m/rad], scalar or (n,).
-        torsional, bending: K_T, K_B [N m/rad], scalar or (n,); None: `DEFAULT_TORSIONAL`,
+        torsional: joint torsional stiffness K_T [N m/rad], scalar or (n,); None:
+            `DEFAULT_TORSIONAL`.
+        bending: joint bending stiffness K_B [N m/rad], scalar or (n,); None:
             `DEFAULT_BENDING`.
         links: {link index (1-based): TubeSection}; None: `default_links(arm)`; {}: rigid.
 
@@ -524,11 +532,21 @@ def compliance_batch(
     placements), then stacked matrix products: no per-posture Python.
 
     Args:
-        Q: joint angles [rad], shape (p, n). KC: gains [N m/rad], (p, n), (n,) or scalar.
-        torsional, bending, links: as in `compliance`.
+        arm: any serial revolute arm, as in `compliance`.
+        Q: joint angles [rad], shape (p, n).
+        KC: joint controller gains K_C [N m/rad], (p, n), (n,) or scalar.
+        torsional: joint torsional stiffness K_T [N m/rad], scalar or (n,); None:
+            `DEFAULT_TORSIONAL`.
+        bending: joint bending stiffness K_B [N m/rad], scalar or (n,); None:
+            `DEFAULT_BENDING`.
+        links: {link index (1-based): TubeSection}; None: `default_links(arm)`; {}: rigid.
 
     Returns:
         The `Compliance` of every posture, each field (p, 6, 6); equal to `compliance` per row.
+
+    Raises:
+        ConfigurationError: a stiffness <= 0 or NaN, a wrong shape, a bad link index or section.
+        ModelError: a joint carrying the tool is not revolute.
     """
     n = arm.n
     Q = as_array(Q, "Q", (None, n))
