@@ -360,3 +360,20 @@ def test_optimize_out_and_simulate_optimum_round_trip(tmp_path):
     assert {p.name for p in folder.iterdir()} == {
         "fig9_contact_exp2.png", "fig10_base_exp2.png", "metrics.json", "experiment2.npz",
     }  # fmt: skip
+
+
+def test_the_committed_critic_figure_is_what_the_code_draws_now():
+    """Issue 26, 10: docs/figures/critic_training.png's caption (its "Title" metadata) is the one
+    `spacepeg reproduce` draws today, from experiment 3 in the paper's scenario. After a change
+    of the physics or the critic, regenerate it: ``spacepeg reproduce --out results`` and copy
+    results/critic_training.png into docs/figures/."""
+    from PIL import Image
+
+    from spacepeg.experiments import run_experiment
+
+    figure = Path(__file__).resolve().parents[1] / "docs" / "figures" / "critic_training.png"
+    committed = Image.open(figure).text.get("Title")
+    critic = run_experiment(3, hole_offset="paper").critic
+    assert critic is not None
+    assert committed == critic.training_caption()
+    assert re.fullmatch(r"Zero-sum critic: .* falls -?\d+\.\d %", committed)

@@ -159,8 +159,15 @@ def new_figure(size: tuple[float, float], **kwargs: Any) -> Figure:
     return fig
 
 
-def atomic_savefig(fig: Figure, path: str | Path, *, dpi: int = 130) -> Path:
-    """Save a matplotlib figure to `path` atomically; the suffix sets the format."""
+def atomic_savefig(
+    fig: Figure, path: str | Path, *, dpi: int = 130, metadata: dict[str, str] | None = None
+) -> Path:
+    """Save a matplotlib figure to `path` atomically; the suffix sets the format.
+
+    Args:
+        metadata: text entries stored in the file (PNG: tEXt chunks such as "Title"), e.g. the
+            caption a test compares with what the code draws now.
+    """
     import io
 
     path = _target(path)
@@ -171,5 +178,5 @@ def atomic_savefig(fig: Figure, path: str | Path, *, dpi: int = 130) -> Path:
             f"figure path {path} has format {fmt!r}; expected one of {sorted(supported)}"
         )
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=dpi)
+    fig.savefig(buf, format=fmt, dpi=dpi, metadata=metadata)
     return atomic_write_bytes(path, buf.getvalue())

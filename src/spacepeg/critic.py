@@ -461,9 +461,19 @@ class ZeroSumCritic:
         return 0.5 * np.mean(H**2, axis=1)
 
     # ---------------------------------------------------------------- output
+    def training_caption(self) -> str:
+        """The training plot's title: how much the mean E_c over the recorded stream falls from
+        the initial weights to the final ones [%] ("" with fewer than two updates)."""
+        error = self.stream_error()
+        if len(error) < 2:
+            return ""
+        fall = 100.0 * (1.0 - error[-1] / error[0])
+        return f"Zero-sum critic: mean E_c over the run's stream falls {fall:.1f} %"
+
     def plot(self, path: str | Path) -> Path:
         """Save the training record to `path` (matplotlib, Agg): the mean E_c over the recorded
-        stream under the weights of each update (`stream_error`), |H*| per update and |w_c|."""
+        stream under the weights of each update (`stream_error`), |H*| per update and |w_c|.
+        The title, `training_caption`, is also the file's "Title" metadata."""
         from ._io import atomic_savefig, new_figure
 
         fig = new_figure((6.4, 7.0))
@@ -471,9 +481,9 @@ class ZeroSumCritic:
         n = np.arange(1, len(self.residual_history) + 1)
         error = self.stream_error()
         ax0.plot(np.arange(len(error)), error, lw=1.0)
-        if len(error) > 1:
-            fall = 100.0 * (1.0 - error[-1] / error[0])
-            ax0.set_title(f"Zero-sum critic: mean E_c over the run's stream falls {fall:.1f} %")
+        caption = self.training_caption()
+        if caption:
+            ax0.set_title(caption)
         ax0.set_ylabel("mean 1/2 H*^2")
         ax1.semilogy(n, np.abs(self.residual_history) + 1e-300, lw=0.8)
         ax1.set_ylabel("|H*| of each sample")
@@ -485,4 +495,4 @@ class ZeroSumCritic:
         ax2.legend(loc="lower right", fontsize=8)
         for ax in (ax0, ax1, ax2):
             ax.grid(True, alpha=0.3)
-        return atomic_savefig(fig, path)
+        return atomic_savefig(fig, path, metadata={"Title": caption})
