@@ -9,6 +9,7 @@ midnightblue (bottom); a pixel is foreground when it is more than 40 levels off 
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 from dataclasses import dataclass
@@ -21,12 +22,15 @@ from spacepeg import paper
 from spacepeg.contact import Environment
 from spacepeg.viz import FORCE_SCALE, Viewer
 
-CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM = Path(
+    os.environ.get("SPACEPEG_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
+)
+"""The headless browser: $SPACEPEG_CHROMIUM, else `chromium` on the PATH (.ci/run checks it)."""
 pytestmark = [
     pytest.mark.skipif(
         not CHROMIUM.exists(),
-        reason="needs headless Chromium at /usr/bin/chromium (Debian package 'chromium'; "
-        ".ci/run installs it)",
+        reason=f"needs headless Chromium at {CHROMIUM} (Debian package 'chromium'; .ci/run "
+        "installs it, and in CI this skip is a failure: tests/conftest.py)",
     ),
     # end to end through a real browser: the full tier
     pytest.mark.slow,

@@ -180,7 +180,8 @@ def test_generated_urdf_places_link_inertia_at_the_table_com(tmp_path, rng):
 
 
 def test_roboticstoolbox_oracle_matches_paper_arm(rng):
-    rtb = pytest.importorskip("roboticstoolbox")
+    import roboticstoolbox as rtb  # declared in [test]: missing is a failure, not a skip
+
     robot = rtb.DHRobot(
         [
             rtb.RevoluteDH(d=d, a=a, alpha=alpha)

@@ -18,10 +18,10 @@ import re
 import time
 from pathlib import Path
 
+# declared in [test]: a missing one is an installation fault, never a skip
+import nbclient
+import nbformat
 import pytest
-
-nbformat = pytest.importorskip("nbformat")
-nbclient = pytest.importorskip("nbclient")
 
 NB_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = [

@@ -4,6 +4,7 @@ another's private names."""
 from __future__ import annotations
 
 import ast
+import os
 import subprocess
 import sys
 import types
@@ -109,3 +110,52 @@ def test_a_string_for_a_number_is_a_spacepeg_error_naming_it(call, paper_arm):
         call(paper_arm)
     assert any(v in str(info.value) for v in ("'stiff'", "'up'", "'soft'", "'x'", "'C'", "'q'",
                                               "'k'", "'a'", "{'a'")), info.value  # fmt: skip
+
+
+_SKIPPING = """
+import pytest
+
+pytest.importorskip("nbclient_not_installed")  # a collection-time skip, as importorskip gives
+"""
+_SKIPPING_TEST = """
+import pytest
+
+def test_browser():
+    pytest.skip("needs headless Chromium at /nowhere/chromium")
+
+def test_other():
+    pytest.skip("needs Linux /proc")
+"""
+
+
+@pytest.mark.parametrize("ci", ["true", ""])
+def test_in_ci_a_skip_for_a_declared_dependency_fails(tmp_path, ci):
+    """Issue 26, 11: with CI set, tests/conftest.py turns a skip for a declared test
+    dependency (at collection or in a test) into a failure; other skips, and every skip
+    outside CI, stay skips."""
+    conftest = Path(__file__).with_name("conftest.py").read_text()
+    (tmp_path / "conftest.py").write_text(conftest)
+    (tmp_path / "test_collect.py").write_text(_SKIPPING)
+    (tmp_path / "test_run.py").write_text(_SKIPPING_TEST)
+    env = {k: v for k, v in os.environ.items() if k != "CI"} | {"CI": ci}
+
+    def session(name: str) -> tuple[int, str]:
+        out = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", name],
+            capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300,
+        )  # fmt: skip
+        return out.returncode, out.stdout
+
+    (collect_code, collect_out), (run_code, run_out) = (
+        session("test_collect.py"),
+        session("test_run.py"),
+    )
+    if ci:  # a collection error stops the session (exit 2); a failed test fails it (exit 1)
+        assert collect_code == 2 and "a declared test dependency" in collect_out, collect_out
+        assert run_code == 1, run_out
+        assert "1 failed, 1 skipped" in run_out.strip().splitlines()[-1], run_out
+        assert "for want of chromium, a declared test dependency" in run_out
+    else:
+        # a skipped module: no test collected (exit 5), not a failure
+        assert collect_code == 5 and "1 skipped" in collect_out, collect_out
+        assert run_code == 0 and "2 skipped" in run_out, run_out
