@@ -33,9 +33,6 @@ def _run(*args, cwd=None):
         # x_dst off the plate, and a hole beyond the search's reach plus the capture range
         (["simulate", "--experiment", "3", "--offset", "1000", "1000"], "off the plate"),
         (["simulate", "--experiment", "3", "--offset", "20", "20"], "<= 12.43 mm"),
-        (["simulate", "--experiment", "3", "--paper"], "replaced by --scenario paper"),
-        (["view", "--scenario", "given"], "invalid choice"),
-        (["simulate", "--experiment", "1", "--no-compensation"], "expected --experiment 3"),
         (["simulate", "--experiment", "1", "--base", "moving"], "invalid choice"),
         (["campaign", "--seeds", "0"], "count 0 must be >= 1"),
         (["campaign", "--workers", "two"], "not an integer"),
@@ -68,31 +65,38 @@ def test_spacepeg_errors_become_one_line(capsys):
 
 
 @pytest.mark.parametrize(
-    "args",
+    ("args", "needle"),
     [
-        ["simulate", "--experiment", "3", "--offset", "1000", "1000"],
-        ["simulate", "--experiment", "3", "--offset", "nan", "0"],
-        ["simulate", "--experiment", "3", "--offset", "20", "0"],
-        ["simulate", "--experiment", "3", "--scenario", "paper", "--offset", "1", "1"],
-        ["simulate", "--experiment", "3", "--paper", "--offset", "1", "1"],
-        ["simulate", "--experiment", "2", "--no-compensation"],
-        ["simulate", "--experiment", "1", "--optimum", "optimum.json"],
-        ["simulate", "--experiment", "2", "--optimum", "missing.json"],
-        ["optimize", "--out", "file/o1"],
+        (["simulate", "--experiment", "3", "--offset", "1000", "1000"], "off the plate"),
+        (["simulate", "--experiment", "3", "--offset", "nan", "0"], "offset nan mm"),
+        (["simulate", "--experiment", "3", "--offset", "20", "0"], "[20.0, 0.0] mm lies"),
+        (["simulate", "--experiment", "3", "--scenario", "paper", "--offset", "1", "1"],
+         "exclude each other"),
+        (["simulate", "--experiment", "3", "--paper", "--offset", "1", "1"], "--scenario paper"),
+        (["simulate", "--experiment", "2", "--no-compensation"], "expected --experiment 3"),
+        (["simulate", "--experiment", "3", "--paper"], "replaced by --scenario paper"),
+        (["view", "--scenario", "given"], "invalid choice"),
+        (["simulate", "--experiment", "1", "--optimum", "optimum.json"], "experiments 2 and 3"),
+        (["simulate", "--experiment", "2", "--optimum", "missing.json"], "cannot load"),
+        (["optimize", "--out", "file/o1"], "file is a file"),
     ],
-)
-def test_a_rejected_input_leaves_no_output_folder(args, tmp_path, monkeypatch, capsys):
+)  # fmt: skip
+def test_a_rejected_input_leaves_no_output_folder(args, needle, tmp_path, monkeypatch, capsys):
     """Issue 26, 1: every input is checked before the output folder is made."""
     monkeypatch.chdir(tmp_path)
     (tmp_path / "file").write_text("not a folder")
     (tmp_path / "optimum.json").write_text("{}")
     out_args = [] if "--out" in args else ["--out", "o1/deeper"]
-    with pytest.raises(SystemExit) if "nan" in args or "--paper" in args else _no_raise():
-        code = main([*args, *out_args])
-        assert code == 2
+    if args[0] == "view":
+        out_args = ["--html", "o1/view.html"]
+    parse_error = "nan" in args or "--paper" in args or "given" in args  # argparse's exit 2
+    with pytest.raises(SystemExit) if parse_error else _no_raise() as exited:
+        assert main([*args, *out_args]) == 2
+    assert exited is None or exited.value.code == 2
     out, err = capsys.readouterr()
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and "error:" in lines[0], err
+    assert len(lines) == 1 and "error:" in lines[0] and needle in lines[0], err
+    assert "Traceback" not in err
     assert out == ""
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "optimum.json"]
 

@@ -130,11 +130,13 @@ def test_other():
 
 @pytest.mark.parametrize("ci", ["true", ""])
 def test_in_ci_a_skip_for_a_declared_dependency_fails(tmp_path, ci):
-    """Issue 26, 11: with CI set, tests/conftest.py turns a skip for a declared test
-    dependency (at collection or in a test) into a failure; other skips, and every skip
-    outside CI, stay skips."""
-    conftest = Path(__file__).with_name("conftest.py").read_text()
-    (tmp_path / "conftest.py").write_text(conftest)
+    """Issue 26, 11: with CI set, tests/ci_skips.py (a plugin of tests/conftest.py) turns a
+    skip for a declared test dependency (at collection or in a test) into a failure; other
+    skips, and every skip outside CI, stay skips."""
+    assert "ci_skips" in Path(__file__).with_name("conftest.py").read_text()
+    plugin = Path(__file__).with_name("ci_skips.py").read_text()
+    (tmp_path / "ci_skips.py").write_text(plugin)
+    (tmp_path / "conftest.py").write_text('pytest_plugins = ["ci_skips"]\n')
     (tmp_path / "test_collect.py").write_text(_SKIPPING)
     (tmp_path / "test_run.py").write_text(_SKIPPING_TEST)
     env = {k: v for k, v in os.environ.items() if k != "CI"} | {"CI": ci}
