@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import os
+import re
 import subprocess
 import sys
 import types
@@ -161,3 +162,18 @@ def test_in_ci_a_skip_for_a_declared_dependency_fails(tmp_path, ci):
         # a skipped module: no test collected (exit 5), not a failure
         assert collect_code == 5 and "1 skipped" in collect_out, collect_out
         assert run_code == 0 and "2 skipped" in run_out, run_out
+
+
+def test_every_module_has_a_reference_page_and_every_page_is_in_the_nav():
+    """Issue 26, 10: a reference page per public module (spacepeg.study included), and every
+    page of docs/ (docs/study/claims.md included) reachable from mkdocs.yml's nav."""
+    root = SRC.parents[1]
+    nav = (root / "mkdocs.yml").read_text().split("\nnav:", 1)[1]
+    modules = {p.stem for p in SRC.glob("*.py") if not p.stem.startswith("_")} - {"cli"}
+    for module in sorted(modules):
+        page = root / "docs" / "reference" / f"{module}.md"
+        assert f"::: spacepeg.{module}" in page.read_text(), module
+    docs = root / "docs"
+    pages = {p.relative_to(docs).as_posix() for p in docs.rglob("*.md")}
+    listed = set(re.findall(r":\s*([\w./-]+\.md)\s*$", nav, flags=re.M))
+    assert pages == listed, (sorted(pages - listed), sorted(listed - pages))
