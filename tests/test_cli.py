@@ -381,3 +381,17 @@ def test_the_committed_critic_figure_is_what_the_code_draws_now():
     assert critic is not None
     assert committed == critic.training_caption()
     assert re.fullmatch(r"Zero-sum critic: .* falls -?\d+\.\d %", committed)
+
+
+def test_simulate_prints_a_short_table_with_units(capsys):
+    """Issue 26, 9: one experiment's output is a few short lines, each metric with its unit,
+    offsets in mm, the paper's scenario by default."""
+    assert main(["simulate", "--experiment", "1"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "hole offset from x_dst: [-0.36, 5.64] mm (scenario paper)"
+    assert out[1].split() == ["experiment", "1"]
+    rows = {line.rsplit(None, 1)[0].strip(): line.rsplit(None, 1)[1] for line in out[2:-1]}
+    assert rows["inserted"] == "yes" and float(rows["hole found at [s]"]) > 3.0
+    assert "sudden change (transition peak - F_d) [N]" in rows
+    assert len(out) <= 14 and max(map(len, out)) <= 100, out
+    assert "metrics.json" in out[-1]

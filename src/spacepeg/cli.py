@@ -203,7 +203,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         written = plot_experiment(result, folder)
         written.append(atomic_write_json(folder / "metrics.json", result.metrics.as_json()))
         written.append(result.save(folder / f"experiment{n}.npz"))
-        print("wrote " + ", ".join(str(p) for p in written))
+        print("wrote " + ", ".join(str(p) for p in written) + " (metrics.json: every metric)")
+    else:
+        print("(--out DIR writes every metric to DIR/metrics.json, with the figures)")
     return 0
 
 
