@@ -395,3 +395,14 @@ def test_simulate_prints_a_short_table_with_units(capsys):
     assert "sudden change (transition peak - F_d) [N]" in rows
     assert len(out) <= 14 and max(map(len, out)) <= 100, out
     assert "metrics.json" in out[-1]
+
+
+def test_the_study_also_connects_before_writing(tmp_path, monkeypatch, capsys):
+    from spacepeg import campaign
+
+    monkeypatch.setattr(campaign, "CONNECT_TIMEOUT", "1s")
+    code = main(["study", "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "s")])
+    out, err = capsys.readouterr()
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "tcp://127.0.0.1:1" in err
+    assert out.strip() == "the study on the dask scheduler at tcp://127.0.0.1:1 ..."
+    assert not (tmp_path / "s").exists()
