@@ -398,7 +398,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
                 "(spacepeg study --out DIR first)"
             )
         target = Path(args.results)
-        _output_folder(target.parent if str(target.parent) else ".")
+        _make_folder(target.parent if str(target.parent) else Path("."))
         write_report(folder, target)
         print(f"wrote {target}, and claims.md, study.json and the figures in {folder}, from "
               f"{folder / 'study.parquet'}")  # fmt: skip
