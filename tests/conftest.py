@@ -8,6 +8,9 @@ import pytest
 
 from spacepeg.model import Arm, example_robot_package_dir, example_robot_urdf
 
+# in CI, a skip for a missing declared test dependency is a failure (tests/ci_skips.py)
+pytest_plugins = ["ci_skips"]
+
 PANDA_URDF = "panda_description/urdf/panda.urdf"
 PANDA_TCP = pin.SE3(pin.utils.rotate("z", -np.pi / 4), np.array([0.0, 0.0, 0.1034]))
 """panda_link8 -> panda_hand_tcp, the Franka hand's tool centre point."""

@@ -4,10 +4,14 @@ another's private names."""
 from __future__ import annotations
 
 import ast
+import os
+import re
 import subprocess
 import sys
 import types
 from pathlib import Path
+
+import pytest
 
 import spacepeg
 from spacepeg import errors
@@ -76,3 +80,100 @@ def test_the_private_import_scan_sees_a_crossing(tmp_path, monkeypatch):
     fake.write_text("from .experiments import _paper_arm\n")
     monkeypatch.setattr(sys.modules[__name__], "SRC", tmp_path)
     assert _private_imports() == {("fake", "experiments", "_paper_arm")}
+
+
+_Q = spacepeg.paper.Q_INI1
+_BAD_NUMBERS = {
+    "compliance kc": lambda arm: spacepeg.compliance(arm, _Q, "stiff"),
+    "compliance q": lambda arm: spacepeg.compliance(arm, "up", 5000.0),
+    "compliance torsional": lambda arm: spacepeg.compliance(arm, _Q, 5000.0, torsional="soft"),
+    "compliance_batch kc": lambda arm: spacepeg.compliance_batch(arm, [_Q], "x"),
+    "task_flexibility": lambda arm: spacepeg.task_flexibility("C"),
+    "compliance_ellipsoid": lambda arm: spacepeg.compliance_ellipsoid("C"),
+    "optimize kc0": lambda arm: spacepeg.optimize_stiffness(arm, _Q, kc0="x", progress=False),
+    "null_space_projector": lambda arm: spacepeg.null_space_projector(arm, "q"),
+    "gain_sensitivity": lambda arm: spacepeg.gain_sensitivity(arm, _Q, "k"),
+    "Arm.jacobian": lambda arm: arm.jacobian("q"),
+    "spiral_search": lambda arm: spacepeg.spiral_search("x"),
+    "straight_line": lambda arm: spacepeg.straight_line("a", [0, 0, 1], 1.0),
+    "draw_hole_offset": lambda arm: spacepeg.draw_hole_offset("a"),
+    "run_experiment seed": lambda arm: spacepeg.run_experiment(2, seed="a"),
+    "run_experiment offset": lambda arm: spacepeg.run_experiment(2, hole_offset=("a", 0)),
+    "ExperimentMetrics.from_json": lambda arm: spacepeg.ExperimentMetrics.from_json("{'a'"),
+}
+
+
+@pytest.mark.parametrize("call", _BAD_NUMBERS.values(), ids=_BAD_NUMBERS.keys())
+def test_a_string_for_a_number_is_a_spacepeg_error_naming_it(call, paper_arm):
+    """Issue 26, 7: bad input to a public function is a SpacepegError, never numpy's bare
+    ValueError or TypeError, and the message shows the value."""
+    with pytest.raises(errors.SpacepegError) as info:
+        call(paper_arm)
+    assert any(v in str(info.value) for v in ("'stiff'", "'up'", "'soft'", "'x'", "'C'", "'q'",
+                                              "'k'", "'a'", "{'a'")), info.value  # fmt: skip
+
+
+_SKIPPING = """
+import pytest
+
+pytest.importorskip("nbclient_not_installed")  # a collection-time skip, as importorskip gives
+"""
+_SKIPPING_TEST = """
+import pytest
+
+def test_browser():
+    pytest.skip("needs headless Chromium at /nowhere/chromium")
+
+def test_other():
+    pytest.skip("needs Linux /proc")
+"""
+
+
+@pytest.mark.parametrize("ci", ["true", ""])
+def test_in_ci_a_skip_for_a_declared_dependency_fails(tmp_path, ci):
+    """Issue 26, 11: with CI set, tests/ci_skips.py (a plugin of tests/conftest.py) turns a
+    skip for a declared test dependency (at collection or in a test) into a failure; other
+    skips, and every skip outside CI, stay skips."""
+    assert "ci_skips" in Path(__file__).with_name("conftest.py").read_text()
+    plugin = Path(__file__).with_name("ci_skips.py").read_text()
+    (tmp_path / "ci_skips.py").write_text(plugin)
+    (tmp_path / "conftest.py").write_text('pytest_plugins = ["ci_skips"]\n')
+    (tmp_path / "test_collect.py").write_text(_SKIPPING)
+    (tmp_path / "test_run.py").write_text(_SKIPPING_TEST)
+    env = {k: v for k, v in os.environ.items() if k != "CI"} | {"CI": ci}
+
+    def session(name: str) -> tuple[int, str]:
+        out = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", name],
+            capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300,
+        )  # fmt: skip
+        return out.returncode, out.stdout
+
+    (collect_code, collect_out), (run_code, run_out) = (
+        session("test_collect.py"),
+        session("test_run.py"),
+    )
+    if ci:  # a collection error stops the session (exit 2); a failed test fails it (exit 1)
+        assert collect_code == 2 and "a declared test dependency" in collect_out, collect_out
+        assert run_code == 1, run_out
+        assert "1 failed, 1 skipped" in run_out.strip().splitlines()[-1], run_out
+        assert "for want of chromium, a declared test dependency" in run_out
+    else:
+        # a skipped module: no test collected (exit 5), not a failure
+        assert collect_code == 5 and "1 skipped" in collect_out, collect_out
+        assert run_code == 0 and "2 skipped" in run_out, run_out
+
+
+def test_every_module_has_a_reference_page_and_every_page_is_in_the_nav():
+    """Issue 26, 10: a reference page per public module (spacepeg.study included), and every
+    page of docs/ (docs/study/claims.md included) reachable from mkdocs.yml's nav."""
+    root = SRC.parents[1]
+    nav = (root / "mkdocs.yml").read_text().split("\nnav:", 1)[1]
+    modules = {p.stem for p in SRC.glob("*.py") if not p.stem.startswith("_")} - {"cli"}
+    for module in sorted(modules):
+        page = root / "docs" / "reference" / f"{module}.md"
+        assert f"::: spacepeg.{module}" in page.read_text(), module
+    docs = root / "docs"
+    pages = {p.relative_to(docs).as_posix() for p in docs.rglob("*.md")}
+    listed = set(re.findall(r":\s*([\w./-]+\.md)\s*$", nav, flags=re.M))
+    assert pages == listed, (sorted(pages - listed), sorted(listed - pages))

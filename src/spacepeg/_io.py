@@ -43,14 +43,39 @@ def _probe(folder: Path, what: str = "output folder") -> None:
 
 
 def check_output_folder(path: str | Path) -> Path:
-    """Create the folder `path` if needed and prove it is writable, before any long work.
+    """Prove that `path` is, or can be made, a writable folder, creating nothing.
+
+    A command calls this before any long work and `make_output_folder` only when it writes,
+    so an input rejected later, or an interrupted run, leaves no empty folder behind.
 
     Raises:
-        ConfigurationError: `path` is a file, or cannot be created or written.
+        ConfigurationError: `path` or an existing parent is a file, or the nearest existing
+            folder is not writable.
     """
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
         raise ConfigurationError(f"output folder {folder} is not writable: it is a file")
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ConfigurationError(
+            f"output folder {folder} is not writable: {existing} is a file; expected a folder"
+        )
+    if existing == folder:
+        _probe(folder)
+    else:
+        _probe(existing, f"output folder {folder} cannot be created: folder")
+    return folder
+
+
+def make_output_folder(path: str | Path) -> Path:
+    """Create the folder `path` (and its parents) if needed and prove it is writable.
+
+    Raises:
+        ConfigurationError: `path` is a file, or cannot be created or written.
+    """
+    folder = check_output_folder(path)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -134,8 +159,15 @@ def new_figure(size: tuple[float, float], **kwargs: Any) -> Figure:
     return fig
 
 
-def atomic_savefig(fig: Figure, path: str | Path, *, dpi: int = 130) -> Path:
-    """Save a matplotlib figure to `path` atomically; the suffix sets the format."""
+def atomic_savefig(
+    fig: Figure, path: str | Path, *, dpi: int = 130, metadata: dict[str, str] | None = None
+) -> Path:
+    """Save a matplotlib figure to `path` atomically; the suffix sets the format.
+
+    Args:
+        metadata: text entries stored in the file (PNG: tEXt chunks such as "Title"), e.g. the
+            caption a test compares with what the code draws now.
+    """
     import io
 
     path = _target(path)
@@ -146,5 +178,5 @@ def atomic_savefig(fig: Figure, path: str | Path, *, dpi: int = 130) -> Path:
             f"figure path {path} has format {fmt!r}; expected one of {sorted(supported)}"
         )
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=dpi)
+    fig.savefig(buf, format=fmt, dpi=dpi, metadata=metadata)
     return atomic_write_bytes(path, buf.getvalue())

@@ -358,7 +358,7 @@ def null_space_projector(arm: Arm, Q: ArrayLike, *, task: Task = "pose") -> NDAr
         The orthogonal projectors, shape (p, n, n), or (n, n) for a single posture.
     """
     task = _check_task(task)
-    Q = np.asarray(Q, dtype=float)
+    Q = _validate.as_float_array(Q, "Q")
     single = Q.ndim == 1
     Q2 = np.atleast_2d(Q)
     if Q2.ndim != 2 or Q2.shape[1] != arm.n or not np.all(np.isfinite(Q2)):
@@ -590,7 +590,7 @@ def optimize_stiffness(
     if kc0 is None:
         kc0 = np.full(n, hi)
     else:
-        kc0 = np.broadcast_to(np.asarray(kc0, dtype=float), (n,)).copy()
+        kc0 = np.broadcast_to(_validate.as_float_array(kc0, "kc0"), (n,)).copy()
         if not np.all(np.isfinite(kc0)) or np.any(kc0 <= 0):
             raise ConfigurationError(f"kc0 = {kc0} N m/rad; expected finite gains > 0")
     model_kw: dict[str, Any] = {"torsional": torsional, "bending": bending, "links": links}
@@ -635,7 +635,7 @@ def optimize_stiffness(
 
     history, flex_history = [], []
     converged, rejected = False, 0
-    with tqdm(total=iterations, desc="stiffness PSO", disable=not progress, leave=False) as bar:
+    with tqdm(total=iterations, desc="stiffness PSO", disable=not progress) as bar:
         for _ in range(iterations):
             x = swarm.position
             # Eq. (22), with the run's own generator
@@ -675,6 +675,10 @@ def optimize_stiffness(
             if np.max(np.abs(v) / scale) < vtol:
                 converged = True
                 break
+        # tqdm draws at most every 0.1 s: the last iterations are drawn here, and a converged
+        # swarm's bar ends full at the iterations it ran
+        bar.total = len(history)
+        bar.refresh()
 
     best = int(np.argmin(swarm.pbest_cost))
     q_opt = swarm.pbest_pos[best, :n].copy()
@@ -885,6 +889,13 @@ def plot_posture(
     ax.set_zlabel("z [m]")
     ax.set_title(f"posture; ellipsoid: deflection under {force:.0f} N", fontsize=10)
     ax.legend(loc="upper left", fontsize=8)
+    # the constrained layout does not see a 3-D panel's z label outside its box: room for it
+    # beside the middle panel's y label
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    engine = fig.get_layout_engine()
+    if isinstance(engine, ConstrainedLayoutEngine):
+        engine.set(wspace=0.12)
 
     # the section plane: the task axis and the lateral direction of largest flexibility
     C_after = blocks[1]
