@@ -61,7 +61,9 @@ def test_spacepeg_errors_become_one_line(capsys):
     code = main(["simulate", "--experiment", "1", "--offset", "30", "0"])
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("spacepeg: error:") and "[30.0, 0.0] mm" in err[0]
+    assert (
+        len(err) == 1 and err[0].startswith("spacepeg: error:") and "[30.0, 0.0, 0.0] mm" in err[0]
+    )
 
 
 @pytest.mark.parametrize(
@@ -69,7 +71,7 @@ def test_spacepeg_errors_become_one_line(capsys):
     [
         (["simulate", "--experiment", "3", "--offset", "1000", "1000"], "off the plate"),
         (["simulate", "--experiment", "3", "--offset", "nan", "0"], "offset nan mm"),
-        (["simulate", "--experiment", "3", "--offset", "20", "0"], "[20.0, 0.0] mm lies"),
+        (["simulate", "--experiment", "3", "--offset", "20", "0"], "[20.0, 0.0, 0.0] mm lies"),
         (["simulate", "--experiment", "3", "--scenario", "paper", "--offset", "1", "1"],
          "exclude each other"),
         (["simulate", "--experiment", "3", "--paper", "--offset", "1", "1"], "--scenario paper"),
@@ -388,7 +390,10 @@ def test_simulate_prints_a_short_table_with_units(capsys):
     offsets in mm, the paper's scenario by default."""
     assert main(["simulate", "--experiment", "1"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0] == "hole offset from x_dst: [-0.36, 5.64] mm (scenario paper)"
+    from spacepeg.experiments import paper_hole_offset
+
+    mm = np.round(paper_hole_offset() * 1e3, 2).tolist()
+    assert out[0] == f"hole offset from x_dst: {mm} mm (scenario paper)"
     assert out[1].split() == ["experiment", "1"]
     rows = {line.rsplit(None, 1)[0].strip(): line.rsplit(None, 1)[1] for line in out[2:-1]}
     assert rows["inserted"] == "yes" and float(rows["hole found at [s]"]) > 3.0

@@ -12,12 +12,15 @@ from spacepeg.errors import ConfigurationError
 from spacepeg.study import (
     ARMS,
     COMPARISONS,
+    LOSSY_RESTITUTION,
+    SENSITIVITY_ARMS,
     flexibility_designs,
     paired_comparison,
     rank_correlation,
     study_specs,
     verdict,
 )
+from spacepeg.task import TRANSITIONS
 
 
 def test_paired_comparison_statistics():
@@ -88,16 +91,32 @@ def test_designs_keep_the_tool_pose_and_the_gain_bounds(paper_arm):
 
 def test_specs_pair_every_arm_over_the_same_seeds():
     specs = study_specs(3, designs=2, offsets=2)
-    assert len(specs) == 3 * len(ARMS) + 2 * 2
-    by_arm = {}
-    for s in specs:
-        by_arm.setdefault(s.label, []).append(s.seed)
-    assert all(by_arm[a] == [0, 1, 2] for a in ARMS)
+    # every arm and design under both readings of the transition
+    assert len(specs) == 2 * (3 * len(ARMS) + 2 * 2)
+    for reading in TRANSITIONS:
+        by_arm = {}
+        for s in specs:
+            if s.transition == reading:
+                by_arm.setdefault(s.label, []).append(s.seed)
+        assert all(by_arm[a] == [0, 1, 2] for a in ARMS), reading
     stiffness_only = next(s for s in specs if s.label == "2-at-q_ini1")
     assert stiffness_only.experiment == 2
     np.testing.assert_array_equal(stiffness_only.design[0], paper.Q_INI1)
+    lossy = [s for s in specs if s.label.endswith("-lossy")]
+    assert lossy and all(s.restitution == LOSSY_RESTITUTION for s in lossy)
+    assert all(s.restitution is None for s in specs if not s.label.endswith("-lossy"))
     for treated, reference, _ in COMPARISONS.values():
         assert treated in ARMS and reference in ARMS
+    assert len(study_specs(3, designs=2, offsets=2, transitions=("hold",))) == len(specs) // 2
+    with pytest.raises(ConfigurationError, match="transition"):
+        study_specs(3, designs=2, offsets=2, transitions=("lift",))
+
+
+def test_sensitivity_arms_run_over_the_epsilon_seeds():
+    specs = study_specs(6, designs=2, offsets=1, epsilon_seeds=2, transitions=("hold",))
+    for arm in SENSITIVITY_ARMS:
+        assert sorted(s.seed for s in specs if s.label == arm) == [0, 1], arm
+    assert sorted(s.seed for s in specs if s.label == "1") == list(range(6))
 
 
 @pytest.mark.slow

@@ -600,8 +600,9 @@ def resolve_hole_offset(
     elif scenario == "seed":
         offset = draw_hole_offset(seed)
     else:
-        size = 3 if np.shape(hole_offset) == (3,) else 2
-        offset = as_vector(hole_offset, "hole_offset", size)
+        given = cast(ArrayLike, hole_offset)
+        size = 3 if np.shape(given) == (3,) else 2
+        offset = as_vector(given, "hole_offset", size)
         if size == 2:
             offset = np.array([offset[0], offset[1], 0.0])
     _check_offset(offset, Environment.default() if environment is None else environment)
@@ -794,8 +795,8 @@ def run_experiment(
             before the offset (the plan does not know the offset's z).
         environment: the simulated peg, plate and contact law (None: `Environment.default`);
             the experiment places its hole at x_dst + hole_offset (centre and plate height).
-        min_substeps: a floor on the plant's sub-steps per 1 ms step (None: 1); a fine
-            reference for convergence tests.
+        min_substeps: a floor on the plant's sub-steps per 1 ms step (None: the plant's,
+            `plant.MIN_SUBSTEPS`); a fine reference for convergence tests.
 
     Raises:
         ConfigurationError: an unknown experiment, a bad seed, or a hole offset that puts

@@ -52,6 +52,7 @@ from .servo import JointCommand
 __all__ = [
     "DYNAMICS",
     "INTEGRATORS",
+    "MIN_SUBSTEPS",
     "FixedBasePlant",
     "FreeFloatingPlant",
     "Plant",
@@ -63,6 +64,12 @@ __all__ = [
 ]
 
 INTEGRATORS = ("frozen", "full")
+MIN_SUBSTEPS = 4
+"""The default floor of sub-steps per 1 ms step, in free flight too. The contact sets the
+sub-steps in contact, but the arm's servo dynamics need them as well: against a floor of 64,
+the paper scenario's transition peaks (experiments 1, 2, 3) were 5.0, 4.8 and 0.9 % off with
+one sub-step in free flight, and 1.9, 0.2 and 2.8 % off with four, for about 1.5 crba calls
+more per 1 ms step (docs/performance.md; tests/test_convergence.py)."""
 DYNAMICS = ("compiled", "pinocchio")
 
 
@@ -424,8 +431,8 @@ class FixedBasePlant:
         substep_factor: omega_c h bound for contact sub-steps [-].
         max_substeps: upper bound of sub-steps per step.
         energy_limit: kinetic energy that counts as a blow-up [J].
-        min_substeps: lower bound of sub-steps per step (1: the contact decides; more: a
-            fine reference for convergence tests).
+        min_substeps: lower bound of sub-steps per step, in free flight too (`MIN_SUBSTEPS`;
+            more: a fine reference for convergence tests).
     """
 
     floating = False
@@ -441,7 +448,7 @@ class FixedBasePlant:
         substep_factor: float = 0.075,
         max_substeps: int = 256,
         energy_limit: float = 50.0,
-        min_substeps: int = 1,
+        min_substeps: int = MIN_SUBSTEPS,
     ) -> None:
         self.substep_factor, self.max_substeps, self.energy_limit = _check_settings(
             environment, integrator, substep_factor, max_substeps, energy_limit
@@ -755,7 +762,7 @@ class FreeFloatingPlant(_Stepwise):
         substep_factor: float = 0.075,
         max_substeps: int = 256,
         energy_limit: float = 50.0,
-        min_substeps: int = 1,
+        min_substeps: int = MIN_SUBSTEPS,
     ) -> None:
         self.substep_factor, self.max_substeps, self.energy_limit = _check_settings(
             environment, integrator, substep_factor, max_substeps, energy_limit
