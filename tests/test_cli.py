@@ -203,8 +203,11 @@ def test_reproduce_writes_results(reproduced):
         # the paper's base is fixed: the bus motion is undefined there
         assert metrics["peak_base_attitude_error"] is None
     assert doc["metrics"] == {k: {"label": m.label, "unit": m.unit} for k, m in METRICS.items()}
-    assert doc["meta"]["scenario"] == "paper"
-    assert 3.8 <= doc["experiments"]["1"]["hole_found_time"] <= 4.2
+    assert doc["meta"]["scenario"] == "paper" and doc["meta"]["transition"] == "hold"
+    # the paper's search time after the guarded landing (docs/paper-deviations.md)
+    assert 6.5 <= doc["experiments"]["1"]["hole_found_time"] <= 8.0
+    for metrics in doc["experiments"].values():
+        assert metrics["contact_loss"] < 2.0  # the peg leaves the plate: the paper's event
     # each key names what it holds (issue 26, 5): the paper's peaks and its sudden changes
     assert doc["paper"]["1"]["transition_peak"] == 114.0
     assert doc["paper"]["1"]["sudden_change"] == 84.0

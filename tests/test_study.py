@@ -171,3 +171,37 @@ def test_committed_results_page_is_the_report_of_the_committed_study():
     root = Path(__file__).resolve().parents[1]
     page = root / "docs" / "results.md"
     assert results_markdown(root / "docs" / "study", page) == page.read_text()
+
+
+@pytest.mark.slow
+def test_a_seeded_sample_of_the_committed_rows_is_what_the_code_gives_now():
+    """docs/study/study.parquet is what the current code computes: six rows drawn with a fixed
+    seed, run again from their specs, equal field by field (floats to 1e-9 relative)."""
+    from pathlib import Path
+
+    from spacepeg.campaign import METRIC_COLUMNS, _execute, load_campaign
+    from spacepeg.study import load_run_info
+
+    folder = Path(__file__).resolve().parents[1] / "docs" / "study"
+    frame = load_campaign(folder / "study.parquet").to_frame()
+    run = load_run_info(folder)
+    assert run is not None
+    specs = study_specs(run["seeds"], designs=run["designs"], offsets=run["offsets"],
+                        epsilon_seeds=run["epsilon_seeds"])  # fmt: skip
+    index = {(s.label, s.seed, s.transition): s for s in specs}
+    assert len(index) == len(frame)  # every committed row is a spec of that command
+    rng = np.random.default_rng(2026)
+    sample = frame.iloc[np.sort(rng.choice(len(frame), 6, replace=False))]
+    columns = [*METRIC_COLUMNS, "hole_offset_x", "hole_offset_y", "hole_offset_z"]
+    for _, row in sample.iterrows():
+        fresh = _execute(index[(row["experiment"], int(row["seed"]), row["transition"])])
+        assert fresh["error"] == row["error"]
+        assert fresh["params_hash"] == row["params_hash"]
+        for name in columns:
+            a, b = fresh[name], row[name]
+            if isinstance(b, float | np.floating) and np.isnan(b):
+                assert np.isnan(a), (row["experiment"], row["seed"], name)
+            elif isinstance(b, bool | np.bool_ | int | np.integer):
+                assert a == b, (row["experiment"], row["seed"], name)
+            else:
+                assert a == pytest.approx(b, rel=1e-9, abs=1e-12), (row["experiment"], name)
