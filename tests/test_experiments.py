@@ -178,7 +178,7 @@ def test_hole_offsets_are_seeded_and_distinct():
 @pytest.mark.slow
 def test_given_hole_offset_is_used():
     r = run_experiment(2, seed=1, hole_offset=(0.0, 0.0))
-    np.testing.assert_array_equal(r.hole_offset, [0.0, 0.0])
+    np.testing.assert_array_equal(r.hole_offset, [0.0, 0.0, 0.0])  # the plate at its height
     np.testing.assert_allclose(r.log.environment.hole.center, paper.X_DST_POSITION[:2])
 
 
@@ -529,7 +529,10 @@ def test_halving_the_substep_factor_in_an_experiment():
     (benchmarks/substep_factor.py: 0.03 % and 0.01 %)."""
     default = run_experiment(2, seed=1)
     finer = run_experiment(2, seed=1, substep_factor=0.0375)
-    contact = default.log.substeps > 1
+    # the steps in contact of both runs (free flight keeps the floor of plant.MIN_SUBSTEPS)
+    contact = (np.linalg.norm(default.contact_wrench[:, :3], axis=1) > 0) & (
+        np.linalg.norm(finer.contact_wrench[: len(default.t), :3], axis=1) > 0
+    )
     ratio = finer.log.substeps[contact].mean() / default.log.substeps[contact].mean()
     assert 1.7 < ratio < 2.3, ratio
     for name in ("transition_peak", "transition_base_force", "peak_base_force"):

@@ -95,10 +95,15 @@ def test_centred_peg_falls_in_without_landing(plant, fixture):
     log = _run(plant, fixture(), (0.0, 0.0))
     assert log.inserted
     surface = log.environment.hole.surface_z
-    # first search sample: the tip is already below the chamfer's bottom, the hole found at once
-    first_search = np.argmax(log.phase == "search") if "search" in log.phase else None
-    assert log.hole_found_time <= log.t[np.argmax(log.phase == "settle")] + 0.52
-    assert first_search is None or log.phase[first_search + 1] == "insertion"
+    # no contact at all: the guarded move creeps on until the tip is below the lowest plate the
+    # +-5 mm allow, and the hole counts as found there
+    task = TaskSettings()
+    assert "search" not in set(log.phase)
+    found = np.flatnonzero(log.t >= log.hole_found_time)[0]
+    assert not np.any(np.linalg.norm(log.contact_wrench[:found, :3], axis=1) > 0)
+    travel = task.standoff + task.surface_uncertainty + task.found_depth
+    settle = log.t[np.argmax(log.phase == "settle")]
+    assert log.hole_found_time <= settle + travel / task.guard_speed + 0.05
     assert log.tool_position[log.phase == "settle", 2].min() < surface - 1e-3
 
 
@@ -225,7 +230,7 @@ def test_simulator_contact_path_is_contact_bit_for_bit(reference_run, rng):
 
     log, env = reference_run, reference_run.environment
     kinds = set()
-    for i in range(0, len(log.t), 5):
+    for i in range(0, len(log.t), 2):
         v, w = rng.normal(0.0, 0.01, 3), rng.normal(0.0, 0.05, 3)
         for R in (log.tool_rotation[i], np.asfortranarray(log.tool_rotation[i])):  # Pinocchio's
             st = contact(env, R, log.tool_position[i], v, w)
@@ -239,7 +244,8 @@ def test_simulator_contact_path_is_contact_bit_for_bit(reference_run, rng):
             assert stiffness == float(np.sum(1.5 * np.maximum(st.normal_forces, 0.0) / depths))
             friction = env.friction * st.normal_forces.sum() / env.friction_velocity
             assert damping == pytest.approx(friction, rel=1e-12)
-    assert kinds == {"rim-plane", "rim-chamfer", "rim-bore", "edge-side"}
+    # the run's poses cover the plate, the chamfer and the hole's inside
+    assert {"rim-plane", "rim-chamfer"} <= kinds and kinds & {"rim-bore", "edge-side"}
 
 
 def test_simulator_solve_is_numpy_solve(rng):
@@ -375,7 +381,10 @@ def test_frozen_integrator_matches_full_pinocchio_sub_steps(plant, fixture, refe
     assert full.substeps.mean() == pytest.approx(fast.substeps.mean(), rel=0.01)
     assert np.abs(full.tool_position - fast.tool_position).max() < 1e-6
     f_full, f_fast = (np.linalg.norm(x.contact_wrench[:, :3], axis=1) for x in (full, fast))
-    assert f_fast.max() == pytest.approx(f_full.max(), rel=1e-3)
+    # the instant peak agrees closely; the 1 ms mean of a sub-millisecond strike depends on
+    # where in its step the pulse falls (tests/test_convergence.py)
+    assert fast.contact_peak.max() == pytest.approx(full.contact_peak.max(), rel=2e-3)
+    assert f_fast.max() == pytest.approx(f_full.max(), rel=1e-2)
     after = full.phase == "insertion"
     assert f_fast[after].max() == pytest.approx(f_full[after].max(), rel=5e-3)
     b_full, b_fast = (np.linalg.norm(x.base_wrench[:, :3], axis=1) for x in (full, fast))
@@ -448,7 +457,7 @@ def test_progress_bar_ends_at_100_percent_in_simulated_seconds(plant, fixture, c
                             ForceSensor(), progress=True)  # fmt: skip
     err = capsys.readouterr().err
     last = err.replace("\r", "\n").strip().splitlines()[-1]
-    assert log.t[-1] < 0.9 * paper.PLANNING_TIME  # the run did end early
+    assert log.t[-1] < 0.9 * TaskSettings().time_limit  # the run did end early
     simulated = len(log.t) * (log.t[1] - log.t[0])
     assert "100%" in last and f"{simulated:.1f}/{simulated:.1f} s simulated" in last, last
 

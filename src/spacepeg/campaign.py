@@ -443,8 +443,8 @@ class CampaignResult:
     """The rows of a campaign's Parquet dataset, one per run.
 
     Attributes:
-        frame: a pandas DataFrame, one row per (experiment, seed), sorted by both; columns
-            `CAMPAIGN_COLUMNS` (hole offsets [m], metrics [N] / [s], wall time [s]).
+        frame: a pandas DataFrame, one row per (experiment, seed, transition), sorted by them;
+            columns `CAMPAIGN_COLUMNS` (hole offsets [m], metrics [N] / [s], wall time [s]).
         path: the dataset folder it was read from (None if built in memory).
     """
 
@@ -532,10 +532,18 @@ class CampaignResult:
         return "\n".join(lines)
 
 
+def _key(spec: RunSpec) -> tuple[str, int, str]:
+    """A run's identity in a dataset: (label, seed, reading of the transition)."""
+    return (spec.label, int(spec.seed), spec.transition)
+
+
 def _frame(table: pa.Table) -> pd.DataFrame:
     frame = table.to_pandas()
-    frame = frame.drop_duplicates(["experiment", "seed"], keep="first")
-    return frame.sort_values(["experiment", "seed"], kind="stable").reset_index(drop=True)
+    if "transition" not in frame.columns:  # written before the reading was a column
+        frame["transition"] = "release"
+    keys = ["experiment", "seed", "transition"]
+    frame = frame.drop_duplicates(keys, keep="first")
+    return frame.sort_values(keys, kind="stable").reset_index(drop=True)
 
 
 def load_campaign(path: str | Path) -> CampaignResult:
@@ -702,8 +710,8 @@ def run_specs(
         workers: processes of the local cluster (default: one per CPU).
         scheduler: address of an existing scheduler instead (default: $SPACEPEG_SCHEDULER),
             reached within `CONNECT_TIMEOUT`.
-        resume: skip the (label, seed) pairs already in `path`; their parameter hashes must
-            match the specs'.
+        resume: skip the (label, seed, transition) runs already in `path`; their parameter
+            hashes must match the specs'.
         progress: a tqdm bar counting finished runs.
         batch: rows per Parquet part (a part is also written every `flush_seconds` [s]).
         on_run: called with each finished row (in this process), e.g. to stop early.
@@ -719,24 +727,29 @@ def run_specs(
         raise ConfigurationError(f"workers = {workers} must be >= 1")
     if int(batch) < 1:
         raise ConfigurationError(f"batch = {batch} must be >= 1")
-    keys = [(s.label, int(s.seed)) for s in specs]
+    keys = [_key(s) for s in specs]
     if len(set(keys)) != len(keys):
-        raise ConfigurationError("specs repeat an (experiment, seed) pair; expected unique pairs")
+        raise ConfigurationError(
+            "specs repeat an (experiment, seed, transition) run; expected unique runs"
+        )
     path = _dataset(path)
     existing = _read_table(path) if path.is_dir() else _schema().empty_table()
-    done: dict[tuple[str, int], str] = {}
+    done: dict[tuple[str, int, str], str] = {}
     if existing.num_rows:
         if not resume:
             raise ConfigurationError(
                 f"{path} already holds {existing.num_rows} runs; expected an empty folder "
                 "(or resume=True / --resume to continue it)"
             )
-        cols = existing.select(["experiment", "seed", "params_hash"]).to_pydict()
-        done = dict(zip(zip(cols["experiment"], cols["seed"], strict=True),
+        names = ["experiment", "seed", "params_hash"]
+        has_reading = "transition" in existing.column_names
+        cols = existing.select(names + (["transition"] if has_reading else [])).to_pydict()
+        readings = cols["transition"] if has_reading else ["release"] * existing.num_rows
+        done = dict(zip(zip(cols["experiment"], cols["seed"], readings, strict=True),
                         cols["params_hash"], strict=True))  # fmt: skip
     todo = []
     for spec in specs:
-        key = (spec.label, int(spec.seed))
+        key = _key(spec)
         if key in done:
             if done[key] != params_hash(spec):
                 raise ConfigurationError(

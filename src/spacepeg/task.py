@@ -9,7 +9,8 @@ A `Supervisor` turns measurements (time, tool pose, sensed force) into the contr
   plan holds there, and once the peg has stayed on the plate (force felt, or the tip within
   `lift_tolerance` of the touch height) for `touch_persist`, F_d ramps to 30 N. The ramp
   advances only while the peg is on the plate and runs back while it is not, so a peg that
-  bounces off is never pushed by a growing force; the measured tip height at the first
+  bounces off is never pushed by a growing force, and one off the plate for
+  `lost_contact_time` resumes the guarded move; the measured tip height at the (latest) first
   contact is the plate surface from then on;
 * "search": a spiral in the plate plane around the nominal hole position;
 * "insertion": the hole is found when the tip is `found_depth` below the measured surface.
@@ -81,6 +82,9 @@ class TaskSettings:
         touch_persist: how long the peg must stay on the plate before F_d ramps [s].
         lift_tolerance: after the first contact, a tip more than this above the measured
             surface with no force felt has left the plate [m].
+        lost_contact_time: a peg off the plate this long after its first contact resumes
+            the guarded move from where the plan holds (a rebound, or a floating base that
+            drifts away) [s].
         transition: "hold" (F_d kept through the transition, the insertion straight from
             the measured tip: the paper's reading) or "release" (F_d released over
             `release_time`, the insertion from the plate surface).
@@ -116,6 +120,7 @@ class TaskSettings:
     nominal_surface_z: float | None = None
     touch_persist: float = 0.05
     lift_tolerance: float = 1.0e-4
+    lost_contact_time: float = 0.2
     transition: str = "hold"
     release_time: float = 0.2
     found_depth: float = 1.0e-3
@@ -141,6 +146,7 @@ class TaskSettings:
             "surface_uncertainty",
             "touch_persist",
             "lift_tolerance",
+            "lost_contact_time",
             "release_time",
             "found_depth",
             "contact_threshold",
@@ -214,6 +220,7 @@ class Supervisor:
         self._since: float | None = None  # when the present uninterrupted contact began [s]
         self._pressed = 0.0  # the settle phase's time in contact after touch_persist [s]
         self._t_last = 0.0
+        self._last_on = 0.0  # the last update at which the peg was on the plate [s]
         self.force_at_found = 0.0
         self.tip = start.translation.copy()  # the measured tip at the last update [m]
         self.jammed = False
@@ -257,6 +264,8 @@ class Supervisor:
             self._since = t
         elif not on_plate:
             self._since = None
+        if on_plate:
+            self._last_on = t
         if self.phase == "approach" and (pressing or t - self.t_phase > self.approach.duration):
             self.hold = self.approach.sample(self.approach.duration)[0].copy()
             self._enter("settle", t)
@@ -269,6 +278,11 @@ class Supervisor:
             # rebounding peg back at the plate faster than it landed)
             self.hold = np.array([*self.reference(t).pose.translation[:2], z])
             self._touch(t, z)
+        elif self.phase == "settle" and self.t_touch is not None and self._off_too_long(t):
+            # off the plate for lost_contact_time: creep down again from where the plan holds
+            self.hold = self.reference(t).pose.translation.copy()
+            self.t_touch = None
+            self._enter("settle", t)
         elif self.phase == "settle" and self.t_touch is not None:
             persisted = self._since is not None and t - self._since >= s.touch_persist
             # the press ramps only while the plate is felt, and runs back while it is not
@@ -319,6 +333,11 @@ class Supervisor:
         """The first contact at t [s], the tip at height z [m]: the plate's measured surface."""
         self.t_touch = t
         self.surface_z = z
+        self._last_on = t
+
+    def _off_too_long(self, t: float) -> bool:
+        """After the first contact, the peg has been off the plate for lost_contact_time."""
+        return t - self._last_on > self.s.lost_contact_time
 
     def _watch_jam(self, t: float, z: float, axial: float) -> None:
         """Jam detection: `axial` [N] (sensed, resisting the insertion) above jam_force while
