@@ -525,8 +525,9 @@ def test_substep_factor_reaches_the_plant_and_is_checked():
 @pytest.mark.slow
 def test_halving_the_substep_factor_in_an_experiment():
     """Experiment 2, seed 1: halving the factor doubles the sub-steps in contact and moves the
-    transition metrics by less than the 2 % of the step-halving tests
-    (benchmarks/substep_factor.py: 0.03 % and 0.01 %)."""
+    transition's instant peak and base forces by less than the 2 % of the step-halving tests;
+    the 1 ms peak of the strike, a sample of a sub-millisecond pulse, by less than 5 %
+    (tests/test_convergence.py)."""
     default = run_experiment(2, seed=1)
     finer = run_experiment(2, seed=1, substep_factor=0.0375)
     # the steps in contact of both runs (free flight keeps the floor of plant.MIN_SUBSTEPS)
@@ -535,6 +536,7 @@ def test_halving_the_substep_factor_in_an_experiment():
     )
     ratio = finer.log.substeps[contact].mean() / default.log.substeps[contact].mean()
     assert 1.7 < ratio < 2.3, ratio
-    for name in ("transition_peak", "transition_base_force", "peak_base_force"):
+    for name, bound in (("transition_peak_instant", 0.02), ("transition_base_force", 0.02),
+                        ("peak_base_force", 0.02), ("transition_peak", 0.05)):  # fmt: skip
         a, b = getattr(default.metrics, name), getattr(finer.metrics, name)
-        assert abs(b - a) < 0.02 * abs(a), (name, a, b)
+        assert abs(b - a) < bound * abs(a), (name, a, b)

@@ -204,7 +204,8 @@ def test_a_free_step_applies_the_joint_command_law(arm, rng, integrator):
     """Both integrators take `JointCommand.torque` (the reference servo law) implicitly: out
     of contact one 1 ms step is M (v+ - v) = h (torque(q + h v+, v+, elapsed) - b(q, v))."""
     far = Environment.default(center=paper.X_DST_POSITION[:2] + np.array([1.0, 0.0]))
-    plant = FixedBasePlant(arm, far, paper.Q_INI1, integrator=integrator)
+    # one sub-step: the law of a single implicit step (the default takes plant.MIN_SUBSTEPS)
+    plant = FixedBasePlant(arm, far, paper.Q_INI1, integrator=integrator, min_substeps=1)
     n, h = arm.n, 1e-3
     X, Y = rng.normal(size=(2, n, n))
     q_ref = paper.Q_INI1 + rng.normal(0.0, 0.01, n)

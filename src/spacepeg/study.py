@@ -1221,7 +1221,8 @@ Why the gains differ from the paper's: [optimization.md](optimization.md).
 From `spacepeg {meta.get("command", "reproduce")}` (seed {meta["seed"]}, scenario
 "{meta["scenario"]}": the hole at {meta["hole_offset_mm"]} mm from x_dst, on the spiral and
 outside the chamfer's capture range, so that the peg lands on the plate and searches as in the
-paper), copied to [reproduce.json]({link}/reproduce.json). The transition window runs from the
+paper; {READING_LABEL.get(meta.get("transition", "release"), "")}), copied to
+[reproduce.json]({link}/reproduce.json). The transition window runs from the
 change of contact state at the end of the search to {meta["transition_window_s"]:g} s after it.
 "/" is a reduction that is undefined (experiment 1 is the reference, or its sudden change is
 not positive).
