@@ -1061,7 +1061,7 @@ paper's gaps were filled is in [paper-deviations.md](paper-deviations.md).
 - **landing_peak**: the largest 1 ms mean |f| from the first touch of the plate until the
   search starts: the guarded landing and the ramp of F_d.
 - **transition base force**: the largest |F| of the arm's force on its base in the window.
-- **Readings of the transition**: {READING_LABEL["hold"]} (the paper's, Section 5.2); and
+- **Readings of the transition**: {READING_LABEL["hold"]} (Section 5.2); and
   {READING_LABEL["release"]}.
 
 ## The claims under both readings
@@ -1102,7 +1102,7 @@ not the gain alone.
 def _landing_markdown(report: StudyReport) -> str:
     lines = [
         "| arm | seeds | landing peak median [N] | 99.9th percentile [N] | largest [N] | "
-        "above 100 N |",
+        "seeds above 100 N |",
         "|---|---|---|---|---|---|",
     ]
     for a, v in report.arms.items():
@@ -1111,7 +1111,7 @@ def _landing_markdown(report: StudyReport) -> str:
             continue
         lines.append(
             f"| {a} | {land['n']} | {_g(land['median'])} | {_g(land['p999'])} | "
-            f"{_g(land['max'])} | {_pct(land['above_range'])} |"
+            f"{_g(land['max'])} | {round(land['above_range'] * land['n'])} |"
         )
     return "\n".join(lines)
 
