@@ -39,7 +39,29 @@ def _run(*args, cwd=None):
         (["study", "--designs", "1"], "designs 1 must be >= 2"),
     ],
 )
-def test_bad_arguments_are_one_line_and_exit_2(args, needle):
+def test_bad_arguments_are_one_line_and_exit_2(args, needle, capsys):
+    """In this process (argparse's errors exit through SystemExit(2)); the real process is
+    `test_a_bad_argument_in_a_process_is_one_line_and_exit_2`."""
+    try:
+        code = main(args)
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert needle in lines[0]
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["simulate", "--experiment", "4"], "invalid choice"),
+        (["simulate", "--experiment", "3", "--offset", "20", "20"], "<= 12.43 mm"),
+    ],
+)
+def test_a_bad_argument_in_a_process_is_one_line_and_exit_2(args, needle):
     out = _run(*args)
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()

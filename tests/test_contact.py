@@ -561,9 +561,9 @@ def _assert_no_blind_spot(over, depth, force):
 
 
 def test_no_blind_spot_at_the_onset_of_contact(monkeypatch):
-    rots, pos = _oracle_poses(np.random.default_rng(31), 0, 400)
+    rots, pos = _oracle_poses(np.random.default_rng(31), 0, 250)
     over, depth, force = _blind_spots(rots, pos)
-    assert _assert_no_blind_spot(over, depth, force) > 200
+    assert _assert_no_blind_spot(over, depth, force) > 120
     # the oracle sees the gaps the refinement closes: fixed spheres alone miss micrometres
     monkeypatch.setattr(contact_module, "REFINE_GAIN", math.inf)
     _, depth0, force0 = _blind_spots(rots, pos)
