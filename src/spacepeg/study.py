@@ -797,8 +797,9 @@ def _terms(frame: pd.DataFrame) -> dict:
 
 
 # --------------------------------------------------------------------------- figures
-def plot_flexibility(report: StudyReport, path: str | Path) -> Path:
-    """The transition peak against the task flexibility under both readings (PNG, atomic)."""
+def plot_flexibility(report: StudyReport, path: str | Path, reading: str | None = None) -> Path:
+    """The transition peak against the task flexibility under both readings of Eq. (19) (PNG,
+    atomic); `reading`, the transition's reading the report is of, goes in the title."""
     from ._io import atomic_savefig, new_figure
 
     designs = report.flexibility.get("designs", {})
@@ -818,12 +819,16 @@ def plot_flexibility(report: StudyReport, path: str | Path) -> Path:
                title=f"Spearman rho = {rho:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]")  # fmt: skip
     axes[0].set_ylabel("mean transition peak of the contact force [N]")
     axes[0].legend(fontsize=7)
-    fig.suptitle("Does a larger task flexibility lower the contact force at the transition?")
+    fig.suptitle(
+        "Does a larger task flexibility lower the contact force at the transition?"
+        + ("" if reading is None else f" (the {reading!r} reading)")
+    )
     return atomic_savefig(fig, path)
 
 
-def plot_comparisons(report: StudyReport, path: str | Path) -> Path:
-    """Paired mean differences with their 95 % intervals, one panel per metric (PNG, atomic)."""
+def plot_comparisons(report: StudyReport, path: str | Path, reading: str | None = None) -> Path:
+    """Paired mean differences with their 95 % intervals, one panel per metric (PNG, atomic);
+    `reading`, the transition's reading the report is of, goes in the title."""
     from ._io import atomic_savefig, new_figure
 
     roles = list(_ROLE_LABEL)
@@ -841,7 +846,10 @@ def plot_comparisons(report: StudyReport, path: str | Path) -> Path:
         ax.title.set_fontsize(8)
     axes[0].set_yticks(range(len(names)), names, fontsize=7)
     axes[0].invert_yaxis()
-    fig.suptitle(f"Paired differences over {report.seeds} seeds (95 % bootstrap intervals)")
+    fig.suptitle(
+        f"Paired differences over {report.seeds} seeds (95 % bootstrap intervals)"
+        + ("" if reading is None else f", the {reading!r} reading of the transition")
+    )
     return atomic_savefig(fig, path)
 
 
@@ -938,8 +946,8 @@ def _write_outputs(folder: Path, reports: dict[str, StudyReport], run: dict | No
     atomic_write_text(folder / "claims.md", _claims_document(reports, run))
     atomic_write_json(folder / "study.json", {r: rep.as_json() for r, rep in reports.items()})
     for reading, report in reports.items():
-        plot_flexibility(report, folder / f"flexibility{_suffix(reading)}.png")
-        plot_comparisons(report, folder / f"comparisons{_suffix(reading)}.png")
+        plot_flexibility(report, folder / f"flexibility{_suffix(reading)}.png", reading)
+        plot_comparisons(report, folder / f"comparisons{_suffix(reading)}.png", reading)
 
 
 def _cpus() -> int | None:
