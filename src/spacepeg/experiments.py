@@ -708,9 +708,10 @@ def experiment_metrics(
 
 
 def _landing_peak(log: SimulationLog, f: np.ndarray) -> float:
-    """Largest |f| [N] from the first step in contact until the search starts (until the
-    hole is found, or the run's end, without a search); NaN without contact."""
-    touched = np.flatnonzero(np.linalg.norm(log.contact_wrench[:, :3], axis=1) > 0.0)
+    """Largest |f| [N] (f: the 1 ms means' norms, (N,)) from the first step in contact until
+    the search starts (until the hole is found, or the run's end, without a search); NaN
+    without contact."""
+    touched = np.flatnonzero(f > 0.0)
     if not touched.size:
         return float("nan")
     first = touched[0]

@@ -531,23 +531,13 @@ class FixedBasePlant:
                 (q_start, v_start),
                 (M, b, J, tool.translation, tool.rotation),
                 (held.K, held.D, held.tau_c, held.Kv, t - held.t_cmd),
-                (
-                    dt,
-                    self._k_contact,
-                    self.substep_factor,
-                    self.max_substeps,
-                    self.peg_mass,
-                    self.min_substeps,
-                ),
+                _step_rule(self, dt),
                 self._packed,
                 (q, v, wrench, impulse),
             )
         else:
-            rate = self._k_contact
-            n_sub = substeps(rate, self.peg_mass, dt, self.substep_factor, self.max_substeps)
-            n_sub = max(self.min_substeps, n_sub)
             q, v, wrench, impulse, n_sub, touched, k_contact, energy, peak = _full_step(
-                self, q_start, v_start, held.servo(t), dt, n_sub
+                self, q_start, v_start, held.servo(t), _step_rule(self, dt)
             )
         if not energy < self.energy_limit:  # NaN too
             _diverged(energy, self.energy_limit, t, q, v)
@@ -636,19 +626,27 @@ class FixedBasePlant:
                           float(record.contact_peak[last]))  # fmt: skip
 
 
+def _step_rule(plant: FixedBasePlant | FreeFloatingPlant, dt: float) -> tuple:
+    """The sub-step rule of one step of `plant` (`_kernels.frozen_step`'s ``rule``): (dt [s],
+    the previous step's contact rate [N/m], substep_factor, max_substeps, the peg's mass [kg],
+    min_substeps); the compiled and the reference integrator take the same."""
+    return (dt, plant._k_contact, plant.substep_factor, plant.max_substeps, plant.peg_mass,
+            plant.min_substeps)  # fmt: skip
+
+
 def _full_step(
     plant: FixedBasePlant | FreeFloatingPlant,
     q0: np.ndarray,
     v0: np.ndarray,
     servo: tuple,
-    dt: float,
-    n_sub: int,
+    rule: tuple,
     floating: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, bool, float, float, float]:
     """`_kernels.frozen_step` with Pinocchio and the numpy contact model at every sub-step.
 
     The reference integrator (``integrator="full"``): same scheme, same sub-step rule,
-    nothing held over the step. For a floating base q0 is the full configuration (nq,), v0
+    nothing held over the step (`rule`: `_step_rule`, the compiled step's). For a floating
+    base q0 is the full configuration (nq,), v0
     and the servo terms have nv = 6 + n entries and q advances on the manifold. Returns (q,
     v, mean contact wrench, contact impulse about the world origin, sub-steps, touched, the
     end state's contact rate k [N/m], kinetic energy [J], NaN if not finite, the largest
@@ -658,7 +656,8 @@ def _full_step(
     model, data, env, tool_id = plant._model, plant._data, plant.environment, plant._tool_id
     world = pin.LOCAL_WORLD_ALIGNED
     K, D, tau_c, Kv, elapsed = servo
-    peg_mass, factor, max_sub = plant.peg_mass, plant.substep_factor, plant.max_substeps
+    dt, k_previous, factor, max_sub, peg_mass, floor = rule
+    n_sub = max(floor, substeps(k_previous, peg_mass, dt, factor, max_sub))
     while True:
         q, v = q0, v0
         h = dt / n_sub
@@ -693,7 +692,7 @@ def _full_step(
             A += h2K
             v = _solve(A, M @ v + h * tau)
             q = pin.integrate(model, q, h * v) if floating else q + h * v
-        needed = max(plant.min_substeps, substeps(k_max, peg_mass, dt, factor, max_sub))
+        needed = max(floor, substeps(k_max, peg_mass, dt, factor, max_sub))
         if needed <= n_sub or n_sub >= max_sub:
             break
         n_sub = needed
@@ -828,12 +827,11 @@ class FreeFloatingPlant(_Stepwise):
         model, data = self._model, self._data
         nv = model.nv
         v = np.zeros(nv)
-        if v0 is not None:
-            given = np.asarray(v0, dtype=float)
-            if given.shape == (self.n,):
-                v[6:] = as_vector(given, "v0", self.n)
-            else:
-                v = as_vector(given, "v0", nv).copy()
+        joint_rates = v0 is not None and np.shape(v0) == (self.n,)
+        if joint_rates:
+            v[6:] = as_vector(v0, "v0", self.n)
+        elif v0 is not None:
+            v = as_vector(v0, "v0", nv).copy()
         self._k_contact = 0.0
         self._command: JointCommand | None = None
         self._held: _Held | None = None
@@ -841,7 +839,7 @@ class FreeFloatingPlant(_Stepwise):
         self._mass = float(data.mass[0])
         pin.framesForwardKinematics(model, data, self._q)
         M = self._M = _symmetric_crba(model, data, self._q, self._lower)
-        if v0 is not None and np.asarray(v0).shape == (self.n,):
+        if joint_rates:
             v[:6] = _solve(M[:6, :6], -M[:6, 6:] @ v[6:])  # zero momentum
         self._v = v
         bus = data.oMi[1]
@@ -887,25 +885,15 @@ class FreeFloatingPlant(_Stepwise):
                 (x0, v_start),
                 (self._M, b, J, tool.translation.copy(), tool.rotation.copy()),
                 held.servo(t),
-                (
-                    dt,
-                    self._k_contact,
-                    self.substep_factor,
-                    self.max_substeps,
-                    self.peg_mass,
-                    self.min_substeps,
-                ),
+                _step_rule(self, dt),
                 self._packed,
                 (x, v, wrench, impulse),
             )
             _diverged(energy, self.energy_limit, t, x, v)
             q = pin.integrate(model, q_start, x - x0)
         else:
-            rate = self._k_contact
-            n_sub = substeps(rate, self.peg_mass, dt, self.substep_factor, self.max_substeps)
-            n_sub = max(self.min_substeps, n_sub)
             q, v, wrench, impulse, n_sub, touched, k_contact, energy, peak = _full_step(
-                self, q_start, v_start, held.servo(t), dt, n_sub, floating=True
+                self, q_start, v_start, held.servo(t), _step_rule(self, dt), floating=True
             )
             _diverged(energy, self.energy_limit, t, q, v)
         self._k_contact = k_contact
