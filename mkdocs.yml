@@ -71,6 +71,7 @@ nav:
       - spacepeg.gym: reference/gym.md
       - spacepeg.floating: reference/floating.md
       - spacepeg.impact: reference/impact.md
+      - spacepeg.predictors: reference/predictors.md
       - spacepeg.free_flight: reference/free_flight.md
       - spacepeg.viz: reference/viz.md
       - spacepeg.meshcat_server: reference/meshcat_server.md

@@ -431,9 +431,12 @@ def test_params_hash_of_todays_specs_is_pinned():
     """The parameters of the runs the campaign, the study and a user could give before runs
     were made of `ExperimentSetup` hash as they did, so their datasets still resume."""
     from spacepeg.campaign import params_hash
+    from spacepeg.scenarios import OPTIMA
     from spacepeg.study import study_specs
 
-    specs = study_specs(1, designs=2, offsets=1, epsilon_seeds=1, optimum=_optimum())
+    given = dict.fromkeys(OPTIMA, _optimum())  # the other optima's PSO is not what is pinned
+    specs = study_specs(1, designs=2, offsets=1, epsilon_seeds=1, optimum=_optimum(),
+                        optima=given)  # fmt: skip
     hashes = {(s.label, s.transition): params_hash(s) for s in specs}
     assert {k: hashes[k] for k in PINNED_HASHES} == PINNED_HASHES
     from dataclasses import replace

@@ -21,7 +21,7 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("compiled kernels", {"_plant_kernels", "_control_kernels", "_first_run"}),
     ("model", {"dh", "model", "floating", "sensor", "trajectory"}),
     ("analysis", {"stiffness", "critic", "task", "impact"}),
-    ("plant and controllers", {"plant", "control", "optimize"}),
+    ("plant and controllers", {"plant", "control", "optimize", "predictors"}),
     ("closed loop", {"simulate", "free_flight"}),
     ("scenarios", {"scenarios"}),
     ("set-up", {"experiment_setup"}),

@@ -3,6 +3,9 @@ study end to end (4 seeds, 4 designs) writing claims.md with every claim."""
 
 from __future__ import annotations
 
+import json
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from scipy.stats import spearmanr
@@ -12,7 +15,9 @@ from spacepeg.errors import ConfigurationError
 from spacepeg.study import (
     ARMS,
     COMPARISONS,
+    FLEXIBLE_SUFFIX,
     LOSSY_RESTITUTION,
+    PLANT_ARMS,
     SENSITIVITY_ARMS,
     flexibility_designs,
     paired_comparison,
@@ -21,6 +26,12 @@ from spacepeg.study import (
     verdict,
 )
 from spacepeg.task import TRANSITIONS
+
+# the optima the specs pin, given (the PSO runs are not what these tests check)
+OPTIMA = {
+    index: SimpleNamespace(q=paper.Q_INI1.copy(), kc=np.full(7, 1000.0 + 1000.0 * i))
+    for i, index in enumerate(("radius", "axial", "effective_mass", "predicted_peak"))
+}
 
 
 def test_paired_comparison_statistics():
@@ -90,15 +101,35 @@ def test_designs_keep_the_tool_pose_and_the_gain_bounds(paper_arm):
 
 
 def test_specs_pair_every_arm_over_the_same_seeds():
-    specs = study_specs(3, designs=2, offsets=2)
-    # every arm and design under both readings of the transition
-    assert len(specs) == 2 * (3 * len(ARMS) + 2 * 2)
+    specs = study_specs(3, designs=2, offsets=2, optima=OPTIMA)
+    # every arm and design (2 drawn + 4 optima) under both readings of the transition, the
+    # plant arms (floating ones under "hold" only), the designs again on flexible joints
+    floating = [a for a in PLANT_ARMS if "floating" in a]
+    assert len(floating) == 6 and all(PLANT_ARMS[a].readings == ("hold",) for a in floating)
+    rigid = 2 * (3 * len(ARMS) + 6 * 2)
+    assert len(study_specs(3, designs=2, offsets=2, plant_seeds=0, optima=OPTIMA)) == rigid
+    assert len(specs) == rigid + 2 * 3 * 3 + 3 * 6 + 2 * 6 * 2
+    flexible = [s for s in specs if s.label.endswith(FLEXIBLE_SUFFIX)]
+    assert len(flexible) == 2 * 6 * 2 and all(s.setup.joints == "flexible" for s in flexible)
+    impact = next(s for s in specs if s.label == "2-impact")
+    np.testing.assert_array_equal(impact.design[1], OPTIMA["predicted_peak"].kc)
+    optimum = next(s for s in specs if s.label == "flex-opt-axial")
+    np.testing.assert_array_equal(optimum.design[1], OPTIMA["axial"].kc)
+    wheels = [s for s in specs if s.label.endswith("-floating-wheels")]
+    assert len(wheels) == 9 and all(s.setup.attitude_control is not None for s in wheels)
+    assert all(s.parameters()["target"] == "bus" for s in specs if "floating" in s.label)
+    # never more plant seeds than seeds
+    few = study_specs(2, designs=2, offsets=1, plant_seeds=500, optima=OPTIMA)
+    assert sorted({s.seed for s in few if s.label == "1-flexible"}) == [0, 1]
+    with pytest.raises(ConfigurationError, match="plant_seeds"):
+        study_specs(2, designs=2, offsets=1, plant_seeds=-1, optima=OPTIMA)
     for reading in TRANSITIONS:
         by_arm = {}
         for s in specs:
             if s.transition == reading:
                 by_arm.setdefault(s.label, []).append(s.seed)
         assert all(by_arm[a] == [0, 1, 2] for a in ARMS), reading
+        assert all(by_arm[a] == [0, 1, 2] for a in PLANT_ARMS if a in by_arm), reading
     stiffness_only = next(s for s in specs if s.label == "2-at-q_ini1")
     assert stiffness_only.experiment == 2
     np.testing.assert_array_equal(stiffness_only.design[0], paper.Q_INI1)
@@ -107,9 +138,10 @@ def test_specs_pair_every_arm_over_the_same_seeds():
     assert all(s.setup.environment is None for s in specs if not s.label.endswith("-lossy"))
     for treated, reference, _ in COMPARISONS.values():
         assert treated in ARMS and reference in ARMS
-    assert len(study_specs(3, designs=2, offsets=2, transitions=("hold",))) == len(specs) // 2
+    hold = study_specs(3, designs=2, offsets=2, transitions=("hold",), optima=OPTIMA)
+    assert len(hold) == sum(s.transition == "hold" for s in specs)
     with pytest.raises(ConfigurationError, match="transition"):
-        study_specs(3, designs=2, offsets=2, transitions=("lift",))
+        study_specs(3, designs=2, offsets=2, transitions=("lift",), optima=OPTIMA)
 
 
 def test_each_arm_is_a_setup_pinned_to_the_studys_optimum():
@@ -121,7 +153,8 @@ def test_each_arm_is_a_setup_pinned_to_the_studys_optimum():
     from spacepeg.task import TaskSettings
 
     q, kc = paper.Q_INI1 + 0.01, np.full(7, 3000.0)
-    specs = study_specs(2, designs=2, offsets=1, optimum=SimpleNamespace(q=q, kc=kc))
+    specs = study_specs(2, designs=2, offsets=1, optimum=SimpleNamespace(q=q, kc=kc),
+                        optima=OPTIMA)  # fmt: skip
     optimum = (tuple(q.tolist()), tuple(kc.tolist()))
     for spec in specs:
         if spec.label not in ARMS:
@@ -130,6 +163,9 @@ def test_each_arm_is_a_setup_pinned_to_the_studys_optimum():
         assert arm.seed == 0 and arm.task is None, spec.label
         design = optimum if spec.label in ("2", "3", "3-no-compensation", "3-eps0.05",
                                            "3-eps0.005", "3-lossy") else arm.design  # fmt: skip
+        if spec.label == "2-impact":  # at the impact-aware optimum
+            impact = OPTIMA["predicted_peak"]
+            design = (tuple(impact.q.tolist()), tuple(impact.kc.tolist()))
         task = TaskSettings(transition=spec.transition)
         assert spec.setup == replace(arm, seed=spec.seed, task=task, design=design), spec.label
     assert ARMS["2-at-q_ini1"].setup.design == (tuple(paper.Q_INI1), tuple(paper.KC_INITIAL))
@@ -139,7 +175,8 @@ def test_each_arm_is_a_setup_pinned_to_the_studys_optimum():
 
 
 def test_sensitivity_arms_run_over_the_epsilon_seeds():
-    specs = study_specs(6, designs=2, offsets=1, epsilon_seeds=2, transitions=("hold",))
+    specs = study_specs(6, designs=2, offsets=1, epsilon_seeds=2, transitions=("hold",),
+                        optima=OPTIMA)  # fmt: skip
     for arm in SENSITIVITY_ARMS:
         assert sorted(s.seed for s in specs if s.label == arm) == [0, 1], arm
     assert sorted(s.seed for s in specs if s.label == "1") == list(range(6))
@@ -154,8 +191,8 @@ def test_a_small_study_writes_every_claim(tmp_path):
     from spacepeg.study import results_markdown, run_study
 
     with local_cluster(2) as cluster, Client(cluster) as client:
-        report = run_study(tmp_path, seeds=4, designs=4, offsets=2, client=client,
-                           progress=False)  # fmt: skip
+        report = run_study(tmp_path, seeds=4, designs=4, offsets=2, plant_seeds=1,
+                           client=client, progress=False)  # fmt: skip
     claims = (tmp_path / "claims.md").read_text()
     for phrase in ("above the 100 N sensor range", "sudden change falls", "base force falls",
                    "reduced by 90 %", "reduced by 47 %", "reduced by 54 %", "reduced by 51 %",
@@ -164,10 +201,18 @@ def test_a_small_study_writes_every_claim(tmp_path):
     assert len(report.claims) == 9
     assert all(c.verdict in {"reproduces", "same direction, smaller", "not shown",
                              "contradicted"} for c in report.claims)  # fmt: skip
-    for name in ("flexibility.png", "comparisons.png", "study.json", "study-run.json"):
+    for name in ("flexibility.png", "comparisons.png", "predictors.png", "study.json",
+                 "study-run.json"):  # fmt: skip
         assert (tmp_path / name).stat().st_size > 100, name
     assert report.flexibility["radius"]["n"] == 4
     assert report.terms["term_ks_rms"]["n"] == 4
+    # the design study on both plants, the plant arms, the optima recorded for the report
+    assert set(report.predictors) == {"rigid", "flexible"}
+    assert len(report.predictors["flexible"]["designs"]) == 8  # 4 drawn + 4 optima
+    assert set(report.plant_arms) == set(PLANT_ARMS)
+    assert all(v["failed"] == 0 for v in report.plant_arms.values())
+    run = json.loads((tmp_path / "study-run.json").read_text())
+    assert set(run["optima"]) == set(OPTIMA) and run["plant_seeds"] == 1
     # --report rebuilds the page from the Parquet rows alone, with the same claims
     page = tmp_path / "docs" / "results.md"
     page.parent.mkdir()
@@ -233,3 +278,74 @@ def test_a_seeded_sample_of_the_committed_rows_is_what_the_code_gives_now():
                 assert a == b, (row["experiment"], row["seed"], name)
             else:
                 assert a == pytest.approx(b, rel=1e-9, abs=1e-12), (row["experiment"], name)
+
+
+def _synthetic_rows(rng: np.random.Generator):
+    """Rows shaped like a study's (every arm, the plant arms, designs on both plants) with
+    made-up metrics: what the analysis does with them is checked, not the physics."""
+    import pandas as pd
+
+    from spacepeg.campaign import CAMPAIGN_COLUMNS, CampaignResult
+    from spacepeg.predictors import INDICES
+
+    rows = []
+
+    def row(label, seed, **values):
+        r = dict.fromkeys(CAMPAIGN_COLUMNS, np.nan)
+        r.update(experiment=label, seed=seed, transition="hold", inserted=True, jammed=False,
+                 error="", outcome="inserted", joints="rigid", target="world",
+                 attitude="none", wheel_saturated=False)  # fmt: skip
+        r.update(values)
+        rows.append(r)
+
+    for label in [*ARMS, *PLANT_ARMS]:
+        for seed in range(6):
+            peak = 60.0 + 10 * seed + (20.0 if "flexible" in label else 0.0)
+            row(label, seed, sudden_change=peak - 30.0, transition_peak=peak,
+                transition_base_force=peak + 5.0, peak_contact_force=peak + 1.0,
+                peak_base_force=peak + 6.0, landing_peak=20.0,
+                peak_wheel_torque=0.1 if "wheels" in label else np.nan)  # fmt: skip
+    for d in range(8):
+        index = {name: float(rng.uniform(1.0, 2.0)) for name in INDICES}
+        index["predicted_peak"] = 100.0 + d  # ranks with the peak exactly
+        for suffix in ("", FLEXIBLE_SUFFIX):
+            for seed in range(3):
+                peak = 50.0 + 5.0 * d + seed
+                row(f"flex-d{d}{suffix}", seed, **index, transition_peak=peak,
+                    sudden_change=peak - 30.0, transition_peak_instant=peak + 2.0,
+                    transition_base_force=peak, peak_contact_force=peak,
+                    joints="flexible" if suffix else "rigid")  # fmt: skip
+    return CampaignResult(pd.DataFrame(rows)), rows
+
+
+def test_analysis_ranks_every_index_and_pairs_the_plant_arms(rng):
+    from spacepeg.study import analyse
+
+    result, rows = _synthetic_rows(rng)
+    report = analyse(result, resamples=100, optima=OPTIMA)
+    assert set(report.predictors) == {"rigid", "flexible"}
+    rigid = report.predictors["rigid"]
+    assert len(rigid["designs"]) == 8
+    cell = rigid["rho"]["predicted_peak"]["transition_peak"]
+    assert cell["rho"] == pytest.approx(1.0) and cell["n"] == 8
+    # each index as scipy ranks it against the designs' means
+    means = {d: np.mean([r["transition_peak"] for r in rows if r["experiment"] == f"flex-d{d}"])
+             for d in range(8)}  # fmt: skip
+    mass = [next(r["effective_mass"] for r in rows if r["experiment"] == f"flex-d{d}")
+            for d in range(8)]  # fmt: skip
+    want = spearmanr(mass, [means[d] for d in range(8)]).statistic
+    assert rigid["rho"]["effective_mass"]["transition_peak"]["rho"] == pytest.approx(want)
+    # the sudden change is the peak - F_d: the same ranks
+    same = rigid["rho"]["effective_mass"]
+    assert same["sudden_change"]["rho"] == pytest.approx(same["transition_peak"]["rho"])
+    # the flexibility hypothesis reads the rigid designs only
+    assert report.flexibility["radius"]["n"] == 8
+    # plant arms: each paired with its rigid fixed-base experiment over the shared seeds
+    assert set(report.plant_arms) == set(PLANT_ARMS)
+    c = report.plant_comparisons["2-flexible vs 2"]["transition"]
+    assert c.n == 6 and c.mean == pytest.approx(20.0)
+    assert report.plant_arms["1-floating-wheels"]["peak_wheel_torque"] == pytest.approx(0.1)
+    assert report.plant_arms["3-floating"]["outcomes"] == {"inserted": 6}
+    text = report.predictors_markdown() + report.plant_arms_markdown() + report.optima_markdown()
+    assert "effective mass [kg]" in text and "2-flexible" in text and "+1.00" in text
+    json.dumps(report.as_json())  # JSON-ready

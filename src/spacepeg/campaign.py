@@ -275,6 +275,8 @@ def _schema() -> pa.Schema:
             pa.field("epsilon", pa.float64()),
             pa.field("flexibility_radius", pa.float64()),
             pa.field("flexibility_axial", pa.float64()),
+            *[pa.field(name, pa.float64()) for name in INDEX_COLUMNS],
+            *[pa.field(name, pa.string()) for name in PLANT_COLUMNS],
             *[pa.field(name, pa.float64()) for name in TERM_COLUMNS],
             pa.field("version", pa.string()),
             pa.field("params_hash", pa.string()),
@@ -306,11 +308,32 @@ f = ds_n/dt_n - u_n - d_n the critic identifies, fitted on (1, s_n, d_n): about 
 enters s_dot with the gain (1 + k_pf) while the critic's model gives it 1.
 """
 
+INDEX_COLUMNS = (
+    "effective_mass",
+    "apparent_stiffness",
+    "apparent_damping",
+    "approach_speed",
+    "predicted_peak",
+)
+"""The design's impact indices beyond its flexibility (`predictors.design_indices` on the run's
+plant): effective mass [kg], apparent stiffness [N/m] and damping [N s/m] along the tool axis,
+the closed loop's approach speed [m/s] and the predicted Hertz first peak [N]."""
+
+PLANT_COLUMNS = ("joints", "target", "attitude")
+"""The plant a run ran on beside its base: joints ("rigid", "flexible"), target ("world",
+"bus", "body") and attitude ("none", "wheels": an `AttitudeControl`)."""
+
+_LATER_COLUMNS = {**dict.fromkeys(INDEX_COLUMNS, None), "joints": "rigid", "target": "world",
+                  "attitude": "none"}  # fmt: skip
+"""Columns added after data was first written, with the value an older row had (None: not
+computed then, NaN): a part without them still reads, and a study resumes on it."""
+
 CAMPAIGN_COLUMNS = tuple(_schema().names)
 """The Parquet columns, in order: experiment, seed, hole_offset_x/y/z [m], every
 `ExperimentMetrics` field, base, transition, restitution [-] (NaN: the default), controller,
 compensation, epsilon [m/s], the design's flexibility under both readings [m/N],
-`TERM_COLUMNS`, version, params_hash, wall_time [s] and error (empty unless the run raised)."""
+`INDEX_COLUMNS`, `PLANT_COLUMNS`, `TERM_COLUMNS`, version, params_hash, wall_time [s] and
+error (empty unless the run raised)."""
 
 
 @functools.cache
@@ -320,23 +343,28 @@ def _arm() -> Arm:
     return Arm.paper()
 
 
-def _flexibilities(q0: ArrayLike, kc: ArrayLike) -> tuple[float, float]:
-    """The design's task-direction flexibility under both readings [m/N] (cached per design:
-    a campaign runs each design over many seeds)."""
+def _indices(q0: ArrayLike, kc: ArrayLike, joints: str) -> dict[str, float]:
+    """The design's indices (`predictors.design_indices`: the flexibility under both readings
+    [m/N] and `INDEX_COLUMNS`) on the plant's joints (cached per design: a campaign runs each
+    design over many seeds)."""
     key = tuple(float(x) for x in np.ravel(q0)), tuple(float(x) for x in np.ravel(kc))
-    return _design_flexibilities(*key)
+    return _design_indices(*key, joints)
 
 
 @functools.lru_cache(maxsize=1024)
-def _design_flexibilities(q0: tuple[float, ...], kc: tuple[float, ...]) -> tuple[float, float]:
-    from .stiffness import compliance, task_flexibility
+def _design_indices(q0: tuple[float, ...], kc: tuple[float, ...], joints: str) -> dict[str, float]:
+    from .predictors import design_indices
 
-    C = compliance(_arm(), np.asarray(q0, float), np.asarray(kc, float)).total
-    # one posture: task_flexibility returns a scalar
-    return (
-        cast(float, task_flexibility(C, reading="radius")),
-        cast(float, task_flexibility(C, reading="axial")),
-    )
+    return design_indices(_arm(), np.asarray(q0, float), np.asarray(kc, float), joints=joints)
+
+
+def _plant_columns(setup: ExperimentSetup) -> dict[str, str]:
+    """`PLANT_COLUMNS` of a run's set-up."""
+    return {
+        "joints": setup.joints,
+        "target": setup.target_name,
+        "attitude": "none" if setup.attitude_control is None else "wheels",
+    }
 
 
 def _lstsq(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
@@ -400,7 +428,7 @@ def _execute(spec: RunSpec) -> dict:
         metrics = asdict(r.metrics)
         offset = [float(x) for x in r.hole_offset]
         terms = controller_terms(r, p["epsilon"])
-        flex = _flexibilities(r.q0, r.kc)
+        index = _indices(r.q0, r.kc, spec.setup.joints)
     except SpacepegError as exc:  # a diverged run is a result too: NaN metrics and the reason
         error = f"{type(exc).__name__}: {exc}"
         kinds = {f.name: str(f.type) for f in fields(ExperimentMetrics)}
@@ -411,7 +439,11 @@ def _execute(spec: RunSpec) -> dict:
         offset = list(cast(tuple[float, ...], hole)) if given else [np.nan] * 3
         offset += [0.0] * (3 - len(offset))
         terms = dict.fromkeys(TERM_COLUMNS, float("nan"))
-        flex = _flexibilities(*spec.design) if spec.design is not None else (np.nan, np.nan)
+        index = (
+            _indices(*spec.design, spec.setup.joints)
+            if spec.design is not None
+            else dict.fromkeys(("flexibility_radius", "flexibility_axial", *INDEX_COLUMNS), np.nan)
+        )
     row.update(hole_offset_x=offset[0], hole_offset_y=offset[1], hole_offset_z=offset[2],
                **metrics)  # fmt: skip
     row.update(
@@ -420,7 +452,8 @@ def _execute(spec: RunSpec) -> dict:
         controller=int(p["experiment"]),
         compensation=bool(p["compensation"]) and p["experiment"] == 3,
         epsilon=float("nan") if p["epsilon"] is None else float(p["epsilon"]),
-        flexibility_radius=float(flex[0]), flexibility_axial=float(flex[1]), **terms,
+        **{k: float(index[k]) for k in ("flexibility_radius", "flexibility_axial", *INDEX_COLUMNS)},
+        **_plant_columns(spec.setup), **terms,
         version=__version__, params_hash=_hash_of(p),
         wall_time=time.perf_counter() - start, error=error,
     )  # fmt: skip
@@ -464,18 +497,29 @@ def _read_table(path: Path, *, strict: bool = True) -> pa.Table:
         table = pq.read_table(part)
         if not table.schema.equals(schema, check_metadata=False):
             extra = set(table.schema.names) - set(schema.names)
-            if strict or extra:
+            missing = set(schema.names) - set(table.schema.names)
+            if extra or (strict and not missing <= set(_LATER_COLUMNS)):
                 raise ConfigurationError(
                     f"{part} has columns {table.schema.names}; expected {schema.names} (written "
                     "by another version of spacepeg: use a new output folder)"
                 )
             columns = [
-                table[f.name] if f.name in table.schema.names else pa.nulls(len(table), f.type)
+                table[f.name] if f.name in table.schema.names else _filled(f, len(table))
                 for f in schema
             ]
             table = pa.Table.from_arrays(columns, schema=schema)
         tables.append(table)
     return pa.concat_tables(tables)
+
+
+def _filled(field: pa.Field, rows: int) -> pa.Array:
+    """A column `field` a part lacks: its older rows' value (`_LATER_COLUMNS`), else null."""
+    import pyarrow as pa
+
+    value = _LATER_COLUMNS.get(field.name)
+    if value is None:
+        return pa.nulls(rows, field.type)
+    return pa.array([value] * rows, field.type)
 
 
 def _write_part(path: Path, rows: list[dict]) -> Path:

@@ -447,7 +447,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
         with connect(args.workers, args.scheduler) as client:
             report = run_study(
                 folder, seeds=args.seeds, designs=args.designs, offsets=args.offsets,
-                epsilon_seeds=args.epsilon_seeds, client=client, resume=args.resume,
+                epsilon_seeds=args.epsilon_seeds, plant_seeds=args.plant_seeds, client=client,
+                resume=args.resume,
                 command=command.strip(),
             )  # fmt: skip
     except KeyboardInterrupt:
@@ -569,7 +570,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--offsets", type=_positive_int, default=20, metavar="N",
                    help="hole offsets per design (default 20)")  # fmt: skip
     p.add_argument("--epsilon-seeds", type=_positive_int, default=50, metavar="N",
-                   help="seeds of the two epsilon sensitivity arms (default 50)")  # fmt: skip
+                   help="seeds of the sensitivity arms (default 50)")  # fmt: skip
+    p.add_argument("--plant-seeds", type=_integer("plant-seeds", 0), default=500, metavar="N",
+                   help="seeds of the flexible-joint and floating arms; 0: none "
+                   "(default 500)")  # fmt: skip
     _cluster_options(p)
     p.add_argument("--resume", action="store_true", help="skip the runs already in DIR")
     p.add_argument("--out", default="study", metavar="DIR",

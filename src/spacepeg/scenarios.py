@@ -19,6 +19,7 @@ from .contact import Environment
 from .errors import ConfigurationError
 from .model import Arm
 from .optimize import PSOSettings, StiffnessOptimum, optimize_stiffness
+from .predictors import IMPACT_OBJECTIVES
 from .task import TaskSettings
 from .trajectory import APPROACH_DURATION, spiral_search
 
@@ -29,6 +30,7 @@ __all__ = [
     "SCENARIOS",
     "draw_hole_offset",
     "hole_offset_range",
+    "index_optimum",
     "paper_arm",
     "paper_hole_offset",
     "paper_optimum",
@@ -213,4 +215,36 @@ def paper_optimum(seed: int = 0) -> StiffnessOptimum:
         pso=PSOSettings.paper(),
         seed=seed,
         progress=False,
+    )
+
+
+OPTIMA = ("radius", "axial", *IMPACT_OBJECTIVES)
+"""The indices `index_optimum` optimises: the flexibility under both readings of Eq. (19)
+(maximised) and the impact measures of `predictors.IMPACT_OBJECTIVES` (minimised)."""
+
+
+@functools.cache
+def index_optimum(index: str, seed: int = 0) -> StiffnessOptimum:
+    """The optimiser's result with the paper's settings (Section 5.2: the same variables,
+    bounds, swarm and null-space projection) for another index, once per (index, seed).
+
+    Args:
+        index: "radius" (`paper_optimum`), "axial" (Eq. 19's axial reading, maximised),
+            "effective_mass" or "predicted_peak" (`predictors.IMPACT_OBJECTIVES`, minimised).
+        seed: the swarm's seed.
+    """
+    if index not in OPTIMA:
+        raise ConfigurationError(f"index = {index!r}; expected one of {OPTIMA}")
+    if index == "radius":
+        return paper_optimum(seed)
+    reading = "axial" if index == "axial" else "radius"
+    return optimize_stiffness(
+        paper_arm(),
+        paper.Q_INI1,
+        kc_bounds=paper.KC_BOUNDS,
+        pso=PSOSettings.paper(),
+        seed=seed,
+        progress=False,
+        reading=reading,
+        objective=IMPACT_OBJECTIVES.get(index),
     )

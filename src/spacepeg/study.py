@@ -27,10 +27,10 @@ import json
 import os
 import platform
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -48,6 +48,7 @@ from .campaign import (
 from .control import SlidingModeParams
 from .errors import ConfigurationError
 from .experiment_setup import ExperimentSetup
+from .plant import AttitudeControl
 from .task import TRANSITIONS, TaskSettings
 
 if TYPE_CHECKING:
@@ -101,6 +102,8 @@ class StudyArm(NamedTuple):
 
     description: str
     setup: ExperimentSetup
+    optimum: str = "radius"
+    readings: tuple[str, ...] | None = None
 
 
 ARMS = {
@@ -130,8 +133,51 @@ ARMS = {
         f"experiment 3 with a lossy contact (e = {LOSSY_RESTITUTION} at 10 mm/s)",
         ExperimentSetup(3, environment=restitution_environment(LOSSY_RESTITUTION)),
     ),
+    "2-impact": StudyArm(
+        "experiment 2's impedance at the impact-aware optimum (the same PSO, minimising the "
+        "predicted first peak)",
+        ExperimentSetup(2),
+        optimum="predicted_peak",
+    ),
 }
-"""The study's arms: label -> `StudyArm` (what runs, and its set-up)."""
+"""The study's arms: label -> `StudyArm` (what runs, its set-up and, where the set-up runs at
+an optimum, of which index: `scenarios.index_optimum`)."""
+
+IMPACT_INDEX = "predicted_peak"
+"""The impact-aware design's objective (`predictors.IMPACT_OBJECTIVES`): the predicted first
+peak, the one impact measure that moves with both of the design's variables (the effective
+mass barely moves over the self-motion, 8.09-9.9 kg, and not at all with the gains; the
+approach speed of the closed loop does), minimised by the paper's own null-space PSO."""
+
+PLANT_ARMS = {
+    **{
+        f"{n}-flexible": StudyArm(
+            f"experiment {n} on flexible joints (the stiffness model's K_T in the plant)",
+            ExperimentSetup(n, joints="flexible"),
+        )
+        for n in (1, 2, 3)
+    },
+    **{
+        f"{n}-floating": StudyArm(
+            f"experiment {n} on a free-floating bus, the plate on the bus, no attitude control",
+            ExperimentSetup(n, base="floating"),
+            readings=("hold",),
+        )
+        for n in (1, 2, 3)
+    },
+    **{
+        f"{n}-floating-wheels": StudyArm(
+            f"experiment {n} on a floating bus, the plate on the bus, reaction-wheel attitude "
+            "control",
+            ExperimentSetup(n, base="floating", attitude_control=AttitudeControl()),
+            readings=("hold",),
+        )
+        for n in (1, 2, 3)
+    },
+}
+"""The study's arms on other plants: label -> `StudyArm`, run over `plant_seeds` seeds (the
+floating ones under the paper's reading only); each is compared with its experiment on the
+rigid fixed base over the seeds they share."""
 
 SENSITIVITY_ARMS = ("3-eps0.05", "3-eps0.005", "1-lossy", "3-lossy")
 """Arms that check a sensitivity, not a claim of the paper: they run over the first
@@ -147,6 +193,7 @@ COMPARISONS = {
     "3-eps0.005 vs 3": ("3-eps0.005", "3", "boundary layer 0.005 against 0.5 m/s"),
     "1-lossy vs 1": ("1-lossy", "1", "a lossy contact (restitution sensitivity), experiment 1"),
     "3-lossy vs 3": ("3-lossy", "3", "a lossy contact (restitution sensitivity), experiment 3"),
+    "2-impact vs 2": ("2-impact", "2", "the impact-aware optimum against the paper's"),
 }
 """name -> (treated arm, reference arm, what it isolates); differences are treated - reference."""
 
@@ -399,50 +446,110 @@ def _arm() -> Arm:
     return Arm.paper()
 
 
+def study_designs(
+    count: int = 30, *, seed: int = 0, optima: Mapping[str, Any] | None = None
+) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """The design study's designs: `flexibility_designs` and each index's optimum
+    (`scenarios.index_optimum` of "radius", "axial", "effective_mass" and "predicted_peak",
+    labelled "flex-opt-<index>"): (label, q0 [rad] (7,), kc [N m/rad] (7,)).
+
+    Args:
+        count, seed: `flexibility_designs`'s.
+        optima: index -> an optimum (anything with ``q`` and ``kc``) to use instead of
+            computing it (`_optimum`).
+    """
+    from .scenarios import OPTIMA
+
+    out = flexibility_designs(count, seed=seed)
+    for index in OPTIMA:
+        opt = _optimum(index, optima)
+        out.append((f"flex-opt-{index}", np.array(opt.q, float), np.array(opt.kc, float)))
+    return out
+
+
+def _optimum(index: str, optima: Mapping[str, Any] | None) -> Any:
+    """optima[index] if given, else `scenarios.index_optimum(index)` (seed 0, cached)."""
+    from .scenarios import index_optimum
+
+    if optima is not None and index in optima:
+        return optima[index]
+    return index_optimum(index)
+
+
+FLEXIBLE_SUFFIX = "/flexible"
+"""A design's label on the flexible-joint plant: its rigid label + this suffix."""
+
+
 def study_specs(
     seeds: int = 200,
     *,
     designs: int = 30,
     offsets: int = 20,
     epsilon_seeds: int | None = 50,
+    plant_seeds: int | None = 500,
     first_seed: int = 0,
     optimum: StiffnessOptimum | None = None,
+    optima: Mapping[str, Any] | None = None,
     transitions: Iterable[str] = TRANSITIONS,
 ) -> list[RunSpec]:
     """Every run of the study, under each reading of the transition in `transitions`: `ARMS`
-    over `seeds` seeds, then the designs over `offsets` seeds.
+    over `seeds` seeds, the `PLANT_ARMS` over `plant_seeds`, then the designs
+    (`study_designs`) over `offsets` seeds, on the rigid and on the flexible-joint plant.
 
     The `SENSITIVITY_ARMS` (boundary layer "3-eps...", restitution "...-lossy") check a
     sensitivity, not a claim of the paper: they run over the first `epsilon_seeds` seeds only
     (None: all `seeds`), and their comparison with their reference pairs those seeds.
+    `plant_seeds` = 0 leaves the plant arms and the flexible designs out (None: all `seeds`;
+    never more than `seeds`). `optimum` stands for the paper's ("radius") optimum, `optima`
+    for any index's (`study_designs`); what is not given is computed.
     """
-    from .experiments import paper_optimum
 
     if int(seeds) < 1 or int(offsets) < 1:
         raise ConfigurationError(f"seeds = {seeds}, offsets = {offsets}; expected both >= 1")
-    opt = optimum if optimum is not None else paper_optimum()
+    if plant_seeds is not None and int(plant_seeds) < 0:
+        raise ConfigurationError(f"plant_seeds = {plant_seeds}; expected >= 0 or None")
+    optima = {**(optima or {}), **({"radius": optimum} if optimum is not None else {})}
+    opt = _optimum("radius", optima)
     readings = list(transitions)
     for reading in readings:
         if reading not in TRANSITIONS:
             raise ConfigurationError(f"transition {reading!r}; expected one of {TRANSITIONS}")
-    run_seeds = range(int(first_seed), int(first_seed) + int(seeds))
+
+    def first(k: int) -> range:
+        return range(int(first_seed), int(first_seed) + k)
+
+    run_seeds = first(int(seeds))
     eps_count = int(seeds) if epsilon_seeds is None else min(int(epsilon_seeds), int(seeds))
-    eps_seeds = range(int(first_seed), int(first_seed) + eps_count)
+    eps_seeds = first(eps_count)
+    plant_count = int(seeds) if plant_seeds is None else min(int(plant_seeds), int(seeds))
+    design_list = study_designs(designs, seed=0, optima=optima)
     specs = []
     for reading in readings:
         task = TaskSettings(transition=reading)
         for label, arm in ARMS.items():
-            design = arm.setup.pinned_design(opt)
+            # an arm at another index's optimum runs at that one
+            source = _optimum(arm.optimum, optima)
+            design = arm.setup.pinned_design(source)
             specs += [
                 RunSpec(label, replace(arm.setup, seed=s, task=task, design=design))
                 for s in (eps_seeds if label in SENSITIVITY_ARMS else run_seeds)
             ]
-        for label, q, kc in flexibility_designs(designs, seed=0):
-            setup = ExperimentSetup(2, design=(q, kc), task=task)
-            specs += [
-                RunSpec(label, replace(setup, seed=s))
-                for s in range(int(first_seed), int(first_seed) + int(offsets))
-            ]
+        if plant_count:
+            for label, arm in PLANT_ARMS.items():
+                if arm.readings is not None and reading not in arm.readings:
+                    continue
+                design = arm.setup.pinned_design(opt)
+                specs += [
+                    RunSpec(label, replace(arm.setup, seed=s, task=task, design=design))
+                    for s in first(plant_count)
+                ]
+        plants = [("", "rigid")] + ([(FLEXIBLE_SUFFIX, "flexible")] if plant_count else [])
+        for suffix, joints in plants:
+            for label, q, kc in design_list:
+                setup = ExperimentSetup(2, design=(q, kc), task=task, joints=joints)
+                specs += [
+                    RunSpec(label + suffix, replace(setup, seed=s)) for s in first(int(offsets))
+                ]
     return specs
 
 
@@ -477,8 +584,15 @@ class StudyReport:
         flexibility: reading -> {"rho", "ci", "n", "designs"} of the rank correlation between
             each design's flexibility and its mean transition peak over the offsets.
         terms: experiment 3's controller terms: column -> {"median", "q25", "q75", "n"}.
-        optimum: the optimiser's result under both readings and the paper's optimum's index.
-        arms: label -> per-role summary {"mean", "median", "n"}.
+        optimum: design name -> its indices (`predictors.INDICES`) and gains: the fixed
+            designs, the paper's optimum and the optimiser's under each index of
+            `scenarios.OPTIMA`.
+        arms: label -> per-role summary {"mean", "median", "n"} and more (`_arm_summary`).
+        predictors: plant ("rigid", "flexible") -> {"rho": index -> measured -> {"rho",
+            "ci", "n"}, "designs": name -> its indices and means} (`_predictors`).
+        plant_arms: `PLANT_ARMS` label -> summary, as `arms`.
+        plant_comparisons: "label vs n" -> role -> `PairedComparison` (the plant arm against
+            experiment n on the rigid fixed base).
     """
 
     seeds: int
@@ -488,6 +602,9 @@ class StudyReport:
     terms: dict
     optimum: dict
     arms: dict = field(default_factory=dict)
+    predictors: dict = field(default_factory=dict)
+    plant_arms: dict = field(default_factory=dict)
+    plant_comparisons: dict = field(default_factory=dict)
 
     def claims_markdown(self) -> str:
         """The claims table with its verdict rule, as Markdown."""
@@ -502,15 +619,15 @@ class StudyReport:
         ]
         return "\n".join([head, *rows, "", f"Rule: {VERDICT_RULE}"])
 
-    def comparisons_markdown(self) -> str:
-        """Every paired comparison on every metric, as Markdown."""
+    def comparisons_markdown(self, comparisons: dict | None = None) -> str:
+        """Every paired comparison on every metric (default: `comparisons`), as Markdown."""
         head = (
             "| comparison | metric | n | mean difference [N] (95 % CI) | median difference [N] "
             "(95 % CI) | share improved | reduction of the mean (95 % CI) |\n"
             "|---|---|---|---|---|---|---|"
         )
         lines = [head]
-        for name, roles in self.comparisons.items():
+        for name, roles in (self.comparisons if comparisons is None else comparisons).items():
             for role, c in roles.items():
                 lines.append(
                     f"| {name} | {_ROLE_LABEL[role]} | {c.n} | {_ci(c.mean, c.mean_ci)} | "
@@ -536,7 +653,66 @@ class StudyReport:
             )
         lines += ["", "| design | index, radius [m/N] | index, axial [m/N] |", "|---|---|---|"]
         for name, v in self.optimum.items():
-            lines.append(f"| {name} | {v['radius']:.3e} | {v['axial']:.3e} |")
+            lines.append(
+                f"| {name} | {v['flexibility_radius']:.3e} | {v['flexibility_axial']:.3e} |"
+            )
+        return "\n".join(lines)
+
+    def predictors_markdown(self) -> str:
+        """Each index's Spearman rho [95 % CI] against each measured quantity, per plant."""
+        from .predictors import INDICES
+
+        measured = list(PREDICTED)
+        lines = [
+            "| plant | index | designs | "
+            + " | ".join(f"rho vs {PREDICTED[m]}" for m in measured)
+            + " |",
+            "|---|---|---|" + "---|" * len(measured),
+        ]
+        for joints, block in self.predictors.items():
+            for index in INDICES:
+                cells = block["rho"].get(index)
+                if cells is None:
+                    continue
+                n = next(iter(cells.values()))["n"] if cells else 0
+                row = [_ci(cells[m]["rho"], cells[m]["ci"], digits=2) if m in cells else "n/a"
+                       for m in measured]  # fmt: skip
+                head = f"| {joints} | {_INDEX_LABEL[index]} | {n} | "
+                lines.append(head + " | ".join(row) + " |")
+        return "\n".join(lines)
+
+    def optima_markdown(self) -> str:
+        """The designs' indices: the fixed designs and every index's optimum."""
+        from .predictors import INDICES
+
+        lines = [
+            "| design | " + " | ".join(_INDEX_LABEL[i] for i in INDICES) + " |",
+            "|---|" + "---|" * len(INDICES),
+        ]
+        for name, v in self.optimum.items():
+            lines.append(f"| {name} | " + " | ".join(_g(v.get(i)) for i in INDICES) + " |")
+        return "\n".join(lines)
+
+    def plant_arms_markdown(self) -> str:
+        """The plant arms: the transition metrics, outcomes and the spacecraft's figures."""
+        lines = [
+            "| arm | what runs | runs | sudden change [N] mean (median) | transition base force"
+            " [N] mean (median) | inserted | outcomes | bus attitude error [deg] median | "
+            "wheel torque [N m] median | wheel momentum [N m s] median | wheels saturated |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for a, v in self.plant_arms.items():
+            outcomes = ", ".join(f"{k} {n}" for k, n in v.get("outcomes", {}).items())
+            if v.get("failed"):
+                outcomes += f", raised {v['failed']}"
+            lines.append(
+                f"| {a} | {PLANT_ARMS[a].description} | {v['runs']} | "
+                f"{_g(v['transition']['mean'])} ({_g(v['transition']['median'])}) | "
+                f"{_g(v['transition_base']['mean'])} ({_g(v['transition_base']['median'])}) | "
+                f"{_pct(v['inserted'])} | {outcomes or 'n/a'} | "
+                f"{_g(v.get('peak_base_attitude_error'))} | {_g(v.get('peak_wheel_torque'))} | "
+                f"{_g(v.get('peak_wheel_momentum'))} | {_pct(v.get('wheel_saturated'))} |"
+            )
         return "\n".join(lines)
 
     def terms_markdown(self) -> str:
@@ -562,6 +738,12 @@ class StudyReport:
                 "terms": self.terms,
                 "optimum": self.optimum,
                 "arms": self.arms,
+                "predictors": self.predictors,
+                "plant_arms": self.plant_arms,
+                "plant_comparisons": {
+                    k: {r: c.__dict__ for r, c in v.items()}
+                    for k, v in self.plant_comparisons.items()
+                },
                 "rule": VERDICT_RULE,
             }
         )
@@ -576,6 +758,15 @@ _ROLE_LABEL = {
 _READING_LABEL = {
     "radius": "radius of the ellipsoid along z (Eq. 19 literally)",
     "axial": "e_z^T C_ff e_z (the paper's gloss)",
+}
+_INDEX_LABEL = {
+    "flexibility_radius": "flexibility, radius [m/N]",
+    "flexibility_axial": "flexibility, axial [m/N]",
+    "effective_mass": "effective mass [kg]",
+    "apparent_stiffness": "apparent stiffness [N/m]",
+    "apparent_damping": "apparent damping [N s/m]",
+    "approach_speed": "approach speed [m/s]",
+    "predicted_peak": "predicted first peak [N]",
 }
 _TERM_LABEL = {
     "term_ks_rms": "RMS of K s_z [N]",
@@ -613,30 +804,35 @@ def _ci(x: float | None, ci: tuple[float, float], *, pct: bool = False, digits: 
     return f"{x:+.{digits}f} [{ci[0]:+.{digits}f}, {ci[1]:+.{digits}f}]"
 
 
-def _optimum_table() -> dict:
-    """The optimiser under both readings (the paper's PSO settings, seed 0) and fixed designs."""
-    from .experiments import paper_optimum
-    from .optimize import PSOSettings, optimize_stiffness
-    from .stiffness import compliance, task_flexibility
+def _optimum_table(optima: Mapping[str, Any] | None = None) -> dict:
+    """Every index (`predictors.INDICES`, rigid joints) of the fixed designs, the paper's
+    optimum and the optimiser's under each index of `scenarios.OPTIMA` (the paper's PSO
+    settings, seed 0; `optima` gives those the study ran): name -> indices and "kc"."""
+    from .predictors import design_indices
+    from .scenarios import OPTIMA
 
     arm = _arm()
 
-    def index(q: ArrayLike, kc: ArrayLike) -> dict:
-        C = compliance(arm, q, kc).total
-        return {r: float(task_flexibility(C, reading=r)) for r in ("radius", "axial")}
+    def row(q: ArrayLike, kc: ArrayLike) -> dict:
+        return {**design_indices(arm, q, kc), "kc": [float(x) for x in np.ravel(kc)]}
 
-    radius = paper_optimum()
-    axial = optimize_stiffness(
-        arm, paper.Q_INI1, kc_bounds=paper.KC_BOUNDS, pso=PSOSettings.paper(),
-        seed=0, progress=False, reading="axial",
-    )  # fmt: skip
-    kc = lambda o: "diag(" + ", ".join(f"{x:.0f}" for x in o.kc) + ")"  # noqa: E731
-    return {
-        "q_ini1, K_C = 5000 (experiment 1)": index(paper.Q_INI1, paper.KC_INITIAL),
-        "the paper's optimum (q_ini2, its K_C)": index(paper.Q_INI2, paper.KC_PAPER_OPTIMUM),
-        f"our optimum under the radius reading, K_C = {kc(radius)}": index(radius.q, radius.kc),
-        f"our optimum under the axial reading, K_C = {kc(axial)}": index(axial.q, axial.kc),
+    kc = lambda o: "diag(" + ", ".join(f"{x:.0f}" for x in np.ravel(o.kc)) + ")"  # noqa: E731
+    table = {
+        "q_ini1, K_C = 5000 (experiment 1)": row(paper.Q_INI1, paper.KC_INITIAL),
+        "the paper's optimum (q_ini2, its K_C)": row(paper.Q_INI2, paper.KC_PAPER_OPTIMUM),
     }
+    for index in OPTIMA:
+        opt = _optimum(index, optima)
+        table[f"our optimum of {_OPTIMUM_LABEL[index]}, K_C = {kc(opt)}"] = row(opt.q, opt.kc)
+    return table
+
+
+_OPTIMUM_LABEL = {
+    "radius": "the flexibility, radius reading (the paper's objective)",
+    "axial": "the flexibility, axial reading",
+    "effective_mass": "the effective mass (minimised)",
+    "predicted_peak": "the predicted first peak (minimised; the impact-aware design)",
+}
 
 
 def analyse(
@@ -645,15 +841,18 @@ def analyse(
     transition: str = "hold",
     seed: int = 0,
     resamples: int = 2000,
+    optima: Mapping[str, Any] | None = None,
 ) -> StudyReport:
-    """The study's statistics, claims table, flexibility correlations and controller terms,
-    under one reading of the transition.
+    """The study's statistics, claims table, flexibility correlations, what predicts the
+    transition peak, the plant arms and controller terms, under one reading of the transition.
 
     Args:
         result: the study's rows (`load_campaign` of DIR/study.parquet).
         transition: the reading whose rows are analysed ("hold", the paper's, or "release").
         seed: seeds every bootstrap (comparison i uses the seed sequence [seed, i]).
         resamples: bootstrap resamples.
+        optima: index -> the optimum the study ran (``q`` [rad], ``kc`` [N m/rad]; study-run.json
+            records them); what is absent is computed (`scenarios.index_optimum`).
     """
     if transition not in TRANSITIONS:
         raise ConfigurationError(f"transition = {transition!r}; expected one of {TRANSITIONS}")
@@ -677,31 +876,20 @@ def analyse(
         }
     # the claims' arms run over every seed; the epsilon sensitivity arms may run over fewer
     seeds = int(min((frame["experiment"] == a).sum() for a in ARMS if a not in SENSITIVITY_ARMS))
-    arms: dict[str, dict] = {}
-    for a in ARMS:
-        rows = frame[frame["experiment"] == a]
-        arms[a] = {}
-        for role, column in roles.items():
-            v = rows[column].to_numpy(float)
-            v = v[np.isfinite(v)]
-            arms[a][role] = {
-                "mean": float(v.mean()) if v.size else None,
-                "median": float(np.median(v)) if v.size else None,
-                "n": int(v.size),
-            }
-        arms[a]["landing"] = _landing(rows)
-        arms[a]["inserted"] = float(rows["inserted"].mean())
-        arms[a]["jammed"] = float(rows["jammed"].mean())
-        arms[a]["runs"] = len(rows)
+    arms = {a: _arm_summary(frame[frame["experiment"] == a], roles) for a in ARMS}
     claims = _claims(frame, comparisons, seed, resamples)
+    plant_arms, plant_comparisons = _plant_arms(frame, seed, resamples)
     return StudyReport(
         seeds=seeds,
         comparisons=comparisons,
         claims=claims,
         flexibility=_flexibility(frame, seed, resamples),
         terms=_terms(frame),
-        optimum=_optimum_table(),
+        optimum=_optimum_table(optima),
         arms=arms,
+        predictors=_predictors(frame, seed, resamples),
+        plant_arms=plant_arms,
+        plant_comparisons=plant_comparisons,
     )
 
 
@@ -768,8 +956,16 @@ def _claims(frame: pd.DataFrame, comparisons: dict, seed: int, resamples: int) -
     return rows
 
 
+def _design_rows(frame: pd.DataFrame, joints: str = "rigid") -> pd.DataFrame:
+    """The design study's rows on one plant's joints ("rigid": labels "flex-...", "flexible":
+    the same labels + `FLEXIBLE_SUFFIX`)."""
+    labels = frame["experiment"].astype(str)
+    flexible = labels.str.endswith(FLEXIBLE_SUFFIX)
+    return frame[labels.str.startswith("flex-") & (flexible if joints == "flexible" else ~flexible)]
+
+
 def _flexibility(frame: pd.DataFrame, seed: int, resamples: int) -> dict:
-    flex = frame[frame["experiment"].str.startswith("flex-")]
+    flex = _design_rows(frame)
     if flex.empty:
         return {}
     grouped = flex.groupby("experiment")
@@ -794,6 +990,122 @@ def _flexibility(frame: pd.DataFrame, seed: int, resamples: int) -> dict:
     out["designs"] = {
         name: {k: float(v) for k, v in row.items()} for name, row in per_design.iterrows()
     }
+    return out
+
+
+PREDICTED = {
+    "transition_peak": "transition peak [N]",
+    "transition_peak_instant": "instant transition peak [N]",
+    "sudden_change": "sudden change [N]",
+    "transition_base_force": "transition base force [N]",
+}
+"""The measured quantities each index is ranked against (per design: the mean over its hole
+offsets). The sudden change is the transition peak - F_d run by run, so its ranks, and its
+rho, are the transition peak's: the column is kept as the paper's own figure."""
+
+
+def _predictors(frame: pd.DataFrame, seed: int, resamples: int) -> dict:
+    """What predicts the transition peak: per plant ("rigid", "flexible"), the Spearman rho
+    [95 % CI] of each index of `predictors.INDICES` against each `PREDICTED` quantity over the
+    designs (each design's index against its mean over the offsets), and the per-design
+    table."""
+    from .predictors import INDICES
+
+    out: dict = {}
+    for p, joints in enumerate(("rigid", "flexible")):
+        rows = _design_rows(frame, joints)
+        present = [c for c in INDICES if c in rows.columns and rows[c].notna().any()]
+        if rows.empty or not present:
+            continue
+        measured = [c for c in PREDICTED if c in rows.columns]
+        per_design = rows.groupby("experiment").agg(
+            **{c: (c, "first") for c in present},
+            **{c: (c, "mean") for c in measured},
+            offsets=("seed", "count"),
+            inserted=("inserted", "mean"),
+        )
+        rho: dict = {}
+        for i, index in enumerate(present):
+            rho[index] = {}
+            for j, target in enumerate(measured):
+                r, ci, n = rank_correlation(
+                    per_design[index], per_design[target],
+                    seed=int(np.random.SeedSequence([seed, 77, p, i, j]).generate_state(1)[0]),
+                    resamples=resamples,
+                )  # fmt: skip
+                rho[index][target] = {"rho": r, "ci": ci, "n": n}
+        out[joints] = {
+            "rho": rho,
+            "designs": {
+                str(name).removesuffix(FLEXIBLE_SUFFIX): {k: float(v) for k, v in row.items()}
+                for name, row in per_design.iterrows()
+            },
+        }
+    return out
+
+
+def _plant_arms(frame: pd.DataFrame, seed: int, resamples: int) -> tuple[dict, dict]:
+    """The `PLANT_ARMS` present in `frame`: (label -> summary, "label vs reference" -> role ->
+    `PairedComparison`), each against its experiment on the rigid fixed base over the seeds
+    both ran."""
+    roles = transition_columns(frame)
+    summary: dict = {}
+    comparisons: dict = {}
+    for k, (label, arm) in enumerate(PLANT_ARMS.items()):
+        rows = frame[frame["experiment"] == label]
+        if rows.empty:
+            continue
+        summary[label] = _arm_summary(rows, roles)
+        reference = str(arm.setup.experiment)
+        comparisons[f"{label} vs {reference}"] = {
+            role: paired_comparison(
+                *_paired(frame, label, reference, column),
+                seed=int(np.random.SeedSequence([seed, 55, k, j]).generate_state(1)[0]),
+                resamples=resamples,
+            )
+            for j, (role, column) in enumerate(roles.items())
+        }
+    return summary, comparisons
+
+
+_SPACECRAFT = {
+    "peak_base_attitude_error": "bus attitude error [deg]",
+    "peak_base_rate": "bus rate [deg/s]",
+    "peak_base_displacement": "bus displacement [m]",
+    "peak_wheel_torque": "wheel torque [N m]",
+    "peak_wheel_momentum": "wheel momentum [N m s]",
+}
+
+
+def _arm_summary(rows: pd.DataFrame, roles: dict[str, str]) -> dict:
+    """One arm's rows: per role {"mean", "median", "n"}, the landing, inserted and jammed
+    shares, runs; and where the rows have them the outcomes' counts and the spacecraft's
+    medians (`_SPACECRAFT`), the wheels' saturated share."""
+    out: dict = {}
+    for role, column in roles.items():
+        v = rows[column].to_numpy(float)
+        v = v[np.isfinite(v)]
+        out[role] = {
+            "mean": float(v.mean()) if v.size else None,
+            "median": float(np.median(v)) if v.size else None,
+            "n": int(v.size),
+        }
+    out["landing"] = _landing(rows)
+    out["inserted"] = float(rows["inserted"].mean())
+    out["jammed"] = float(rows["jammed"].mean())
+    out["runs"] = len(rows)
+    if "outcome" in rows.columns:
+        named = rows["outcome"].dropna().astype(str)
+        out["outcomes"] = {k: int(v) for k, v in named.value_counts().sort_index().items()}
+    out["failed"] = int((rows["error"].astype(str) != "").sum()) if "error" in rows else 0
+    for column in _SPACECRAFT:
+        if column in rows.columns:
+            v = rows[column].to_numpy(float)
+            v = v[np.isfinite(v)]
+            out[column] = float(np.median(v)) if v.size else None
+    if "wheel_saturated" in rows.columns:
+        w = rows["wheel_saturated"].dropna()
+        out["wheel_saturated"] = float(w.astype(bool).mean()) if len(w) else None
     return out
 
 
@@ -844,6 +1156,44 @@ def plot_flexibility(report: StudyReport, path: str | Path, reading: str | None 
     return atomic_savefig(fig, path)
 
 
+def plot_predictors(report: StudyReport, path: str | Path, reading: str | None = None) -> Path:
+    """Each index of `predictors.INDICES` against the designs' mean transition peak, on the
+    rigid and the flexible-joint plant, each panel titled with rho [95 % CI] (PNG, atomic)."""
+    from ._io import atomic_savefig, new_figure
+    from .predictors import INDICES
+
+    fig = new_figure((14, 6.4))
+    axes = fig.subplots(2, 4, sharey=True).ravel()
+    styles = {"rigid": ("o", "C0"), "flexible": ("^", "C3")}
+    for ax, index in zip(axes, INDICES, strict=False):
+        title = []
+        for joints, block in report.predictors.items():
+            marker, color = styles[joints]
+            pts = [(d[index], d["transition_peak"]) for d in block["designs"].values()
+                   if index in d and "transition_peak" in d]  # fmt: skip
+            if pts:
+                x, y = np.array(pts).T
+                ax.scatter(x, y, marker=marker, s=16, color=color, alpha=0.8, label=joints)
+            cell = block["rho"].get(index, {}).get("transition_peak")
+            if cell is not None:
+                lo, hi = cell["ci"]
+                title.append(f"{joints}: {cell['rho']:+.2f} [{lo:+.2f}, {hi:+.2f}]")
+        ax.set_xlabel(_INDEX_LABEL[index], fontsize=8)
+        ax.set_title("rho " + "; ".join(title), fontsize=7)
+        if index.startswith("flexibility"):
+            ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+    axes[0].set_ylabel("mean transition peak [N]")
+    axes[4].set_ylabel("mean transition peak [N]")
+    axes[0].legend(fontsize=7)
+    for ax in axes[len(INDICES) :]:
+        ax.set_visible(False)
+    fig.suptitle(
+        "What predicts the transition peak? Each design's index against its mean over the "
+        "offsets" + ("" if reading is None else f" (the {reading!r} reading)")
+    )
+    return atomic_savefig(fig, path)
+
+
 def plot_comparisons(report: StudyReport, path: str | Path, reading: str | None = None) -> Path:
     """Paired mean differences with their 95 % intervals, one panel per metric (PNG, atomic);
     `reading`, the transition's reading the report is of, goes in the title."""
@@ -879,6 +1229,7 @@ def run_study(
     designs: int = 30,
     offsets: int = 20,
     epsilon_seeds: int | None = 50,
+    plant_seeds: int | None = 500,
     client: Client | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
@@ -893,40 +1244,56 @@ def run_study(
         out: the output folder DIR.
         seeds: seeds per arm (the issue asks >= 200). designs: stiffness designs of the
             flexibility hypothesis (>= 30); offsets: seeds (hole offsets) per design (>= 20).
-        epsilon_seeds: seeds of the two boundary-layer sensitivity arms (None: `seeds`).
-        client, workers, scheduler, resume, progress: as `campaign.run_specs`.
+        epsilon_seeds: seeds of the sensitivity arms (None: `seeds`).
+        plant_seeds: seeds of the `PLANT_ARMS` (flexible joints, floating bus; None:
+            `seeds`, 0: none, and no flexible-joint designs).
+        client, workers, scheduler, resume, progress: as `campaign.run_specs`. A resumed
+            study adds its wall time to the one study-run.json recorded before.
         resamples: bootstrap resamples.
         command: the command line to record in study-run.json.
     """
     from ._io import atomic_write_json
+    from .scenarios import OPTIMA, index_optimum
 
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
+    earlier = load_run_info(folder) if resume else None
     start = time.perf_counter()
-    specs = study_specs(seeds, designs=designs, offsets=offsets, epsilon_seeds=epsilon_seeds)
+    optima = {index: index_optimum(index) for index in OPTIMA}
+    specs = study_specs(seeds, designs=designs, offsets=offsets, epsilon_seeds=epsilon_seeds,
+                        plant_seeds=plant_seeds, optima=optima)  # fmt: skip
     result = run_specs(specs, folder / "study.parquet", client=client, workers=workers,
                        scheduler=scheduler, resume=resume, progress=progress)  # fmt: skip
     compact(folder / "study.parquet")
     wall = time.perf_counter() - start
     frame = result.frame
+    labels = [*ARMS, *PLANT_ARMS]
     run = {
         "command": command,
-        "wall_time_s": wall,
+        "wall_time_s": wall + (float(earlier["wall_time_s"]) if earlier else 0.0),
         "runs": len(frame),
         "seeds": int(seeds),
         "epsilon_seeds": None if epsilon_seeds is None else int(epsilon_seeds),
+        "plant_seeds": None if plant_seeds is None else int(plant_seeds),
         "designs": int(designs),
         "offsets": int(offsets),
         "run_seconds_median": float(frame["wall_time"].median()),
         "run_seconds_by_arm": {
-            a: float(frame.loc[frame["experiment"] == a, "wall_time"].median()) for a in ARMS
+            a: float(frame.loc[frame["experiment"] == a, "wall_time"].median())
+            for a in labels
+            if (frame["experiment"] == a).any()
+        },
+        "optima": {
+            index: {"q": [float(x) for x in o.q], "kc": [float(x) for x in o.kc]}
+            for index, o in optima.items()
         },
         "resumed": bool(resume),
+        "sessions": (int(earlier.get("sessions", 1)) if earlier else 0) + 1,
         "machine": f"{platform.machine()}, {_cpus()} CPUs, Python {platform.python_version()}",
         "load_average_end": [round(x, 2) for x in os.getloadavg()],
     }
     atomic_write_json(folder / "study-run.json", strict_json(run))
-    reports = analyse_readings(result, resamples=resamples)
+    reports = analyse_readings(result, resamples=resamples, optima=optima)
     _write_outputs(folder, reports, run)
     return reports["hold"] if "hold" in reports else next(iter(reports.values()))
 
@@ -941,13 +1308,17 @@ READING_LABEL = {
 
 
 def analyse_readings(
-    result: CampaignResult, *, seed: int = 0, resamples: int = 2000
+    result: CampaignResult,
+    *,
+    seed: int = 0,
+    resamples: int = 2000,
+    optima: Mapping[str, Any] | None = None,
 ) -> dict[str, StudyReport]:
     """`analyse` under every reading of the transition the rows hold: reading -> report."""
     frame = result.to_frame()
     present = set(frame["transition"]) if "transition" in frame.columns else {"hold"}
     return {
-        r: analyse(result, transition=r, seed=seed, resamples=resamples)
+        r: analyse(result, transition=r, seed=seed, resamples=resamples, optima=optima)
         for r in TRANSITIONS
         if r in present
     }
@@ -966,6 +1337,8 @@ def _write_outputs(folder: Path, reports: dict[str, StudyReport], run: dict | No
     for reading, report in reports.items():
         plot_flexibility(report, folder / f"flexibility{_suffix(reading)}.png", reading)
         plot_comparisons(report, folder / f"comparisons{_suffix(reading)}.png", reading)
+        if report.predictors:
+            plot_predictors(report, folder / f"predictors{_suffix(reading)}.png", reading)
 
 
 def _cpus() -> int | None:
@@ -1014,8 +1387,9 @@ def write_report(folder: str | Path, results_path: str | Path = "docs/results.md
     from ._io import atomic_write_text
 
     folder = Path(folder)
-    reports = analyse_readings(load_campaign(folder / "study.parquet"))
-    _write_outputs(folder, reports, load_run_info(folder))
+    run = load_run_info(folder)
+    reports = analyse_readings(load_campaign(folder / "study.parquet"), optima=run_optima(run))
+    _write_outputs(folder, reports, run)
     return atomic_write_text(results_path, results_markdown(folder, results_path, reports=reports))
 
 
@@ -1023,6 +1397,22 @@ def load_run_info(folder: str | Path) -> dict | None:
     """DIR/study-run.json (the command, wall time and machine of the study), if present."""
     path = Path(folder) / "study-run.json"
     return json.loads(path.read_text()) if path.exists() else None
+
+
+class _Design(NamedTuple):
+    q: np.ndarray
+    kc: np.ndarray
+
+
+def run_optima(run: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """The optima a study ran (study-run.json's "optima": index -> (q [rad], kc [N m/rad])),
+    or None if it recorded none."""
+    if not run or "optima" not in run:
+        return None
+    return {
+        index: _Design(np.asarray(v["q"], float), np.asarray(v["kc"], float))
+        for index, v in run["optima"].items()
+    }
 
 
 def results_markdown(
@@ -1042,9 +1432,11 @@ def results_markdown(
     """
     folder = Path(folder)
     link = Path(os.path.relpath(folder.resolve(), Path(results_path).resolve().parent)).as_posix()
-    if reports is None:
-        reports = analyse_readings(load_campaign(folder / "study.parquet"), resamples=resamples)
     run = load_run_info(folder)
+    if reports is None:
+        reports = analyse_readings(
+            load_campaign(folder / "study.parquet"), resamples=resamples, optima=run_optima(run)
+        )
     main = reports["hold"] if "hold" in reports else next(iter(reports.values()))
     sens_runs = min(
         (v.get("runs", 0) for a, v in main.arms.items() if a in SENSITIVITY_ARMS), default=0
@@ -1184,6 +1576,66 @@ negative rho supports the paper), and the index of the optima under both reading
 {report.flexibility_markdown()}
 
 ![flexibility, {reading}]({link}/flexibility{suffix}.png)
+{_predictors_section(report, reading, link)}{_plant_section(report)}"""
+
+
+def _predictors_section(report: StudyReport, reading: str, link: str) -> str:
+    """The section "What predicts the transition peak": the rho table, the indices, the figure."""
+    if not report.predictors:
+        return ""
+    impact = report.comparisons.get("2-impact vs 2", {}).get("transition")
+    arm = report.arms.get("2-impact", {})
+    ref = report.arms.get("2", {})
+    versus = ""
+    if impact is not None and arm:
+        versus = (
+            f"\nThe impact-aware arm (experiment 2 at that optimum, {arm.get('runs')} runs): "
+            f"mean sudden change {_g(arm['transition']['mean'])} N against "
+            f"{_g(ref['transition']['mean'])} N at the paper's optimum; paired difference "
+            f"{_ci(impact.mean, impact.mean_ci)} N over {impact.n} seeds, reduction of the "
+            f"mean {_ci(impact.reduction, impact.reduction_ci, pct=True)}; inserted "
+            f"{_pct(arm.get('inserted'))} against {_pct(ref.get('inserted'))}.\n"
+        )
+    return f"""
+### What predicts the transition peak
+
+Each design of the flexibility study (and each index's optimum: "flex-opt-...") runs experiment
+2's impedance controller over the same hole offsets, on the rigid and on the flexible-joint
+plant. Per design, each index (`predictors.design_indices`: the flexibility under both
+readings, the effective mass along the tool axis, the closed loop's apparent stiffness and
+damping along it, the approach speed its step response reaches and the Hertz first peak that
+mass and speed predict) is ranked against the design's mean over the offsets of the
+transition peak, its instant value, the sudden change (the peak - F_d: its ranks are the
+peak's) and the transition base force. Spearman rho with its 95 % bootstrap interval over the
+designs; a positive rho: a larger index goes with a larger force.
+
+{report.predictors_markdown()}
+
+The designs' indices (rigid joints; the impact-aware design minimises the predicted first
+peak with the paper's own PSO, `scenarios.index_optimum`):
+
+{report.optima_markdown()}
+{versus}
+![what predicts the transition peak, {reading}]({link}/predictors{_suffix(reading)}.png)
+"""
+
+
+def _plant_section(report: StudyReport) -> str:
+    """The flexible-joint and floating arms and their paired comparisons with the rigid
+    fixed base."""
+    if not report.plant_arms:
+        return ""
+    return f"""
+### The flexible-joint and floating arms
+
+The same experiments on elastic joints (the stiffness model's K_T in the plant) and on a
+free-floating bus with the plate on it, free and with reaction-wheel attitude control (the
+floating arms under the paper's reading only). Each is paired with its experiment on the rigid
+fixed base over the seeds both ran; treated minus reference.
+
+{report.plant_arms_markdown()}
+
+{report.comparisons_markdown(report.plant_comparisons)}
 """
 
 
