@@ -251,14 +251,15 @@ def test_a_seeded_sample_of_the_committed_rows_is_what_the_code_gives_now():
     from pathlib import Path
 
     from spacepeg.campaign import METRIC_COLUMNS, _execute, load_campaign
-    from spacepeg.study import load_run_info
+    from spacepeg.study import load_run_info, run_optima
 
     folder = Path(__file__).resolve().parents[1] / "docs" / "study"
     frame = load_campaign(folder / "study.parquet").to_frame()
     run = load_run_info(folder)
     assert run is not None
     specs = study_specs(run["seeds"], designs=run["designs"], offsets=run["offsets"],
-                        epsilon_seeds=run["epsilon_seeds"])  # fmt: skip
+                        epsilon_seeds=run["epsilon_seeds"], plant_seeds=run.get("plant_seeds", 0),
+                        optima=run_optima(run))  # fmt: skip
     index = {(s.label, s.seed, s.transition): s for s in specs}
     assert len(index) == len(frame)  # every committed row is a spec of that command
     rng = np.random.default_rng(2026)

@@ -6,7 +6,8 @@ The paper's pipeline, one module each: `paper` (its data) -> `dh` (DH table -> U
 `task`, `sensor`, `plant` and `simulate` (the closed loop) -> `experiments` (Table 3) and
 `experiment_setup` (an experiment's whole set-up and its builder) -> `viz` and `cli`; beyond
 the paper, `campaign` (robustness runs on dask, Parquet results), `study` (the paper's claims
-with confidence intervals) and `floating` (a free-floating spacecraft base).
+with confidence intervals), `impact` and `predictors` (what sets the force at a contact event)
+and `floating` (a free-floating spacecraft base).
 """
 
 from __future__ import annotations
