@@ -13,6 +13,7 @@ from spacepeg.contact import Environment
 from spacepeg.errors import ConfigurationError
 from spacepeg.model import Arm, perturbed_arm
 from spacepeg.plant import (
+    AttitudeControl,
     BaseColumns,
     ComposedPlant,
     FixedBase,
@@ -23,6 +24,7 @@ from spacepeg.plant import (
     StepRecord,
     StepwisePlant,
     SubstepPolicy,
+    TargetBody,
     WorldTarget,
 )
 from spacepeg.servo import JointCommand
@@ -90,7 +92,17 @@ def test_presets_are_composed_plants_with_their_parts(arm, env):
     assert isinstance(fixed, ComposedPlant) and isinstance(fixed.base, FixedBase)
     assert isinstance(floating.base, FloatingBase) and floating.floating and not fixed.floating
     assert type(fixed.joints) is RigidJoints and isinstance(fixed.target, WorldTarget)
-    assert fixed.dynamics == "compiled" and floating.dynamics == "pinocchio"
+    assert fixed.dynamics == "compiled" and floating.dynamics == "compiled"
+    # what the floating period does not compile steps through Pinocchio
+    for base in (FloatingBase(project=False), FloatingBase(attitude=AttitudeControl())):
+        plant = ComposedPlant(arm, env, paper.Q_INI1, base=base)
+        assert plant.dynamics == ("compiled" if base.project else "pinocchio")
+    assert FreeFloatingPlant(arm, env, paper.Q_INI1, joints="flexible").dynamics == "pinocchio"
+    assert FreeFloatingPlant(arm, env, paper.Q_INI1, integrator="full").dynamics == "pinocchio"
+    assert FreeFloatingPlant(arm, env, paper.Q_INI1, target=TargetBody()).dynamics == "pinocchio"
+    assert FreeFloatingPlant(arm, env, paper.Q_INI1, dynamics="pinocchio").dynamics == "pinocchio"
+    with pytest.raises(ConfigurationError, match="dynamics"):
+        FreeFloatingPlant(arm, env, paper.Q_INI1, target=TargetBody(), dynamics="compiled")
     assert fixed.policy == SubstepPolicy() and floating.record(3).sections.keys() == {
         "base",
         "momentum",
@@ -102,9 +114,10 @@ def test_composed_plant_equals_its_preset(arm, env):
     """The same parts by hand give the preset's bits, on both bases."""
     for preset, base in (
         (FixedBasePlant(arm, env, paper.Q_INI1, dynamics="pinocchio"), FixedBase()),
+        (FreeFloatingPlant(arm, env, paper.Q_INI1, dynamics="pinocchio"), FloatingBase()),
         (FreeFloatingPlant(arm, env, paper.Q_INI1), FloatingBase()),
     ):
-        by_hand = ComposedPlant(arm, env, paper.Q_INI1, base=base, dynamics="pinocchio")
+        by_hand = ComposedPlant(arm, env, paper.Q_INI1, base=base, dynamics=preset.dynamics)
         for a, b in zip(_swing(preset, 100), _swing(by_hand, 100), strict=True):
             np.testing.assert_array_equal(a, b)
 

@@ -1466,3 +1466,603 @@ def _inertia_times(I: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     out[3] = (hy * vz - hz * vy) + I[4] * wx + I[5] * wy + I[6] * wz
     out[4] = (hz * vx - hx * vz) + I[7] * wx + I[8] * wy + I[9] * wz
     out[5] = (hx * vy - hy * vx) + I[10] * wx + I[11] * wy + I[12] * wz
+
+
+# --- the free-floating plant: the bus as a free-flyer root of the chain ------------------------
+#
+# The bus is joint 1 of Pinocchio's model, a free flyer whose velocity coordinates are the bus's
+# twist in its own frame (LOCAL), nu = (v_b; w_b); the arm's joints follow as in the fixed-base
+# chain, placed on the bus. In the world-frame spatial algebra of `_chain_dynamics` the bus
+# twist is Sb nu, Sb = Ad(oMb) = [[R, [p]x R], [0, R]] (its six motion subspaces), and spatial
+# accelerations transform by Ad alone, so a bus at rest in its own frame has A = 0. Then
+#
+#   H = [[Sb^T Ic_0 Sb, Sb^T Ic_i S_i], [., M_ij]]  (Ic_0: the whole system's inertia),
+#   b = (Sb^T sum_k F_k; S_i . sum_{k >= i} F_k),  F_k = I_k A_k + V_k x* I_k V_k  (bus too),
+#
+# Pinocchio's crba and nonLinearEffects on the free flyer (gravity off: a floating system falls
+# as a whole); the tool Jacobian LOCAL_WORLD_ALIGNED has the bus's columns (R_j; 0) and
+# (z_j x (p_t - p_b); z_j), z_j = R[:, j]. The momentum carried, about the world origin, is
+# Ad^-T (H[:6] v) (`plant.bases.FloatingBase._carried`). `model.floating_chain_of` packs it.
+#
+# fchain = ((bus mass, lever (3,), inertia (3, 3)), chain) with `chain` as `chain_of`'s.
+#
+# `floating_period` is `plant.bases.FloatingBase` stepped by `plant.ComposedPlant.step`, all
+# compiled: the wheels' load held over the step, the contact relative to the bus for a plate on
+# it, `frozen_step`'s sub-steps in the tangent space at the step's start, the free flyer's
+# retraction (Pinocchio's integrate: M exp6(dx), its quaternion renormalised to first order),
+# the centre-of-mass shift and the momentum projection of `FloatingBase.finish`.
+
+
+@njit(cache=True, nogil=True)
+def _floating_work(n: int) -> tuple:
+    """The work arrays of `_floating_kinematics` and `_floating_bias` for n arm joints."""
+    e = np.empty
+    nb = 6 + n
+    return (e((3, 3)), e(3), e((n, 6)), e((n, 3)), e((n + 1, 13)), e(3), e((3, 3)),
+            e((6, nb)), e((nb, nb)), e(3), e((6, 6)), e((3, 3)), e((3, 3)), e(3), e(13),
+            e((n, 6)), e(6), e((n + 1, 6)), e(6), e(6), e(6), e(6))  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _world_inertia(
+    m: float, lever: np.ndarray, Ic: np.ndarray, R: np.ndarray, pos: np.ndarray,
+    out: np.ndarray, RI: np.ndarray,
+) -> None:  # fmt: skip
+    """out = (m, m c, I_O) of a body (mass m, centre `lever` and inertia Ic about it in its
+    frame) whose frame is at (R, pos) in the world; RI (3, 3) work."""
+    cx = pos[0] + R[0, 0] * lever[0] + R[0, 1] * lever[1] + R[0, 2] * lever[2]
+    cy = pos[1] + R[1, 0] * lever[0] + R[1, 1] * lever[1] + R[1, 2] * lever[2]
+    cz = pos[2] + R[2, 0] * lever[0] + R[2, 1] * lever[1] + R[2, 2] * lever[2]
+    out[0] = m
+    out[1], out[2], out[3] = m * cx, m * cy, m * cz
+    cc = cx * cx + cy * cy + cz * cz
+    ctr = (cx, cy, cz)
+    for r in range(3):
+        for k in range(3):
+            RI[r, k] = R[r, 0] * Ic[0, k] + R[r, 1] * Ic[1, k] + R[r, 2] * Ic[2, k]
+    for r in range(3):
+        for col in range(r, 3):
+            acc = RI[r, 0] * R[col, 0] + RI[r, 1] * R[col, 1] + RI[r, 2] * R[col, 2]
+            acc -= m * ctr[r] * ctr[col]
+            if r == col:
+                acc += m * cc
+            out[4 + 3 * r + col] = acc
+            out[4 + 3 * col + r] = acc
+
+
+@njit(cache=True, inline="always")
+def _quaternion_rotation(q: np.ndarray, R: np.ndarray) -> None:
+    """R of the quaternion q[3:7] = (x, y, z, w) (Eigen's toRotationMatrix, unnormalised)."""
+    x, y, z, w = q[3], q[4], q[5], q[6]
+    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+    twx, twy, twz = tx * w, ty * w, tz * w
+    txx, txy, txz = tx * x, ty * x, tz * x
+    tyy, tyz, tzz = ty * y, tz * y, tz * z
+    R[0, 0], R[0, 1], R[0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
+    R[1, 0], R[1, 1], R[1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
+    R[2, 0], R[2, 1], R[2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
+
+
+@njit(cache=True, nogil=True)
+def _floating_kinematics(fchain: tuple, q: np.ndarray, full: bool, work: tuple) -> None:
+    """The floating chain at q (7 + n: bus position, quaternion (x, y, z, w), joint angles):
+    the bus placement, the joints' motion subspaces and origins, the bodies' inertias about
+    the world origin (bus first), the tool pose and the centre of mass times the mass; with
+    `full`, the tool Jacobian (6, 6 + n) and H (6 + n, 6 + n) too (section comment above)."""
+    bus, chain = fchain
+    m_bus, lever_bus, inertia_bus = bus
+    Rp, pp, axis, mass, lever, inertia, tool, _ = chain
+    Rt, pt = tool
+    (Rb, pb, S, o, body, p_out, R_out, J, H, mc, Sb, R, R_new, pos, comp, ics, tmp,
+     _, _, _, _, _) = work  # fmt: skip
+    n = q.shape[0] - 7
+    _quaternion_rotation(q, Rb)
+    for r in range(3):
+        pb[r] = q[r]
+        pos[r] = q[r]
+        for col in range(3):
+            R[r, col] = Rb[r, col]
+    _world_inertia(m_bus, lever_bus, inertia_bus, Rb, pb, body[0], R_new)
+    for i in range(n):
+        for r in range(3):
+            pos[r] += R[r, 0] * pp[i, 0] + R[r, 1] * pp[i, 1] + R[r, 2] * pp[i, 2]
+        ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
+        c, s = math.cos(q[7 + i]), math.sin(q[7 + i])
+        k1 = 1.0 - c
+        E = (
+            (c + k1 * ux * ux, k1 * ux * uy - s * uz, k1 * ux * uz + s * uy),
+            (k1 * uy * ux + s * uz, c + k1 * uy * uy, k1 * uy * uz - s * ux),
+            (k1 * uz * ux - s * uy, k1 * uz * uy + s * ux, c + k1 * uz * uz),
+        )
+        for r in range(3):
+            w0 = R[r, 0] * Rp[i, 0, 0] + R[r, 1] * Rp[i, 1, 0] + R[r, 2] * Rp[i, 2, 0]
+            w1 = R[r, 0] * Rp[i, 0, 1] + R[r, 1] * Rp[i, 1, 1] + R[r, 2] * Rp[i, 2, 1]
+            w2 = R[r, 0] * Rp[i, 0, 2] + R[r, 1] * Rp[i, 1, 2] + R[r, 2] * Rp[i, 2, 2]
+            for col in range(3):
+                R_new[r, col] = w0 * E[0][col] + w1 * E[1][col] + w2 * E[2][col]
+        R[:, :] = R_new
+        zx = R[0, 0] * ux + R[0, 1] * uy + R[0, 2] * uz
+        zy = R[1, 0] * ux + R[1, 1] * uy + R[1, 2] * uz
+        zz = R[2, 0] * ux + R[2, 1] * uy + R[2, 2] * uz
+        ox, oy, oz = pos[0], pos[1], pos[2]
+        o[i, 0], o[i, 1], o[i, 2] = ox, oy, oz
+        S[i, 0], S[i, 1], S[i, 2] = oy * zz - oz * zy, oz * zx - ox * zz, ox * zy - oy * zx
+        S[i, 3], S[i, 4], S[i, 5] = zx, zy, zz
+        _world_inertia(mass[i], lever[i], inertia[i], R, pos, body[1 + i], R_new)
+    for r in range(3):
+        p_out[r] = pos[r] + R[r, 0] * pt[0] + R[r, 1] * pt[1] + R[r, 2] * pt[2]
+        for col in range(3):
+            R_out[r, col] = R[r, 0] * Rt[0, col] + R[r, 1] * Rt[1, col] + R[r, 2] * Rt[2, col]
+    for r in range(3):
+        acc = 0.0
+        for i in range(n + 1):
+            acc += body[i, 1 + r]
+        mc[r] = acc
+    # the bus's motion subspaces, Sb[c] the twist of velocity coordinate c: (R_c; 0) then
+    # (p_b x z; z), z = R[:, c - 3]
+    for c in range(3):
+        zx, zy, zz = Rb[0, c], Rb[1, c], Rb[2, c]
+        Sb[c, 0], Sb[c, 1], Sb[c, 2], Sb[c, 3], Sb[c, 4], Sb[c, 5] = zx, zy, zz, 0.0, 0.0, 0.0
+        Sb[3 + c, 0] = pb[1] * zz - pb[2] * zy
+        Sb[3 + c, 1] = pb[2] * zx - pb[0] * zz
+        Sb[3 + c, 2] = pb[0] * zy - pb[1] * zx
+        Sb[3 + c, 3], Sb[3 + c, 4], Sb[3 + c, 5] = zx, zy, zz
+    if not full:
+        return
+    px, py, pz = p_out[0], p_out[1], p_out[2]
+    for c in range(3):
+        zx, zy, zz = Rb[0, c], Rb[1, c], Rb[2, c]
+        J[0, c], J[1, c], J[2, c], J[3, c], J[4, c], J[5, c] = zx, zy, zz, 0.0, 0.0, 0.0
+        dx, dy, dz = px - pb[0], py - pb[1], pz - pb[2]
+        J[0, 3 + c], J[1, 3 + c] = zy * dz - zz * dy, zz * dx - zx * dz
+        J[2, 3 + c] = zx * dy - zy * dx
+        J[3, 3 + c], J[4, 3 + c], J[5, 3 + c] = zx, zy, zz
+    for j in range(n):  # z_j x (p - o_j); z_j
+        zx, zy, zz = S[j, 3], S[j, 4], S[j, 5]
+        dx, dy, dz = px - o[j, 0], py - o[j, 1], pz - o[j, 2]
+        c = 6 + j
+        J[0, c], J[1, c], J[2, c] = zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx
+        J[3, c], J[4, c], J[5, c] = zx, zy, zz
+    for r in range(13):
+        comp[r] = 0.0
+    for i in range(n - 1, -1, -1):
+        for r in range(13):
+            comp[r] += body[1 + i, r]
+        _inertia_times(comp, S[i], ics[i])
+        for j in range(i + 1):
+            acc = 0.0
+            for r in range(6):
+                acc += S[j, r] * ics[i, r]
+            H[6 + j, 6 + i] = acc
+            H[6 + i, 6 + j] = acc
+        for c in range(6):
+            acc = 0.0
+            for r in range(6):
+                acc += Sb[c, r] * ics[i, r]
+            H[c, 6 + i] = acc
+            H[6 + i, c] = acc
+    for r in range(13):
+        comp[r] += body[0, r]
+    for c in range(6):
+        _inertia_times(comp, Sb[c], tmp)
+        for c2 in range(c + 1):
+            acc = 0.0
+            for r in range(6):
+                acc += Sb[c2, r] * tmp[r]
+            H[c2, c] = acc
+            H[c, c2] = acc
+
+
+@njit(cache=True, nogil=True)
+def _floating_bias(v: np.ndarray, b: np.ndarray, work: tuple) -> None:
+    """b = Pinocchio's nonLinearEffects (6 + n,) at `_floating_kinematics`' q and velocity v
+    (the bus's LOCAL twist, then the joint rates); work's V_bus (6,) the bus's world twist."""
+    S, body, Sb = work[2], work[4], work[10]
+    F, V, A, iv, Vbus = work[17], work[18], work[19], work[20], work[21]
+    n = S.shape[0]
+    for r in range(6):
+        acc = 0.0
+        for c in range(6):
+            acc += Sb[c, r] * v[c]
+        Vbus[r] = acc
+        V[r] = acc
+        A[r] = 0.0
+    for i in range(n + 1):
+        if i > 0:
+            for r in range(6):
+                V[r] += S[i - 1, r] * v[5 + i]
+        vl0, vl1, vl2, w0, w1, w2 = V[0], V[1], V[2], V[3], V[4], V[5]
+        if i > 0:
+            sl0, sl1, sl2 = S[i - 1, 0], S[i - 1, 1], S[i - 1, 2]
+            sa0, sa1, sa2 = S[i - 1, 3], S[i - 1, 4], S[i - 1, 5]
+            vi = v[5 + i]
+            A[0] += vi * ((w1 * sl2 - w2 * sl1) + (vl1 * sa2 - vl2 * sa1))
+            A[1] += vi * ((w2 * sl0 - w0 * sl2) + (vl2 * sa0 - vl0 * sa2))
+            A[2] += vi * ((w0 * sl1 - w1 * sl0) + (vl0 * sa1 - vl1 * sa0))
+            A[3] += vi * (w1 * sa2 - w2 * sa1)
+            A[4] += vi * (w2 * sa0 - w0 * sa2)
+            A[5] += vi * (w0 * sa1 - w1 * sa0)
+        _inertia_times(body[i], A, F[i])
+        _inertia_times(body[i], V, iv)
+        fl0, fl1, fl2, fa0, fa1, fa2 = iv[0], iv[1], iv[2], iv[3], iv[4], iv[5]
+        F[i, 0] += w1 * fl2 - w2 * fl1
+        F[i, 1] += w2 * fl0 - w0 * fl2
+        F[i, 2] += w0 * fl1 - w1 * fl0
+        F[i, 3] += (w1 * fa2 - w2 * fa1) + (vl1 * fl2 - vl2 * fl1)
+        F[i, 4] += (w2 * fa0 - w0 * fa2) + (vl2 * fl0 - vl0 * fl2)
+        F[i, 5] += (w0 * fa1 - w1 * fa0) + (vl0 * fl1 - vl1 * fl0)
+    for r in range(6):
+        iv[r] = 0.0  # the wrench of the bodies outboard
+    for i in range(n, -1, -1):
+        for r in range(6):
+            iv[r] += F[i, r]
+        if i > 0:
+            acc = 0.0
+            for r in range(6):
+                acc += S[i - 1, r] * iv[r]
+            b[5 + i] = acc
+    for c in range(6):
+        acc = 0.0
+        for r in range(6):
+            acc += Sb[c, r] * iv[r]
+        b[c] = acc
+
+
+def floating_dynamics(fchain: tuple, q: np.ndarray, v: np.ndarray) -> tuple:
+    """(H, b, J, tool position, tool rotation, centre of mass times the total mass,
+    bus rotation, bus position) of the floating chain at (q, v) (`_floating_kinematics`,
+    `_floating_bias`): copies, for tests against Pinocchio."""
+    work = _floating_work(q.shape[0] - 7)
+    _floating_kinematics(fchain, q, True, work)
+    b = np.empty(v.shape[0])
+    _floating_bias(v, b, work)
+    return (work[8].copy(), b, work[7].copy(), work[5].copy(), work[6].copy(), work[9].copy(),
+            work[0].copy(), work[1].copy())  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _free_flyer_integrate(q: np.ndarray, dx: np.ndarray, out: np.ndarray, work: tuple) -> None:
+    """out = Pinocchio's integrate(q, dx) on the free flyer and the joints: the bus placement
+    M exp6(dx[:6]) (dx[:6] its LOCAL twist displacement), its quaternion from the rotation
+    (Eigen's), signed like q's and renormalised to first order; the joints q + dx[6:]. work:
+    three (3, 3) and one (4,) arrays."""
+    R0, E, R1, quat = work
+    _quaternion_rotation(q, R0)
+    vx, vy, vz, wx, wy, wz = dx[0], dx[1], dx[2], dx[3], dx[4], dx[5]
+    t2 = wx * wx + wy * wy + wz * wz
+    if t2 < 1e-6:  # series to the rounding level
+        a_v = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0)
+        a_wxv = 0.5 - t2 / 24.0 * (1.0 - t2 / 30.0)
+        a_w = 1.0 / 6.0 - t2 / 120.0 * (1.0 - t2 / 42.0)
+    else:
+        t = math.sqrt(t2)
+        a_v = math.sin(t) / t
+        a_wxv = 2.0 * math.sin(0.5 * t) ** 2 / t2
+        a_w = (1.0 - a_v) / t2
+    wv = wx * vx + wy * vy + wz * vz
+    tx = a_v * vx + a_w * wv * wx + a_wxv * (wy * vz - wz * vy)
+    ty = a_v * vy + a_w * wv * wy + a_wxv * (wz * vx - wx * vz)
+    tz = a_v * vz + a_w * wv * wz + a_wxv * (wx * vy - wy * vx)
+    for r in range(3):
+        for c in range(3):
+            E[r, c] = 1.0 if r == c else 0.0
+    _rotation(wx, wy, wz, E, R1)  # exp3(w)
+    for r in range(3):
+        out[r] = q[r] + R0[r, 0] * tx + R0[r, 1] * ty + R0[r, 2] * tz
+        for c in range(3):
+            E[r, c] = R0[r, 0] * R1[0, c] + R0[r, 1] * R1[1, c] + R0[r, 2] * R1[2, c]
+    # the quaternion of E (Eigen's Quaternion(const Matrix3&))
+    tr = E[0, 0] + E[1, 1] + E[2, 2]
+    # quat: (x, y, z, w)
+    if tr > 0.0:
+        t = math.sqrt(tr + 1.0)
+        quat[3] = 0.5 * t
+        t = 0.5 / t
+        quat[0] = (E[2, 1] - E[1, 2]) * t
+        quat[1] = (E[0, 2] - E[2, 0]) * t
+        quat[2] = (E[1, 0] - E[0, 1]) * t
+    else:
+        i = 0
+        if E[1, 1] > E[0, 0]:
+            i = 1
+        if E[2, 2] > E[i, i]:
+            i = 2
+        j, k = (i + 1) % 3, (i + 2) % 3
+        t = math.sqrt(E[i, i] - E[j, j] - E[k, k] + 1.0)
+        quat[i] = 0.5 * t
+        t = 0.5 / t
+        quat[3] = (E[k, j] - E[j, k]) * t
+        quat[j] = (E[j, i] + E[i, j]) * t
+        quat[k] = (E[k, i] + E[i, k]) * t
+    dot = quat[0] * q[3] + quat[1] * q[4] + quat[2] * q[5] + quat[3] * q[6]
+    sign = -1.0 if dot < 0.0 else 1.0
+    n2 = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]
+    alpha = (3.0 - n2) / 2.0
+    for r in range(4):
+        out[3 + r] = sign * quat[r] * alpha
+    for r in range(7, q.shape[0]):
+        out[r] = q[r] + dx[r - 1]
+
+
+@njit(cache=True, nogil=True)
+def _log3(R: np.ndarray) -> tuple[float, float, float]:
+    """The rotation vector of R [rad] (Pinocchio's log3), world of R's own axes."""
+    ax, ay, az = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    s = 0.5 * math.sqrt(ax * ax + ay * ay + az * az)
+    theta = math.atan2(s, c)
+    if theta < 1e-4:  # theta / (2 sin theta), series
+        f = 0.5 * (1.0 + theta * theta / 6.0)
+        return f * ax, f * ay, f * az
+    if theta < math.pi - 1e-3:
+        f = 0.5 * theta / s
+        return f * ax, f * ay, f * az
+    # near pi: the axis from the symmetric part, n_i^2 = (R_ii - c) / (1 - c)
+    d = (R[0, 0], R[1, 1], R[2, 2])
+    anti = (ax, ay, az)
+    k = 0
+    if d[1] > d[k]:
+        k = 1
+    if d[2] > d[k]:
+        k = 2
+    nk = math.sqrt(max((d[k] - c) / (1.0 - c), 0.0))
+    if anti[k] < 0.0:
+        nk = -nk
+    axis = [0.0, 0.0, 0.0]
+    axis[k] = nk
+    for j in range(3):
+        if j != k:
+            axis[j] = (R[k, j] + R[j, k]) / (2.0 * (1.0 - c) * nk)
+    return theta * axis[0], theta * axis[1], theta * axis[2]
+
+
+@njit(cache=True, nogil=True)
+def _solve_spd6(
+    A: np.ndarray, rhs: np.ndarray, out: np.ndarray, L: np.ndarray, y: np.ndarray
+) -> None:
+    """out = A^-1 rhs for the SPD top-left 6 x 6 block of A (Cholesky); L (6, 6), y (6,) work."""
+    for i in range(6):
+        for j in range(i + 1):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            if i == j:
+                L[i, i] = math.sqrt(acc)
+            else:
+                L[i, j] = acc / L[j, j]
+    for i in range(6):
+        acc = rhs[i]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc / L[i, i]
+    for i in range(5, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, 6):
+            acc -= L[k, i] * out[k]
+        out[i] = acc / L[i, i]
+
+
+@njit(cache=True, nogil=True)
+def floating_period(
+    fchain: tuple,
+    state: tuple,
+    servo: tuple,
+    rule: tuple,
+    contact: tuple,
+    sensor: tuple,
+    log: tuple,
+    span: tuple,
+    base: tuple,
+    base_log: tuple,
+) -> tuple[int, float]:
+    """Consecutive measurement steps of the free-floating plant on rigid joints, all compiled:
+    `plant.bases.FloatingBase`'s step (its `frozen_terms`, `to_world`, `retract`, `finish`)
+    with the dynamics of `_floating_kinematics` and `_floating_bias` (section comment above).
+
+    Args:
+        fchain: `model.floating_chain_of(model, tool_id)`.
+        state: (q (7 + n), v (6 + n), k_contact (1,)), Pinocchio's coordinates of bus and
+            joints, updated in place, and the previous step's contact rate [N/m].
+        servo, rule, contact, sensor, span: as `frozen_period`'s (the servo on the joints; the
+            bus unactuated).
+        log: the arm's columns as `frozen_period`'s; base_wrench the arm's wrench on the bus,
+            the rate of the bus's own momentum (`FloatingBase.finish`).
+        base: (h (6), com (3), bus momentum (6), correction (6), H (6 + n, 6 + n), mass,
+            internal, wheels): the system's momentum about the world origin, its centre of
+            mass [m], the bus's own momentum, the last projection's correction (updated in
+            place; H written at the end state), the system's mass [kg], the plate on the bus
+            (True) or in the world, and the reaction wheels: (R0 (3, 3), gains (kp, kd,
+            torque limit, capacity) (4,) or (0,) for none, torque (3), momentum (3), stored
+            (3), start (3), saturated (1,)), updated in place as `FloatingBase._wheels` does.
+        base_log: the sections' columns: base position (N, 3), rotation (N, 3, 3), twist
+            (N, 6), momentum correction (N, 6), wheel torque (N, 3) (or (0, 3)), momentum,
+            saturated (N,).
+
+    Returns:
+        (steps taken, the kinetic energy at the end of the last step's integration [J]), as
+        `frozen_period`'s.
+    """
+    q, v, k_contact = state
+    K, D, tau_ff, q_ref, v_ref, t_cmd = servo
+    dt, factor, max_substeps, mass, energy_limit, floor = rule
+    h, com, bus_momentum, correction, H_out, m_total, internal, wheels = base
+    R_att0, gains, w_torque, w_momentum, w_stored, w_start, w_saturated = wheels
+    limits, total, clipped = sensor
+    lq, lv, lp, lR, lw, lb, lsub, ltouch, limp, lpeak = log
+    l_pos, l_rot, l_twist, l_corr, l_wt, l_wm, l_ws = base_log
+    t0, k0, steps = span
+    n = q.shape[0] - 7
+    nb = 6 + n
+    with_wheels = gains.shape[0] > 0
+    # the servo on the joints, zero over the bus's six coordinates
+    K6, D6 = np.zeros((nb, nb)), np.zeros((nb, nb))
+    tau_c, Kv = np.zeros(nb), np.zeros(nb)
+    for r in range(n):
+        acc_c, acc_v = tau_ff[r], 0.0
+        for c in range(n):
+            K6[6 + r, 6 + c] = K[r, c]
+            D6[6 + r, 6 + c] = D[r, c]
+            acc_c += K[r, c] * q_ref[c] + D[r, c] * v_ref[c]
+            acc_v += K[r, c] * v_ref[c]
+        tau_c[6 + r], Kv[6 + r] = acc_c, acc_v
+    work = _floating_work(n)
+    Rb, pb, p_t, R_t, J, H, mc = work[0], work[1], work[5], work[6], work[7], work[8], work[9]
+    Vbus, body = work[21], work[4]
+    b = np.empty(nb)
+    Jc, pc, Rc = np.zeros((6, nb)), np.empty(3), np.empty((3, 3))
+    x0, x1, u1, dx = np.zeros(nb), np.empty(nb), np.empty(nb), np.empty(nb)
+    wrench, impulse, w_world, i_world = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    q_new, rhs, twist, hb, bm = (np.empty(q.shape[0]), np.empty(6), np.empty(6), np.empty(6),
+                                 np.empty(6))  # fmt: skip
+    R_rel, tau, L6, y6 = np.empty((3, 3)), np.empty(3), np.empty((6, 6)), np.empty(6)
+    integrate_work = (np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(4))
+    no_springs = np.zeros((0, 0))
+    step_work = _step_work(nb)
+    _floating_kinematics(fchain, q, True, work)
+    _floating_bias(v, b, work)
+    energy = 0.0
+    for j in range(steps):
+        k = k0 + j
+        t = t0 + k * dt
+        if with_wheels:  # the wheels' load on the bus, held over the step (`_wheels`)
+            for r in range(3):
+                for c in range(3):
+                    R_rel[r, c] = (R_att0[0, r] * Rb[0, c] + R_att0[1, r] * Rb[1, c]
+                                   + R_att0[2, r] * Rb[2, c])  # fmt: skip
+            ex, ey, ez = _log3(R_rel)
+            err = (ex, ey, ez)
+            held = False
+            lim, cap = gains[2], gains[3]
+            for r in range(3):
+                x = -gains[0] * err[r] - gains[1] * v[3 + r]
+                x = min(max(x, -lim), lim)
+                after = w_momentum[r] - x * dt
+                if abs(after) > cap:
+                    held = True
+                    x = (w_momentum[r] - min(max(after, -cap), cap)) / dt
+                tau[r] = x
+            wx, wy, wz = v[3], v[4], v[5]
+            sx, sy, sz = w_momentum[0], w_momentum[1], w_momentum[2]
+            b[3] -= tau[0] - (wy * sz - wz * sy)
+            b[4] -= tau[1] - (wz * sx - wx * sz)
+            b[5] -= tau[2] - (wx * sy - wy * sx)
+            for r in range(3):
+                w_stored[r] = w_momentum[r]
+                w_torque[r] = tau[r]
+                w_start[r] = Rb[r, 0] * sx + Rb[r, 1] * sy + Rb[r, 2] * sz
+            for r in range(3):
+                w_momentum[r] = w_stored[r] - tau[r] * dt
+            w_saturated[0] = 1.0 if held else 0.0
+        if internal:  # the tool relative to the bus, in its frame (`bases._relative_to`)
+            for r in range(3):
+                pc[r] = (Rb[0, r] * (p_t[0] - pb[0]) + Rb[1, r] * (p_t[1] - pb[1])
+                         + Rb[2, r] * (p_t[2] - pb[2]))  # fmt: skip
+                for c in range(3):
+                    Rc[r, c] = Rb[0, r] * R_t[0, c] + Rb[1, r] * R_t[1, c] + Rb[2, r] * R_t[2, c]
+                for c in range(6, nb):
+                    Jc[r, c] = Rb[0, r] * J[0, c] + Rb[1, r] * J[1, c] + Rb[2, r] * J[2, c]
+                    Jc[3 + r, c] = Rb[0, r] * J[3, c] + Rb[1, r] * J[4, c] + Rb[2, r] * J[5, c]
+        else:
+            Jc[:, :] = J
+            pc[:] = p_t
+            Rc[:, :] = R_t
+        for r in range(n):
+            x0[6 + r] = q[7 + r]
+        n_sub, touched, k_c, energy, f_peak = _frozen_step(
+            (x0, v), (H, b, Jc, pc, Rc, no_springs), (K6, D6, tau_c, Kv, t - t_cmd),
+            (dt, k_contact[0], factor, max_substeps, mass, floor), contact,
+            (x1, u1, wrench, impulse),
+            step_work,
+        )  # fmt: skip
+        k_contact[0] = k_c
+        if not energy < energy_limit:  # NaN too
+            v[:] = u1
+            return j + 1, energy
+        if internal:  # out of the bus frame at the step's start (`FloatingBase.to_world`)
+            for r in range(3):
+                w_world[r] = Rb[r, 0] * wrench[0] + Rb[r, 1] * wrench[1] + Rb[r, 2] * wrench[2]
+                w_world[3 + r] = (Rb[r, 0] * wrench[3] + Rb[r, 1] * wrench[4]
+                                  + Rb[r, 2] * wrench[5])  # fmt: skip
+            fx, fy, fz = w_world[0], w_world[1], w_world[2]
+            px, py, pz = p_t[0], p_t[1], p_t[2]
+            i_world[0], i_world[1], i_world[2] = dt * fx, dt * fy, dt * fz
+            i_world[3] = dt * (w_world[3] + (py * fz - pz * fy))
+            i_world[4] = dt * (w_world[4] + (pz * fx - px * fz))
+            i_world[5] = dt * (w_world[5] + (px * fy - py * fx))
+        else:
+            w_world[:] = wrench
+            i_world[:] = impulse
+            for r in range(6):  # the contact's impulse leaves the system
+                h[r] += impulse[r]
+        # the retraction, then `FloatingBase.finish`
+        for r in range(nb):
+            dx[r] = x1[r] - x0[r]
+        _free_flyer_integrate(q, dx, q_new, integrate_work)
+        _floating_kinematics(fchain, q_new, False, work)
+        for r in range(3):
+            target = com[r] + dt * h[r] / m_total
+            q_new[r] += target - mc[r] / m_total
+            com[r] = target
+        _floating_kinematics(fchain, q_new, True, work)
+        if with_wheels:  # bus + arm take what the wheels give up, world axes at each end
+            for r in range(3):
+                h[3 + r] += w_start[r] - (Rb[r, 0] * w_momentum[0] + Rb[r, 1] * w_momentum[1]
+                                          + Rb[r, 2] * w_momentum[2])  # fmt: skip
+        # the carried momentum Ad^-T (H[:6] v), and the projection v_b = H_b^-1 (h_b - H_bm v_m)
+        for r in range(6):
+            acc = 0.0
+            for c in range(nb):
+                acc += H[r, c] * u1[c]
+            hb[r] = acc
+        fx = Rb[0, 0] * hb[0] + Rb[0, 1] * hb[1] + Rb[0, 2] * hb[2]
+        fy = Rb[1, 0] * hb[0] + Rb[1, 1] * hb[1] + Rb[1, 2] * hb[2]
+        fz = Rb[2, 0] * hb[0] + Rb[2, 1] * hb[1] + Rb[2, 2] * hb[2]
+        correction[0], correction[1], correction[2] = fx - h[0], fy - h[1], fz - h[2]
+        for r in range(3):
+            nr = Rb[r, 0] * hb[3] + Rb[r, 1] * hb[4] + Rb[r, 2] * hb[5]
+            cr = (pb[1] * fz - pb[2] * fy, pb[2] * fx - pb[0] * fz, pb[0] * fy - pb[1] * fx)[r]
+            correction[3 + r] = nr + cr - h[3 + r]
+        fx, fy, fz = h[0], h[1], h[2]
+        nx = h[3] - (pb[1] * fz - pb[2] * fy)
+        ny = h[4] - (pb[2] * fx - pb[0] * fz)
+        nz = h[5] - (pb[0] * fy - pb[1] * fx)
+        for r in range(3):
+            acc_f = Rb[0, r] * fx + Rb[1, r] * fy + Rb[2, r] * fz
+            acc_n = Rb[0, r] * nx + Rb[1, r] * ny + Rb[2, r] * nz
+            rhs[r], rhs[3 + r] = acc_f, acc_n
+        for r in range(6):
+            acc = rhs[r]
+            for c in range(6, nb):
+                acc -= H[r, c] * u1[c]
+            rhs[r] = acc
+        _solve_spd6(H, rhs, twist, L6, y6)
+        for r in range(6):
+            u1[r] = twist[r]
+        q[:] = q_new
+        v[:] = u1
+        _floating_bias(v, b, work)
+        _inertia_times(body[0], Vbus, bm)  # the bus's own momentum, world, about the origin
+        for r in range(6):
+            lb[k, r] = (bm[r] - bus_momentum[r]) / dt
+            bus_momentum[r] = bm[r]
+        lq[k, :] = q[7:]
+        lv[k, :] = v[6:]
+        lp[k, :] = p_t
+        lR[k, :, :] = R_t
+        lw[k, :] = w_world
+        lsub[k] = n_sub
+        ltouch[k] = touched
+        limp[k, :] = i_world
+        lpeak[k] = f_peak
+        l_pos[k, :] = pb
+        l_rot[k, :, :] = Rb
+        l_twist[k, :] = v[:6]
+        l_corr[k, :] = correction
+        if with_wheels:
+            l_wt[k, :] = w_torque
+            l_wm[k, :] = w_momentum
+            l_ws[k] = w_saturated[0]
+        if touched:
+            sense(R_t, w_world, limits, total, clipped)
+    H_out[:, :] = H
+    return steps, energy

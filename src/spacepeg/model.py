@@ -663,24 +663,53 @@ def chain_of(arm: Arm) -> tuple | None:
     """
     model = arm.model
     n = model.njoints - 1
-    if model.nq != n or model.nv != n or model.frames[arm.tool_id].parentJoint != n:
+    if model.nq != n or model.nv != n:
+        return None
+    return _serial_chain(model, arm.tool_id, 1)
+
+
+def floating_chain_of(model: pin.Model, tool_id: int) -> tuple | None:
+    """A free-floating model (a free flyer as joint 1, the bus's body on it, then the arm)
+    packed for `_plant_kernels.floating_period`: ((bus mass [kg], lever [m] (3,), inertia
+    about its centre of mass [kg m^2] (3, 3), bus frame), the arm's chain as `chain_of`
+    packs it, joint 2 on the bus), or None if the arm after the bus is not a serial chain of
+    revolute joints carrying frame `tool_id` on its last joint (or more bodies follow)."""
+    n = model.njoints - 2
+    if n < 1 or model.joints[1].shortname() != "JointModelFreeFlyer":
+        return None
+    if model.nq != 7 + n or model.nv != 6 + n or model.parents[1] != 0:
+        return None
+    chain = _serial_chain(model, tool_id, 2)
+    if chain is None:
+        return None
+    bus = model.inertias[1]
+    return (float(bus.mass), bus.lever.copy(), np.ascontiguousarray(bus.inertia)), chain
+
+
+def _serial_chain(model: pin.Model, tool_id: int, first: int) -> tuple | None:
+    """Joints first ... njoints - 1 of `model` packed as `chain_of`'s chain (joint `first`
+    placed in joint first - 1's frame), or None if they are not a serial chain of revolute
+    joints carrying frame `tool_id` on the last."""
+    n = model.njoints - first
+    if model.frames[tool_id].parentJoint != model.njoints - 1:
         return None
     data = model.createData()
     q0 = pin.neutral(model)
     Rp, pp, axis = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
     mass, lever, inertia = np.empty(n), np.empty((n, 3)), np.empty((n, 3, 3))
-    for i in range(1, n + 1):
+    for i in range(first, first + n):
         joint = model.joints[i]
         if model.parents[i] != i - 1 or joint.nq != 1 or joint.nv != 1:
             return None
         jacobian = pin.computeJointJacobian(model, data, q0, i).reshape(6, -1)  # (6,) if nv = 1
-        column = jacobian[:, joint.idx_v]
+        column = jacobian[:, joint.idx_v]  # in the joint's own frame
         if np.abs(column[:3]).max() > 1e-12 or abs(np.linalg.norm(column[3:]) - 1.0) > 1e-12:
             return None  # not a revolute joint about an axis through the joint's origin
         placement, body = model.jointPlacements[i], model.inertias[i]
-        Rp[i - 1], pp[i - 1], axis[i - 1] = placement.rotation, placement.translation, column[3:]
-        mass[i - 1], lever[i - 1], inertia[i - 1] = body.mass, body.lever, body.inertia
-    tool = model.frames[arm.tool_id].placement
+        k = i - first
+        Rp[k], pp[k], axis[k] = placement.rotation, placement.translation, column[3:]
+        mass[k], lever[k], inertia[k] = body.mass, body.lever, body.inertia
+    tool = model.frames[tool_id].placement
     return (Rp, pp, axis, mass, lever, inertia,
             (np.ascontiguousarray(tool.rotation), tool.translation.copy()),
             model.gravity.linear.copy())  # fmt: skip

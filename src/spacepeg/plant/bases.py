@@ -22,7 +22,7 @@ integrator's ``integrate``), ``retract`` and ``finish``.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, cast
 
 import numpy as np
 import pinocchio as pin
@@ -41,6 +41,7 @@ if TYPE_CHECKING:
     from collections.abc import Mapping
 
     from .composed import ComposedPlant
+    from .state import StepRecord
 
 __all__ = ["BASES", "BaseColumns", "BaseSample", "FixedBase", "FloatingBase"]
 
@@ -467,6 +468,52 @@ class FloatingBase:
         base_wrench = (bus_momentum - self._bus_momentum) / dt
         self._bus_momentum = bus_momentum
         return q, v, base_wrench, self.sections(plant, v)
+
+    @property
+    def compiles(self) -> bool:
+        """A compiled period (`_plant_kernels.floating_period`) can step this base: the
+        projection on and no free target body (its second free flyer stays on Pinocchio)."""
+        return type(self) is FloatingBase and self.project and not self.tail
+
+    def compiled(self, plant: ComposedPlant) -> tuple:
+        """The base's state for `_plant_kernels.floating_period` (`base`): copies, which
+        `adopt` takes back after the call."""
+        attitude = self.attitude
+        gains = (
+            np.zeros(0)
+            if attitude is None
+            else np.array([attitude.kp, attitude.kd, attitude.torque_limit,
+                           attitude.momentum_capacity])
+        )  # fmt: skip
+        wheels = (np.ascontiguousarray(self._attitude0), gains, self._wheel_torque.copy(),
+                  self._wheel_momentum.copy(), self._wheel_stored.copy(),
+                  self._wheel_start.copy(), np.array([self._saturated]))  # fmt: skip
+        nv = plant.model.nv
+        return (self._h.copy(), self._com.copy(), self._bus_momentum.copy(),
+                self._correction.copy(), np.empty((nv, nv)), self._mass,
+                bool(plant.target.internal), wheels)  # fmt: skip
+
+    def adopt(self, plant: ComposedPlant, state: tuple, q: np.ndarray) -> None:
+        """Take back the state `floating_period` left in `compiled`'s arrays, and place
+        Pinocchio's data at the plant's configuration q (the next step's start)."""
+        self._h, self._com, self._bus_momentum, self._correction, self._M = state[:5]
+        wheels = state[7]
+        self._wheel_torque, self._wheel_momentum = wheels[2], wheels[3]
+        self._wheel_stored, self._wheel_start = wheels[4], wheels[5]
+        self._saturated = float(wheels[6][0])
+        pin.forwardKinematics(plant.model, plant.data, q)
+        pin.updateFramePlacement(plant.model, plant.data, plant.tool_id)
+
+    def compiled_log(self, record: StepRecord) -> tuple:
+        """The record's sections in the order `floating_period` writes them (`base_log`)."""
+        base = cast(BaseColumns, record.sections["base"])
+        correction = cast(MomentumColumns, record.sections["momentum"]).correction
+        wheels = record.sections.get("wheels")
+        if wheels is None:
+            wheels = WheelColumns(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+        wheels = cast(WheelColumns, wheels)
+        return (base.position, base.rotation, base.twist, correction, wheels.torque,
+                wheels.momentum, wheels.saturated)  # fmt: skip
 
     def joint_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The joints' (q [rad], v [rad/s]) of the full state (copies)."""

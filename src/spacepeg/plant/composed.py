@@ -9,7 +9,10 @@ terms (`joints`), the target the contact geometry (`targets`). `FixedBasePlant` 
 
 On a fixed base with rigid joints and a world target, a serial chain of revolute joints runs a
 whole control period as one compiled call (`_plant_kernels.frozen_period`: the arm's dynamics
-by `_plant_kernels.chain_dynamics`): `dynamics="compiled"`.
+by `_plant_kernels.chain_dynamics`): `dynamics="compiled"`. So does a floating base with rigid
+joints and the plate on the bus or in the world (`_plant_kernels.floating_period`: the bus a
+free-flyer root of the chain, the momentum projection compiled too); a free target body, a
+base without the projection and elastic joints on a floating base step through Pinocchio.
 """
 
 from __future__ import annotations
@@ -22,12 +25,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .._plant_kernels import frozen_period, frozen_step
+from .._plant_kernels import floating_period, frozen_period, frozen_step
 from .._validate import as_vector
 from ..contact import Environment
 from ..errors import ConfigurationError
 from ..floating import FloatingArm
-from ..model import Arm, chain_of
+from ..model import Arm, chain_of, floating_chain_of
 from ..sensor import ForceSensor
 from ..servo import JointCommand
 from .bases import FixedBase, FloatingBase, _cross
@@ -61,10 +64,12 @@ class ComposedPlant:
             many plants.
         joints: the joint model (default `RigidJoints()`); copied.
         integrator: "frozen" (default) or "full" (`plant.integrators`).
-        dynamics: where the "frozen" integrator on a fixed base takes the arm's M, b, tool
-            Jacobian and pose and base wrench: "compiled" (a control period as one compiled
-            call) or "pinocchio" (one Pinocchio evaluation per step: the reference). None:
-            "compiled" where it applies, else "pinocchio".
+        dynamics: where the "frozen" integrator takes the arm's M, b, tool Jacobian and pose
+            and base wrench (on a floating base also the momentum projection): "compiled" (a
+            control period as one compiled call) or "pinocchio" (one Pinocchio evaluation per
+            step: the reference). None: "compiled" where it applies (a fixed base; a
+            floating one with rigid joints, the projection on and the plate on the bus or in
+            the world), else "pinocchio".
         policy: the sub-step policy and energy limit (default `SubstepPolicy()`).
         gravity: None (default): the arm's own (none for an arm built without one: the
             paper's, in orbit); else True (1 g along world -Z, `model.STANDARD_GRAVITY`),
@@ -150,18 +155,30 @@ class ComposedPlant:
         """The packed chain of the compiled period, or None where it does not apply."""
         if dynamics is not None and dynamics not in DYNAMICS:
             raise ConfigurationError(f"dynamics = {dynamics!r}; expected one of {DYNAMICS}")
-        applies = (
-            isinstance(arm, Arm)
-            and isinstance(self.base, FixedBase)
-            # a subclass may change the servo's terms; the two models the period knows
-            and type(self.joints) in (RigidJoints, FlexibleJoints)
-            and self.integrator == "frozen"
-        )
-        chain = chain_of(arm) if applies and dynamics != "pinocchio" else None  # type: ignore[arg-type]
+        base = self.base
+        if isinstance(base, FloatingBase):
+            applies = (
+                base.compiles
+                and type(self.joints) is RigidJoints  # the period's one joint model here
+                and self.integrator == "frozen"
+            )
+            chain = None
+            if applies and dynamics != "pinocchio":
+                chain = floating_chain_of(self.model, self.tool_id)
+        else:
+            applies = (
+                isinstance(arm, Arm)
+                and isinstance(base, FixedBase)
+                # a subclass may change the servo's terms; the two models the period knows
+                and type(self.joints) in (RigidJoints, FlexibleJoints)
+                and self.integrator == "frozen"
+            )
+            chain = chain_of(arm) if applies and dynamics != "pinocchio" else None  # type: ignore[arg-type]
         if dynamics == "compiled" and chain is None:
             raise ConfigurationError(
                 'dynamics = "compiled" needs the "frozen" integrator and a serial chain of '
-                f"revolute joints carrying the tool (integrator = {self.integrator!r})"
+                "revolute joints carrying the tool (on a floating base: rigid joints, the "
+                f"projection on, no free target body; integrator = {self.integrator!r})"
             )
         return chain
 
@@ -368,6 +385,8 @@ class ComposedPlant:
     ) -> PlantState:
         """Run `_plant_kernels.frozen_period` over span = (t0, k0, steps) of dt [s] each under
         `command`, held since t_cmd [s]; the state at the end."""
+        if self.floating:
+            return self._floating_period(command, t_cmd, span, record, sensor, dt)
         t0, k0, _ = span
         chain, packed = self._chain, self._packed
         assert chain is not None and packed is not None  # the compiled path's own state
@@ -403,6 +422,50 @@ class ComposedPlant:
                           int(record.substeps[last]), bool(record.in_contact[last]),
                           record.contact_impulse[last],
                           float(record.contact_peak[last]), sections)  # fmt: skip
+
+    def _floating_period(
+        self,
+        command: JointCommand,
+        t_cmd: float,
+        span: tuple,
+        record: StepRecord,
+        sensor: ForceSensor,
+        dt: float,
+    ) -> PlantState:
+        """`_period` on a floating base: `_plant_kernels.floating_period` over span, the base's
+        state handed over and taken back (`FloatingBase.compiled`, `adopt`)."""
+        t0, k0, _ = span
+        base = cast(FloatingBase, self.base)
+        chain, packed = self._chain, self._packed
+        assert chain is not None and packed is not None  # the compiled path's own state
+        q, v = self._q.copy(), self._v.copy()
+        self._k_array[0] = self._k_contact
+        self.dt_hint = dt
+        servo = (command.stiffness, command.damping, command.tau_ff, command.q_ref,
+                 command.v_ref, t_cmd)  # fmt: skip
+        state = base.compiled(self)
+        taken, energy = floating_period(
+            chain,
+            (q, v, self._k_array),
+            servo,
+            self.policy.period_rule(dt, self.peg_mass),
+            packed,
+            sensor.buffers(),
+            record.compiled(),
+            span,
+            state,
+            base.compiled_log(record),
+        )
+        self._q, self._v, self._k_contact = q, v, float(self._k_array[0])
+        last = k0 + taken - 1
+        self.policy.check_energy(energy, t0 + last * dt, q, v)
+        base.adopt(self, state, q)
+        sensor.counted(taken)
+        q_links, v_links = base.joint_state(q, v)
+        return PlantState(q_links, v_links, base.tool(self), record.contact_wrench[last],
+                          record.base_wrench[last], int(record.substeps[last]),
+                          bool(record.in_contact[last]), record.contact_impulse[last],
+                          float(record.contact_peak[last]), base.sections(self, v))  # fmt: skip
 
     def _elastic(self, record: StepRecord) -> tuple:
         """The compiled period's elastic joints: (B, K_T, D_T, theta, theta', the links' log

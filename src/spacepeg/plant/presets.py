@@ -97,6 +97,10 @@ class FreeFloatingPlant(ComposedPlant):
             `targets.TargetBody` (the plate on a second free body, its frame the world's at
             the start; rigid joints only) or a target.
         attitude_control: `attitude.AttitudeControl` (reaction wheels), or None: a free bus.
+        dynamics: "compiled" (a control period as one compiled call,
+            `_plant_kernels.floating_period`: rigid joints and the plate on the bus or in the
+            world), "pinocchio" (Pinocchio each step: the reference) or None: "compiled"
+            where it applies, else "pinocchio" (`ComposedPlant`).
     """
 
     def __init__(
@@ -115,12 +119,13 @@ class FreeFloatingPlant(ComposedPlant):
         joints: str | RigidJoints = "rigid",
         target: str | WorldTarget | TargetBody = "world",
         attitude_control: AttitudeControl | None = None,
+        dynamics: str | None = None,
     ) -> None:
         target = target_part(target, environment)
         policy = SubstepPolicy(substep_factor, max_substeps, min_substeps, energy_limit)
         base = FloatingBase(spacecraft, base_pose, attitude_control)
         super().__init__(arm, target, q0, base=base, joints=joints, integrator=integrator,
-                         policy=policy)  # fmt: skip
+                         dynamics=dynamics, policy=policy)  # fmt: skip
 
     @property
     def _floating(self) -> FloatingBase:
