@@ -112,6 +112,56 @@ def test_momentum_is_conserved_and_the_com_stays_put(farm, motion, floating_run)
     assert np.abs(log.joint_angles - q_d).max() < 1e-4
 
 
+def test_compiled_floating_dynamics_match_pinocchio(farm, paper_arm, panda_arm):
+    """`_plant_kernels.floating_dynamics` (the bus a free-flyer root of the chain, what the
+    compiled floating period steps with): Pinocchio's crba, nonLinearEffects, the tool's
+    LOCAL_WORLD_ALIGNED Jacobian and pose, the centre of mass and the bus placement at random
+    states, to 1e-12 of each term's scale."""
+    from spacepeg._plant_kernels import floating_dynamics
+    from spacepeg.model import floating_chain_of
+
+    model, data = farm.model, farm.model.createData()
+    chain = floating_chain_of(model, farm.tool_id)
+    assert chain is not None
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        q, v = random_state(farm, rng)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        b = pin.nonLinearEffects(model, data, q, v)
+        J = pin.computeFrameJacobian(model, data, q, farm.tool_id, pin.LOCAL_WORLD_ALIGNED)
+        tool = pin.updateFramePlacement(model, data, farm.tool_id)
+        com = pin.centerOfMass(model, data, q) * data.mass[0]
+        want = (M, b, J, tool.translation, tool.rotation, com, data.oMi[1].rotation,
+                data.oMi[1].translation)  # fmt: skip
+        for got, term in zip(floating_dynamics(chain, q, v), want, strict=True):
+            scale = max(1.0, np.abs(term).max())
+            np.testing.assert_allclose(got, term, rtol=0, atol=1e-12 * scale)
+    # not a free flyer then a serial revolute chain: the Pinocchio path (the Panda's fingers
+    # are prismatic joints)
+    assert floating_chain_of(paper_arm.model, paper_arm.tool_id) is None
+    panda = FloatingArm.from_arm(panda_arm)
+    assert floating_chain_of(panda.model, panda.tool_id) is None
+
+
+def test_compiled_free_flyer_helpers_match_pinocchio(farm, rng):
+    """The compiled period's retraction and attitude error: `pinocchio.integrate` on the free
+    flyer (to 1e-15) and `pinocchio.log3`, near zero, in general and near pi (to 1e-9)."""
+    from spacepeg._plant_kernels import _free_flyer_integrate, _log3
+
+    work = (np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(4))
+    out = np.empty(farm.model.nq)
+    for scale in (1e-9, 1e-4, 1e-2, 1.0, 3.0):
+        q, _ = random_state(farm, rng)
+        dx = scale * rng.standard_normal(farm.model.nv)
+        _free_flyer_integrate(q, dx, out, work)
+        np.testing.assert_allclose(out, pin.integrate(farm.model, q, dx), rtol=0, atol=1e-15)
+    for angle in (0.0, 1e-9, 1e-5, 0.3, 2.0, np.pi - 1e-4, np.pi - 1e-7):
+        axis = rng.standard_normal(3)
+        R = pin.exp3(angle * axis / np.linalg.norm(axis))
+        np.testing.assert_allclose(_log3(R), pin.log3(R), rtol=0, atol=1e-9)
+
+
 def test_momentum_matches_its_definition(farm, rng):
     q, v = random_state(farm, rng)
     h = farm.momentum(q, v)

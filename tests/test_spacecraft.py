@@ -218,3 +218,164 @@ def test_the_experiments_insert_with_the_plate_on_the_bus(n):
         assert r.metrics.peak_base_attitude_error < 1.0
         if control is not None:
             assert r.metrics.peak_wheel_torque <= control.torque_limit + 1e-12
+
+
+# --- the compiled floating period (`_plant_kernels.floating_period`) against Pinocchio's -------
+def _columns(record):
+    """Every log column of a `StepRecord` or `SimulationLog` by name, sections included."""
+    out = {name: np.asarray(getattr(record, name), float)
+           for name in ("q", "v", "tool_position", "tool_rotation", "contact_wrench",
+                        "base_wrench", "substeps", "contact_impulse", "contact_peak")}  # fmt: skip
+    for section, columns in record.sections.items():
+        for name, column in columns._asdict().items():
+            out[f"{section}.{name}"] = np.asarray(column, float)
+    return out
+
+
+def _assert_same_logs(fast, ref, rel, rows=None):
+    """Every column of `fast` equals `ref`'s to `rel` of the column's largest value (at least
+    1) over its first `rows` rows (all by default)."""
+    a, b = _columns(fast), _columns(ref)
+    assert a.keys() == b.keys()
+    for name, want in b.items():
+        got, want = a[name][:rows], want[:rows]
+        scale = max(1.0, np.abs(want).max())
+        np.testing.assert_allclose(got, want, rtol=0, atol=rel * scale, err_msg=name)
+
+
+def _press(arm, dynamics, target, attitude, steps=400, load=None):
+    """The tool pushed 20 N down (and 5 N sideways) from 1 mm above the plate, near the hole's
+    rim, under a joint servo holding Q_INI1: 400 steps of 1 ms by control periods of 10,
+    a tool wrench `load` (N; N m) over steps 200-250 if given; (plant, record)."""
+    from spacepeg.sensor import ForceSensor
+
+    q0, n = paper.Q_INI1, arm.n
+    p = arm.tool_pose(q0).translation
+    env = Environment(hole=HoleGeometry(center=(p[0] + 0.004, p[1] + 0.002), surface_z=p[2] - 1e-3))
+    plant = FreeFloatingPlant(arm, env, q0, target=target, attitude_control=attitude,
+                              dynamics=dynamics)  # fmt: skip
+    J = arm.jacobian(q0, "local_world_aligned")
+    cmd = JointCommand(J.T @ np.array([5.0, 0.0, -20.0, 0.0, 0.0, 0.0]), q0.copy(), np.zeros(n),
+                       300.0 * np.eye(n), 20.0 * np.eye(n))  # fmt: skip
+    record, sensor = plant.record(steps), ForceSensor()
+    for k0 in range(0, steps, 10):
+        if load is not None:
+            plant.set_tool_wrench(load if 200 <= k0 < 250 else np.zeros(6))
+        plant.advance(cmd, k0, 1e-3, 10, record, sensor)
+    return plant, record
+
+
+@pytest.mark.parametrize("target", ["bus", "world"])
+@pytest.mark.parametrize("wheels", [False, True])
+def test_the_compiled_floating_period_is_the_pinocchio_plant(arm, target, wheels):
+    """A press on the plate (hundreds of newtons at the impact, then sliding on the rim) on
+    the compiled period and on Pinocchio's dynamics each step: every log column the same to
+    1e-9 of its scale (measured: 3e-10 at most, the contact wrench's 1e-7 N on 580 N; joint
+    angles 3e-13 rad), and the momentum kept as on the reference path: zero with the plate
+    on the bus, the contact's impulse with the plate in the world, the wheels' share taken
+    by the wheels."""
+    attitude = AttitudeControl() if wheels else None
+    fast, a = _press(arm, "compiled", target, attitude)
+    slow, b = _press(arm, "pinocchio", target, attitude)
+    assert (fast.dynamics, slow.dynamics) == ("compiled", "pinocchio")
+    assert b.in_contact.sum() > 200 and b.contact_peak.max() > 100.0
+    _assert_same_logs(a, b, 1e-9)
+    np.testing.assert_array_equal(a.in_contact, b.in_contact)
+    np.testing.assert_allclose(fast.momentum, slow.momentum, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_carried(fast), fast.momentum, rtol=0, atol=1e-9)
+    # what the contact takes out: nothing with the plate on the bus (internal), its impulse
+    # with the plate in the world; the wheels hold the rest of the angular momentum
+    expected = np.zeros(6) if target == "bus" else a.contact_impulse.sum(axis=0)
+    now = fast.base.sections(fast)
+    held = now["base"].rotation @ now["wheels"].momentum if wheels else np.zeros(3)
+    np.testing.assert_allclose(fast.momentum[:3], expected[:3], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.momentum[3:] + held, expected[3:], rtol=0, atol=1e-9)
+    if wheels:
+        assert np.abs(held).max() > 1e-3  # the wheels did take some
+    for name, section in slow.base.sections(slow).items():
+        for got, want in zip(now[name], section, strict=True):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9, err_msg=name)
+
+
+def test_a_tool_wrench_hands_the_floating_period_over_to_pinocchio_and_back(arm):
+    """While a tool wrench is set the compiled plant steps through Pinocchio (`set_tool_wrench`):
+    the base's state passes from the compiled period to Pinocchio's steps and back, and the
+    run stays the reference's to 1e-9."""
+    load = np.array([0.0, 3.0, -10.0, 0.2, 0.0, 0.0])
+    attitude = AttitudeControl()
+    fast, a = _press(arm, "compiled", "bus", attitude, load=load)
+    slow, b = _press(arm, "pinocchio", "bus", attitude, load=load)
+    _assert_same_logs(a, b, 1e-9)
+    np.testing.assert_allclose(fast.momentum, slow.momentum, rtol=0, atol=1e-9)
+
+
+def _floating_runs(n, monkeypatch, **fields):
+    """Experiment n, seed 1, on a floating base with `fields`, on the compiled period and on
+    Pinocchio's dynamics: ((plant, log, metrics) for each)."""
+    from functools import partial
+
+    from spacepeg import experiment_setup
+    from spacepeg.experiments import experiment_metrics
+
+    runs = []
+    for dynamics in ("compiled", "pinocchio"):
+        plant_of = partial(FreeFloatingPlant, dynamics=dynamics)
+        monkeypatch.setattr(experiment_setup, "FreeFloatingPlant", plant_of)
+        setup = ExperimentSetup(n, seed=1, base="floating", **fields)
+        a = experiment_setup.build_assembly(setup)
+        assert a.plant.dynamics == dynamics
+        log = simulate_assembly(a.plant, a.controller, a.task, a.sensor, a.task.time_limit)
+        runs.append((a.plant, log, experiment_metrics(log)))
+    return runs
+
+
+_METRICS = ("peak_contact_force", "peak_base_force", "transition_peak", "transition_base_force",
+            "peak_after_found", "peak_base_displacement", "peak_base_rate",
+            "peak_base_attitude_error", "hole_found_time")  # fmt: skip
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n", [1, 2, 3])
+@pytest.mark.parametrize("wheels", [False, True])
+def test_the_experiments_on_the_compiled_floating_period(n, wheels, monkeypatch):
+    """Experiments 1-3 with the plate on the bus (free, and held by reaction wheels) on the
+    compiled period and on Pinocchio's dynamics: the same phases and outcome, every log column
+    to 1e-6 of its scale (measured: joint angles 1e-10 rad, the stiff contact's wrench 2e-5 N
+    on 44 N at most, everything else 1e-9 relative), the metrics to 1e-6, the momentum zero
+    (bus + arm + peg + wheels)."""
+    attitude = AttitudeControl() if wheels else None
+    (fast, a, ma), (_, b, mb) = _floating_runs(n, monkeypatch, attitude_control=attitude)
+    np.testing.assert_array_equal(a.phase, b.phase)
+    assert a.outcome == b.outcome == "inserted" and ma.outcome == mb.outcome
+    assert ma.wheel_saturated == mb.wheel_saturated
+    _assert_same_logs(a, b, 1e-6)
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-9)
+    names = _METRICS + (("peak_wheel_torque", "peak_wheel_momentum") if wheels else ())
+    for name in names:
+        x, y = getattr(ma, name), getattr(mb, name)
+        assert x == pytest.approx(y, rel=1e-6, abs=1e-9), name
+    # bus + arm + peg carry nothing but what the wheels gave up (to the state, 1e-9)
+    now = fast.base.sections(fast)
+    held = now["base"].rotation @ now["wheels"].momentum if wheels else np.zeros(3)
+    np.testing.assert_allclose(fast.momentum[:3], 0.0, atol=1e-12)
+    np.testing.assert_allclose(fast.momentum[3:] + held, 0.0, atol=1e-12)
+    np.testing.assert_allclose(_carried(fast), fast.momentum, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_a_world_target_experiment_on_the_compiled_floating_period(monkeypatch):
+    """Experiment 2 with the plate in the world: the same phases and outcome, and every log
+    column to 1e-9 of its scale through the landing and the search's first 0.3 s (measured:
+    joint angles 5e-13 rad, the contact wrench 1.3e-7 N on 59 N). Later in the search the two
+    part, as the Pinocchio path parts from itself: the sliding contact on a bus pushed away
+    amplifies round-off (q0 moved by 1e-15 rad on the Pinocchio path moves the joint angles
+    by 2e-5 rad by the end); the momentum stays the contact's impulse on both."""
+    (fast, a, ma), (slow, b, mb) = _floating_runs(2, monkeypatch, target="world")
+    np.testing.assert_array_equal(a.phase, b.phase)
+    assert a.outcome == b.outcome and ma.outcome == mb.outcome
+    rows = int(np.argmax(b.phase == "search")) + 300
+    assert (b.contact_peak[:rows] > 0).sum() > 300
+    _assert_same_logs(a, b, 1e-9, rows)
+    for plant, log in ((fast, a), (slow, b)):
+        impulse = log.contact_impulse.sum(axis=0)
+        np.testing.assert_allclose(plant.momentum[:3], impulse[:3], atol=1e-9)
