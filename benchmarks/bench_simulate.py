@@ -18,7 +18,11 @@ plant timed separately and prints their shares per 1 ms step, in crba units (the
 loop's own Python).
 
 The same three experiments on flexible joints (`plant.FlexibleJoints`) follow, with their
-cost per step against the rigid plant's (goal of issue 23: at most 2x).
+cost per step against the rigid plant's (goal of issue 23: at most 2x), then on a floating
+base (the plate on the bus; a free bus and one held by reaction wheels, `AttitudeControl`) on
+the compiled floating period and on Pinocchio's dynamics each step (``dynamics="pinocchio"``,
+the reference path), with their cost per step against the fixed base's (goal of the
+spacecraft issue: at most 2x on the compiled period).
 
 Usage: ``python benchmarks/bench_simulate.py [--repeat N] [--parts]``.
 """
@@ -28,6 +32,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -37,11 +42,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _crba import crba_time
 from fixture_control import FixtureImpedance
 
-from spacepeg import paper, task
+from spacepeg import experiment_setup, paper, task
 from spacepeg.contact import Environment
 from spacepeg.experiments import run_experiment
 from spacepeg.model import Arm, perturbed_arm
-from spacepeg.plant import FixedBasePlant
+from spacepeg.plant import AttitudeControl, ComposedPlant, FixedBasePlant, FreeFloatingPlant
 from spacepeg.simulate import simulate_assembly
 from spacepeg.stiffness import compliance
 
@@ -65,12 +70,30 @@ def fixture_run(arm: Arm, offset, t_end: float = 10.0) -> tuple[float, float, fl
     return len(log.t) * 1e-3, wall, float(log.substeps.mean())
 
 
-def experiment_run(n: int, seed: int = 1, joints: str = "rigid") -> tuple[float, float, float]:
-    """(simulated time [s], wall time [s], mean sub-steps) of `run_experiment(n, seed)`."""
-    start = time.perf_counter()
-    r = run_experiment(n, seed=seed, joints=joints)
-    wall = time.perf_counter() - start
+def experiment_run(
+    n: int, seed: int = 1, joints: str = "rigid", dynamics: str | None = None, **fields
+) -> tuple[float, float, float]:
+    """(simulated time [s], wall time [s], mean sub-steps) of `run_experiment(n, seed)` with
+    set-up `fields`; `dynamics` the floating plant's (None: its default, the compiled period
+    where it applies)."""
+    plant = experiment_setup.FreeFloatingPlant
+    if dynamics is not None:
+        experiment_setup.FreeFloatingPlant = partial(FreeFloatingPlant, dynamics=dynamics)
+    try:
+        start = time.perf_counter()
+        r = run_experiment(n, seed=seed, joints=joints, **fields)
+        wall = time.perf_counter() - start
+    finally:
+        experiment_setup.FreeFloatingPlant = plant
     return len(r.t) * 1e-3, wall, float(r.log.substeps.mean())
+
+
+FLOATING = {
+    "floating": {"base": "floating"},
+    "floating, wheels": {"base": "floating", "attitude_control": AttitudeControl()},
+}
+"""The floating-base cases: the plate on the bus (the floating base's default target), a free
+bus and one held by reaction wheels."""
 
 
 class Parts:
@@ -99,7 +122,7 @@ class Parts:
         self.wrap(control.TaskImpedance, "__call__", "controller")
         self.wrap(FixtureImpedance, "__call__", "controller")
         self.wrap(task.Supervisor, "update", "supervisor")
-        self.wrap(FixedBasePlant, "advance", "plant")
+        self.wrap(ComposedPlant, "advance", "plant")
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -117,6 +140,8 @@ def main() -> None:
     run_experiment(1, seed=1)  # and the optimiser's posture (cached per process)
     run_experiment(2, seed=1)
     run_experiment(2, seed=1, joints="flexible")  # the elastic joints' kernel
+    for fields in FLOATING.values():  # the floating period's
+        experiment_run(2, **fields)
     before = crba_time(arm)
     cases = (
         [
@@ -129,6 +154,17 @@ def main() -> None:
                 f"experiment {n} (seed 1), flexible joints",
                 lambda n=n: experiment_run(n, 1, "flexible"),
             )
+            for n in (1, 2, 3)
+        ]
+        + [
+            (
+                f"experiment {n} (seed 1), {name}, {dynamics}",
+                lambda n=n, fields=fields, dynamics=dynamics: experiment_run(
+                    n, 1, dynamics=dynamics, **fields
+                ),
+            )
+            for name, fields in FLOATING.items()
+            for dynamics in ("compiled", "pinocchio")
             for n in (1, 2, 3)
         ]
     )
@@ -154,7 +190,7 @@ def main() -> None:
         per_step = wall / (sim / 1e-3)
         median = float(np.median([w for _, w, _ in runs])) / (sim / 1e-3)
         print(
-            f"  {label:36s} {sim:5.2f} s in {wall:5.2f} s: real-time factor {sim / wall:5.2f},"
+            f"  {label:50s} {sim:5.2f} s in {wall:5.2f} s: real-time factor {sim / wall:5.2f},"
             f" {per_step * 1e6:6.1f} us = {per_step / unit:5.1f} crba per 1 ms step"
             f" (median {median / unit:5.1f}; mean sub-steps {sub:.2f})"
         )
@@ -166,6 +202,20 @@ def main() -> None:
             cost[f"experiment {n} (seed 1), flexible joints"],
         )
         print(f"  experiment {n}: {flexible / rigid:4.2f} x")
+    print("floating base (the plate on the bus) against the fixed base, cost per 1 ms step"
+          " (same process, best runs; goal on the compiled period: at most 2x):")  # fmt: skip
+    for name in FLOATING:
+        for n in (1, 2, 3):
+            fixed = cost[f"experiment {n} (seed 1)"]
+            compiled, reference = (
+                cost[f"experiment {n} (seed 1), {name}, {dynamics}"]
+                for dynamics in ("compiled", "pinocchio")
+            )
+            print(
+                f"  experiment {n}, {name:16s} compiled {compiled / unit:5.1f} crba"
+                f" = {compiled / fixed:4.2f} x, Pinocchio {reference / unit:5.1f} crba"
+                f" = {reference / fixed:4.2f} x (fixed {fixed / unit:5.1f} crba)"
+            )
     if parts:
         print("where a 1 ms step goes, crba units (one more run each, calls timed):")
         for label, sim, wall, spent in parts:
@@ -173,7 +223,7 @@ def main() -> None:
             shares = {k: v / steps / unit for k, v in spent.items()}
             rest = wall / steps / unit - sum(shares.values())
             listed = ", ".join(f"{k} {v:5.1f}" for k, v in sorted(shares.items()))
-            print(f"  {label:36s} {listed}, loop {rest:5.1f}")
+            print(f"  {label:50s} {listed}, loop {rest:5.1f}")
 
 
 if __name__ == "__main__":
