@@ -366,10 +366,10 @@ def test_the_experiments_on_the_compiled_floating_period(n, wheels, monkeypatch)
 def test_a_world_target_experiment_on_the_compiled_floating_period(monkeypatch):
     """Experiment 2 with the plate in the world: the same phases and outcome, and every log
     column to 1e-8 of its scale through the landing and the search's first 0.3 s (measured:
-    joint angles 5e-13 rad, the stiff contact's wrench 1.3e-7 N on 59 N). Later in the search the two
-    part, as the Pinocchio path parts from itself: the sliding contact on a bus pushed away
-    amplifies round-off (q0 moved by 1e-15 rad on the Pinocchio path moves the joint angles
-    by 2e-5 rad by the end); the momentum stays the contact's impulse on both."""
+    joint angles 5e-13 rad, the stiff contact's wrench 1.3e-7 N on 59 N). Later in the search
+    the two part, as the Pinocchio path parts from itself: the sliding contact on a bus pushed
+    away amplifies round-off (q0 moved by 1e-15 rad on the Pinocchio path moves the joint
+    angles by 2e-5 rad by the end); the momentum stays the contact's impulse on both."""
     (fast, a, ma), (slow, b, mb) = _floating_runs(2, monkeypatch, target="world")
     np.testing.assert_array_equal(a.phase, b.phase)
     assert a.outcome == b.outcome and ma.outcome == mb.outcome

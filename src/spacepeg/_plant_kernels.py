@@ -3,7 +3,9 @@
 One call graph, compiled with ``@njit(cache=True)``: `frozen_period` (a control period of the
 fixed-base plant) calls `_frozen_step` (one measurement step's contact sub-steps), which calls
 `contact_load` (the contact model) and the sub-step helpers, then `chain_dynamics` (the arm's
-M, b, J and momentum rate) and `sense` (the force sensor's samples). numba's on-disk cache
+M, b, J and momentum rate) and `sense` (the force sensor's samples); `floating_period` (a
+control period of the free-floating plant) calls `_frozen_step` and `sense` too, with the
+bus a free-flyer root of the chain (`floating_dynamics`). numba's on-disk cache
 checks only the file that defines a function, so a compiled caller in another file would keep
 running a stale copy of an edited kernel: every compiled dependency of a function here lives in
 this file. The controllers' kernels (`spacepeg._control_kernels`) are a second call graph:
@@ -68,7 +70,11 @@ The neglected terms are second order in the step's joint motion (|dq| ~ 1e-5 rad
 
 `chain_dynamics` is a compiled twin of Pinocchio's rigid-body algorithms for a serial chain
 (the section comment above it); `frozen_period` runs consecutive measurement steps with it, so
-that a control period of the fixed-base plant is one compiled call.
+that a control period of the fixed-base plant is one compiled call. `floating_period` does the
+same for the free-floating plant (rigid joints, the plate on the bus or in the world): the
+bus's free flyer as the chain's root (`_floating_kinematics`, `_floating_bias`), the free
+flyer's retraction, the centre-of-mass shift, the momentum projection and the reaction
+wheels of `plant.bases.FloatingBase` (the section comment above `floating_period`).
 
 ## The references each kernel is tested against
 
@@ -86,6 +92,13 @@ that a control period of the fixed-base plant is one compiled call.
   computeCentroidalMomentumTimeVariation at random states
   (`tests/test_plant.py::test_compiled_dynamics_match_pinocchio`,
   `test_chain_of_a_one_joint_arm_matches_pinocchio`).
+- `floating_dynamics` (the floating chain's H, b, tool Jacobian and pose, centre of mass):
+  Pinocchio's crba, nonLinearEffects, computeFrameJacobian and centerOfMass on the free flyer
+  at random states (`tests/test_floating.py::test_compiled_floating_dynamics_match_pinocchio`);
+  `_free_flyer_integrate`, `_log3`: `pinocchio.integrate`, `pinocchio.log3`
+  (`test_compiled_free_flyer_helpers_match_pinocchio`); `floating_period` against the
+  floating plant on Pinocchio's dynamics (`tests/test_spacecraft.py`, the compiled floating
+  period's tests: every log column to 1e-9 of its scale).
 - `_rotation`, `substeps`, `sense`: `pinocchio.exp3`, the sub-step rule omega_c h <= factor
   and R^T w clipped per channel (`tests/test_simulate.py::test_compiled_sub_step_helpers`);
   `_implicit_factor`, `_implicit_velocity`: `numpy.linalg.solve` of the implicit system
@@ -108,6 +121,8 @@ __all__ = [
     "chain_dynamics",
     "contact_load",
     "contact_load_compiled",
+    "floating_dynamics",
+    "floating_period",
     "frozen_period",
     "frozen_step",
     "pack",

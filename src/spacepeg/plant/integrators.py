@@ -8,7 +8,9 @@ rule of `plant.substeps`:
   the contact sub-steps compiled with those held and the tool pose linearised about the
   step's start (`_plant_kernels.frozen_step`; the arm moves micrometres in a millisecond);
   on a fixed base and a serial chain, a whole control period compiled
-  (`_plant_kernels.frozen_period`, the arm's dynamics by `_plant_kernels.chain_dynamics`).
+  (`_plant_kernels.frozen_period`, the arm's dynamics by `_plant_kernels.chain_dynamics`);
+  on a floating base with rigid joints and the plate on the bus or in the world too
+  (`_plant_kernels.floating_period`).
 * "full": `full_step`, Pinocchio and the numpy contact model at every sub-step: the
   reference the tests compare the compiled path with.
 """
