@@ -8,8 +8,9 @@ arm, timed in the same process before and after the runs (the machine's speed ca
 compare runs only within one process). The unit is the faster of the two timings, as each
 case's figure is the best of its runs: a crba timing taken while the shared machine was slow
 would flatter every figure, and a gap of more than 20 % between the two is printed as a
-warning. Best (and median) of `--repeat` runs each (default 3), after one
-run that loads the compiled kernels. Goal (issue 11): at most 30 units for every experiment,
+warning. Best (and median) of `--repeat` runs each (default 3), taken round-robin over the
+cases (a change in a shared machine's load then touches every case alike), after one run
+that loads the compiled kernels. Goal (issue 11): at most 30 units for every experiment,
 at most 15 for the fixture run that finds the hole, the run the issue's figure (53 units) was
 measured on (docs/performance.md, "Which fixture run the goal is about").
 
@@ -168,8 +169,11 @@ def main() -> None:
             for n in (1, 2, 3)
         ]
     )
-    timed = [(label, sorted((run() for _ in range(args.repeat)), key=lambda r: r[1]))
-             for label, run in cases]  # fmt: skip
+    runs: dict[str, list[tuple[float, float, float]]] = {label: [] for label, _ in cases}
+    for _ in range(args.repeat):  # round-robin: every case sees the machine's load alike
+        for label, run in cases:
+            runs[label].append(run())
+    timed = [(label, sorted(runs[label], key=lambda r: r[1])) for label, _ in cases]
     parts: list[tuple[str, float, float, dict[str, float]]] = []
     if args.parts:
         for label, run in cases:
