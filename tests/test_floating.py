@@ -142,6 +142,9 @@ def test_compiled_floating_dynamics_match_pinocchio(farm, paper_arm, panda_arm):
     assert floating_chain_of(paper_arm.model, paper_arm.tool_id) is None
     panda = FloatingArm.from_arm(panda_arm)
     assert floating_chain_of(panda.model, panda.tool_id) is None
+    heavy = pin.Model(model)  # a floating model under gravity: not the kernel's
+    heavy.gravity = pin.Motion(np.array([0.0, 0.0, -9.81, 0.0, 0.0, 0.0]))
+    assert floating_chain_of(heavy, farm.tool_id) is None
 
 
 def test_compiled_free_flyer_helpers_match_pinocchio(farm, rng):

@@ -673,9 +673,12 @@ def floating_chain_of(model: pin.Model, tool_id: int) -> tuple | None:
     packed for `_plant_kernels.floating_period`: ((bus mass [kg], lever [m] (3,), inertia
     about its centre of mass [kg m^2] (3, 3), bus frame), the arm's chain as `chain_of`
     packs it, joint 2 on the bus), or None if the arm after the bus is not a serial chain of
-    revolute joints carrying frame `tool_id` on its last joint (or more bodies follow)."""
+    revolute joints carrying frame `tool_id` on its last joint (or more bodies follow), or
+    the model has gravity (the kernel's free-floating dynamics has none)."""
     n = model.njoints - 2
     if n < 1 or model.joints[1].shortname() != "JointModelFreeFlyer":
+        return None
+    if np.any(model.gravity.linear != 0.0):
         return None
     if model.nq != 7 + n or model.nv != 6 + n or model.parents[1] != 0:
         return None
