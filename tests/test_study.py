@@ -188,11 +188,14 @@ def test_a_small_study_writes_every_claim(tmp_path):
 
     from spacepeg.campaign import local_cluster
     from spacepeg.cli import main
+    from spacepeg.experiments import paper_optimum
     from spacepeg.study import results_markdown, run_study
 
     with local_cluster(2) as cluster, Client(cluster) as client:
+        # the paper's optimum stands for the other indices' (their PSO is tested elsewhere)
+        given = dict.fromkeys(("axial", "effective_mass", "predicted_peak"), paper_optimum())
         report = run_study(tmp_path, seeds=4, designs=4, offsets=2, plant_seeds=1,
-                           client=client, progress=False)  # fmt: skip
+                           client=client, progress=False, optima=given)  # fmt: skip
     claims = (tmp_path / "claims.md").read_text()
     for phrase in ("above the 100 N sensor range", "sudden change falls", "base force falls",
                    "reduced by 90 %", "reduced by 47 %", "reduced by 54 %", "reduced by 51 %",
@@ -204,7 +207,7 @@ def test_a_small_study_writes_every_claim(tmp_path):
     for name in ("flexibility.png", "comparisons.png", "predictors.png", "study.json",
                  "study-run.json"):  # fmt: skip
         assert (tmp_path / name).stat().st_size > 100, name
-    assert report.flexibility["radius"]["n"] == 4
+    assert report.flexibility["radius"]["n"] == 8  # 4 drawn and the 4 optima
     assert report.terms["term_ks_rms"]["n"] == 4
     # the design study on both plants, the plant arms, the optima recorded for the report
     assert set(report.predictors) == {"rigid", "flexible"}

@@ -1237,6 +1237,7 @@ def run_study(
     progress: bool = True,
     resamples: int = 2000,
     command: str | None = None,
+    optima: Mapping[str, Any] | None = None,
 ) -> StudyReport:
     """Run the study and write DIR/study.parquet, claims.md, study.json and the figures.
 
@@ -1251,6 +1252,8 @@ def run_study(
             study adds its wall time to the one study-run.json recorded before.
         resamples: bootstrap resamples.
         command: the command line to record in study-run.json.
+        optima: index -> the optimum to run at (``q`` [rad], ``kc`` [N m/rad]) instead of
+            `scenarios.index_optimum`'s (seed 0), for each index of `scenarios.OPTIMA` given.
     """
     from ._io import atomic_write_json
     from .scenarios import OPTIMA, index_optimum
@@ -1259,7 +1262,8 @@ def run_study(
     folder.mkdir(parents=True, exist_ok=True)
     earlier = load_run_info(folder) if resume else None
     start = time.perf_counter()
-    optima = {index: index_optimum(index) for index in OPTIMA}
+    given = dict(optima or {})
+    optima = {i: given[i] if i in given else index_optimum(i) for i in OPTIMA}
     specs = study_specs(seeds, designs=designs, offsets=offsets, epsilon_seeds=epsilon_seeds,
                         plant_seeds=plant_seeds, optima=optima)  # fmt: skip
     result = run_specs(specs, folder / "study.parquet", client=client, workers=workers,
