@@ -352,4 +352,6 @@ def test_analysis_ranks_every_index_and_pairs_the_plant_arms(rng):
     assert report.plant_arms["3-floating"]["outcomes"] == {"inserted": 6}
     text = report.predictors_markdown() + report.plant_arms_markdown() + report.optima_markdown()
     assert "effective mass [kg]" in text and "2-flexible" in text and "+1.00" in text
+    assert "the indices whose 95 % interval against the transition peak excludes 0: " in text
+    assert "predicted first peak [N] (rho +1.00)" in text
     json.dumps(report.as_json())  # JSON-ready

@@ -679,6 +679,18 @@ class StudyReport:
                        for m in measured]  # fmt: skip
                 head = f"| {joints} | {_INDEX_LABEL[index]} | {n} | "
                 lines.append(head + " | ".join(row) + " |")
+        lines.append("")
+        for joints, block in self.predictors.items():
+            clear = [
+                f"{_INDEX_LABEL[index]} (rho {cells['transition_peak']['rho']:+.2f})"
+                for index, cells in block["rho"].items()
+                if "transition_peak" in cells
+                and (cells["transition_peak"]["ci"][0] > 0 or cells["transition_peak"]["ci"][1] < 0)
+            ]  # fmt: skip
+            lines.append(
+                f"On the {joints} plant, the indices whose 95 % interval against the transition "
+                "peak excludes 0: " + ("; ".join(clear) if clear else "none") + "."
+            )
         return "\n".join(lines)
 
     def optima_markdown(self) -> str:
