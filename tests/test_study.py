@@ -278,7 +278,7 @@ def test_a_seeded_sample_of_the_committed_rows_is_what_the_code_gives_now():
             a, b = fresh[name], row[name]
             if isinstance(b, float | np.floating) and np.isnan(b):
                 assert np.isnan(a), (row["experiment"], row["seed"], name)
-            elif isinstance(b, bool | np.bool_ | int | np.integer):
+            elif isinstance(b, str | bool | np.bool_ | int | np.integer):  # outcome: a name
                 assert a == b, (row["experiment"], row["seed"], name)
             else:
                 assert a == pytest.approx(b, rel=1e-9, abs=1e-12), (row["experiment"], name)
@@ -308,7 +308,8 @@ def _synthetic_rows(rng: np.random.Generator):
             row(label, seed, sudden_change=peak - 30.0, transition_peak=peak,
                 transition_base_force=peak + 5.0, peak_contact_force=peak + 1.0,
                 peak_base_force=peak + 6.0, landing_peak=20.0,
-                peak_wheel_torque=0.1 if "wheels" in label else np.nan)  # fmt: skip
+                peak_wheel_torque=0.1 if "wheels" in label else np.nan,
+                attitude="wheels" if "wheels" in label else "none")  # fmt: skip
     for d in range(8):
         index = {name: float(rng.uniform(1.0, 2.0)) for name in INDICES}
         index["predicted_peak"] = 100.0 + d  # ranks with the peak exactly
@@ -349,6 +350,7 @@ def test_analysis_ranks_every_index_and_pairs_the_plant_arms(rng):
     c = report.plant_comparisons["2-flexible vs 2"]["transition"]
     assert c.n == 6 and c.mean == pytest.approx(20.0)
     assert report.plant_arms["1-floating-wheels"]["peak_wheel_torque"] == pytest.approx(0.1)
+    assert "wheel_saturated" not in report.plant_arms["1-floating"]
     assert report.plant_arms["3-floating"]["outcomes"] == {"inserted": 6}
     text = report.predictors_markdown() + report.plant_arms_markdown() + report.optima_markdown()
     assert "effective mass [kg]" in text and "2-flexible" in text and "+1.00" in text

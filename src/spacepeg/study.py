@@ -1115,7 +1115,8 @@ def _arm_summary(rows: pd.DataFrame, roles: dict[str, str]) -> dict:
             v = rows[column].to_numpy(float)
             v = v[np.isfinite(v)]
             out[column] = float(np.median(v)) if v.size else None
-    if "wheel_saturated" in rows.columns:
+    wheels = "attitude" in rows.columns and bool((rows["attitude"] == "wheels").any())
+    if wheels and "wheel_saturated" in rows.columns:  # only a bus with wheels has them
         w = rows["wheel_saturated"].dropna()
         out["wheel_saturated"] = float(w.astype(bool).mean()) if len(w) else None
     return out
