@@ -1384,7 +1384,15 @@ def _claims_document(reports: dict[str, StudyReport], run: dict | None) -> str:
     if run:
         note = (
             f"\n\nFrom {run['runs']} runs ({seeds} seeds per arm and reading, "
-            f"{run.get('designs')} designs x {run.get('offsets')} offsets); "
+            f"{run.get('designs')} drawn designs"
+            + (f" and {len(run['optima'])} optima" if run.get("optima") else "")
+            + f" x {run.get('offsets')} offsets"
+            + (
+                f", on rigid and flexible joints; the plant arms over {run['plant_seeds']} seeds"
+                if run.get("plant_seeds")
+                else ""
+            )
+            + "); "
             f"`{run.get('command') or 'run_study'}`, wall time {run['wall_time_s']:.0f} s on "
             f"{run['machine']}."
         )
