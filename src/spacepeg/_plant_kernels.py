@@ -1115,12 +1115,53 @@ def _chain_work(n: int) -> tuple:
             e(6), e(6), e(13), e(6), e(6), e(6), e(6))  # fmt: skip
 
 
+@njit(cache=True, inline="always")
+def _joint_frame(
+    chain: tuple,
+    i: int,
+    qi: float,
+    R: np.ndarray,
+    R_new: np.ndarray,
+    pos: np.ndarray,
+    o: np.ndarray,
+    S: np.ndarray,
+) -> None:
+    """Joint i of the packed chain at angle qi [rad]: moves (R, pos) from joint i - 1's frame
+    to joint i's (o_i = o_{i-1} + R_{i-1} pp_i; R_i = R_{i-1} Rp_i Rot(axis_i, qi)) and writes
+    its origin o[i] [m] and world motion subspace S[i] = (o_i x z_i; z_i) (R_new: scratch)."""
+    Rp, pp, axis = chain[0], chain[1], chain[2]
+    for r in range(3):
+        pos[r] += R[r, 0] * pp[i, 0] + R[r, 1] * pp[i, 1] + R[r, 2] * pp[i, 2]
+    ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
+    c, s = math.cos(qi), math.sin(qi)
+    k1 = 1.0 - c
+    E = (
+        (c + k1 * ux * ux, k1 * ux * uy - s * uz, k1 * ux * uz + s * uy),
+        (k1 * uy * ux + s * uz, c + k1 * uy * uy, k1 * uy * uz - s * ux),
+        (k1 * uz * ux - s * uy, k1 * uz * uy + s * ux, c + k1 * uz * uz),
+    )
+    for r in range(3):
+        w0 = R[r, 0] * Rp[i, 0, 0] + R[r, 1] * Rp[i, 1, 0] + R[r, 2] * Rp[i, 2, 0]
+        w1 = R[r, 0] * Rp[i, 0, 1] + R[r, 1] * Rp[i, 1, 1] + R[r, 2] * Rp[i, 2, 1]
+        w2 = R[r, 0] * Rp[i, 0, 2] + R[r, 1] * Rp[i, 1, 2] + R[r, 2] * Rp[i, 2, 2]
+        for col in range(3):
+            R_new[r, col] = w0 * E[0][col] + w1 * E[1][col] + w2 * E[2][col]
+    R[:, :] = R_new
+    zx = R[0, 0] * ux + R[0, 1] * uy + R[0, 2] * uz
+    zy = R[1, 0] * ux + R[1, 1] * uy + R[1, 2] * uz
+    zz = R[2, 0] * ux + R[2, 1] * uy + R[2, 2] * uz
+    ox, oy, oz = pos[0], pos[1], pos[2]
+    o[i, 0], o[i, 1], o[i, 2] = ox, oy, oz
+    S[i, 0], S[i, 1], S[i, 2] = oy * zz - oz * zy, oz * zx - ox * zz, ox * zy - oy * zx
+    S[i, 3], S[i, 4], S[i, 5] = zx, zy, zz
+
+
 @njit(cache=True, nogil=True)
 def _chain_dynamics(
     chain: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: tuple, work: tuple
 ) -> None:
     """`chain_dynamics` in the work arrays of `_chain_work` (no allocation)."""
-    Rp, pp, axis, mass, lever, inertia, tool, gravity = chain
+    _, _, _, mass, lever, inertia, tool, gravity = chain
     Rt, pt = tool
     M, b, J, p_out, R_out, dh = out
     n = q.shape[0]
@@ -1136,30 +1177,8 @@ def _chain_dynamics(
         A[r] = 0.0
     for i in range(n):
         # o_i = o_{i-1} + R_{i-1} pp_i; R_i = R_{i-1} Rp_i Rot(axis_i, q_i)
-        for r in range(3):
-            pos[r] += R[r, 0] * pp[i, 0] + R[r, 1] * pp[i, 1] + R[r, 2] * pp[i, 2]
-        ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
-        c, s = math.cos(q[i]), math.sin(q[i])
-        k1 = 1.0 - c
-        E = (
-            (c + k1 * ux * ux, k1 * ux * uy - s * uz, k1 * ux * uz + s * uy),
-            (k1 * uy * ux + s * uz, c + k1 * uy * uy, k1 * uy * uz - s * ux),
-            (k1 * uz * ux - s * uy, k1 * uz * uy + s * ux, c + k1 * uz * uz),
-        )
-        for r in range(3):
-            w0 = R[r, 0] * Rp[i, 0, 0] + R[r, 1] * Rp[i, 1, 0] + R[r, 2] * Rp[i, 2, 0]
-            w1 = R[r, 0] * Rp[i, 0, 1] + R[r, 1] * Rp[i, 1, 1] + R[r, 2] * Rp[i, 2, 1]
-            w2 = R[r, 0] * Rp[i, 0, 2] + R[r, 1] * Rp[i, 1, 2] + R[r, 2] * Rp[i, 2, 2]
-            for col in range(3):
-                R_new[r, col] = w0 * E[0][col] + w1 * E[1][col] + w2 * E[2][col]
-        R[:, :] = R_new
-        zx = R[0, 0] * ux + R[0, 1] * uy + R[0, 2] * uz
-        zy = R[1, 0] * ux + R[1, 1] * uy + R[1, 2] * uz
-        zz = R[2, 0] * ux + R[2, 1] * uy + R[2, 2] * uz
-        ox, oy, oz = pos[0], pos[1], pos[2]
-        o[i, 0], o[i, 1], o[i, 2] = ox, oy, oz
-        S[i, 0], S[i, 1], S[i, 2] = oy * zz - oz * zy, oz * zx - ox * zz, ox * zy - oy * zx
-        S[i, 3], S[i, 4], S[i, 5] = zx, zy, zz
+        _joint_frame(chain, i, q[i], R, R_new, pos, o, S)
+        ox, oy, oz = o[i, 0], o[i, 1], o[i, 2]
         # V_i = V_{i-1} + S_i v_i; A_i = A_{i-1} + (V_i x S_i) v_i
         for r in range(6):
             V[r] += S[i, r] * v[i]
@@ -1566,7 +1585,7 @@ def _floating_kinematics(fchain: tuple, q: np.ndarray, full: bool, work: tuple) 
     `full`, the tool Jacobian (6, 6 + n) and H (6 + n, 6 + n) too (section comment above)."""
     bus, chain = fchain
     m_bus, lever_bus, inertia_bus = bus
-    Rp, pp, axis, mass, lever, inertia, tool, _ = chain
+    _, _, _, mass, lever, inertia, tool, _ = chain
     Rt, pt = tool
     (Rb, pb, S, o, body, p_out, R_out, J, H, mc, Sb, R, R_new, pos, comp, ics, tmp,
      _, _, _, _, _) = work  # fmt: skip
@@ -1579,30 +1598,7 @@ def _floating_kinematics(fchain: tuple, q: np.ndarray, full: bool, work: tuple) 
             R[r, col] = Rb[r, col]
     _world_inertia(m_bus, lever_bus, inertia_bus, Rb, pb, body[0], R_new)
     for i in range(n):
-        for r in range(3):
-            pos[r] += R[r, 0] * pp[i, 0] + R[r, 1] * pp[i, 1] + R[r, 2] * pp[i, 2]
-        ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
-        c, s = math.cos(q[7 + i]), math.sin(q[7 + i])
-        k1 = 1.0 - c
-        E = (
-            (c + k1 * ux * ux, k1 * ux * uy - s * uz, k1 * ux * uz + s * uy),
-            (k1 * uy * ux + s * uz, c + k1 * uy * uy, k1 * uy * uz - s * ux),
-            (k1 * uz * ux - s * uy, k1 * uz * uy + s * ux, c + k1 * uz * uz),
-        )
-        for r in range(3):
-            w0 = R[r, 0] * Rp[i, 0, 0] + R[r, 1] * Rp[i, 1, 0] + R[r, 2] * Rp[i, 2, 0]
-            w1 = R[r, 0] * Rp[i, 0, 1] + R[r, 1] * Rp[i, 1, 1] + R[r, 2] * Rp[i, 2, 1]
-            w2 = R[r, 0] * Rp[i, 0, 2] + R[r, 1] * Rp[i, 1, 2] + R[r, 2] * Rp[i, 2, 2]
-            for col in range(3):
-                R_new[r, col] = w0 * E[0][col] + w1 * E[1][col] + w2 * E[2][col]
-        R[:, :] = R_new
-        zx = R[0, 0] * ux + R[0, 1] * uy + R[0, 2] * uz
-        zy = R[1, 0] * ux + R[1, 1] * uy + R[1, 2] * uz
-        zz = R[2, 0] * ux + R[2, 1] * uy + R[2, 2] * uz
-        ox, oy, oz = pos[0], pos[1], pos[2]
-        o[i, 0], o[i, 1], o[i, 2] = ox, oy, oz
-        S[i, 0], S[i, 1], S[i, 2] = oy * zz - oz * zy, oz * zx - ox * zz, ox * zy - oy * zx
-        S[i, 3], S[i, 4], S[i, 5] = zx, zy, zz
+        _joint_frame(chain, i, q[7 + i], R, R_new, pos, o, S)
         _world_inertia(mass[i], lever[i], inertia[i], R, pos, body[1 + i], R_new)
     for r in range(3):
         p_out[r] = pos[r] + R[r, 0] * pt[0] + R[r, 1] * pt[1] + R[r, 2] * pt[2]
