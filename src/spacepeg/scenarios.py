@@ -8,7 +8,7 @@ and re-exports them).
 from __future__ import annotations
 
 import functools
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -208,6 +208,12 @@ def paper_arm() -> Arm:
 @functools.cache
 def paper_optimum(seed: int = 0) -> StiffnessOptimum:
     """The optimiser's result with the paper's settings (Section 5.2), computed once per seed."""
+    return _paper_swarm(seed)
+
+
+def _paper_swarm(seed: int, **options: Any) -> StiffnessOptimum:
+    """`optimize_stiffness` from q_ini1 with the paper's bounds and swarm (Section 5.2), and
+    `options` (its reading, objective)."""
     return optimize_stiffness(
         paper_arm(),
         paper.Q_INI1,
@@ -215,6 +221,7 @@ def paper_optimum(seed: int = 0) -> StiffnessOptimum:
         pso=PSOSettings.paper(),
         seed=seed,
         progress=False,
+        **options,
     )
 
 
@@ -238,13 +245,4 @@ def index_optimum(index: str, seed: int = 0) -> StiffnessOptimum:
     if index == "radius":
         return paper_optimum(seed)
     reading = "axial" if index == "axial" else "radius"
-    return optimize_stiffness(
-        paper_arm(),
-        paper.Q_INI1,
-        kc_bounds=paper.KC_BOUNDS,
-        pso=PSOSettings.paper(),
-        seed=seed,
-        progress=False,
-        reading=reading,
-        objective=IMPACT_OBJECTIVES.get(index),
-    )
+    return _paper_swarm(seed, reading=reading, objective=IMPACT_OBJECTIVES.get(index))
