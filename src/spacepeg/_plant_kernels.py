@@ -1116,6 +1116,25 @@ def _chain_work(n: int) -> tuple:
 
 
 @njit(cache=True, inline="always")
+def _body_wrench(
+    I: np.ndarray, V: np.ndarray, A: np.ndarray, out: np.ndarray, iv: np.ndarray
+) -> None:
+    """out = I A + V x* (I V): a body's wrench [N; N m] from its inertia about the world origin
+    I (13,), twist V and acceleration A (6,), world axes (iv: scratch, left holding I V)."""
+    _inertia_times(I, A, out)
+    _inertia_times(I, V, iv)
+    # V x* (I V) = (w x f; w x n + v x f)
+    vl0, vl1, vl2, w0, w1, w2 = V[0], V[1], V[2], V[3], V[4], V[5]
+    fl0, fl1, fl2, fa0, fa1, fa2 = iv[0], iv[1], iv[2], iv[3], iv[4], iv[5]
+    out[0] += w1 * fl2 - w2 * fl1
+    out[1] += w2 * fl0 - w0 * fl2
+    out[2] += w0 * fl1 - w1 * fl0
+    out[3] += (w1 * fa2 - w2 * fa1) + (vl1 * fl2 - vl2 * fl1)
+    out[4] += (w2 * fa0 - w0 * fa2) + (vl2 * fl0 - vl0 * fl2)
+    out[5] += (w0 * fa1 - w1 * fa0) + (vl0 * fl1 - vl1 * fl0)
+
+
+@njit(cache=True, inline="always")
 def _joint_frame(
     chain: tuple,
     i: int,
@@ -1215,16 +1234,7 @@ def _chain_dynamics(
                     acc += m * cc
                 body[i, 4 + 3 * r + col] = acc
                 body[i, 4 + 3 * col + r] = acc
-        _inertia_times(body[i], A, F[i])
-        _inertia_times(body[i], V, iv)
-        # V x* (I V) = (w x f; w x n + v x f)
-        fl0, fl1, fl2, fa0, fa1, fa2 = iv[0], iv[1], iv[2], iv[3], iv[4], iv[5]
-        F[i, 0] += w1 * fl2 - w2 * fl1
-        F[i, 1] += w2 * fl0 - w0 * fl2
-        F[i, 2] += w0 * fl1 - w1 * fl0
-        F[i, 3] += (w1 * fa2 - w2 * fa1) + (vl1 * fl2 - vl2 * fl1)
-        F[i, 4] += (w2 * fa0 - w0 * fa2) + (vl2 * fl0 - vl0 * fl2)
-        F[i, 5] += (w0 * fa1 - w1 * fa0) + (vl0 * fl1 - vl1 * fl0)
+        _body_wrench(body[i], V, A, F[i], iv)
     # the tool
     for r in range(3):
         p_out[r] = pos[r] + R[r, 0] * pt[0] + R[r, 1] * pt[1] + R[r, 2] * pt[2]
@@ -1693,15 +1703,7 @@ def _floating_bias(v: np.ndarray, b: np.ndarray, work: tuple) -> None:
             A[3] += vi * (w1 * sa2 - w2 * sa1)
             A[4] += vi * (w2 * sa0 - w0 * sa2)
             A[5] += vi * (w0 * sa1 - w1 * sa0)
-        _inertia_times(body[i], A, F[i])
-        _inertia_times(body[i], V, iv)
-        fl0, fl1, fl2, fa0, fa1, fa2 = iv[0], iv[1], iv[2], iv[3], iv[4], iv[5]
-        F[i, 0] += w1 * fl2 - w2 * fl1
-        F[i, 1] += w2 * fl0 - w0 * fl2
-        F[i, 2] += w0 * fl1 - w1 * fl0
-        F[i, 3] += (w1 * fa2 - w2 * fa1) + (vl1 * fl2 - vl2 * fl1)
-        F[i, 4] += (w2 * fa0 - w0 * fa2) + (vl2 * fl0 - vl0 * fl2)
-        F[i, 5] += (w0 * fa1 - w1 * fa0) + (vl0 * fl1 - vl1 * fl0)
+        _body_wrench(body[i], V, A, F[i], iv)
     for r in range(6):
         iv[r] = 0.0  # the wrench of the bodies outboard
     for i in range(n, -1, -1):
