@@ -36,3 +36,15 @@ def panda_arm() -> Arm:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(0)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """With SPACEPEG_SPREAD_FILE set, write the deviations that tests/spread.py's comparisons
+    saw (benchmarks/kernel_spread.py reads them)."""
+    import os
+
+    path = os.environ.get("SPACEPEG_SPREAD_FILE")
+    if path:
+        import spread
+
+        spread.write(path)

@@ -3,6 +3,7 @@ and a campaign killed at any point leaves only whole rows behind."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
@@ -547,3 +548,70 @@ def test_rows_round_trip_through_parquet_with_every_column(tmp_path):
     assert tuple(frame.columns) == CAMPAIGN_COLUMNS
     expected = pd.DataFrame(rows).sort_values(["experiment", "seed"]).reset_index(drop=True)
     pd.testing.assert_frame_equal(frame, expected, check_dtype=False, check_exact=True)
+
+
+@contextlib.contextmanager
+def _peer(reply: bytes | None):
+    """A TCP server on 127.0.0.1 that accepts and then sends `reply` (None: says nothing, as an
+    HTTP server waiting for a request does); its address."""
+    import socket
+    import threading
+
+    server = socket.create_server(("127.0.0.1", 0))
+    server.settimeout(0.2)
+    stop, held = threading.Event(), []
+
+    def serve():
+        while not stop.is_set():
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                continue
+            held.append(conn)
+            if reply is not None:
+                conn.sendall(reply)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    finally:
+        stop.set()
+        thread.join()
+        for conn in held:
+            conn.close()
+        server.close()
+
+
+@pytest.mark.parametrize(
+    "reply, match",
+    [(None, "nothing answered"),  # an HTTP server: accepts, waits for a request
+     (b"\xff" * 64, "does not speak dask's protocol"),  # stray bytes: a huge frame length
+     (b"HTTP/1.0 400 Bad Request\r\n\r\n", "does not speak dask's protocol")],
+)  # fmt: skip
+def test_a_peer_that_is_not_a_scheduler_is_refused_in_bounded_time(reply, match, tmp_path):
+    """Issue 32, 4: what accepts a connection but is no dask scheduler fails within
+    `PROBE_TIMEOUT` with a ConfigurationError, and nothing is written."""
+    from spacepeg.campaign import PROBE_TIMEOUT
+
+    with _peer(reply) as address:
+        with pytest.raises(ConfigurationError, match=match) as info:
+            run_campaign([0], (2,), path=tmp_path / "c", scheduler=address, progress=False)
+    assert address in str(info.value) and "cannot reach the dask scheduler" in str(info.value)
+    assert PROBE_TIMEOUT <= 2.5
+    assert not (tmp_path / "c").exists()
+
+
+def test_the_probe_accepts_a_scheduler_and_refuses_a_worker():
+    """The probe's positive side: a real dask scheduler passes it; one of its workers answers
+    dask's protocol but is refused by name."""
+    from distributed import LocalCluster
+
+    from spacepeg.campaign import probe_scheduler
+
+    options = dict(processes=False, threads_per_worker=1, dashboard_address=None)
+    with LocalCluster(n_workers=1, host="127.0.0.1", protocol="tcp", **options) as cluster:
+        probe_scheduler(cluster.scheduler_address)
+        worker = next(iter(cluster.scheduler_info["workers"]))
+        with pytest.raises(ConfigurationError, match="not a scheduler"):
+            probe_scheduler(worker)

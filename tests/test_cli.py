@@ -436,3 +436,33 @@ def test_the_study_also_connects_before_writing(tmp_path, monkeypatch, capsys):
     assert code == 2 and len(err.strip().splitlines()) == 1 and "tcp://127.0.0.1:1" in err
     assert out.strip() == "the study on the dask scheduler at tcp://127.0.0.1:1 ..."
     assert not (tmp_path / "s").exists()
+
+
+def test_the_help_and_the_readme_give_the_offset_bound_and_the_scenario_as_the_code_has_them():
+    """Issue 32, 4: --offset's bound and the paper scenario's timing are said in --help and in
+    the README in one wording, with the figures the code computes (a change to the search or
+    the contact moves them, and this test then fails)."""
+    from pathlib import Path
+
+    from spacepeg import cli
+    from spacepeg.contact import Environment
+    from spacepeg.experiments import run_experiment
+    from spacepeg.scenarios import PAPER_SEARCH_TIME, hole_offset_range
+
+    reach, limit = hole_offset_range()
+    capture = Environment.default().capture_range
+    words = cli.OFFSET_BOUND_WORDS
+    assert f"at most {limit * 1e3:.2f} mm" in words
+    assert f"({reach * 1e3:.2f} mm)" in words and f"({capture * 1e3:.2f} mm)" in words
+    assert f"after {PAPER_SEARCH_TIME:g} s of spiral search" in cli.PAPER_SCENARIO_WORDS
+    found = run_experiment(2, seed=0, hole_offset="paper").metrics.hole_found_time
+    assert f"about {found:.1f} s into the run" in cli.PAPER_SCENARIO_WORDS
+    helps = {name: sub.format_help().replace("\n", " ")
+             for name, sub in cli._parser()._subparsers._group_actions[0].choices.items()}  # fmt: skip
+    squeeze = " ".join
+    assert squeeze(words.split()) in squeeze(helps["simulate"].split())
+    for name in ("reproduce", "simulate", "view"):
+        assert squeeze(cli.PAPER_SCENARIO_WORDS.split()) in squeeze(helps[name].split()), name
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert readme.count(cli.PAPER_SCENARIO_WORDS) >= 2 and words in readme
+    assert "~4 s" not in readme and "after 1 s of search" not in readme

@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
+from spread import assert_close, assert_rel
 
 from spacepeg import paper
 from spacepeg.contact import Environment
@@ -512,8 +513,8 @@ def test_compiled_plant_gives_the_pinocchio_plants_experiment(n, monkeypatch):
     np.testing.assert_array_equal(fast.phase, ref.phase)
     for name in ("peak_contact_force", "peak_base_force", "transition_peak",
                  "transition_base_force", "peak_after_found"):  # fmt: skip
-        a, b = getattr(fast.metrics, name), getattr(ref.metrics, name)
-        assert a == pytest.approx(b, rel=1e-6, abs=1e-9), name
+        assert_rel(name, getattr(fast.metrics, name), getattr(ref.metrics, name), 1e-6, 1e-9)
+    assert_close("q", fast.q, ref.q, 1e-9, scale=1.0)
 
 
 def test_substep_factor_reaches_the_plant_and_is_checked():

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from spread import assert_close
 
 from spacepeg import paper
 from spacepeg.contact import Environment, HoleGeometry
@@ -201,6 +202,10 @@ def test_bad_joint_input(arm):
         plant.set_tool_wrench([np.nan] * 6)
 
 
+TOL_BASE_WRENCH = 1e-6
+"""PLACEHOLDER"""
+
+
 def test_the_compiled_elastic_period_is_the_pinocchio_step(arm):
     """The compiled period on elastic joints (`_plant_kernels.frozen_period`) against one
     Pinocchio evaluation per step (`dynamics="pinocchio"`): the same run to 1e-9 rad, in contact
@@ -220,11 +225,11 @@ def test_the_compiled_elastic_period_is_the_pinocchio_step(arm):
         logs.append(simulate_assembly(plant, controller, t_end=paper.PLANNING_TIME + LANDING))
     fast, ref = logs
     assert fast.contact_peak.max() > 10.0  # the run presses on the plate
-    np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(fast.sections["joints"].link_angle,
-                               ref.sections["joints"].link_angle, rtol=0, atol=1e-9)  # fmt: skip
-    scale = np.abs(ref.base_wrench).max()
-    np.testing.assert_allclose(fast.base_wrench, ref.base_wrench, rtol=0, atol=1e-6 * scale)
+    assert_close("q", fast.q, ref.q, 1e-9, scale=1.0)
+    assert_close("link_angle", fast.sections["joints"].link_angle,
+                 ref.sections["joints"].link_angle, 1e-9, scale=1.0)  # fmt: skip
+    assert_close("base_wrench", fast.base_wrench, ref.base_wrench, TOL_BASE_WRENCH,
+                 scale=np.abs(ref.base_wrench).max())  # fmt: skip
 
 
 @pytest.mark.slow

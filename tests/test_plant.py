@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from fixture_control import LANDING, FixtureImpedance
+from spread import assert_close, assert_rel
 
 from spacepeg import paper
 from spacepeg.contact import Environment, HoleGeometry, PegGeometry
@@ -317,12 +318,13 @@ def test_compiled_plant_matches_the_pinocchio_plant(arm, fixture, env):
     assert fast.hole_found_time == ref.hole_found_time
     np.testing.assert_array_equal(fast.phase, ref.phase)
     np.testing.assert_array_equal(fast.substeps, ref.substeps)
-    assert np.abs(fast.q - ref.q).max() < 1e-9
+    assert_close("q", fast.q, ref.q, 1e-9, scale=1.0)
     f_fast = np.linalg.norm(fast.contact_wrench[:, :3], axis=1)
     f_ref = np.linalg.norm(ref.contact_wrench[:, :3], axis=1)
-    assert f_fast.max() == pytest.approx(f_ref.max(), rel=1e-6)
-    scale = np.abs(ref.base_wrench).max()  # impacts amplify rounding to parts in 1e7 here
-    np.testing.assert_allclose(fast.base_wrench, ref.base_wrench, rtol=0, atol=1e-5 * scale)
+    assert_rel("peak contact force", f_fast.max(), f_ref.max(), 1e-6)
+    # impacts amplify rounding to parts in 1e7 here
+    assert_close("base_wrench", fast.base_wrench, ref.base_wrench, 1e-5,
+                 scale=np.abs(ref.base_wrench).max())  # fmt: skip
 
 
 def test_fixture_terms_compiled_match_numpy(arm):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import json
 
 import numpy as np
 import pinocchio as pin
@@ -466,15 +467,16 @@ def test_the_first_run_says_once_that_the_kernels_compile(tmp_path, monkeypatch,
     """Issue 26, 8: with no compiled kernel in the process or in numba's disk cache, the first
     progress bar is preceded by one line saying so; never again in the process, and never
     once the cache holds the kernels."""
+    import importlib
     import types
 
-    from spacepeg import _first_run, _plant_kernels
+    from spacepeg import _first_run
 
     index = tmp_path / "frozen_period.nbi"
     cache = types.SimpleNamespace(_cache_file=types.SimpleNamespace(_index_path=str(index)))
-    for name in _first_run._KERNELS:
+    for module, name in _first_run.KERNELS:
         stub = types.SimpleNamespace(signatures=[], _cache=cache)
-        monkeypatch.setattr(_plant_kernels, name, stub)
+        monkeypatch.setattr(importlib.import_module(f"spacepeg.{module}"), name, stub)
     monkeypatch.setattr(_first_run, "_announced", False)
     assert not _first_run.kernels_compiled()
     assert _first_run.announce_compilation() and not _first_run.announce_compilation()
@@ -483,3 +485,26 @@ def test_the_first_run_says_once_that_the_kernels_compile(tmp_path, monkeypatch,
     monkeypatch.setattr(_first_run, "_announced", False)
     assert _first_run.kernels_compiled() and not _first_run.announce_compilation()
     assert "first run only" in _first_run.COMPILING_NOTICE
+
+
+def test_the_first_run_notice_watches_the_kernels_a_run_calls():
+    """Issue 32, 4: the notice's check names exactly the kernels a fixed-base experiment calls
+    first (it once named one the run no longer called, so it printed on every run). In a fresh
+    process: no kernel of the list has a signature before the run, each has one after it, and
+    the cache then holds them all (kernels_compiled)."""
+    import subprocess
+    import sys
+
+    code = """
+import importlib, json
+from spacepeg import _first_run
+import spacepeg as sp
+mods = [(importlib.import_module('spacepeg.' + m), n) for m, n in _first_run.KERNELS]
+before = [bool(getattr(m, n).signatures) for m, n in mods]
+sp.run_experiment(2, seed=1, progress=False)
+after = [bool(getattr(m, n).signatures) for m, n in mods]
+print(json.dumps([before, after, _first_run.kernels_compiled()]))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    before, after, cached = json.loads(out.stdout.strip().splitlines()[-1])
+    assert not any(before) and all(after) and cached

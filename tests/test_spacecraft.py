@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from spread import assert_close, assert_rel
 
 from spacepeg import paper
 from spacepeg.contact import Environment, HoleGeometry
@@ -238,9 +239,7 @@ def _assert_same_logs(fast, ref, rel, rows=None):
     a, b = _columns(fast), _columns(ref)
     assert a.keys() == b.keys()
     for name, want in b.items():
-        got, want = a[name][:rows], want[:rows]
-        scale = max(1.0, np.abs(want).max())
-        np.testing.assert_allclose(got, want, rtol=0, atol=rel * scale, err_msg=name)
+        assert_close(name, a[name][:rows], want[:rows], rel)
 
 
 def _press(arm, dynamics, target, attitude, steps=400, load=None):
@@ -352,8 +351,7 @@ def test_the_experiments_on_the_compiled_floating_period(n, wheels, monkeypatch)
     np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-9)
     names = _METRICS + (("peak_wheel_torque", "peak_wheel_momentum") if wheels else ())
     for name in names:
-        x, y = getattr(ma, name), getattr(mb, name)
-        assert x == pytest.approx(y, rel=1e-6, abs=1e-9), name
+        assert_rel(name, getattr(ma, name), getattr(mb, name), 1e-6, 1e-9)
     # bus + arm + peg carry nothing but what the wheels gave up (to the state, 1e-9)
     now = fast.base.sections(fast)
     held = now["base"].rotation @ now["wheels"].momentum if wheels else np.zeros(3)

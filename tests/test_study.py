@@ -9,6 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from scipy.stats import spearmanr
+from spread import assert_rel
 
 from spacepeg import paper
 from spacepeg.errors import ConfigurationError
@@ -281,7 +282,7 @@ def test_a_seeded_sample_of_the_committed_rows_is_what_the_code_gives_now():
             elif isinstance(b, str | bool | np.bool_ | int | np.integer):  # outcome: a name
                 assert a == b, (row["experiment"], row["seed"], name)
             else:
-                assert a == pytest.approx(b, rel=1e-9, abs=1e-12), (row["experiment"], name)
+                assert_rel(name, a, b, 1e-9, 1e-12)
 
 
 def _synthetic_rows(rng: np.random.Generator):

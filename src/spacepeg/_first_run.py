@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import sys
 
-__all__ = ["COMPILING_NOTICE", "announce_compilation", "kernels_compiled"]
+__all__ = ["COMPILING_NOTICE", "KERNELS", "announce_compilation", "kernels_compiled"]
 
 COMPILING_NOTICE = (
     "spacepeg: compiling the simulator, first run only (about a minute; later runs load it "
@@ -18,22 +18,30 @@ COMPILING_NOTICE = (
 )
 """What `announce_compilation` prints, once per process, on stderr."""
 
-_KERNELS = ("frozen_period", "frozen_step")
-"""The compiled kernels every fixed-base run calls first; the rest compile alongside them."""
+KERNELS = (
+    ("_plant_kernels", "frozen_period"),
+    ("_control_kernels", "controller_terms"),
+    ("_control_kernels", "reference_ik"),
+    ("_control_kernels", "task_errors"),
+    ("_control_kernels", "task_force"),
+)
+"""The compiled kernels a fixed-base experiment calls, as (module, name): the plant's control
+period and the controllers' algebra (tests/test_first_run.py checks that a run calls each of
+them, so that this list cannot name a kernel the run no longer calls)."""
 
 _announced = False
 
 
 def kernels_compiled() -> bool:
-    """Whether the simulator's kernels are compiled in this process or in numba's disk cache.
+    """Whether every kernel of `KERNELS` is compiled in this process or in numba's disk cache.
 
     True too when numba's cache layout is not the one known here: better no notice than a
     wrong one.
     """
-    from . import _plant_kernels
+    import importlib
 
-    for name in _KERNELS:
-        dispatcher = getattr(_plant_kernels, name, None)
+    for module, name in KERNELS:
+        dispatcher = getattr(importlib.import_module(f"spacepeg.{module}"), name, None)
         if dispatcher is None or getattr(dispatcher, "signatures", None):
             continue
         try:

@@ -51,6 +51,7 @@ __all__ = [
     "CONNECT_TIMEOUT",
     "METRIC_COLUMNS",
     "NAMED_METRICS",
+    "PROBE_TIMEOUT",
     "RESTITUTION_SPEED",
     "CampaignResult",
     "RunSpec",
@@ -62,6 +63,7 @@ __all__ = [
     "local_cluster",
     "metric_unit",
     "plot_campaign",
+    "probe_scheduler",
     "restitution_environment",
     "run_campaign",
     "run_specs",
@@ -72,6 +74,10 @@ CONNECT_TIMEOUT = "5s"
 """How long to wait for an existing scheduler before giving up (a scheduler on the network
 answers in milliseconds; an address that does not answer fails in this time, before any
 output folder or progress bar is made)."""
+
+PROBE_TIMEOUT = 2.5
+"""The bound on `probe_scheduler`'s whole exchange [s]: a command given a wrong address fails
+within it (a scheduler on the network answers in milliseconds)."""
 
 SCHEDULER_VARIABLE = "SPACEPEG_SCHEDULER"
 """The environment variable naming an existing dask scheduler (e.g. tcp://10.0.0.5:8786)."""
@@ -715,6 +721,77 @@ def cluster_description(workers: int | None = None, scheduler: str | None = None
     return f"a local cluster of {n} worker{'s' if n != 1 else ''}"
 
 
+def probe_scheduler(address: str, timeout: float = PROBE_TIMEOUT) -> None:
+    """Check that a dask scheduler answers at `address` before a client is made for it.
+
+    One connection, one ``identity`` call, the whole exchange bounded by `timeout` seconds:
+    a port where nothing listens, a peer that accepts and says nothing (an HTTP server waits
+    for a request), one that answers with bytes that are not dask's framing, or a dask worker
+    in place of a scheduler all fail here in at most `timeout`, where ``Client`` could wait
+    without end or try to allocate whatever length the stray bytes spell.
+
+    Raises:
+        ConfigurationError: naming the address and what answered there.
+    """
+    import asyncio
+    import warnings
+
+    from distributed.comm import connect as comm_connect
+
+    async def identity() -> Any:
+        comm = await comm_connect(address, timeout=timeout)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    failed = f"cannot reach the dask scheduler at {address!r}:"
+    expected = "expected a running `dask scheduler` (tcp://HOST:8786)"
+    _refused(address, timeout, f"{failed} {{}}; {expected}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            reply = asyncio.run(asyncio.wait_for(identity(), timeout))
+        except TimeoutError:
+            raise ConfigurationError(
+                f"{failed} nothing answered as dask does within {timeout:g} s; {expected}"
+            ) from None
+        except KeyboardInterrupt:
+            raise
+        except Exception as exc:  # stray bytes: any decoding error, a huge length included
+            raise ConfigurationError(
+                f"{failed} what answers there does not speak dask's protocol "
+                f"({type(exc).__name__}: {str(exc)[:120]}); {expected}"
+            ) from None
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if kind != "Scheduler":
+        raise ConfigurationError(
+            f"{failed} what answers there is not a scheduler (its identity: "
+            f"{kind or type(reply).__name__!r}); {expected}"
+        )
+
+
+def _refused(address: str, timeout: float, message: str) -> None:
+    """A plain TCP connection first, so that a closed port fails at once (dask's own connect
+    retries a refusal until its timeout). Addresses other than tcp://HOST:PORT are left to
+    dask."""
+    import socket
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(address if "://" in address else f"tcp://{address}")
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        return
+    if parts.scheme != "tcp" or host is None or port is None:
+        return
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise ConfigurationError(message.format(exc.strerror or exc)) from None
+
+
 @contextlib.contextmanager
 def connect(workers: int | None = None, scheduler: str | None = None) -> Iterator[Client]:
     """A dask client for campaigns: connected to `scheduler` (or $SPACEPEG_SCHEDULER) within
@@ -740,6 +817,7 @@ def _dask_client(
 
     address = scheduler_address(scheduler)
     if address:
+        probe_scheduler(address)
         try:
             c = Client(address, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError, ValueError) as exc:

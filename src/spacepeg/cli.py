@@ -54,6 +54,17 @@ _positive_int = _integer("count", 1)
 SCENARIOS = ("paper", "seed")
 """--scenario's words: `experiments.SCENARIOS` (kept here so that --help needs no import)."""
 
+PAPER_SCENARIO_WORDS = "the hole found after 1 s of spiral search, about 7.4 s into the run"
+"""How the paper's scenario is said everywhere (--help, README): `scenarios.PAPER_SEARCH_TIME`
+of search after the landing; tests/test_cli.py holds both figures to a run."""
+
+OFFSET_BOUND_WORDS = (
+    "at most 12.43 mm from x_dst: the spiral's reach (8.32 mm) plus the contact's capture "
+    "range (4.11 mm)"
+)
+"""--offset's bound (`scenarios.hole_offset_range`), in words --help can give without importing
+the model; tests/test_cli.py holds the figures to the function."""
+
 
 def _millimetres(text: str) -> float:
     """An argparse type: a finite number [mm], its error naming the value."""
@@ -493,7 +504,7 @@ def _parser() -> argparse.ArgumentParser:
         "--scenario seed, the hole offset (default 0)"
     )
     scenario_help = (
-        "where the true hole is: 'paper', the paper's scenario (the hole found at ~4 s, "
+        f"where the true hole is: 'paper', the paper's scenario ({PAPER_SCENARIO_WORDS}; the "
         "default) or 'seed', drawn from the seed in the +-5 mm square about x_dst"
     )
 
@@ -522,7 +533,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", choices=SCENARIOS, default=None, help=scenario_help)
     p.add_argument("--offset", type=_millimetres, nargs=2, metavar=("X", "Y"), default=None,
                    help="the true hole's offset from x_dst instead of a scenario, in mm like "
-                   "every output (e.g. 3 -2)")  # fmt: skip
+                   f"every output (e.g. 3 -2); {OFFSET_BOUND_WORDS}")  # fmt: skip
     p.add_argument("--paper", nargs=0, action=_Replaced, help=argparse.SUPPRESS)
     p.add_argument("--no-compensation", action="store_true",
                    help="experiment 3 without the zero-sum term")  # fmt: skip

@@ -1,0 +1,91 @@
+"""How far the two numerical paths drift apart under each BLAS kernel.
+
+The path-comparison tests (the compiled period against Pinocchio's step, fixed, elastic and
+floating; the committed study rows against the code) compare two computations that agree only
+to rounding, and rounding depends on the kernel OpenBLAS picks for the machine. This runs those
+tests under each kernel named by ``OPENBLAS_CORETYPE`` with nothing asserted
+(``SPACEPEG_SPREAD_MEASURE=1``, tests/spread.py), collects the largest deviation each
+comparison saw (relative to its scale), and prints a table: one row per comparison, one
+column per kernel, and the tolerance the test sets. A tolerance is right when it covers the
+row's largest value with a margin and stays inside what the physics allows.
+
+Usage: ``python benchmarks/kernel_spread.py [--kernels default Prescott ...] [--tests ...]``
+(``default``: the variable unset, OpenBLAS's own choice for this CPU). Each kernel takes a few
+minutes (the comparisons run whole experiments on both paths).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+KERNELS = ("default", "Prescott", "Nehalem", "Sandybridge", "Haswell", "Zen", "SkylakeX")
+"""`OPENBLAS_CORETYPE` values; Prescott and Nehalem run on any x86-64 CPU, SkylakeX needs
+AVX-512 (OpenBLAS falls back to another kernel where the CPU lacks it)."""
+
+TESTS = (
+    "tests/test_flexible.py::test_the_compiled_elastic_period_is_the_pinocchio_step",
+    "tests/test_plant.py::test_compiled_plant_matches_the_pinocchio_plant",
+    "tests/test_experiments.py::test_compiled_plant_gives_the_pinocchio_plants_experiment",
+    "tests/test_spacecraft.py::test_the_compiled_floating_period_is_the_pinocchio_plant",
+    "tests/test_spacecraft.py::test_a_tool_wrench_hands_the_floating_period_over_to_pinocchio_and_back",
+    "tests/test_spacecraft.py::test_the_experiments_on_the_compiled_floating_period",
+    "tests/test_spacecraft.py::test_a_world_target_experiment_on_the_compiled_floating_period",
+    "tests/test_study.py::test_a_seeded_sample_of_the_committed_rows_is_what_the_code_gives_now",
+)  # fmt: skip
+"""The tests whose comparisons go through tests/spread.py."""
+
+
+def blas_kernel(env: dict[str, str]) -> str:
+    """The kernel numpy's OpenBLAS runs under `env`, as threadpoolctl reads it."""
+    code = ("import threadpoolctl, numpy; print(','.join(sorted({i.get('architecture') or '?' "
+            "for i in threadpoolctl.threadpool_info() if i['internal_api'] == 'openblas'})))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    return out.stdout.strip() or "unknown (threadpoolctl missing)"
+
+
+def measure(kernel: str, tests: list[str]) -> dict[str, float]:
+    """Run `tests` under `kernel` in measuring mode; the deviations they saw."""
+    env = {**os.environ, "SPACEPEG_SPREAD_MEASURE": "1", "PYTHONPATH": str(ROOT / "src")}
+    env.pop("OPENBLAS_CORETYPE", None)
+    env.pop("OPENBLAS_L2_SIZE", None)
+    if kernel != "default":
+        env["OPENBLAS_CORETYPE"] = kernel
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "spread.json"
+        env["SPACEPEG_SPREAD_FILE"] = str(out)
+        print(f"{kernel}: {blas_kernel(env)} ...", file=sys.stderr, flush=True)
+        run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                              *tests], cwd=ROOT, env=env, capture_output=True, text=True)  # fmt: skip
+        if not out.exists():
+            sys.exit(f"{kernel}: pytest wrote no spread ({run.returncode}):\n{run.stdout[-2000:]}")
+        return json.loads(out.read_text())
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--kernels", nargs="+", default=list(KERNELS))
+    parser.add_argument("--tests", nargs="+", default=list(TESTS))
+    parser.add_argument("--json", default=None, help="also write the table as JSON here")
+    args = parser.parse_args(argv)
+    table = {kernel: measure(kernel, args.tests) for kernel in args.kernels}
+    names = sorted(set().union(*table.values()))
+    print("| comparison | " + " | ".join(args.kernels) + " |")
+    print("|---|" + "---|" * len(args.kernels))
+    for name in names:
+        cells = [f"{table[k][name]:.1e}" if name in table[k] else "-" for k in args.kernels]
+        print(f"| {name.replace('tests/', '')} | " + " | ".join(cells) + " |")
+    if args.json:
+        Path(args.json).write_text(json.dumps(table, indent=1, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
