@@ -45,8 +45,10 @@ TESTS = (
 
 def blas_kernel(env: dict[str, str]) -> str:
     """The kernel numpy's OpenBLAS runs under `env`, as threadpoolctl reads it."""
-    code = ("import threadpoolctl, numpy; print(','.join(sorted({i.get('architecture') or '?' "
-            "for i in threadpoolctl.threadpool_info() if i['internal_api'] == 'openblas'})))")  # fmt: skip
+    code = (
+        "import threadpoolctl, numpy; print(','.join(sorted({i.get('architecture') or '?' for i"
+        " in threadpoolctl.threadpool_info() if i['internal_api'] == 'openblas'})))"
+    )
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     return out.stdout.strip() or "unknown (threadpoolctl missing)"
 
@@ -62,10 +64,10 @@ def measure(kernel: str, tests: list[str]) -> dict[str, float]:
         out = Path(tmp) / "spread.json"
         env["SPACEPEG_SPREAD_FILE"] = str(out)
         print(f"{kernel}: {blas_kernel(env)} ...", file=sys.stderr, flush=True)
-        run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                              *tests], cwd=ROOT, env=env, capture_output=True, text=True)  # fmt: skip
+        argv = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *tests]
+        run = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
         if not out.exists():
-            sys.exit(f"{kernel}: pytest wrote no spread ({run.returncode}):\n{run.stdout[-2000:]}")
+            sys.exit(f"{kernel}: no spread written ({run.returncode}):\n{run.stdout[-2000:]}")
         return json.loads(out.read_text())
 
 
@@ -77,11 +79,24 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     table = {kernel: measure(kernel, args.tests) for kernel in args.kernels}
     names = sorted(set().union(*table.values()))
-    print("| comparison | " + " | ".join(args.kernels) + " |")
-    print("|---|" + "---|" * len(args.kernels))
+    print("| comparison | " + " | ".join(args.kernels) + " | largest | tolerance | margin |")
+    print("|---|" + "---|" * (len(args.kernels) + 3))
     for name in names:
-        cells = [f"{table[k][name]:.1e}" if name in table[k] else "-" for k in args.kernels]
-        print(f"| {name.replace('tests/', '')} | " + " | ".join(cells) + " |")
+        seen = [table[k][name][0] for k in args.kernels if name in table[k]]
+        tol = max(table[k][name][1] for k in args.kernels if name in table[k])
+        cells = [f"{table[k][name][0]:.1e}" if name in table[k] else "-" for k in args.kernels]
+        worst = max(seen)
+        margin = f"{tol / worst:.0f}x" if worst > 0 else "exact"
+        print(f"| {name.replace('tests/', '')} | " + " | ".join(cells)
+              + f" | {worst:.1e} | {tol:.0e} | {margin} |")  # fmt: skip
+
+    def margin_of(name: str) -> float:
+        rows = [t[name] for t in table.values() if name in t]
+        return max(r[1] for r in rows) / max(max(r[0] for r in rows), 1e-300)
+
+    margins = {name: margin_of(name) for name in names}
+    tightest = min(margins, key=margins.__getitem__)
+    print(f"\nsmallest margin: {margins[tightest]:.1f}x, {tightest.replace('tests/', '')}")
     if args.json:
         Path(args.json).write_text(json.dumps(table, indent=1, sort_keys=True))
     return 0

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-SEEN: dict[str, float] = {}
-"""The largest deviation seen per comparison name, relative to its scale."""
+SEEN: dict[str, list[float]] = {}
+"""Per comparison name: [the largest deviation seen relative to its scale, the tolerance]."""
 
 
 def measuring() -> bool:
@@ -35,9 +35,10 @@ def _key(name: str) -> str:
     return f"{test}::{name}"
 
 
-def _record(name: str, deviation: float) -> None:
+def _record(name: str, deviation: float, tol: float) -> None:
     key = _key(name)
-    SEEN[key] = max(SEEN.get(key, 0.0), float(deviation))
+    seen = SEEN.get(key, [0.0, tol])
+    SEEN[key] = [max(seen[0], float(deviation)), float(tol)]
 
 
 def assert_close(name: str, got, want, tol: float, scale: float | None = None) -> None:
@@ -47,7 +48,7 @@ def assert_close(name: str, got, want, tol: float, scale: float | None = None) -
     if scale is None:
         scale = max(1.0, float(np.abs(want).max())) if want.size else 1.0
     deviation = float(np.abs(got - want).max()) / scale if want.size else 0.0
-    _record(name, deviation)
+    _record(name, deviation, tol)
     if not measuring():
         np.testing.assert_allclose(got, want, rtol=0, atol=tol * scale, err_msg=name)
 
@@ -58,11 +59,11 @@ def assert_rel(name: str, got: float, want: float, rel: float, abs_: float = 0.0
     got, want = float(got), float(want)
     floor = abs_ / rel if rel > 0 else 0.0
     denominator = max(abs(want), floor) or 1.0
-    _record(name, abs(got - want) / denominator)
+    _record(name, abs(got - want) / denominator, rel)
     if not measuring():
         assert abs(got - want) <= max(rel * abs(want), abs_), (name, got, want, rel)
 
 
 def write(path: str | Path) -> None:
-    """The deviations seen, as JSON (name -> deviation)."""
+    """The deviations seen, as JSON (name -> [deviation, tolerance])."""
     Path(path).write_text(json.dumps(SEEN, indent=1, sort_keys=True))

@@ -615,3 +615,46 @@ def test_the_probe_accepts_a_scheduler_and_refuses_a_worker():
         worker = next(iter(cluster.scheduler_info["workers"]))
         with pytest.raises(ConfigurationError, match="not a scheduler"):
             probe_scheduler(worker)
+
+
+def test_an_interrupt_before_any_run_finished_leaves_nothing(tmp_path, monkeypatch):
+    """Issue 32, 4: Ctrl-C before the first row is written removes the dataset folder the call
+    made (nothing half-made is left); a folder that was there before (--resume) is kept."""
+    from spacepeg import campaign
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(campaign, "_run_todo", interrupted)
+    fresh = tmp_path / "fresh.parquet"
+    with pytest.raises(KeyboardInterrupt):
+        campaign.run_specs(campaign_specs([0]), fresh, client=object(), progress=False)
+    assert not fresh.exists()
+    kept = tmp_path / "kept.parquet"
+    kept.mkdir()
+    with pytest.raises(KeyboardInterrupt):
+        campaign.run_specs(campaign_specs([0]), kept, client=object(), progress=False)
+    assert kept.is_dir()
+
+
+def test_the_cli_says_nothing_was_written_when_interrupted_before_any_run(
+    tmp_path, monkeypatch, capsys
+):
+    """The command's one line matches what is on disk: nothing, before any run finished."""
+    from spacepeg import campaign
+    from spacepeg.cli import main
+
+    @contextlib.contextmanager
+    def no_cluster(*args, **kwargs):
+        yield object()
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(campaign, "connect", no_cluster)
+    monkeypatch.setattr(campaign, "_run_todo", interrupted)
+    code = main(["campaign", "--seeds", "1", "--out", str(tmp_path / "c")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 130
+    assert err == ["spacepeg: interrupted before any run finished; nothing was written"]
+    assert not (tmp_path / "c" / "campaign.parquet").exists()

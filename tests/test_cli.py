@@ -457,8 +457,8 @@ def test_the_help_and_the_readme_give_the_offset_bound_and_the_scenario_as_the_c
     assert f"after {PAPER_SEARCH_TIME:g} s of spiral search" in cli.PAPER_SCENARIO_WORDS
     found = run_experiment(2, seed=0, hole_offset="paper").metrics.hole_found_time
     assert f"about {found:.1f} s into the run" in cli.PAPER_SCENARIO_WORDS
-    helps = {name: sub.format_help().replace("\n", " ")
-             for name, sub in cli._parser()._subparsers._group_actions[0].choices.items()}  # fmt: skip
+    commands = cli._parser()._subparsers._group_actions[0].choices
+    helps = {name: sub.format_help() for name, sub in commands.items()}
     squeeze = " ".join
     assert squeeze(words.split()) in squeeze(helps["simulate"].split())
     for name in ("reproduce", "simulate", "view"):
@@ -466,3 +466,26 @@ def test_the_help_and_the_readme_give_the_offset_bound_and_the_scenario_as_the_c
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert readme.count(cli.PAPER_SCENARIO_WORDS) >= 2 and words in readme
     assert "~4 s" not in readme and "after 1 s of search" not in readme
+
+
+@pytest.mark.parametrize("target, warned", [("world", True), ("bus", False)])
+def test_a_floating_base_with_the_plate_in_the_world_says_why_it_will_not_insert(
+    target, warned, monkeypatch, capsys
+):
+    """Issue 32, 4: `simulate --base floating --target world` warns, in one line before the run,
+    that this target does not insert; the plate on the bus runs without a word."""
+    from spacepeg import cli, experiments
+    from spacepeg.errors import ConfigurationError
+
+    seen = []
+
+    def stop(setup, **_):
+        seen.append(setup.target_name)
+        raise ConfigurationError("stopped before the run (test)")
+
+    monkeypatch.setattr(experiments, "run_experiment", stop)
+    code = main(["simulate", "--experiment", "2", "--base", "floating", "--target", target])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and seen == [target]
+    assert (cli.WORLD_TARGET_WARNING in err) == warned
+    assert len(err) == 1 + warned and "stopped before the run" in err[-1]

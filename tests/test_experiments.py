@@ -496,7 +496,11 @@ def test_sliding_mode_parameters_reach_the_controller(results):
 def test_compiled_plant_gives_the_pinocchio_plants_experiment(n, monkeypatch):
     """The paper's experiments on the compiled dynamics (the default) and on Pinocchio's (the
     reference), seed 1: the same phases and hole-found time, and metrics within 1e-6 relative
-    (the step-halving tests allow 2 %; measured: 2e-9 at most, joint angles 2e-13 rad)."""
+    (the step-halving tests allow 2 %), joint angles to 1e-9 rad.
+
+    Tolerances: at least 10x the largest drift over the BLAS kernels (benchmarks/
+    kernel_spread.py: metrics 6.9e-8 relative, experiment 1 under Haswell; joint angles below
+    1e-10 rad)."""
     from functools import partial
 
     from spacepeg import experiment_setup

@@ -202,14 +202,16 @@ def test_bad_joint_input(arm):
         plant.set_tool_wrench([np.nan] * 6)
 
 
-TOL_BASE_WRENCH = 1e-6
-"""PLACEHOLDER"""
-
-
 def test_the_compiled_elastic_period_is_the_pinocchio_step(arm):
     """The compiled period on elastic joints (`_plant_kernels.frozen_period`) against one
-    Pinocchio evaluation per step (`dynamics="pinocchio"`): the same run to 1e-9 rad, in contact
-    too (the fixture's reference run, 3 s past the landing)."""
+    Pinocchio evaluation per step (`dynamics="pinocchio"`): the same run to 3e-9 rad, in contact
+    too (the fixture's reference run, 3 s past the landing), and the base wrench to 3e-5 of its
+    largest value (1 mN on 32 N).
+
+    Tolerances: about 10x the largest drift over the BLAS kernels (benchmarks/kernel_spread.py:
+    2.7e-10 rad and 2.4e-6 under Prescott and Nehalem, 1e-13 rad and 3e-10 under Haswell); the
+    base wrench drifts most at contact onsets, where a 1e-10 m change in the peg's position
+    moves the Hertz force by parts in 1e6."""
     from fixture_control import LANDING, FixtureImpedance
 
     from spacepeg.model import perturbed_arm
@@ -225,10 +227,10 @@ def test_the_compiled_elastic_period_is_the_pinocchio_step(arm):
         logs.append(simulate_assembly(plant, controller, t_end=paper.PLANNING_TIME + LANDING))
     fast, ref = logs
     assert fast.contact_peak.max() > 10.0  # the run presses on the plate
-    assert_close("q", fast.q, ref.q, 1e-9, scale=1.0)
+    assert_close("q", fast.q, ref.q, 3e-9, scale=1.0)
     assert_close("link_angle", fast.sections["joints"].link_angle,
-                 ref.sections["joints"].link_angle, 1e-9, scale=1.0)  # fmt: skip
-    assert_close("base_wrench", fast.base_wrench, ref.base_wrench, TOL_BASE_WRENCH,
+                 ref.sections["joints"].link_angle, 3e-9, scale=1.0)  # fmt: skip
+    assert_close("base_wrench", fast.base_wrench, ref.base_wrench, 3e-5,
                  scale=np.abs(ref.base_wrench).max())  # fmt: skip
 
 

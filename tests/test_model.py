@@ -572,3 +572,13 @@ def test_malformed_urdf_is_a_model_error_without_native_stderr(tmp_path, capfd):
         Arm.from_urdf(bad, "a")
     out, err = capfd.readouterr()
     assert err == "" and out == ""
+
+
+def test_an_arm_prints_as_its_name_joints_tool_and_mass(paper_arm, panda_arm):
+    """Issue 32, 4: print(arm) names the arm, not its address."""
+    for arm in (paper_arm, panda_arm):
+        text = repr(arm)
+        assert str(arm) == text and "object at 0x" not in text
+        assert text.startswith(f"<Arm {arm.model.name!r}: {arm.n} joints, tool {arm.tool_frame!r}")
+        assert f"moving mass {arm.total_mass:.3f} kg" in text
+    assert "45.430 kg" in repr(paper_arm) and "7 joints" in repr(paper_arm)

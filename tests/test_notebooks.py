@@ -182,3 +182,29 @@ def test_output_faults_sees_what_nbclient_does_not_raise(output, caught):
     cell = nbformat.v4.new_code_cell("pass")
     cell.outputs = [nbformat.from_dict(output)]
     assert bool(output_faults(cell)) is caught
+
+
+@pytest.mark.slow  # executes notebook 01 through nbconvert in a fresh kernel
+def test_the_readme_notebook_command_writes_elsewhere(tmp_path):
+    """Issue 32, 4: the README's nbconvert command executes a notebook into another folder and
+    leaves the committed file as it was (it once said --inplace)."""
+    import re
+    import shlex
+    import subprocess
+    import sys
+
+    root = NB_DIR.parent
+    readme = (root / "README.md").read_text()
+    (command,) = re.findall(r"`(jupyter nbconvert [^`]+)`", readme.replace("\n", " "))
+    argv = shlex.split(command)
+    assert "--inplace" not in argv and argv[argv.index("--output-dir") + 1] == "executed"
+    argv[argv.index("--output-dir") + 1] = str(tmp_path / "executed")
+    argv[-1] = "notebooks/01_model_and_stiffness.ipynb"  # the fast one, same command
+    source = root / argv[-1]
+    before = _digest(source)
+    jupyter = [sys.executable, "-m", "jupyter", *argv[1:]]
+    env = dict(os.environ, MPLBACKEND=INLINE)
+    subprocess.run(jupyter, cwd=root, env=env, check=True, capture_output=True, timeout=600)
+    assert _digest(source) == before
+    out = nbformat.read(tmp_path / "executed" / source.name, as_version=4)
+    assert any(cell.get("outputs") for cell in out.cells if cell.cell_type == "code")

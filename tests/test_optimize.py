@@ -422,6 +422,14 @@ def test_stiffness_optimum_json_round_trip(paper_arm, tmp_path):
             np.testing.assert_array_equal(a, b, err_msg=f.name)
         else:
             assert a == b and type(a) is type(b), f.name
+    # issue 32, 4: equality works as for ExperimentSetup, by value, both ways
+    assert back == opt and opt == back and not (back != opt)
+    assert dataclasses.replace(opt, kc=opt.kc + 1e-9) != opt
+    assert dataclasses.replace(opt, q=opt.q[:-1]) != opt  # another shape: unequal, no raise
+    assert dataclasses.replace(opt, converged=not opt.converged) != opt
+    assert opt != "optimum.json"
+    with pytest.raises(TypeError):
+        hash(opt)
 
 
 def test_stiffness_optimum_load_rejects_other_files(tmp_path):

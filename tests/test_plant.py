@@ -308,7 +308,11 @@ def test_compiled_step_is_one_step_of_advance(arm, env):
 def test_compiled_plant_matches_the_pinocchio_plant(arm, fixture, env):
     """The fixture's reference run (approach, landing, search, insertion) on both dynamics:
     the compiled twin changes the state by rounding only (far inside the step-halving
-    tests' 2 %)."""
+    tests' 2 %): joint angles to 5e-9 rad, the peak contact force to 5e-6 relative, the base
+    wrench to 1e-5 of its largest value.
+
+    Tolerances: at least 10x the largest drift over the BLAS kernels (benchmarks/
+    kernel_spread.py: 3.9e-10 rad, 4.5e-7 and 8.0e-7, under SkylakeX and Haswell)."""
     logs = {}
     for dynamics in ("compiled", "pinocchio"):
         plant = FixedBasePlant(arm, env, paper.Q_INI1, dynamics=dynamics)
@@ -318,10 +322,10 @@ def test_compiled_plant_matches_the_pinocchio_plant(arm, fixture, env):
     assert fast.hole_found_time == ref.hole_found_time
     np.testing.assert_array_equal(fast.phase, ref.phase)
     np.testing.assert_array_equal(fast.substeps, ref.substeps)
-    assert_close("q", fast.q, ref.q, 1e-9, scale=1.0)
+    assert_close("q", fast.q, ref.q, 5e-9, scale=1.0)
     f_fast = np.linalg.norm(fast.contact_wrench[:, :3], axis=1)
     f_ref = np.linalg.norm(ref.contact_wrench[:, :3], axis=1)
-    assert_rel("peak contact force", f_fast.max(), f_ref.max(), 1e-6)
+    assert_rel("peak contact force", f_fast.max(), f_ref.max(), 5e-6)
     # impacts amplify rounding to parts in 1e7 here
     assert_close("base_wrench", fast.base_wrench, ref.base_wrench, 1e-5,
                  scale=np.abs(ref.base_wrench).max())  # fmt: skip

@@ -269,16 +269,20 @@ def _press(arm, dynamics, target, attitude, steps=400, load=None):
 def test_the_compiled_floating_period_is_the_pinocchio_plant(arm, target, wheels):
     """A press on the plate (hundreds of newtons at the impact, then sliding on the rim) on
     the compiled period and on Pinocchio's dynamics each step: every log column the same to
-    1e-9 of its scale (measured: 3e-10 at most, the contact wrench's 1e-7 N on 580 N; joint
-    angles 3e-13 rad), and the momentum kept as on the reference path: zero with the plate
+    1e-7 of its scale, and the momentum kept as on the reference path: zero with the plate
     on the bus, the contact's impulse with the plate in the world, the wheels' share taken
-    by the wheels."""
+    by the wheels.
+
+    Tolerance: about 10x the largest drift over the BLAS kernels (benchmarks/
+    kernel_spread.py: the contact wrench's 1.0e-8 of its scale with wheels under SkylakeX,
+    8e-9 with the plate in the world under Prescott; 4e-11 under Haswell; joint angles 2e-11
+    rad at most)."""
     attitude = AttitudeControl() if wheels else None
     fast, a = _press(arm, "compiled", target, attitude)
     slow, b = _press(arm, "pinocchio", target, attitude)
     assert (fast.dynamics, slow.dynamics) == ("compiled", "pinocchio")
     assert b.in_contact.sum() > 200 and b.contact_peak.max() > 100.0
-    _assert_same_logs(a, b, 1e-9)
+    _assert_same_logs(a, b, 1e-7)
     np.testing.assert_array_equal(a.in_contact, b.in_contact)
     np.testing.assert_allclose(fast.momentum, slow.momentum, rtol=0, atol=1e-9)
     np.testing.assert_allclose(_carried(fast), fast.momentum, rtol=0, atol=1e-9)
@@ -299,12 +303,13 @@ def test_the_compiled_floating_period_is_the_pinocchio_plant(arm, target, wheels
 def test_a_tool_wrench_hands_the_floating_period_over_to_pinocchio_and_back(arm):
     """While a tool wrench is set the compiled plant steps through Pinocchio (`set_tool_wrench`):
     the base's state passes from the compiled period to Pinocchio's steps and back, and the
-    run stays the reference's to 1e-9."""
+    run stays the reference's to 3e-9 of each column's scale (about 10x the largest drift
+    over the BLAS kernels, benchmarks/kernel_spread.py: 2.1e-10, the base wrench)."""
     load = np.array([0.0, 3.0, -10.0, 0.2, 0.0, 0.0])
     attitude = AttitudeControl()
     fast, a = _press(arm, "compiled", "bus", attitude, load=load)
     slow, b = _press(arm, "pinocchio", "bus", attitude, load=load)
-    _assert_same_logs(a, b, 1e-9)
+    _assert_same_logs(a, b, 3e-9)
     np.testing.assert_allclose(fast.momentum, slow.momentum, rtol=0, atol=1e-9)
 
 
@@ -339,15 +344,18 @@ _METRICS = ("peak_contact_force", "peak_base_force", "transition_peak", "transit
 def test_the_experiments_on_the_compiled_floating_period(n, wheels, monkeypatch):
     """Experiments 1-3 with the plate on the bus (free, and held by reaction wheels) on the
     compiled period and on Pinocchio's dynamics: the same phases and outcome, every log column
-    to 1e-6 of its scale (measured: joint angles 1e-10 rad, the stiff contact's wrench 2e-5 N
-    on 44 N at most, everything else 1e-9 relative), the metrics to 1e-6, the momentum zero
-    (bus + arm + peg + wheels)."""
+    to 2e-5 of its scale, the metrics to 1e-6, the momentum zero (bus + arm + peg + wheels).
+
+    Tolerances: about 10x the largest drift over the BLAS kernels (benchmarks/
+    kernel_spread.py: the log's 2.1e-6, the base wrench of experiment 3 under Prescott,
+    Nehalem and SkylakeX, at contact onsets where 1e-10 m moves the Hertz force by parts in
+    1e6; 1e-9 under Haswell; metrics 1.3e-9; joint angles 3e-11 rad)."""
     attitude = AttitudeControl() if wheels else None
     (fast, a, ma), (_, b, mb) = _floating_runs(n, monkeypatch, attitude_control=attitude)
     np.testing.assert_array_equal(a.phase, b.phase)
     assert a.outcome == b.outcome == "inserted" and ma.outcome == mb.outcome
     assert ma.wheel_saturated == mb.wheel_saturated
-    _assert_same_logs(a, b, 1e-6)
+    _assert_same_logs(a, b, 2e-5)
     np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-9)
     names = _METRICS + (("peak_wheel_torque", "peak_wheel_momentum") if wheels else ())
     for name in names:
@@ -363,8 +371,9 @@ def test_the_experiments_on_the_compiled_floating_period(n, wheels, monkeypatch)
 @pytest.mark.slow
 def test_a_world_target_experiment_on_the_compiled_floating_period(monkeypatch):
     """Experiment 2 with the plate in the world: the same phases and outcome, and every log
-    column to 1e-8 of its scale through the landing and the search's first 0.3 s (measured:
-    joint angles 5e-13 rad, the stiff contact's wrench 1.3e-7 N on 59 N). Later in the search
+    column to 3e-8 of its scale through the landing and the search's first 0.3 s (about 10x
+    the largest drift over the BLAS kernels, benchmarks/kernel_spread.py: 2.3e-9, the contact
+    wrench under Haswell; joint angles 3e-13 rad). Later in the search
     the two part, as the Pinocchio path parts from itself: the sliding contact on a bus pushed
     away amplifies round-off (q0 moved by 1e-15 rad on the Pinocchio path moves the joint
     angles by 2e-5 rad by the end); the momentum stays the contact's impulse on both."""
@@ -373,7 +382,7 @@ def test_a_world_target_experiment_on_the_compiled_floating_period(monkeypatch):
     assert a.outcome == b.outcome and ma.outcome == mb.outcome
     rows = int(np.argmax(b.phase == "search")) + 300
     assert (b.contact_peak[:rows] > 0).sum() > 300
-    _assert_same_logs(a, b, 1e-8, rows)
+    _assert_same_logs(a, b, 3e-8, rows)
     for plant, log in ((fast, a), (slow, b)):
         impulse = log.contact_impulse.sum(axis=0)
         np.testing.assert_allclose(plant.momentum[:3], impulse[:3], atol=1e-9)

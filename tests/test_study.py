@@ -251,7 +251,13 @@ def test_committed_results_page_is_the_report_of_the_committed_study():
 @pytest.mark.slow
 def test_a_seeded_sample_of_the_committed_rows_is_what_the_code_gives_now():
     """docs/study/study.parquet is what the current code computes: six rows drawn with a fixed
-    seed, run again from their specs, equal field by field (floats to 1e-9 relative)."""
+    seed, run again from their specs, equal field by field: names exactly, floats to 1e-7
+    relative or 1e-9 in their unit (N, s, m, rad) where the value is near zero.
+
+    The rows were computed on one machine under one BLAS kernel; rerun under another kernel
+    they drift by rounding only. Tolerance: at least 10x the largest drift over
+    the kernels (benchmarks/kernel_spread.py: 7.4e-9 relative, a transition base force under
+    Nehalem; 3.5e-10 under Haswell itself). A change to the physics moves them by far more."""
     from pathlib import Path
 
     from spacepeg.campaign import METRIC_COLUMNS, _execute, load_campaign
@@ -282,7 +288,7 @@ def test_a_seeded_sample_of_the_committed_rows_is_what_the_code_gives_now():
             elif isinstance(b, str | bool | np.bool_ | int | np.integer):  # outcome: a name
                 assert a == b, (row["experiment"], row["seed"], name)
             else:
-                assert_rel(name, a, b, 1e-9, 1e-12)
+                assert_rel(name, a, b, 1e-7, 1e-9)
 
 
 def _synthetic_rows(rng: np.random.Generator):
@@ -358,3 +364,38 @@ def test_analysis_ranks_every_index_and_pairs_the_plant_arms(rng):
     assert "the indices whose 95 % interval against the transition peak excludes 0: " in text
     assert "predicted first peak [N] (rho +1.00)" in text
     json.dumps(report.as_json())  # JSON-ready
+
+
+def test_the_study_records_its_versions_and_the_constraints_pin_them():
+    """Issue 32, 3: study-run.json records the versions the numbers depend on, and
+    constraints/study.txt pins the same versions of each (pip install -c)."""
+    from pathlib import Path
+
+    from spacepeg.study import STUDY_PACKAGES, environment_versions, load_run_info
+
+    root = Path(__file__).resolve().parents[1]
+    run = load_run_info(root / "docs" / "study")
+    assert run is not None
+    pins = dict(line.strip().split("==", 1)
+                for line in (root / "constraints" / "study.txt").read_text().splitlines()
+                if "==" in line and not line.startswith("#"))  # fmt: skip
+    for name in STUDY_PACKAGES:
+        assert run["versions"][name] == pins[name], name
+    now = environment_versions()
+    assert set(STUDY_PACKAGES) | {"python", "spacepeg", "blas_kernel"} <= now.keys()
+    assert all(isinstance(v, str) and v for v in now.values())
+
+
+def test_an_interrupted_study_leaves_no_empty_folder(tmp_path, monkeypatch):
+    """Issue 32, 4: stopped before any run finished (here: while the optima are found), the
+    study removes the folder it made."""
+    from spacepeg import scenarios, study
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(scenarios, "index_optimum", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        study.run_study(tmp_path / "s", seeds=1, designs=1, offsets=1, client=object(),
+                        progress=False)  # fmt: skip
+    assert not (tmp_path / "s").exists()

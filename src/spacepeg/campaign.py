@@ -924,7 +924,8 @@ def run_specs(
 
     Raises:
         ConfigurationError: bad input, or a `resume` against other parameters.
-        KeyboardInterrupt: after writing every finished run (the rest are cancelled).
+        KeyboardInterrupt: after writing every finished run (the rest are cancelled); a
+            folder this call made is removed again if no run had finished.
     """
     if workers is not None and int(workers) < 1:
         raise ConfigurationError(f"workers = {workers} must be >= 1")
@@ -965,9 +966,22 @@ def run_specs(
         return load_campaign(path) if path.is_dir() else CampaignResult(_frame(existing), path)
     # connected (or the clear error) before any folder or progress bar is made
     with _dask_client(client, workers, scheduler) as c:
+        created = not path.exists()
         path.mkdir(parents=True, exist_ok=True)
-        _run_todo(c, todo, path, len(specs), progress, batch, flush_seconds, on_run)
+        try:
+            _run_todo(c, todo, path, len(specs), progress, batch, flush_seconds, on_run)
+        except BaseException:
+            if created and not _parts(path):  # stopped before any run finished: leave nothing
+                import shutil
+
+                shutil.rmtree(path, ignore_errors=True)
+            raise
     return load_campaign(path)
+
+
+def _parts(path: Path) -> list[Path]:
+    """The dataset's finished part files (hidden temporaries excluded)."""
+    return [p for p in path.glob("*.parquet") if not p.name.startswith((".", "_"))]
 
 
 def _run_todo(

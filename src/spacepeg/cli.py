@@ -58,6 +58,13 @@ PAPER_SCENARIO_WORDS = "the hole found after 1 s of spiral search, about 7.4 s i
 """How the paper's scenario is said everywhere (--help, README): `scenarios.PAPER_SEARCH_TIME`
 of search after the landing; tests/test_cli.py holds both figures to a run."""
 
+WORLD_TARGET_WARNING = (
+    "spacepeg: warning: with the plate fixed in the world, the press is an external force on "
+    "the free bus: it turns the bus by tens of degrees and the search does not find the hole "
+    "(docs/floating.md); --target bus puts the plate on the bus"
+)
+"""What `simulate --base floating --target world` says before it runs."""
+
 OFFSET_BOUND_WORDS = (
     "at most 12.43 mm from x_dst: the spiral's reach (8.32 mm) plus the contact's capture "
     "range (4.11 mm)"
@@ -215,6 +222,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.optimum:
         setup = replace(setup, optimum=StiffnessOptimum.load(args.optimum))
     folder = _output_folder(args.out) if args.out else None
+    if args.base == "floating" and setup.target_name == "world":
+        print(WORLD_TARGET_WARNING, file=sys.stderr, flush=True)
     result = run_experiment(setup, progress=True)
     offset = np.round(result.hole_offset * 1e3, 2).tolist()
     print(f"hole offset from x_dst: {offset} mm (scenario {result.scenario})")
@@ -412,8 +421,12 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             result = run_specs(specs, dataset, client=client, resume=args.resume,
                                batch=args.batch)  # fmt: skip
     except KeyboardInterrupt:
-        print(f"spacepeg: interrupted; finished runs are kept in {dataset} (continue with "
-              "--resume)", file=sys.stderr)  # fmt: skip
+        if dataset.is_dir():
+            print(f"spacepeg: interrupted; finished runs are kept in {dataset} (continue with "
+                  "--resume)", file=sys.stderr)  # fmt: skip
+        else:
+            print("spacepeg: interrupted before any run finished; nothing was written",
+                  file=sys.stderr)  # fmt: skip
         return 130
     compact(dataset)
     print(result.markdown(CAMPAIGN_SUMMARY))
@@ -463,8 +476,12 @@ def _cmd_study(args: argparse.Namespace) -> int:
                 command=command.strip(),
             )  # fmt: skip
     except KeyboardInterrupt:
-        print(f"spacepeg: interrupted; finished runs are kept in {folder / 'study.parquet'} "
-              "(continue with --resume)", file=sys.stderr)  # fmt: skip
+        if (folder / "study.parquet").is_dir():
+            print(f"spacepeg: interrupted; finished runs are kept in {folder / 'study.parquet'} "
+                  "(continue with --resume)", file=sys.stderr)  # fmt: skip
+        else:
+            print("spacepeg: interrupted before any run finished; nothing was written",
+                  file=sys.stderr)  # fmt: skip
         return 130
     print(report.claims_markdown())
     print(f"wrote {folder}/study.parquet, claims.md, study.json, flexibility.png, comparisons.png")

@@ -163,6 +163,14 @@ class Arm:
         self.urdf_path = urdf_path
         self.gravity = bool(g.any())
 
+    def __repr__(self) -> str:
+        """One line: name, joint count, tool frame, moving mass [kg], and the URDF's file."""
+        source = f", urdf={self.urdf_path.name!r}" if self.urdf_path is not None else ""
+        return (
+            f"<Arm {self.model.name!r}: {self.n} joints, tool {self.tool_frame!r}, moving mass "
+            f"{self.total_mass:.3f} kg{', gravity on' if self.gravity else ''}{source}>"
+        )
+
     # ---------------------------------------------------------------- construction
     @classmethod
     def paper(cls, *, gravity: bool = False) -> Arm:

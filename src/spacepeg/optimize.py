@@ -146,7 +146,7 @@ class PSOSettings:
 
 
 # ------------------------------------------------------------------------------- results
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class StiffnessOptimum:
     """The result of `optimize_stiffness`.
 
@@ -198,6 +198,23 @@ class StiffnessOptimum:
     def ratio(self) -> float:
         """flexibility / flexibility_initial [-]."""
         return self.flexibility / self.flexibility_initial
+
+    def __eq__(self, other: object) -> bool:
+        """Field by field: arrays by value (NaN equal to NaN, as `save` and `load` keep it),
+        so that ``StiffnessOptimum.load(path) == opt`` after ``opt.save(path)``."""
+        if type(other) is not type(self):
+            return NotImplemented
+        for f in fields(self):
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray | tuple) or isinstance(b, np.ndarray | tuple):
+                a, b = np.asarray(a), np.asarray(b)
+                if a.shape != b.shape or not np.array_equal(a, b, equal_nan=a.dtype.kind == "f"):
+                    return False
+            elif a != b:
+                return False
+        return True
+
+    __hash__ = None  # type: ignore[assignment]  # holds arrays: equal by value, not hashable
 
     def save(self, path: str | Path) -> Path:
         """Write every field to `path` as JSON (arrays as lists, SI units), atomically.

@@ -1272,15 +1272,21 @@ def run_study(
     from .scenarios import OPTIMA, index_optimum
 
     folder = Path(out)
+    created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
     earlier = load_run_info(folder) if resume else None
     start = time.perf_counter()
     given = dict(optima or {})
-    optima = {i: given[i] if i in given else index_optimum(i) for i in OPTIMA}
-    specs = study_specs(seeds, designs=designs, offsets=offsets, epsilon_seeds=epsilon_seeds,
-                        plant_seeds=plant_seeds, optima=optima)  # fmt: skip
-    result = run_specs(specs, folder / "study.parquet", client=client, workers=workers,
-                       scheduler=scheduler, resume=resume, progress=progress)  # fmt: skip
+    try:
+        optima = {i: given[i] if i in given else index_optimum(i) for i in OPTIMA}
+        specs = study_specs(seeds, designs=designs, offsets=offsets, epsilon_seeds=epsilon_seeds,
+                            plant_seeds=plant_seeds, optima=optima)  # fmt: skip
+        result = run_specs(specs, folder / "study.parquet", client=client, workers=workers,
+                           scheduler=scheduler, resume=resume, progress=progress)  # fmt: skip
+    except BaseException:
+        if created and not any(folder.iterdir()):  # stopped before anything was written
+            folder.rmdir()
+        raise
     compact(folder / "study.parquet")
     wall = time.perf_counter() - start
     frame = result.frame
@@ -1308,6 +1314,7 @@ def run_study(
         "sessions": (int(earlier.get("sessions", 1)) if earlier else 0) + 1,
         "machine": f"{platform.machine()}, {_cpus()} CPUs, Python {platform.python_version()}",
         "load_average_end": [round(x, 2) for x in os.getloadavg()],
+        "versions": environment_versions(),
     }
     atomic_write_json(folder / "study-run.json", strict_json(run))
     reports = analyse_readings(result, resamples=resamples, optima=optima)
@@ -1416,6 +1423,37 @@ def write_report(folder: str | Path, results_path: str | Path = "docs/results.md
     reports = analyse_readings(load_campaign(folder / "study.parquet"), optima=run_optima(run))
     _write_outputs(folder, reports, run)
     return atomic_write_text(results_path, results_markdown(folder, results_path, reports=reports))
+
+
+STUDY_PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "pin", "pandas", "pyarrow", "dask",
+                  "distributed")  # fmt: skip
+"""The packages whose versions decide a study's numbers (constraints/study.txt pins them)."""
+
+
+def environment_versions() -> dict[str, str]:
+    """What a study's numbers depend on beyond the code: Python's and spacepeg's versions, those
+    of `STUDY_PACKAGES`, and the BLAS kernel OpenBLAS runs (``OPENBLAS_CORETYPE`` and, where
+    threadpoolctl is installed, the kernel it reports)."""
+    from importlib import metadata
+
+    from . import __version__
+
+    out = {"python": platform.python_version(), "spacepeg": __version__}
+    for name in STUDY_PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    out["OPENBLAS_CORETYPE"] = os.environ.get("OPENBLAS_CORETYPE", "(unset)")
+    try:
+        import threadpoolctl
+
+        kernels = {i.get("architecture") or "?" for i in threadpoolctl.threadpool_info()
+                   if i.get("internal_api") == "openblas"}  # fmt: skip
+        out["blas_kernel"] = ",".join(sorted(kernels)) or "no OpenBLAS"
+    except ImportError:
+        out["blas_kernel"] = "unknown (threadpoolctl not installed)"
+    return out
 
 
 def load_run_info(folder: str | Path) -> dict | None:
