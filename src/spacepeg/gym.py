@@ -50,7 +50,7 @@ from .experiment_setup import Assembly, ExperimentSetup, build_assembly
 from .plant import PlantState, StepRecord
 from .sensor import ForceSensor
 from .servo import JointCommand, Observation, pose_error
-from .simulate import ClosedLoop, SimulationLog
+from .simulate import ClosedLoop, SimulationLog, tool_in_plan_frame
 from .task import PHASES, TaskSettings
 
 try:
@@ -444,9 +444,15 @@ class PegInHoleEnv(gymnasium.Env[dict[str, Any], np.ndarray]):
         return self.loop.log()
 
     # ------------------------------------------------------------------- pieces
+    def _tool(self, state: PlantState) -> pin.SE3:
+        """The tool in the plate's frame: the world's, or the bus's where the plate is on the
+        bus (`simulate.tool_in_plan_frame`), so that depth and pose error follow the plate."""
+        return tool_in_plan_frame(state, cast(ClosedLoop, self.loop).frame)
+
     def _depth_of(self, state: PlantState) -> float:
-        """The tip's depth below the true plate surface [m], clipped to [0, insertion depth]."""
-        depth = self._surface - float(state.tool.translation[2])
+        """The tip's depth below the true plate surface [m], clipped to [0, insertion depth],
+        in the plate's frame (on a floating base the plate may move with the bus)."""
+        depth = self._surface - float(self._tool(state).translation[2])
         return min(max(depth, 0.0), self._full_depth)
 
     def _reward_terms(self, state: PlantState, period: StepRecord) -> dict[str, float]:
@@ -475,7 +481,7 @@ class PegInHoleEnv(gymnasium.Env[dict[str, Any], np.ndarray]):
         one_hot[PHASES.index(loop.supervisor.phase)] = 1.0
         obs = {
             "wrench": loop.sensor.peek(),
-            "pose_error": pose_error(self._hole, state.tool),
+            "pose_error": pose_error(self._hole, self._tool(state)),
             "phase": one_hot,
             "q": state.q,
             "v": state.v,
