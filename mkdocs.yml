@@ -35,6 +35,8 @@ plugins:
             filters: ["!^_"]
 nav:
   - Home: index.md
+  - Guide:
+      - Your own arm: own-arm.md
   - Theory:
       - How the paper's gaps were filled: paper-deviations.md
       - Stiffness (Section 2.2): stiffness.md
@@ -52,6 +54,7 @@ nav:
       - spacepeg.paper: reference/paper.md
       - spacepeg.dh: reference/dh.md
       - spacepeg.model: reference/model.md
+      - spacepeg.arms: reference/arms.md
       - spacepeg.stiffness: reference/stiffness.md
       - spacepeg.optimize: reference/optimize.md
       - spacepeg.trajectory: reference/trajectory.md

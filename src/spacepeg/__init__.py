@@ -31,6 +31,14 @@ __version__ = "0.1.0"
 # Names re-exported from the modules further down the pipeline, loaded on first use so that
 # `import spacepeg` stays fast and a lower layer never pulls in a higher one.
 _LAZY = {
+    "ArmGains": "arms",
+    "TaskPlacement": "arms",
+    "arm_gains": "arms",
+    "arm_identity": "arms",
+    "design_posture": "arms",
+    "manipulability": "arms",
+    "place_task": "arms",
+    "arm_optimum": "experiment_setup",
     "DEFAULT_BENDING": "stiffness",
     "DEFAULT_TORSIONAL": "stiffness",
     "FLEXIBILITY_READINGS": "stiffness",
@@ -217,6 +225,14 @@ _LAZY = {
 }
 
 __all__ = [
+    "ArmGains",
+    "TaskPlacement",
+    "arm_gains",
+    "arm_identity",
+    "arm_optimum",
+    "design_posture",
+    "manipulability",
+    "place_task",
     "ARMS",
     "BASES",
     "CAMPAIGN_COLUMNS",

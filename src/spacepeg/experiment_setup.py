@@ -21,18 +21,30 @@ from numpy.typing import ArrayLike
 
 from . import paper
 from ._validate import as_vector, check_seed
+from .arms import (
+    ArmGains,
+    arm_gains,
+    arm_identity,
+    arm_name,
+    design_posture,
+    is_paper_arm,
+    place_task,
+)
 from .contact import Environment
 from .control import (
     DisturbanceObserverImpedance,
+    DisturbanceObserverParams,
     ImpedanceController,
+    ImpedanceParams,
+    ServoParams,
     SlidingModeImpedanceController,
     SlidingModeParams,
 )
-from .critic import ZeroSumCritic
+from .critic import CriticParams, ZeroSumCritic
 from .errors import ConfigurationError
 from .floating import SpacecraftBase
 from .model import Arm, perturbed_arm
-from .optimize import StiffnessOptimum
+from .optimize import PSOSettings, StiffnessOptimum, optimize_stiffness
 from .plant import AttitudeControl, FixedBasePlant, FreeFloatingPlant, Plant, TargetBody
 from .scenarios import BASES, EXPERIMENTS, paper_arm, paper_optimum, resolve_hole_offset
 from .sensor import ForceSensor
@@ -125,6 +137,15 @@ class ExperimentSetup:
             gravity (it feeds its own g(q) forward). False (default): in orbit, the paper's
             stated set-up. Fixed base only (docs/paper-deviations.md, "The paper's base
             force and gravity").
+        arm: the arm that runs the experiment, any serial `model.Arm` (docs/own-arm.md); None
+            (or the paper's arm itself): the paper's. Its identity (`arms.arm_identity`: the
+            URDF's SHA-256, tool frame and offset, locked joints) is part of the set-up's.
+            Another arm's task is placed from its start posture (`arms.place_task`) and its
+            controllers' settings follow it (`arms.arm_gains`).
+        posture: the start posture [rad], n floats as a tuple: experiment 1 runs there with
+            K_C = 5000 N m/rad, experiments 2 and 3 at the optimum the paper's swarm finds
+            from it; the task is placed from the tool's pose there (`arms.place_task`). None:
+            q_ini1 for the paper's arm, `arms.design_posture(arm)` for another.
 
     Raises:
         ConfigurationError: an unknown experiment, base, joints, target or attitude control;
@@ -132,7 +153,10 @@ class ExperimentSetup:
             or on the floating base; a task, environment,
             spacecraft, sliding mode or optimum of the wrong type; a design that is not two
             vectors of 7 within the joint limits and with gains > 0; a hole offset that puts
-            x_dst off the plate or out of the search's reach (`experiments.hole_offset_range`).
+            x_dst off the plate or out of the search's reach (`experiments.hole_offset_range`);
+            an arm that is not an `Arm`, a posture outside its joint limits, a task the arm
+            cannot reach or whose tool axis is not along the plate's normal
+            (`arms.place_task`), or an optimum of another arm (both arms named).
     """
 
     experiment: int
@@ -153,6 +177,8 @@ class ExperimentSetup:
     min_substeps: int | None = None
     optimum: StiffnessOptimum | None = None
     gravity: bool = False
+    arm: Arm | None = None
+    posture: ArrayLike | None = None
 
     def __post_init__(self) -> None:
         if self.base not in BASES:
@@ -166,13 +192,26 @@ class ExperimentSetup:
                 f"experiment {self.experiment!r} is unknown; expected one of 1, 2, 3"
             )
         _set(self, seed=check_seed(self.seed))
+        _check_type(self.arm, Arm, "arm")
+        if self.arm is not None and is_paper_arm(self.arm):
+            _set(self, arm=None)  # the paper's arm is the default: the paper's set-ups' hashes
+        if self.posture is not None:
+            q = self.model_arm.check_q(self.posture, "posture", limits=True)
+            _set(self, posture=tuple(q.tolist()))
         _check_type(self.task, TaskSettings, "task")
         _check_type(self.environment, Environment, "environment")
         _set(self, hole_offset=_checked_hole(self.hole_offset, self.seed, self.environment))
-        _set(self, design=_checked_design(self.design))
+        _set(self, design=_checked_design(self.design, self.model_arm))
         _check_type(self.spacecraft, SpacecraftBase, "spacecraft")
         _check_type(self.sliding_mode, SlidingModeParams, "sliding_mode")
         _check_type(self.optimum, StiffnessOptimum, "optimum")
+        if self.optimum is not None:
+            _check_optimum_arm(self.optimum, self.arm)
+        if self.own_task:  # placed from the arm's start posture: checked now
+            guards = _DEFAULT_TASK if self.task is None else self.task
+            place_task(self.model_arm, self.start_posture, environment=self.environment,
+                       manipulability_ratio=guards.manipulability_ratio,
+                       reach_margin=guards.reach_margin)  # fmt: skip
         _check_choice(self.joints, JOINTS, "joints")
         if self.target is not None and not isinstance(self.target, TargetBody):
             _check_choice(self.target, TARGETS, "target")
@@ -199,6 +238,27 @@ class ExperimentSetup:
         return cls(**{"experiment": n, "seed": seed, "hole_offset": "paper", **changes})
 
     @property
+    def model_arm(self) -> Arm:
+        """The arm the set-up runs: `arm`, else the paper's (shared: do not modify it)."""
+        return paper_arm() if self.arm is None else self.arm
+
+    @property
+    def own_task(self) -> bool:
+        """The task is placed from the arm's start posture (another arm, or a posture given),
+        not the paper's x_dst."""
+        return self.arm is not None or self.posture is not None
+
+    @property
+    def start_posture(self) -> np.ndarray:
+        """The posture [rad] the task is placed from (experiment 1's, the optimum's start):
+        `posture`, else q_ini1 for the paper's arm, `arms.design_posture(arm)` for another."""
+        if self.posture is not None:
+            return np.array(self.posture, float)
+        if self.arm is None:
+            return paper.Q_INI1.copy()
+        return design_posture(self.arm)
+
+    @property
     def target_name(self) -> str:
         """The target the run uses: `target`, else "bus" on a floating base, "world" on the
         fixed one."""
@@ -220,6 +280,8 @@ class ExperimentSetup:
         Campaigns and the study pin their optimum so, and their `params_hash` covers it."""
         if self.design is not None or DESIGN_SOURCES[self.experiment] != "optimum":
             return self.design
+        if self.own_task and self.optimum is None:
+            optimum = arm_optimum(self.model_arm, self.start_posture)
         return tuple(float(x) for x in optimum.q), tuple(float(x) for x in optimum.kc)
 
     def changes(self) -> dict[str, Any]:
@@ -279,11 +341,9 @@ def _checked_hole(
     return tuple(np.asarray(hole_offset, float).tolist())
 
 
-def _checked_design(
-    design: object,
-) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
-    """`design` checked: (q0 [rad] within the joint limits, kc [N m/rad] > 0), 7 floats each,
-    as tuples."""
+def _checked_design(design: object, arm: Arm) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
+    """`design` checked: (q0 [rad] within `arm`'s joint limits, kc [N m/rad] > 0), n floats
+    each, as tuples."""
     if design is None:
         return None
     try:
@@ -292,12 +352,50 @@ def _checked_design(
         raise ConfigurationError(f"design = {design!r}; expected (q0, kc)") from None
     if len(parts) != 2:
         raise ConfigurationError(f"design has {len(parts)} parts; expected (q0, kc)")
-    arm = paper_arm()
-    q0 = arm.check_q(parts[0], "design q0", limits=True)
+    q0 = arm.check_q(parts[0], f"design q0 (for {arm_name(arm)})", limits=True)
     kc = as_vector(parts[1], "design kc", arm.n)
     if np.any(kc <= 0):
         raise ConfigurationError(f"design kc = {kc} N m/rad; expected gains > 0")
     return tuple(q0.tolist()), tuple(kc.tolist())
+
+
+def _check_optimum_arm(optimum: StiffnessOptimum, arm: Arm | None) -> None:
+    """ConfigurationError, naming both arms, for an optimum found on another arm than `arm`
+    (None: the paper's). An optimum without a recorded arm (written before optima recorded
+    theirs) is taken for the paper's arm's."""
+    recorded = optimum.arm
+    if is_paper_arm(recorded) and arm is None:
+        return
+    if recorded is not None and arm is not None and recorded == arm_identity(arm):
+        return
+    raise ConfigurationError(
+        f"the optimum belongs to {arm_name(recorded)}, but the set-up's arm is"
+        f" {arm_name(arm)}; expected an optimum of the same arm (optimize_stiffness on it)"
+    )
+
+
+_OPTIMA: dict[tuple, StiffnessOptimum] = {}
+
+
+def arm_optimum(arm: Arm, q0: ArrayLike, seed: int = 0) -> StiffnessOptimum:
+    """The paper's swarm (Section 5.2: its bounds, swarm and null-space projection) run on
+    `arm` from `q0` [rad], once per (arm, posture, seed) in a process; the paper's arm from
+    q_ini1 is `experiments.paper_optimum`."""
+    q = arm.check_q(q0, "q0", limits=True)
+    if is_paper_arm(arm) and np.array_equal(q, paper.Q_INI1):
+        return paper_optimum(seed)
+    key = (json.dumps(arm_identity(arm), sort_keys=True), tuple(q.tolist()), int(seed))
+    if key not in _OPTIMA:
+        swarm = PSOSettings.paper()
+        _OPTIMA[key] = optimize_stiffness(
+            arm, q, kc_bounds=paper.KC_BOUNDS, pso=swarm, seed=seed, progress=False
+        )
+    return _OPTIMA[key]
+
+
+def _later_at_default(f: dataclasses.Field, value: object) -> bool:
+    """A field added after runs were hashed (`task.LATER`) that has its default."""
+    return bool(f.metadata.get("omitted_at_default")) and _plain(value) == _plain(f.default)
 
 
 def _plain(value: object) -> Any:
@@ -305,8 +403,14 @@ def _plain(value: object) -> Any:
     as lists, numpy scalars as Python numbers."""
     if value is None or isinstance(value, str | int | float):
         return value
+    if isinstance(value, Arm):
+        return arm_identity(value)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init}
+        return {
+            f.name: _plain(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if f.init and not _later_at_default(f, getattr(value, f.name))
+        }
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, list | tuple):
@@ -351,23 +455,48 @@ K_m [N/m; N m/rad] (6, 6) and the set-up."""
 
 
 def _observer(model: Arm, stiffness: np.ndarray, setup: ExperimentSetup) -> tuple[Controller, None]:
-    return DisturbanceObserverImpedance(model, stiffness), None
+    gains = _gains(model, setup)
+    if gains is None:
+        return DisturbanceObserverImpedance(model, stiffness), None
+    params = DisturbanceObserverParams(servo=_servo(gains))
+    return DisturbanceObserverImpedance(model, stiffness, params), None
 
 
 def _impedance(
     model: Arm, stiffness: np.ndarray, setup: ExperimentSetup
 ) -> tuple[Controller, None]:
-    return ImpedanceController(model, stiffness), None
+    gains = _gains(model, setup)
+    if gains is None:
+        return ImpedanceController(model, stiffness), None
+    return ImpedanceController(model, stiffness, ImpedanceParams(servo=_servo(gains))), None
 
 
 def _sliding_mode(
     model: Arm, stiffness: np.ndarray, setup: ExperimentSetup
 ) -> tuple[Controller, ZeroSumCritic | None]:
-    critic = ZeroSumCritic(seed=setup.seed) if setup.compensation else None
-    controller = SlidingModeImpedanceController(
-        model, stiffness, params=setup.sliding_mode, critic=critic
-    )
+    gains = _gains(model, setup)
+    params, critic_params = setup.sliding_mode, None
+    if gains is not None:
+        critic_params = CriticParams(force_scale=gains.force_scale)
+        if params is None:
+            params = SlidingModeParams(K=gains.K, eta=gains.eta, servo=_servo(gains))
+    critic = ZeroSumCritic(critic_params, seed=setup.seed) if setup.compensation else None
+    controller = SlidingModeImpedanceController(model, stiffness, params=params, critic=critic)
     return controller, critic
+
+
+def _gains(model: Arm, setup: ExperimentSetup) -> ArmGains | None:
+    """Another arm's controller settings (`arms.arm_gains` of the nominal arm at the run's
+    start); None for the paper's arm, which keeps the paper's settings exactly."""
+    if setup.arm is None:
+        return None
+    q0, _ = _posture_and_gains(setup)
+    force = (setup.task or _DEFAULT_TASK).force
+    return arm_gains(setup.arm, q0, force)
+
+
+def _servo(gains: ArmGains) -> ServoParams:
+    return ServoParams(null_stiffness=gains.null_stiffness, null_damping=gains.null_damping)
 
 
 _CONTROLLERS: dict[int, ControllerFactory] = {1: _observer, 2: _impedance, 3: _sliding_mode}
@@ -379,7 +508,9 @@ def build_assembly(setup: ExperimentSetup) -> Assembly:
 
     The impedance stiffness is K_m = C_A^-1 of the run's own posture and gains (Eq. 25); the
     controller's model is the arm with the paper's 5 % errors drawn from the seed. Nothing is
-    tuned per experiment.
+    tuned per experiment. Another arm's task is placed from its start posture
+    (`arms.place_task`: the hole under the tool, the plate 130 mm below it) and its
+    controllers' settings follow it (`arms.arm_gains`).
 
     Raises:
         ConfigurationError: a plant setting the plant refuses (`substep_factor`,
@@ -387,15 +518,24 @@ def build_assembly(setup: ExperimentSetup) -> Assembly:
     """
     nominal = Environment.default() if setup.environment is None else setup.environment
     offset, scenario = resolve_hole_offset(setup.hole_offset, setup.seed, nominal)
-    arm = paper_arm()
+    arm = setup.model_arm
     q0, kc = _posture_and_gains(setup)
+    task = TaskSettings() if setup.task is None else setup.task
+    x_dst = None
+    if setup.own_task:
+        placement = place_task(arm, setup.start_posture, environment=nominal, check=False)
+        x_dst = placement.x_dst
+        nominal = dataclasses.replace(
+            nominal, hole=dataclasses.replace(nominal.hole, surface_z=placement.surface_z)
+        )
+        if np.array_equal(task.nominal_xy, paper.X_DST_POSITION[:2]):  # the plan's x_dst
+            task = dataclasses.replace(task, nominal_xy=x_dst.copy())
     stiffness = compliance(arm, q0, kc).stiffness
-    plant = _plant(setup, arm, placed_environment(nominal, offset), q0)
+    plant = _plant(setup, arm, placed_environment(nominal, offset, x_dst), q0)
     # the controller's model knows the plant's gravity (none in orbit: the shared arm itself)
     model = perturbed_arm(arm.with_gravity(setup.gravity), paper.MODEL_ERROR, seed=setup.seed)
     _knows_the_motors(model, plant)
     controller, critic = _CONTROLLERS[setup.experiment](model, stiffness, setup)
-    task = TaskSettings() if setup.task is None else setup.task
     if task.nominal_surface_z is None:  # the plan believes in the nominal plate
         task = dataclasses.replace(task, nominal_surface_z=nominal.hole.surface_z)
     return Assembly(plant, controller, task, ForceSensor(), critic, q0, kc, offset, scenario)
@@ -412,12 +552,20 @@ def _knows_the_motors(model: Arm, plant: Plant) -> None:
 
 
 def _posture_and_gains(setup: ExperimentSetup) -> tuple[np.ndarray, np.ndarray]:
-    """The run's q0 [rad] and kc [N m/rad], (7,) each: its design, else its experiment's own."""
+    """The run's q0 [rad] and kc [N m/rad], (n,) each: its design, else its experiment's own
+    (another arm's, or a given posture's: the start posture with K_C = 5000 N m/rad, or the
+    optimum from it)."""
     if setup.design is not None:
         return np.array(setup.design[0], float), np.array(setup.design[1], float)
+    if not setup.own_task:
+        if DESIGN_SOURCES[setup.experiment] == "q_ini1":
+            return paper.Q_INI1.copy(), paper.KC_INITIAL.copy()
+        opt = setup.optimum if setup.optimum is not None else paper_optimum()
+        return np.asarray(opt.q, float), np.asarray(opt.kc, float)
+    arm, start = setup.model_arm, setup.start_posture
     if DESIGN_SOURCES[setup.experiment] == "q_ini1":
-        return paper.Q_INI1.copy(), paper.KC_INITIAL.copy()
-    opt = setup.optimum if setup.optimum is not None else paper_optimum()
+        return start, np.full(arm.n, float(paper.KC_INITIAL[0]))
+    opt = setup.optimum if setup.optimum is not None else arm_optimum(arm, start)
     return np.asarray(opt.q, float), np.asarray(opt.kc, float)
 
 
@@ -440,16 +588,16 @@ def _plant(setup: ExperimentSetup, arm: Arm, env: Environment, q0: np.ndarray) -
     return FixedBasePlant(arm, env, q0, **settings)
 
 
-def placed_environment(environment: Environment, offset: ArrayLike) -> Environment:
+def placed_environment(
+    environment: Environment, offset: ArrayLike, x_dst: ArrayLike | None = None
+) -> Environment:
     """`environment` with its hole at x_dst + offset[:2] and its plate offset[2] above its
-    height (offset [m], (3,))."""
+    height (offset [m], (3,); x_dst [m], (2,): None, the paper's `paper.X_DST_POSITION`)."""
     offset = np.asarray(offset, float)
+    centre = paper.X_DST_POSITION[:2] if x_dst is None else np.asarray(x_dst, float)
     hole = dataclasses.replace(
         environment.hole,
-        center=(
-            float(paper.X_DST_POSITION[0] + offset[0]),
-            float(paper.X_DST_POSITION[1] + offset[1]),
-        ),
+        center=(float(centre[0] + offset[0]), float(centre[1] + offset[1])),
         surface_z=environment.hole.surface_z + float(offset[2]),
     )
     return dataclasses.replace(environment, hole=hole)

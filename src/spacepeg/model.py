@@ -130,6 +130,10 @@ class Arm:
         tool_frame: the tool frame's name; ``tool_id`` its Pinocchio frame index.
         dh: the `DHTable` this arm came from, if any.
         urdf_path: the URDF it was loaded from.
+        locked_joints: the URDF's joints `from_urdf` froze at zero and removed, in order.
+        tool_offset: the tool's placement in `base_frame` that `from_urdf` added, or None.
+        base_frame: the URDF frame the tool was named from (`tool_frame` unless an offset
+            added a ``tool`` frame to it).
     """
 
     def __init__(
@@ -162,6 +166,9 @@ class Arm:
         self.dh = dh
         self.urdf_path = urdf_path
         self.gravity = bool(g.any())
+        self.locked_joints: tuple[str, ...] = ()
+        self.tool_offset: pin.SE3 | None = None
+        self.base_frame = tool_frame
 
     # ---------------------------------------------------------------- construction
     @classmethod
@@ -262,8 +269,11 @@ class Arm:
                     pin.FrameType.OP_FRAME,
                 )
             )
-            tool_frame = "tool"
-        return cls(
+            offset: pin.SE3 | None = tool_offset.copy()
+            named, tool_frame = tool_frame, "tool"
+        else:
+            offset, named = None, tool_frame
+        arm = cls(
             model,
             tool_frame,
             visual_model=visual,
@@ -271,6 +281,16 @@ class Arm:
             urdf_path=path,
             gravity=gravity,
         )
+        arm._built_from(tuple(locked_joints or ()), offset, named)
+        return arm
+
+    def _built_from(
+        self, locked_joints: tuple[str, ...], tool_offset: pin.SE3 | None, base_frame: str
+    ) -> None:
+        """Record how `from_urdf` built the arm (its identity, `arms.arm_identity`)."""
+        self.locked_joints, self.tool_offset, self.base_frame = (
+            locked_joints, tool_offset, base_frame
+        )  # fmt: skip
 
     # ---------------------------------------------------------------- basics
     @property
@@ -309,9 +329,11 @@ class Arm:
         g = gravity_vector(gravity)
         if np.array_equal(g, self.model.gravity.linear):
             return self
-        return Arm(copy.deepcopy(self.model), self.tool_frame, visual_model=self.visual_model,
-                   collision_model=self.collision_model, dh=self.dh, urdf_path=self.urdf_path,
-                   gravity=g)  # fmt: skip
+        out = Arm(copy.deepcopy(self.model), self.tool_frame, visual_model=self.visual_model,
+                  collision_model=self.collision_model, dh=self.dh, urdf_path=self.urdf_path,
+                  gravity=g)  # fmt: skip
+        out._built_from(self.locked_joints, self.tool_offset, self.base_frame)
+        return out
 
     def check_q(
         self, q: ArrayLike, name: str = "q", *, limits: bool = False
@@ -652,6 +674,7 @@ def perturbed_arm(arm: Arm, error: float = paper.MODEL_ERROR, seed: int = 0) -> 
     gravity = arm.model.gravity.linear.copy()  # the arm's own, a custom vector too
     out = Arm(model, arm.tool_frame, dh=arm.dh, urdf_path=arm.urdf_path, gravity=gravity)
     out.visual_model, out.collision_model = arm.visual_model, arm.collision_model
+    out._built_from(arm.locked_joints, arm.tool_offset, arm.base_frame)
     return out
 
 

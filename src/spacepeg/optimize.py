@@ -40,7 +40,7 @@ import contextlib
 import os
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -95,6 +95,10 @@ _POSE_TOL = 1e-12
 """Gauss-Newton stops below this task residual: |log6| [m, rad] or position [m]."""
 _POSE_ACCEPT = 1e-10
 """A corrected posture farther than this from the task [m, rad] is rejected."""
+
+
+_LATER = {"omitted_at_default": True}
+"""Metadata of a result field added after set-ups were hashed (`task.LATER`)."""
 
 
 # ------------------------------------------------------------------------------- settings
@@ -174,6 +178,14 @@ class StiffnessOptimum:
         task: "pose" (6-D task: position and orientation kept) or "position" (3-D).
         reading: the index's reading, "radius" (Eq. 19 literally) or "axial" (e_z^T C_ff e_z),
             of `stiffness.task_flexibility`; it defines `flexibility` and the optimised index.
+        arm: the identity of the arm it was found on (`arms.arm_identity`); None: an optimum
+            written before optima recorded their arm (taken for the paper's arm's). A set-up
+            of another arm refuses it.
+        posture_gain: what the posture contributed [-]: the objective at (q, kc) over its
+            value at (q0, kc), the same gains at the start posture (1 when the self-motion
+            found nothing better; None in optima written before).
+        note: one line on what was optimised: the posture's self-motion and the gains, or, on
+            an arm without self-motion (n <= 6 for the 6-D task), the gains alone.
     """
 
     q: np.ndarray
@@ -193,6 +205,10 @@ class StiffnessOptimum:
     axis: np.ndarray
     task: str
     reading: str = "radius"
+    # added later: left out of a set-up's identity at their defaults
+    arm: dict | None = field(default=None, metadata=_LATER)
+    posture_gain: float | None = field(default=None, metadata=_LATER)
+    note: str = field(default="", metadata=_LATER)
 
     @property
     def ratio(self) -> float:
@@ -231,10 +247,12 @@ class StiffnessOptimum:
                 raise ValueError("no 'format': 'spacepeg.StiffnessOptimum' entry")
             values = {}
             for f in fields(cls):
+                if f.name not in doc and f.metadata.get("omitted_at_default"):
+                    continue  # written before the field existed: its default
                 v = doc[f.name]
                 if f.name == "pose_error":
                     v = (float(v[0]), float(v[1]))
-                elif isinstance(v, list):
+                elif isinstance(v, list) and f.name != "arm":
                     v = np.asarray([np.nan if x is None else x for x in v], dtype=float)
                 values[f.name] = v
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
@@ -864,6 +882,18 @@ def _optimum(
     task: Task,
 ) -> StiffnessOptimum:
     """The `StiffnessOptimum` of a swarm run from (q0, kc0), q0's tool pose `pose0` kept."""
+    from .arms import arm_identity
+
+    at_start, _ = cost(q0[None, :], run.kc[None, :])
+    posture_gain = float(run.value / at_start[0]) if at_start[0] != 0 else float("nan")
+    freedom = arm.n - _TASK_ROWS[task]
+    if freedom <= 0:
+        note = (f"{arm.n} joints for a {_TASK_ROWS[task]}-D task: no self-motion, the gains"
+                " alone are optimised")  # fmt: skip
+    else:
+        moved = float(np.max(np.abs(run.q - q0)))
+        note = (f"posture along its {freedom}-D self-motion and gains optimised: the posture moved"
+                f" {moved:.3g} rad and contributes x{posture_gain:.6g} to the index")  # fmt: skip
     return StiffnessOptimum(
         q=run.q,
         kc=run.kc,
@@ -882,6 +912,9 @@ def _optimum(
         axis=cost.axis,
         task=task,
         reading=cost.reading,
+        arm=arm_identity(arm),
+        posture_gain=posture_gain,
+        note=note,
     )
 
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -52,6 +53,7 @@ from .task import Supervisor, TaskSettings
 __all__ = [
     "AFTER_DONE",
     "MANIPULABILITY_LIMIT",
+    "MANIPULABILITY_RATIO",
     "OUTCOMES",
     "REACH_MARGIN",
     "ClosedLoop",
@@ -74,11 +76,22 @@ OUTCOMES = (
 target (`ReachGuard`: out of reach, or near a singularity); or t_end reached."""
 
 MANIPULABILITY_LIMIT = 0.2
-"""The manipulability sqrt(det(J J^T)) of the tool Jacobian (LOCAL, 6 x 7) below which a run
-ends "singular": half the working posture's (0.376 at q_ini1, 0.376 at the optimum). On the
-free bus with the plate in the world (experiment 2, paper's scenario) it falls from 0.34-0.42
-during the assembly to 0.19 at 14.0 s, as the elbow straightens, before the state diverges at
-14.25 s (docs/floating.md)."""
+"""The paper's arm's singularity limit: the manipulability sqrt(det(J J^T)) of the tool
+Jacobian (LOCAL, 6 x 7) below which a run of the paper's arm ends "singular", about half the
+working posture's (0.376 at q_ini1 and at the optimum). On the free bus with the plate in the
+world (experiment 2, paper's scenario) it falls from 0.34-0.42 during the assembly to 0.19 at
+14.0 s, as the elbow straightens, before the state diverges at 14.25 s (docs/floating.md).
+Any arm's limit is `MANIPULABILITY_RATIO` of its start posture's manipulability."""
+
+PAPER_START_MANIPULABILITY = 0.3763105900230193
+"""The paper's arm's manipulability at q_ini1 [-] (`arms.manipulability`)."""
+
+MANIPULABILITY_RATIO = MANIPULABILITY_LIMIT / PAPER_START_MANIPULABILITY
+"""The guard's singularity limit relative to the run's start posture [-] (0.5315): a run
+ends "singular" when the manipulability falls below this fraction of the start's, which is
+`MANIPULABILITY_LIMIT` = 0.2 for the paper's arm at q_ini1 (0.20005 at the optimum). An
+absolute limit would not carry to another arm: sqrt(det(J J^T)) scales with the cube of its
+length (xarm7 and Panda reach 0.06-0.09 at their design postures)."""
 
 REACH_MARGIN = 0.95
 """The fraction of the arm's reach (the sum of its joint offsets from the shoulder to the
@@ -229,22 +242,28 @@ def _body(state: PlantState) -> pin.SE3:
 
 class ReachGuard:
     """Ends a run whose arm is losing the target: near a singularity (manipulability below
-    `MANIPULABILITY_LIMIT`) or asked to reach beyond `REACH_MARGIN` of its reach.
+    its limit) or asked to reach beyond `reach_margin` of its reach.
 
     Args:
         plant: the plant (its Pinocchio model, tool frame and configuration are read; its
-            data are not touched).
-        manipulability_limit, reach_margin: as the module's constants.
+            data are not touched), at its start posture.
+        manipulability_limit: an absolute limit [-]; None (default): `manipulability_ratio`
+            of the manipulability at the plant's present (start) configuration.
+        reach_margin: the fraction of the arm's reach a plan may ask for [-].
+        manipulability_ratio: the relative limit [-] (default `MANIPULABILITY_RATIO`).
     """
 
     def __init__(
         self,
         plant: Plant,
-        manipulability_limit: float = MANIPULABILITY_LIMIT,
+        manipulability_limit: float | None = None,
         reach_margin: float = REACH_MARGIN,
+        *,
+        manipulability_ratio: float = MANIPULABILITY_RATIO,
     ) -> None:
         self.model = getattr(plant, "model", None)
-        self.limit, self.margin = manipulability_limit, reach_margin
+        self.margin = reach_margin
+        self.limit = manipulability_limit
         if self.model is None:  # a plant of one's own: not guarded
             return
         self.data = self.model.createData()
@@ -256,19 +275,25 @@ class ReachGuard:
         offsets.append(model.frames[self.tool_id].placement.translation)
         self.reach = float(sum(np.linalg.norm(o) for o in offsets))
         self.shoulder = first
+        if self.limit is None:
+            self.start = self._manipulability(plant)
+            self.limit = manipulability_ratio * self.start
+
+    def _manipulability(self, plant: Plant) -> float:
+        """sqrt(det(J J^T)) of the arm's tool Jacobian at the plant's configuration."""
+        q = plant.configuration()[0]  # type: ignore[attr-defined]
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.tool_id, pin.LOCAL)
+        J = J[:, self.pad : self.pad + self.n]
+        return math.sqrt(max(np.linalg.det(J @ J.T), 0.0))
 
     def check(self, plant: Plant, plan: pin.SE3) -> str | None:
         """ "singular", "unreachable" or None for the plant's configuration now and the
         planned tool placement `plan` (world)."""
         if self.model is None:
             return None
-        q = plant.configuration()[0]  # type: ignore[attr-defined]
-        model, data = self.model, self.data
-        J = pin.computeFrameJacobian(model, data, q, self.tool_id, pin.LOCAL)
-        J = J[:, self.pad : self.pad + self.n]
-        if math.sqrt(max(np.linalg.det(J @ J.T), 0.0)) < self.limit:
+        if self._manipulability(plant) < cast(float, self.limit):
             return "singular"
-        shoulder = data.oMi[self.shoulder].translation  # placed by the Jacobian's pass
+        shoulder = self.data.oMi[self.shoulder].translation  # placed by the Jacobian's pass
         if np.linalg.norm(plan.translation - shoulder) > self.margin * self.reach:
             return "unreachable"
         return None
@@ -356,7 +381,12 @@ class ClosedLoop:
         self.supervisor = Supervisor(self.task, plant.environment.hole, start)
         self.controller.reset(state.q.copy())
         self.sensor.reset()
-        self.guard = ReachGuard(plant)
+        task = self.task
+        ratio = (
+            MANIPULABILITY_RATIO if task.manipulability_ratio is None else task.manipulability_ratio
+        )
+        margin = REACH_MARGIN if task.reach_margin is None else task.reach_margin
+        self.guard = ReachGuard(plant, reach_margin=margin, manipulability_ratio=ratio)
         self.k, self._last, self._lost = 0, None, None
         return state
 

@@ -53,6 +53,10 @@ _ZERO3.setflags(write=False)
 
 __all__ = ["PHASES", "TRANSITIONS", "Supervisor", "TaskSettings"]
 
+LATER = {"omitted_at_default": True}
+"""Metadata of a settings field added after runs were hashed: a set-up's identity
+(`experiment_setup.ExperimentSetup.changes`) leaves it out while it has its default."""
+
 PHASES = ("approach", "settle", "search", "insertion", "done", "backoff")
 """Phase names; a run without a jam passes through the first five in this order."""
 
@@ -108,6 +112,12 @@ class TaskSettings:
         jam_backoff: how far the peg backs off along the axis after a jam [m].
         backoff_time: duration of the back-off [s].
         jam_retries: insertions restarted after jams before the run gives up [-].
+        manipulability_ratio: the singularity guard (`simulate.ReachGuard`): a run ends
+            "singular" when the manipulability falls below this fraction of the start
+            posture's [-]; None: `simulate.MANIPULABILITY_RATIO` (0.53, the paper's 0.2 at
+            q_ini1).
+        reach_margin: the reach guard: a plan beyond this fraction of the arm's reach ends
+            the run "unreachable" [-]; None: `simulate.REACH_MARGIN` (0.95).
     """
 
     nominal_xy: np.ndarray = field(default_factory=lambda: paper.X_DST_POSITION[:2].copy())
@@ -135,6 +145,9 @@ class TaskSettings:
     jam_backoff: float = 2.0e-3
     backoff_time: float = 0.3
     jam_retries: int = 3
+    # added later: a set-up's identity leaves them out at their default (`LATER`)
+    manipulability_ratio: float | None = field(default=None, metadata=LATER)
+    reach_margin: float | None = field(default=None, metadata=LATER)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "nominal_xy", as_vector(self.nominal_xy, "nominal_xy", 2))
@@ -171,6 +184,14 @@ class TaskSettings:
         if self.transition not in TRANSITIONS:
             raise ConfigurationError(
                 f"task transition = {self.transition!r}; expected one of {TRANSITIONS}"
+            )
+        for name in ("manipulability_ratio", "reach_margin"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, positive_scalar(value, f"task {name}"))
+        if self.reach_margin is not None and self.reach_margin > 1.0:
+            raise ConfigurationError(
+                f"task reach_margin = {self.reach_margin}; expected a fraction in (0, 1]"
             )
         if self.nominal_surface_z is not None:
             z = float(self.nominal_surface_z)
