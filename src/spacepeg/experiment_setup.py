@@ -209,9 +209,12 @@ class ExperimentSetup:
             _check_optimum_arm(self.optimum, self.arm)
         if self.own_task:  # placed from the arm's start posture: checked now
             guards = _DEFAULT_TASK if self.task is None else self.task
-            place_task(self.model_arm, self.start_posture, environment=self.environment,
-                       manipulability_ratio=guards.manipulability_ratio,
-                       reach_margin=guards.reach_margin)  # fmt: skip
+            placement = place_task(self.model_arm, self.start_posture,
+                                   environment=self.environment,
+                                   manipulability_ratio=guards.manipulability_ratio,
+                                   reach_margin=guards.reach_margin)  # fmt: skip
+            if self.design is not None:
+                _check_design_pose(self.model_arm, self.design[0], placement.start)
         _check_choice(self.joints, JOINTS, "joints")
         if self.target is not None and not isinstance(self.target, TargetBody):
             _check_choice(self.target, TARGETS, "target")
@@ -352,11 +355,33 @@ def _checked_design(design: object, arm: Arm) -> tuple[tuple[float, ...], tuple[
         raise ConfigurationError(f"design = {design!r}; expected (q0, kc)") from None
     if len(parts) != 2:
         raise ConfigurationError(f"design has {len(parts)} parts; expected (q0, kc)")
-    q0 = arm.check_q(parts[0], f"design q0 (for {arm_name(arm)})", limits=True)
+    name = "design q0" if is_paper_arm(arm) else f"design q0 of {arm_name(arm)}"
+    q0 = arm.check_q(parts[0], name, limits=True)
     kc = as_vector(parts[1], "design kc", arm.n)
     if np.any(kc <= 0):
         raise ConfigurationError(f"design kc = {kc} N m/rad; expected gains > 0")
     return tuple(q0.tolist()), tuple(kc.tolist())
+
+
+DESIGN_POSE_TOLERANCE = 1.0e-3
+"""How far a design's tool may start from the task's start [m] (the tool axis within
+`arms.AXIS_TOLERANCE`): the optimiser keeps the pose to 1e-12."""
+
+
+def _check_design_pose(arm: Arm, q: ArrayLike, start: np.ndarray) -> None:
+    """ConfigurationError for a design whose tool does not start where the task does."""
+    from .arms import AXIS_TOLERANCE
+
+    pose = arm.tool_pose(q)
+    gap = float(np.linalg.norm(pose.translation - start))
+    angle = float(np.arccos(np.clip(-pose.rotation[2, 2], -1.0, 1.0)))
+    if gap > DESIGN_POSE_TOLERANCE or angle > AXIS_TOLERANCE:
+        raise ConfigurationError(
+            f"ill-placed task: the design q0's tool starts {gap * 1e3:.1f} mm from the task's"
+            f" start {np.round(start, 4).tolist()} m with its axis {np.rad2deg(angle):.2f} deg"
+            f" off the plate's normal; expected within {DESIGN_POSE_TOLERANCE * 1e3:g} mm and"
+            " 1 mrad of the start posture's tool (a posture on its self-motion)"
+        )
 
 
 def _check_optimum_arm(optimum: StiffnessOptimum, arm: Arm | None) -> None:
