@@ -91,7 +91,7 @@ def test_an_optimum_belongs_to_its_arm():
     # the paper's design does not start xarm7's tool where its task starts
     with pytest.raises(ConfigurationError, match="ill-placed task: the design q0's tool"):
         sp.ExperimentSetup(2, arm=xarm, design=(paper.Q_INI1, paper.KC_INITIAL))
-    with pytest.raises(ConfigurationError, match="design q0 of xarm7.urdf.*joint limits"):
+    with pytest.raises(ConfigurationError, match=r"design q0 of xarm7\.urdf.*joint limits"):
         sp.ExperimentSetup(2, arm=xarm, design=(np.full(7, 4.0), paper.KC_INITIAL))
     with pytest.raises(ConfigurationError, match="design kc"):
         sp.ExperimentSetup(2, arm=xarm, design=(q, np.full(6, 1000.0)))

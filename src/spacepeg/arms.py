@@ -62,9 +62,9 @@ _DOWN = np.array([0.0, 0.0, -1.0])
 def arm_identity(arm: Arm) -> dict[str, Any]:
     """What makes `arm` the same arm, JSON-ready.
 
-    Keys: "name" (the model's), "urdf" (the URDF file's name), "urdf_sha256" (SHA-256 of the URDF file's bytes; None for an
-    arm not loaded from a file, which then has "model_sha256", a digest of its joints'
-    placements, limits and inertias), "tool_frame" (the URDF frame the tool was named from),
+    Keys: "name" (the model's), "urdf" (the URDF file's name), "urdf_sha256" (SHA-256 of
+    the URDF file's bytes; None for an arm not loaded from a file, which then has
+    "model_sha256", a digest of its joints' placements, limits and inertias), "tool_frame" (the URDF frame the tool was named from),
     "tool_offset" (the tool's placement in that frame as 12 numbers [m], rotation row-major
     then translation; None without an offset) and "locked_joints".
 
@@ -133,7 +133,8 @@ def arm_name(arm: Arm | dict | None) -> str:
     digest = identity.get("urdf_sha256") or identity.get("model_sha256") or ""
     locked = identity.get("locked_joints") or []
     extra = f", locked {', '.join(locked)}" if locked else ""
-    return f"{identity.get('urdf') or identity.get('name')!s} (tool {identity.get('tool_frame')}{extra}, {digest[:8]})"
+    label = identity.get("urdf") or identity.get("name")
+    return f"{label!s} (tool {identity.get('tool_frame')}{extra}, {digest[:8]})"
 
 
 # --------------------------------------------------------------------------- kinematics

@@ -343,19 +343,32 @@ def _arm() -> Arm:
     return Arm.paper()
 
 
-def _indices(q0: ArrayLike, kc: ArrayLike, joints: str) -> dict[str, float]:
+def _indices(q0: ArrayLike, kc: ArrayLike, joints: str, arm: Arm | None = None) -> dict[str, float]:
     """The design's indices (`predictors.design_indices`: the flexibility under both readings
-    [m/N] and `INDEX_COLUMNS`) on the plant's joints (cached per design: a campaign runs each
-    design over many seeds)."""
+    [m/N] and `INDEX_COLUMNS`) on the plant's joints, of `arm` (None: the paper's) (cached
+    per design: a campaign runs each design over many seeds)."""
     key = tuple(float(x) for x in np.ravel(q0)), tuple(float(x) for x in np.ravel(kc))
-    return _design_indices(*key, joints)
+    if arm is None:
+        return _design_indices(*key, joints)
+    from .arms import arm_identity
+
+    name = json.dumps(arm_identity(arm), sort_keys=True)
+    _ARMS.setdefault(name, arm)
+    return _design_indices(*key, joints, name)
+
+
+_ARMS: dict[str, Arm] = {}
+"""The arms of a worker's runs by their identity's JSON (`_indices`)."""
 
 
 @functools.lru_cache(maxsize=1024)
-def _design_indices(q0: tuple[float, ...], kc: tuple[float, ...], joints: str) -> dict[str, float]:
+def _design_indices(
+    q0: tuple[float, ...], kc: tuple[float, ...], joints: str, arm: str | None = None
+) -> dict[str, float]:
     from .predictors import design_indices
 
-    return design_indices(_arm(), np.asarray(q0, float), np.asarray(kc, float), joints=joints)
+    model = _arm() if arm is None else _ARMS[arm]
+    return design_indices(model, np.asarray(q0, float), np.asarray(kc, float), joints=joints)
 
 
 def _plant_columns(setup: ExperimentSetup) -> dict[str, str]:
@@ -428,7 +441,7 @@ def _execute(spec: RunSpec) -> dict:
         metrics = asdict(r.metrics)
         offset = [float(x) for x in r.hole_offset]
         terms = controller_terms(r, p["epsilon"])
-        index = _indices(r.q0, r.kc, spec.setup.joints)
+        index = _indices(r.q0, r.kc, spec.setup.joints, spec.setup.arm)
     except SpacepegError as exc:  # a diverged run is a result too: NaN metrics and the reason
         error = f"{type(exc).__name__}: {exc}"
         kinds = {f.name: str(f.type) for f in fields(ExperimentMetrics)}
@@ -440,7 +453,7 @@ def _execute(spec: RunSpec) -> dict:
         offset += [0.0] * (3 - len(offset))
         terms = dict.fromkeys(TERM_COLUMNS, float("nan"))
         index = (
-            _indices(*spec.design, spec.setup.joints)
+            _indices(*spec.design, spec.setup.joints, spec.setup.arm)
             if spec.design is not None
             else dict.fromkeys(("flexibility_radius", "flexibility_axial", *INDEX_COLUMNS), np.nan)
         )
@@ -953,11 +966,15 @@ def campaign_specs(
     ablation: bool = False,
     optimum: StiffnessOptimum | None = None,
     base: str = "fixed",
+    arm: Arm | None = None,
+    posture: ArrayLike | None = None,
 ) -> list[RunSpec]:
     """The runs of a campaign: every experiment (and the ablation) for every seed.
 
     The experiments that run at the optimum get its posture and gains as their design
     (`ExperimentSetup.pinned_design`), so that the rows' `params_hash` covers the optimum.
+    `arm` and `posture` are the set-ups' (`ExperimentSetup`: another arm, its start posture
+    [rad]); their optimum is then the paper's swarm from that posture unless given.
     """
     from .experiments import paper_optimum
 
@@ -969,10 +986,19 @@ def campaign_specs(
     if bad:
         raise ConfigurationError(f"experiments {bad} are unknown; expected 1, 2 or 3")
     # checked (the base among them) before the optimiser runs
-    arms = [(str(e), ExperimentSetup(e, base=base)) for e in experiments]
+    own = {k: v for k, v in (("arm", arm), ("posture", posture)) if v is not None}
+    arms = [(str(e), ExperimentSetup(e, base=base, **own)) for e in experiments]
     if ablation:
-        arms.append(("3-no-compensation", ExperimentSetup(3, compensation=False, base=base)))
-    opt = optimum if optimum is not None else paper_optimum()
+        arms.append(("3-no-compensation",
+                     ExperimentSetup(3, compensation=False, base=base, **own)))  # fmt: skip
+    if optimum is not None:
+        opt = optimum
+    elif arms[0][1].own_task:
+        from .experiment_setup import arm_optimum
+
+        opt = arm_optimum(arms[0][1].model_arm, arms[0][1].start_posture)
+    else:
+        opt = paper_optimum()
     return [
         RunSpec(label, replace(setup, seed=s, design=setup.pinned_design(opt)))
         for label, setup in arms

@@ -126,6 +126,56 @@ def _scenario(args: argparse.Namespace) -> str | tuple[float, float]:
 
 
 # ------------------------------------------------------------------------------- commands
+def _own_arm_options(p: argparse.ArgumentParser) -> None:
+    """--urdf, --tool, --lock, --posture: an arm of one's own (docs/own-arm.md)."""
+    p.add_argument("--urdf", default=None, metavar="FILE",
+                   help="your own serial arm's URDF (default: the paper's arm)")  # fmt: skip
+    p.add_argument("--tool", default=None, metavar="FRAME",
+                   help="the URDF frame at the peg's tip (required with --urdf)")  # fmt: skip
+    p.add_argument("--lock", nargs="+", default=None, metavar="JOINT",
+                   help="URDF joints to freeze at zero and remove (gripper fingers)")  # fmt: skip
+    p.add_argument("--posture", type=float, nargs="+", default=None, metavar="DEG",
+                   help="the start posture in degrees, one angle per joint (default: q_ini1 for "
+                   "the paper's arm, spacepeg.design_posture for your own)")  # fmt: skip
+
+
+def _own_arm(args: argparse.Namespace) -> tuple[Any, tuple[float, ...] | None]:
+    """(the `Arm` of --urdf/--tool/--lock or None, the --posture [rad] or None)."""
+    from .model import Arm
+
+    urdf, tool, lock = getattr(args, "urdf", None), getattr(args, "tool", None), args.lock
+    if urdf is None and (tool is not None or lock):
+        raise ConfigurationError(
+            "--tool and --lock name a frame and joints of --urdf FILE; give it"
+        )
+    arm = None
+    if urdf is not None:
+        if tool is None:
+            raise ConfigurationError(f"--urdf {urdf} needs --tool FRAME (the peg's tip)")
+        arm = Arm.from_urdf(urdf, tool, locked_joints=lock)
+    degrees = getattr(args, "posture", None)
+    posture = None if degrees is None else tuple(np.deg2rad(degrees).tolist())
+    return arm, posture
+
+
+def _arm_fields(args: argparse.Namespace) -> dict[str, Any]:
+    """The set-up's arm and posture fields of --urdf/--posture (none given: none)."""
+    arm, posture = _own_arm(args)
+    return {k: v for k, v in (("arm", arm), ("posture", posture)) if v is not None}
+
+
+def _start_posture(arm: Any, posture: tuple[float, ...] | None) -> np.ndarray:
+    """The posture [rad] an optimisation starts from: --posture, q_ini1, or the design's."""
+    from . import paper
+    from .arms import design_posture
+
+    if posture is not None:
+        from .experiments import paper_arm
+
+        return (paper_arm() if arm is None else arm).check_q(posture, "--posture", limits=True)
+    return paper.Q_INI1.copy() if arm is None else design_posture(arm)
+
+
 def _cmd_model(args: argparse.Namespace) -> int:
     from .model import Arm
 
@@ -147,10 +197,15 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     from .optimize import PSOSettings, optimize_stiffness, plot_convergence, plot_posture
 
     folder = _output_folder(args.out) if args.out else None
+    own, posture = _own_arm(args)
+    arm = paper_arm() if own is None else own
+    q0 = _start_posture(own, posture)
     opt = optimize_stiffness(
-        paper_arm(), paper.Q_INI1, kc_bounds=paper.KC_BOUNDS, pso=PSOSettings.paper(),
+        arm, q0, kc_bounds=paper.KC_BOUNDS, pso=PSOSettings.paper(),
         seed=args.seed, progress=True,
     )  # fmt: skip
+    if own is not None or posture is not None:
+        print(opt.note)
     info = _optimum_json(opt)
     print(f"optimised posture q [deg]: {np.round(info['q_deg'], 2).tolist()}")
     print(f"optimised gains K_C [N m/rad]: {np.round(info['kc'], 0).tolist()}")
@@ -164,7 +219,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         written = [
             opt.save(folder / "optimum.json"),
             plot_convergence(opt, folder / "fig8a_convergence.png"),
-            plot_posture(paper_arm(), paper.Q_INI1, opt.q, paper.KC_INITIAL, opt.kc,
+            plot_posture(arm, q0, opt.q, np.full(arm.n, paper.KC_INITIAL[0]), opt.kc,
                          folder / "fig8b_posture.png"),
         ]  # fmt: skip
         print("wrote " + ", ".join(str(p) for p in written))
@@ -196,10 +251,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise ConfigurationError(
             "--optimum is used by experiments 2 and 3; experiment 1 runs at q_ini1"
         )
+    arm, posture = _own_arm(args)
     setup = ExperimentSetup(
         args.experiment, seed=args.seed, hole_offset=_scenario(args),
         compensation=not args.no_compensation, base=args.base, joints=args.joints,
         target=args.target, attitude_control=_attitude(args), task=_task(args),
+        arm=arm, posture=posture,
     )  # fmt: skip
     if args.optimum:
         setup = replace(setup, optimum=StiffnessOptimum.load(args.optimum))
@@ -397,7 +454,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     try:
         # the scheduler is reached (or the clear error given) before anything is written
         with connect(args.workers, args.scheduler) as client:
-            specs = campaign_specs(seeds, ablation=args.ablation)
+            specs = campaign_specs(seeds, ablation=args.ablation, **_arm_fields(args))
             result = run_specs(specs, dataset, client=client, resume=args.resume,
                                batch=args.batch)  # fmt: skip
     except KeyboardInterrupt:
@@ -512,6 +569,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="seed of the swarm's random draws (default 0)")  # fmt: skip
     p.add_argument("--out", default=None, metavar="DIR",
                    help="write optimum.json and Fig. 8(a), 8(b) into this folder")  # fmt: skip
+    _own_arm_options(p)
     p.set_defaults(func=_cmd_optimize)
 
     p = sub.add_parser("simulate", help="one experiment of Section 5.2")
@@ -544,6 +602,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, metavar="DIR",
                    help="write the figures, metrics.json and experimentN.npz (time series) "
                    "into this folder")  # fmt: skip
+    _own_arm_options(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("campaign", help="the experiments over many seeded hole offsets (dask)")
@@ -560,6 +619,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="runs per Parquet part file (default 8)")  # fmt: skip
     p.add_argument("--out", default="campaign", metavar="DIR",
                    help="output folder (default: campaign/)")  # fmt: skip
+    _own_arm_options(p)
     p.set_defaults(func=_cmd_campaign)
 
     p = sub.add_parser("study", help="the paper's claims over many paired seeds, with CIs")
