@@ -64,7 +64,8 @@ def arm_identity(arm: Arm) -> dict[str, Any]:
 
     Keys: "name" (the model's), "urdf" (the URDF file's name), "urdf_sha256" (SHA-256 of
     the URDF file's bytes; None for an arm not loaded from a file, which then has
-    "model_sha256", a digest of its joints' placements, limits and inertias), "tool_frame" (the URDF frame the tool was named from),
+    "model_sha256", a digest of its joints' placements, limits and inertias),
+    "tool_frame" (the URDF frame the tool was named from),
     "tool_offset" (the tool's placement in that frame as 12 numbers [m], rotation row-major
     then translation; None without an offset) and "locked_joints".
 
