@@ -986,7 +986,7 @@ def campaign_specs(
     if bad:
         raise ConfigurationError(f"experiments {bad} are unknown; expected 1, 2 or 3")
     # checked (the base among them) before the optimiser runs
-    own = {k: v for k, v in (("arm", arm), ("posture", posture)) if v is not None}
+    own: dict[str, Any] = {k: v for k, v in (("arm", arm), ("posture", posture)) if v is not None}
     arms = [(str(e), ExperimentSetup(e, base=base, **own)) for e in experiments]
     if ablation:
         arms.append(("3-no-compensation",
