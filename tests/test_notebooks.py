@@ -29,6 +29,7 @@ NOTEBOOKS = [
     "02_optimization.ipynb",
     "03_assembly_experiments.ipynb",
     "04_gymnasium.ipynb",
+    "05_your_own_arm.ipynb",
 ]
 CELL_TIMEOUT = 300  # [s] per cell
 INLINE = "module://matplotlib_inline.backend_inline"
@@ -111,6 +112,7 @@ RUNS = [
     pytest.param(NOTEBOOKS[1], marks=pytest.mark.slow),
     pytest.param(NOTEBOOKS[2], marks=pytest.mark.slow),
     pytest.param(NOTEBOOKS[3], marks=pytest.mark.slow),
+    pytest.param(NOTEBOOKS[4], marks=pytest.mark.slow),
 ]
 
 
