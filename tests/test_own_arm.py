@@ -236,3 +236,23 @@ def test_a_six_joint_arm_runs_experiment_2():
     assert r.metrics.outcome == "inserted"
     assert r.metrics.landing_peak < 100.0
     assert r.q0.shape == (6,)
+
+
+def test_the_command_line_takes_the_arm():
+    from spacepeg.cli import _arm_fields, _parser
+
+    urdf = str(example_robot_urdf("panda_description/urdf/panda.urdf"))
+    args = _parser().parse_args(
+        ["simulate", "--experiment", "2", "--urdf", urdf, "--tool", "panda_link8",
+         "--lock", *FINGERS, "--posture", "0", "0", "0", "-90", "0", "90", "45"]
+    )  # fmt: skip
+    fields = _arm_fields(args)
+    assert fields["arm"].n == 7 and arm_identity(fields["arm"])["locked_joints"] == FINGERS
+    np.testing.assert_allclose(fields["posture"], np.deg2rad([0, 0, 0, -90, 0, 90, 45]))
+    for command in ("optimize", "campaign"):
+        parsed = _parser().parse_args([command, "--urdf", urdf, "--tool", "panda_link8"])
+        assert parsed.urdf == urdf and parsed.tool == "panda_link8"
+    with pytest.raises(ConfigurationError, match="needs --tool FRAME"):
+        _arm_fields(_parser().parse_args(["simulate", "--experiment", "1", "--urdf", urdf]))
+    with pytest.raises(ConfigurationError, match="give it"):
+        _arm_fields(_parser().parse_args(["simulate", "--experiment", "1", "--tool", "x"]))
