@@ -30,17 +30,8 @@ KERNELS = ("default", "Prescott", "Nehalem", "Sandybridge", "Haswell", "Zen", "S
 """`OPENBLAS_CORETYPE` values; Prescott and Nehalem run on any x86-64 CPU, SkylakeX needs
 AVX-512 (OpenBLAS falls back to another kernel where the CPU lacks it)."""
 
-TESTS = (
-    "tests/test_flexible.py::test_the_compiled_elastic_period_is_the_pinocchio_step",
-    "tests/test_plant.py::test_compiled_plant_matches_the_pinocchio_plant",
-    "tests/test_experiments.py::test_compiled_plant_gives_the_pinocchio_plants_experiment",
-    "tests/test_spacecraft.py::test_the_compiled_floating_period_is_the_pinocchio_plant",
-    "tests/test_spacecraft.py::test_a_tool_wrench_hands_the_floating_period_over_to_pinocchio_and_back",
-    "tests/test_spacecraft.py::test_the_experiments_on_the_compiled_floating_period",
-    "tests/test_spacecraft.py::test_a_world_target_experiment_on_the_compiled_floating_period",
-    "tests/test_study.py::test_a_seeded_sample_of_the_committed_rows_is_what_the_code_gives_now",
-)  # fmt: skip
-"""The tests whose comparisons go through tests/spread.py."""
+TESTS = ("-m", "paths")
+"""The tests whose comparisons go through tests/spread.py: those marked ``paths``."""
 
 
 def blas_kernel(env: dict[str, str]) -> str:

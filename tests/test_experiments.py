@@ -491,6 +491,7 @@ def test_sliding_mode_parameters_reach_the_controller(results):
     assert not np.array_equal(thin.contact_wrench, results[3].contact_wrench)
 
 
+@pytest.mark.paths
 @pytest.mark.slow
 @pytest.mark.parametrize("n", [1, 2, 3])
 def test_compiled_plant_gives_the_pinocchio_plants_experiment(n, monkeypatch):
@@ -518,7 +519,7 @@ def test_compiled_plant_gives_the_pinocchio_plants_experiment(n, monkeypatch):
     for name in ("peak_contact_force", "peak_base_force", "transition_peak",
                  "transition_base_force", "peak_after_found"):  # fmt: skip
         assert_rel(name, getattr(fast.metrics, name), getattr(ref.metrics, name), 1e-6, 1e-9)
-    assert_close("q", fast.q, ref.q, 1e-9, scale=1.0)
+    assert_close("q", fast.log.q, ref.log.q, 1e-9, scale=1.0)
 
 
 def test_substep_factor_reaches_the_plant_and_is_checked():

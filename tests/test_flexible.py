@@ -202,6 +202,7 @@ def test_bad_joint_input(arm):
         plant.set_tool_wrench([np.nan] * 6)
 
 
+@pytest.mark.paths
 def test_the_compiled_elastic_period_is_the_pinocchio_step(arm):
     """The compiled period on elastic joints (`_plant_kernels.frozen_period`) against one
     Pinocchio evaluation per step (`dynamics="pinocchio"`): the same run to 3e-9 rad, in contact

@@ -305,6 +305,7 @@ def test_compiled_step_is_one_step_of_advance(arm, env):
     assert np.abs(record.q[-1] - q0).max() > 1e-4  # it moved
 
 
+@pytest.mark.paths
 def test_compiled_plant_matches_the_pinocchio_plant(arm, fixture, env):
     """The fixture's reference run (approach, landing, search, insertion) on both dynamics:
     the compiled twin changes the state by rounding only (far inside the step-halving

@@ -264,6 +264,7 @@ def _press(arm, dynamics, target, attitude, steps=400, load=None):
     return plant, record
 
 
+@pytest.mark.paths
 @pytest.mark.parametrize("target", ["bus", "world"])
 @pytest.mark.parametrize("wheels", [False, True])
 def test_the_compiled_floating_period_is_the_pinocchio_plant(arm, target, wheels):
@@ -300,6 +301,7 @@ def test_the_compiled_floating_period_is_the_pinocchio_plant(arm, target, wheels
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-9, err_msg=name)
 
 
+@pytest.mark.paths
 def test_a_tool_wrench_hands_the_floating_period_over_to_pinocchio_and_back(arm):
     """While a tool wrench is set the compiled plant steps through Pinocchio (`set_tool_wrench`):
     the base's state passes from the compiled period to Pinocchio's steps and back, and the
@@ -338,6 +340,7 @@ _METRICS = ("peak_contact_force", "peak_base_force", "transition_peak", "transit
             "peak_base_attitude_error", "hole_found_time")  # fmt: skip
 
 
+@pytest.mark.paths
 @pytest.mark.slow
 @pytest.mark.parametrize("n", [1, 2, 3])
 @pytest.mark.parametrize("wheels", [False, True])
@@ -368,6 +371,7 @@ def test_the_experiments_on_the_compiled_floating_period(n, wheels, monkeypatch)
     np.testing.assert_allclose(_carried(fast), fast.momentum, atol=1e-9)
 
 
+@pytest.mark.paths
 @pytest.mark.slow
 def test_a_world_target_experiment_on_the_compiled_floating_period(monkeypatch):
     """Experiment 2 with the plate in the world: the same phases and outcome, and every log

@@ -248,6 +248,7 @@ def test_committed_results_page_is_the_report_of_the_committed_study():
     assert results_markdown(root / "docs" / "study", page) == page.read_text()
 
 
+@pytest.mark.paths
 @pytest.mark.slow
 def test_a_seeded_sample_of_the_committed_rows_is_what_the_code_gives_now():
     """docs/study/study.parquet is what the current code computes: six rows drawn with a fixed
