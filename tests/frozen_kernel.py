@@ -41,7 +41,7 @@ from spacepeg._plant_kernels import (
     V_EPS2,
     ZC,
 )
-from spacepeg.contact import INV_PHI, REFINE_GAIN, REFINE_REACH, REFINE_STEPS
+from spacepeg.contact import INV_PHI, REFINE_GAIN, REFINE_STEPS
 
 _S2 = math.sqrt(2.0)
 _INV_S2 = 1.0 / _S2  # the chamfer face's normal components, as contact._FACE_NR / _FACE_NZ
@@ -191,12 +191,45 @@ def _golden(
 
 
 @njit(cache=True, inline="always")
-def _candidate(f: np.ndarray, j: int) -> bool:
-    """contact._candidates' test of sphere j of the cyclic depths f."""
+def _candidate(f: np.ndarray, j: int, bound: np.ndarray) -> bool:
+    """contact._candidates' test of sphere j of the cyclic depths f; bound[k] the bound of the
+    depth between spheres k and k + 1."""
     n = f.shape[0]
     fm, f0, fp = f[j - 1 if j > 0 else n - 1], f[j], f[j + 1 if j + 1 < n else 0]
-    # the contact-events issue: every local maximum near contact (was: a parabola's gain)
-    return f0 >= fm and f0 > fp and f0 > -REFINE_REACH
+    # the contact-events issue: every local maximum near contact (was: a parabola's gain);
+    # issue 35: "near" is where the bracket's bound may touch (was: within 50 um)
+    return f0 >= fm and f0 > fp and max(bound[j], bound[j - 1 if j > 0 else n - 1]) > 0.0
+
+
+@njit(cache=True, inline="always")
+def _rim_bounds(consts, f, rr, zz_, lz, a, step):  # contact._rim_slopes, _interval_bounds
+    n = f.shape[0]
+    rc = consts[RIM_RADIUS]
+    out = np.empty(n)
+    for k in range(n):
+        q = k + 1 if k + 1 < n else 0
+        r_lo = min(rr[k], rr[q]) - 0.5 * rc * step
+        z_lo = min(zz_[k], zz_[q]) - 0.5 * lz * step
+        lr = a / max(r_lo, 1e-300) if r_lo * rc > a else rc
+        if r_lo >= consts[RB] + consts[UB] and z_lo >= consts[ZC] + consts[UB]:
+            slope = lz
+        else:
+            slope = math.sqrt(lr * lr + lz * lz)
+        out[k] = 0.5 * (f[k] + f[q] + slope * step)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _edge_bounds(consts, dd, b, step):  # contact._edge_slopes, _interval_bounds (unfiltered)
+    n = dd.shape[0]
+    rb, side = consts[RB], consts[SIDE]
+    out = np.empty(n)
+    for k in range(n):
+        q = k + 1 if k + 1 < n else 0
+        d_lo = min(dd[k], dd[q]) - 0.5 * rb * step
+        slope = b / max(d_lo, 1e-300) if d_lo * rb > b else rb
+        out[k] = 0.5 * (side - dd[k] + (side - dd[q]) + slope * step)
+    return out
 
 
 @njit(cache=True, error_model="numpy")
@@ -252,19 +285,24 @@ def frozen_contact_load(
         stiff_top = ck / math.sqrt(math.sqrt(inv_rho * (0.0 + inv_rho)))
         n_rim = rim.shape[0]
         cen = np.empty((n_rim, 3))  # sphere centres; x, y relative to the hole axis
-        f = np.empty(n_rim)
+        f, rr = np.empty(n_rim), np.empty(n_rim)
         for i in range(n_rim):
             a0, a1, a2 = rim[i, 0], rim[i, 1], rim[i, 2]
             x = a0 * r00 + a1 * r01 + a2 * r02 + ox
             y = a0 * r10 + a1 * r11 + a2 * r12 + oy
             z = a0 * r20 + a1 * r21 + a2 * r22 + oz
             cen[i, 0], cen[i, 1], cen[i, 2] = x, y, z
-            f[i] = _profile_depth(consts, math.sqrt(x * x + y * y), z)
+            rr[i] = math.sqrt(x * x + y * y)
+            f[i] = _profile_depth(consts, rr[i], z)
         # spheres at a discrete maximum of depth move to their circle's maximum (contact._rim)
         step = 2.0 * math.pi / n_rim
         rc = consts[RIM_RADIUS]
+        sin2 = max(0.0, 1.0 - zz * zz)
+        lz = rc * math.sqrt(sin2)
+        a_r = rc * math.hypot(px - rho * zx - cx, py - rho * zy - cy) + 0.5 * rc * rc * sin2
+        bound = _rim_bounds(consts, f, rr, cen[:, 2].copy(), lz, a_r, step)
         for i in range(n_rim):
-            if _candidate(f, i):
+            if _candidate(f, i, bound):
                 phi, best = _golden(consts, R, px, py, pz, i * step, f[i], step, True)
                 if best - f[i] >= REFINE_GAIN:
                     a0, a1, a2 = rc * math.cos(phi), rc * math.sin(phi), -rho
@@ -340,18 +378,21 @@ def frozen_contact_load(
             k_edge = consts[K_EDGE]
             n_edge = edge.shape[0]
             pts = np.empty((n_edge, 3))
-            f = np.empty(n_edge)
+            f, dd = np.empty(n_edge), np.empty(n_edge)
             for j in range(n_edge):
                 ex, ey, ez = edge[j, 0], edge[j, 1], edge[j, 2]
                 pts[j, 0], pts[j, 1], pts[j, 2] = ex, ey, ez
                 qx, qy, qz = ex - px, ey - py, ez - pz
                 za = qx * zx + qy * zy + qz * zz
                 d = math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
+                dd[j] = d
                 f[j] = side - d if za <= -rho and za >= -peg_len else -1.0
             # spheres at a discrete maximum of depth move to the circle's maximum (contact._edge)
             step = 2.0 * math.pi / n_edge
+            b_e = consts[RB] * (e0 + 0.5 * consts[RB] * max(0.0, 1.0 - zz * zz))
+            bound = _edge_bounds(consts, dd, b_e, step)
             for j in range(n_edge):
-                if _candidate(f, j):
+                if _candidate(f, j, bound):
                     psi, best = _golden(consts, R, px, py, pz, j * step, f[j], step, False)
                     if best - f[j] >= REFINE_GAIN:
                         pts[j, 0] = cx + consts[RB] * math.cos(psi)

@@ -141,3 +141,117 @@ def overlaps(env: Environment, rotations, positions, refine: int = 4, chunk: int
     out = [overlap(env, rotations[i : i + chunk], positions[i : i + chunk], refine)
            for i in range(0, len(positions), chunk)]  # fmt: skip
     return np.concatenate(out)
+
+
+# --- the same oracle compiled: one pose at a time, the same grids and stages -------------------
+
+try:
+    from numba import njit
+except ImportError:  # pragma: no cover - numba is a dependency of the package
+    njit = None
+
+
+def _plate_constants(env: Environment) -> np.ndarray:
+    """PlateSolid's numbers for the compiled depth: cx, cy, S, bottom, half, a, c, re, A, B."""
+    p = PlateSolid(env)
+    return np.array([p.cx, p.cy, p.S, p.bottom, p.half, p.a, p.c, p.re, *p.A, *p.B], float)
+
+
+def _compiled_depth(k, x, y, z):  # PlateSolid.depth of one point, the same formulas
+    s2 = math.sqrt(2.0)
+    cx, cy, S, bottom, half, a, c, re, ar, az, br, bz = (k[0], k[1], k[2], k[3], k[4], k[5],
+                                                         k[6], k[7], k[8], k[9], k[10], k[11])  # fmt: skip
+    x, y = x - cx, y - cy
+    r = math.hypot(x, y)
+    h1, h2, h3 = r - a, S - z, ((r - a) - (z - (S - c))) / s2
+    if h1 >= re and h2 >= re and h3 >= re:
+        profile = min(h1, h2, h3)
+    else:
+        d1 = abs(r - ar) if z <= az else math.hypot(r - ar, z - az)
+        d2 = abs(z - bz) if r >= br else math.hypot(r - br, z - bz)
+        abr, abz = br - ar, bz - az
+        t = ((r - ar) * abr + (z - az) * abz) / (abr * abr + abz * abz)
+        t = min(max(t, 0.0), 1.0)
+        d3 = math.hypot(r - (ar + t * abr), z - (az + t * abz))
+        profile = re - min(d1, d2, d3)
+    return min(profile, z - bottom, half - abs(x), half - abs(y))
+
+
+def _compiled_overlap(k, rots, positions, geo, refine):  # `overlap`, one pose at a time
+    n = positions.shape[0]
+    R_peg, rho, L = geo[0], geo[1], geo[2]
+    out = np.full((n, 3), -np.inf)
+    g = np.linspace(-1.0, 1.0, 9)
+    n_phi, n_sect, n_seed = 180, 12, 4
+    per_sect = n_phi // n_sect
+    for part in range(3):  # fillet, side, tip
+        if part == 0:
+            lo, hi, nt = 0.0, math.pi / 2, 7
+        elif part == 1:
+            lo, hi, nt = -min(L, 0.035), -rho, 36
+        else:
+            lo, hi, nt = 0.0, R_peg - rho, 12
+        phi = np.linspace(0.0, 2 * np.pi, n_phi + 1)[:n_phi]
+        tt = np.linspace(lo, hi, nt)
+        for m in range(n):
+            R, p = rots[m], positions[m]
+            sect_best = np.full(n_sect, -np.inf)
+            sect_phi, sect_t = np.zeros(n_sect), np.zeros(n_sect)
+            best = -np.inf
+            for i in range(n_phi):
+                cph, sph = math.cos(phi[i]), math.sin(phi[i])
+                for j in range(nt):
+                    d = _compiled_surface_depth(k, R, p, R_peg, rho, part, cph, sph, tt[j])
+                    s = i // per_sect
+                    if d > sect_best[s]:
+                        sect_best[s], sect_phi[s], sect_t[s] = d, phi[i], tt[j]
+                    best = max(best, d)
+            order = np.argsort(-sect_best)[:n_seed]
+            dphi, dt = phi[1] - phi[0], tt[1] - tt[0]
+            for q in range(n_seed):
+                sp, st = sect_phi[order[q]], sect_t[order[q]]
+                dp, dtt = dphi, dt
+                for _ in range(refine):
+                    bd, bp, bt = -np.inf, sp, st
+                    for a in range(9):
+                        lp = sp + dp * g[a]
+                        cph, sph = math.cos(lp), math.sin(lp)
+                        for b in range(9):
+                            lt = min(max(st + dtt * g[b], lo), hi)
+                            d = _compiled_surface_depth(k, R, p, R_peg, rho, part, cph, sph, lt)
+                            if d > bd:
+                                bd, bp, bt = d, lp, lt
+                    sp, st = bp, bt
+                    dp, dtt = dp / 4, dtt / 4
+                    best = max(best, bd)
+            out[m, part] = best
+    return out
+
+
+def _compiled_surface_depth(k, R, p, R_peg, rho, part, c, s, t):  # `_surface`, then the depth
+    if part == 0:
+        rr, zz = R_peg - rho + rho * math.cos(t), -rho + rho * math.sin(t)
+    elif part == 1:
+        rr, zz = R_peg, t
+    else:
+        rr, zz = t, 0.0
+    lx, ly = rr * c, rr * s
+    x = R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * zz + p[0]
+    y = R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * zz + p[1]
+    z = R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * zz + p[2]
+    return _compiled_depth(k, x, y, z)
+
+
+if njit is not None:
+    _compiled_depth = njit(cache=True, inline="always")(_compiled_depth)
+    _compiled_surface_depth = njit(cache=True, inline="always")(_compiled_surface_depth)
+    _compiled_overlap = njit(cache=True)(_compiled_overlap)
+
+
+def fast_overlaps(env: Environment, rotations, positions, refine: int = 4, parts: bool = False):
+    """`overlaps` compiled: the same grids and local stages, one pose at a time (about 50 times
+    faster); (n,) [m], or (n, 3) per part (fillet, side, tip) with ``parts=True``."""
+    geo = np.array([env.peg.radius, env.peg.edge_radius, env.peg.length])
+    out = _compiled_overlap(_plate_constants(env), np.ascontiguousarray(rotations, float),
+                            np.ascontiguousarray(positions, float), geo, int(refine))  # fmt: skip
+    return out if parts else out.max(axis=1)

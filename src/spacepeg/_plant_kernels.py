@@ -114,7 +114,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contact import INV_PHI, REFINE_GAIN, REFINE_REACH, REFINE_STEPS, Environment
+from .contact import INV_PHI, REFINE_GAIN, REFINE_STEPS, Environment
 
 __all__ = [
     "N_CONSTS",
@@ -504,9 +504,41 @@ def _golden_edge(
 
 
 @njit(cache=True, inline="always")
-def _candidate(fm: float, f0: float, fp: float) -> bool:
-    """contact._candidates' test of a sphere of depth f0 between its neighbours' fm and fp."""
-    return f0 >= fm and f0 > fp and f0 > -REFINE_REACH
+def _candidate(fm: float, f0: float, fp: float, um: float, up: float) -> bool:
+    """contact._candidates' test of a sphere of depth f0 between its neighbours' fm and fp,
+    um and up the bounds of the depth over the intervals before and after it [m]."""
+    return f0 >= fm and f0 > fp and max(up, um) > 0.0
+
+
+@njit(cache=True, inline="always")
+def _bound(fa: float, fb: float, slope: float, step: float) -> float:
+    """contact._interval_bounds of one interval: (fa + fb + slope step) / 2 [m]."""
+    return 0.5 * (fa + fb + slope * step)
+
+
+@njit(cache=True, inline="always")
+def _rim_slope(
+    consts: np.ndarray, ra: float, rb_: float, za: float, zb: float, lz: float, a: float,
+    step: float,
+) -> float:  # fmt: skip
+    """contact._rim_slopes of one interval between centres at radii ra, rb_ and heights za, zb
+    [m]; lz = rc sin(tilt), a = rc o + rc^2 sin^2(tilt) / 2 (pose scalars) [m/rad]."""
+    rc = consts[RIM_RADIUS]
+    r_lo = min(ra, rb_) - 0.5 * rc * step
+    z_lo = min(za, zb) - 0.5 * lz * step
+    lr = a / max(r_lo, 1e-300) if r_lo * rc > a else rc
+    if r_lo >= consts[RB] + consts[UB] and z_lo >= consts[ZC] + consts[UB]:
+        return lz
+    return math.sqrt(lr * lr + lz * lz)
+
+
+@njit(cache=True, inline="always")
+def _edge_slope(consts: np.ndarray, da: float, db: float, b: float, step: float) -> float:
+    """contact._edge_slopes of one interval between spheres at distances da, db from the peg
+    axis [m]; b = rb (e0 + rb sin^2(tilt) / 2) (pose scalar) [m^2/rad]."""
+    rb = consts[RB]
+    d_lo = min(da, db) - 0.5 * rb * step
+    return b / max(d_lo, 1e-300) if d_lo * rb > b else rb
 
 
 @njit(cache=True, inline="always")
@@ -524,22 +556,26 @@ def _rim_centre(
 @njit(cache=True, inline="always")
 def _rim_sphere_depth(
     consts: np.ndarray, rim: np.ndarray, i: int, R: np.ndarray, ox: float, oy: float, oz: float
-) -> tuple[float, bool]:
-    """(depth, inside) of fixed rim sphere i (`_rim_depth`)."""
+) -> tuple[float, bool, float, float]:
+    """(depth, inside) of fixed rim sphere i (`_rim_depth`), its centre's squared radius from
+    the hole axis [m^2] and its height [m]."""
     x, y, z = _rim_centre(rim, i, R, ox, oy, oz)
-    return _rim_depth(consts, x * x + y * y, z)
+    r2 = x * x + y * y
+    f, ins = _rim_depth(consts, r2, z)
+    return f, ins, r2, z
 
 
 @njit(cache=True, inline="always")
 def _edge_sphere_depth(
     consts: np.ndarray, edge: np.ndarray, j: int, px: float, py: float, pz: float, zx: float,
     zy: float, zz: float,
-) -> float:  # fmt: skip
-    """Depth of fixed entry-edge sphere j against the peg side, -1 beyond its axial span."""
+) -> tuple[float, float]:  # fmt: skip
+    """Depth of fixed entry-edge sphere j against the peg side, -1 beyond its axial span, and
+    its centre's distance from the peg axis [m]."""
     qx, qy, qz = edge[j, 0] - px, edge[j, 1] - py, edge[j, 2] - pz
     za = qx * zx + qy * zy + qz * zz
     d = math.sqrt(max(qx * qx + qy * qy + qz * qz - za * za, 1e-24))
-    return consts[SIDE] - d if za <= -consts[RHO] and za >= -consts[PEG_LENGTH] else -1.0
+    return (consts[SIDE] - d if za <= -consts[RHO] and za >= -consts[PEG_LENGTH] else -1.0), d
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -595,19 +631,33 @@ def contact_load(
         n_rim = rim.shape[0]
         step = 2.0 * math.pi / n_rim
         r2_top = consts[R2_TOP]
+        # the slope bound's pose scalars (contact._rim_slopes)
+        rc = consts[RIM_RADIUS]
+        sin2 = max(0.0, 1.0 - zz * zz)
+        lz = rc * math.sqrt(sin2)
+        a_r = rc * math.hypot(px - rho * zx - cx, py - rho * zy - cy) + 0.5 * rc * rc * sin2
         # one pass in sphere order, the fixed depths of i - 1, i, i + 1 at hand (cyclic)
-        f_last, ins_last = _rim_sphere_depth(consts, rim, n_rim - 1, R, ox, oy, oz)
-        f_first, ins_first = _rim_sphere_depth(consts, rim, 0, R, ox, oy, oz)
+        f_last, ins_last, r2_last, z_last = _rim_sphere_depth(consts, rim, n_rim - 1, R, ox, oy,
+                                                              oz)  # fmt: skip
+        f_first, ins_first, r2_first, z_first = _rim_sphere_depth(consts, rim, 0, R, ox, oy, oz)
         fm, f0, ins0 = f_last, f_first, ins_first
+        r2m, r20, zm, z0 = r2_last, r2_first, z_last, z_first
         for i in range(n_rim):
             if i + 2 < n_rim:
-                fp, ins_p = _rim_sphere_depth(consts, rim, i + 1, R, ox, oy, oz)
+                fp, ins_p, r2p, zp = _rim_sphere_depth(consts, rim, i + 1, R, ox, oy, oz)
             elif i + 2 == n_rim:
-                fp, ins_p = f_last, ins_last
+                fp, ins_p, r2p, zp = f_last, ins_last, r2_last, z_last
             else:
-                fp, ins_p = f_first, ins_first
-            f_i, ins_i, candidate = f0, ins0, _candidate(fm, f0, fp)
+                fp, ins_p, r2p, zp = f_first, ins_first, r2_first, z_first
+            f_i, ins_i = f0, ins0
+            candidate = f0 >= fm and f0 > fp
+            if candidate:  # may its bracket touch? (the bound over the two intervals)
+                rm_, r0_, rp_ = math.sqrt(r2m), math.sqrt(r20), math.sqrt(r2p)
+                um = _bound(fm, f0, _rim_slope(consts, rm_, r0_, zm, z0, lz, a_r, step), step)
+                up = _bound(f0, fp, _rim_slope(consts, r0_, rp_, z0, zp, lz, a_r, step), step)
+                candidate = _candidate(fm, f0, fp, um, up)
             fm, f0, ins0 = f0, fp, ins_p
+            r2m, r20, zm, z0 = r20, r2p, z0, zp
             # a sphere at a discrete maximum of depth moves to its circle's maximum (contact._rim)
             moved = False
             if candidate:
@@ -693,19 +743,27 @@ def contact_load(
             k_edge = consts[K_EDGE]
             n_edge = edge.shape[0]
             step = 2.0 * math.pi / n_edge
+            # the slope bound's pose scalar (contact._edge_slopes)
+            rb = consts[RB]
+            b_e = rb * (e0 + 0.5 * rb * max(0.0, 1.0 - zz * zz))
             # one pass in sphere order, as the rim's
-            f_last = _edge_sphere_depth(consts, edge, n_edge - 1, px, py, pz, zx, zy, zz)
-            f_first = _edge_sphere_depth(consts, edge, 0, px, py, pz, zx, zy, zz)
-            fm, f0 = f_last, f_first
+            f_last, d_last = _edge_sphere_depth(consts, edge, n_edge - 1, px, py, pz, zx, zy, zz)
+            f_first, d_first = _edge_sphere_depth(consts, edge, 0, px, py, pz, zx, zy, zz)
+            fm, f0, dm, d0 = f_last, f_first, d_last, d_first
             for j in range(n_edge):
                 if j + 2 < n_edge:
-                    fp = _edge_sphere_depth(consts, edge, j + 1, px, py, pz, zx, zy, zz)
+                    fp, dp = _edge_sphere_depth(consts, edge, j + 1, px, py, pz, zx, zy, zz)
                 elif j + 2 == n_edge:
-                    fp = f_last
+                    fp, dp = f_last, d_last
                 else:
-                    fp = f_first
-                f_j, candidate = f0, _candidate(fm, f0, fp)
-                fm, f0 = f0, fp
+                    fp, dp = f_first, d_first
+                f_j = f0
+                candidate = f0 >= fm and f0 > fp
+                if candidate:  # the bound from the unfiltered depths side - d
+                    um = _bound(side - dm, side - d0, _edge_slope(consts, dm, d0, b_e, step), step)
+                    up = _bound(side - d0, side - dp, _edge_slope(consts, d0, dp, b_e, step), step)
+                    candidate = _candidate(fm, f0, fp, um, up)
+                fm, f0, dm, d0 = f0, fp, d0, dp
                 # spheres at a discrete maximum of depth move to the circle's maximum
                 # (contact._edge)
                 moved = False

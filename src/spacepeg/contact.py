@@ -579,10 +579,71 @@ def _golden(f: Callable[[float], float], x0: float, f0: float, half: float) -> t
     return bx, bf
 
 
-def _candidates(f: np.ndarray) -> list[int]:
-    """Discrete local maxima of the cyclic depths f worth refining (module docstring)."""
+def _candidates(f: np.ndarray, bound: np.ndarray) -> list[int]:
+    """Discrete local maxima of the cyclic depths f worth refining (module docstring): those
+    whose bracket may touch, bound[k] > 0 on either side (bound: `_interval_bounds`)."""
     fm, fp = np.roll(f, 1), np.roll(f, -1)
-    return ((f >= fm) & (f > fp) & (f > -REFINE_REACH)).nonzero()[0].tolist()
+    near = np.maximum(bound, np.roll(bound, 1)) > 0.0
+    return ((f >= fm) & (f > fp) & near).nonzero()[0].tolist()
+
+
+def _interval_bounds(f: np.ndarray, slope: np.ndarray | float, step: float) -> np.ndarray:
+    """Upper bound [m] of the depth between spheres k and k + 1 (cyclic), (n,).
+
+    f [m] the spheres' depths, slope [m/rad] a bound on |d depth / d angle| over each
+    interval, step [rad] the spacing: a function of slope at most L between two samples
+    f_a, f_b a step h apart never exceeds (f_a + f_b + L h) / 2.
+    """
+    return 0.5 * (f + np.roll(f, -1) + slope * step)
+
+
+def _rim_slopes(
+    c: _Cache, R: np.ndarray, p: np.ndarray, r: np.ndarray, z: np.ndarray
+) -> np.ndarray:
+    """Bound [m/rad] on |d depth / d phi| of a rim sphere between spheres k and k + 1, (n,).
+
+    The depth is a distance in the sphere centre's meridian plane (r, z) (1-Lipschitz), so
+    |f'| <= sqrt(r'^2 + z'^2) along the centre circle c(phi) = P + rc (cos e1 + sin e2). With
+    beta the tilt and o the distance of P from the hole axis [m]: |z'| <= rc sin(beta) and
+    r r' = c_xy . c_xy' = rc o_xy . t + rc^2 (terms of amplitude sin^2(beta) / 2), so
+    |r'| <= min(rc, (rc o + rc^2 sin^2(beta) / 2) / r), r bounded below on the interval by
+    min(r_a, r_b) - rc h / 2. Where the whole interval lies over the flat top (r >= rb + ub
+    and z above the top line there), the depth depends on z alone: the bound is rc sin(beta).
+    r, z: the spheres' centres' distances from the hole axis and heights [m].
+    """
+    rc, rho, n = c.rim_radius, float(c.k.rho), len(r)
+    h = 2.0 * math.pi / n
+    sin2 = max(0.0, 1.0 - float(R[2, 2]) ** 2)
+    lz = rc * math.sqrt(sin2)
+    o = math.hypot(float(p[0] - rho * R[0, 2]) - c.cx, float(p[1] - rho * R[1, 2]) - c.cy)
+    a = rc * o + 0.5 * rc * rc * sin2
+    r_lo = np.minimum(r, np.roll(r, -1)) - 0.5 * rc * h
+    z_lo = np.minimum(z, np.roll(z, -1)) - 0.5 * lz * h
+    lr = np.where(r_lo * rc > a, a / np.maximum(r_lo, 1e-300), rc)
+    flat = (r_lo >= c.rb + c.ub) & (z_lo >= c.zc + c.ub)
+    return np.where(flat, lz, np.sqrt(lr * lr + lz * lz))
+
+
+def _edge_slopes(
+    c: _Cache, p: np.ndarray, zt: np.ndarray, d: np.ndarray
+) -> np.ndarray:
+    """Bound [m/rad] on |d depth / d psi| of an entry-edge sphere between spheres k and k + 1.
+
+    The depth is side - d, d the centre's distance from the peg axis; along the edge circle
+    e(psi) = C + rb (cos, sin, 0): d d' = rb (w . t - rb (u . zt)(t . zt)), w the offset of C
+    from the peg axis (|w| = e0), so |d'| <= min(rb, rb (e0 + rb sin^2(beta) / 2) / d), d
+    bounded below on the interval by min(d_a, d_b) - rb h / 2. d: the spheres' distances [m].
+    """
+    rb, n = c.rb, len(d)
+    h = 2.0 * math.pi / n
+    zx, zy, zz = (float(x) for x in zt)
+    sin2 = max(0.0, 1.0 - zz * zz)
+    za0 = (c.cx - float(p[0])) * zx + (c.cy - float(p[1])) * zy + (c.zc - float(p[2])) * zz
+    e0 = math.hypot(float(p[0]) + za0 * zx - c.cx, float(p[1]) + za0 * zy - c.cy,
+                    float(p[2]) + za0 * zz - c.zc)  # fmt: skip
+    b = rb * (e0 + 0.5 * rb * sin2)
+    d_lo = np.minimum(d, np.roll(d, -1)) - 0.5 * rb * h
+    return np.where(d_lo * rb > b, b / np.maximum(d_lo, 1e-300), rb)
 
 
 def _rim_depth_at(c: _Cache, R: Sequence[Sequence[float]], p: Sequence[float], phi: float) -> float:
@@ -611,6 +672,7 @@ def _refine_rim(
     R: np.ndarray,
     p: np.ndarray,
     rel: np.ndarray,
+    r: np.ndarray,
     u: np.ndarray,
     s: np.ndarray,
     dist: np.ndarray,
@@ -621,11 +683,12 @@ def _refine_rim(
     if np.count_nonzero(ins):
         g = np.maximum(np.maximum(s - c.ub, -u), (s - u) / _S2)
         f = np.where(ins, c.k.reach + g, f)
-    todo = _candidates(f)
+    step = 2.0 * math.pi / len(f)
+    slope = _rim_slopes(c, R, p, r, rel[:, 2])
+    todo = _candidates(f, _interval_bounds(f, slope, step))
     if not todo:
         return False
     Rl, pl = R.tolist(), p.tolist()
-    step = 2.0 * math.pi / len(f)
     moved = False
     for j in todo:
         phi, best = _golden(lambda x: _rim_depth_at(c, Rl, pl, x), j * step, float(f[j]), step)
@@ -678,7 +741,7 @@ def _rim(
     rel = np.dot(c.rim, R.T)
     rel += p - c.ctr  # sphere centres; x, y relative to the hole axis
     r, u, s, t2, nr, nz, dist = _rim_geometry(rel, k)
-    if _refine_rim(c, R, p, rel, u, s, dist, nr > nz):  # some centres moved: their geometry anew
+    if _refine_rim(c, R, p, rel, r, u, s, dist, nr > nz):  # some centres moved: their geometry anew
         r, u, s, t2, nr, nz, dist = _rim_geometry(rel, k)
     # nr <= 0 <= nz for every centre outside the profile and nr > nz for every one inside
     j = ((dist < k.reach) | (nr > nz)).nonzero()[0]
@@ -727,9 +790,12 @@ def _edge(
     d = np.sqrt(np.maximum(_einsum("ij,ij->i", wv, wv) - za * za, k.tiny))
     depth = k.side - d
     ok = (za <= k.neg_rho) & (za >= k.neg_length) if axial else None
-    todo = _candidates(depth if ok is None else np.where(ok, depth, -1.0))
+    step = 2.0 * math.pi / len(depth)
+    # the bound from the unfiltered depths: the filtered ones never exceed them
+    bound = _interval_bounds(depth, _edge_slopes(c, p, zt, d), step)
+    todo = _candidates(depth if ok is None else np.where(ok, depth, -1.0), bound)
     if todo:  # move edge spheres to their circle's local maxima of depth
-        step, pl, zl = 2.0 * math.pi / len(depth), p.tolist(), zt.tolist()
+        pl, zl = p.tolist(), zt.tolist()
         for i in todo:
             psi, best = _golden(lambda x: _edge_depth_at(c, pl, zl, axial, x), i * step,
                                 float(depth[i]), step)  # fmt: skip
