@@ -5,7 +5,9 @@ Prints, per pose: the numpy model's cost; the compiled kernel's from an njit loo
 units of one `pinocchio.crba` call on the paper's arm, timed in the same process), next to
 the frozen copy of the kernel before issue 11's optimisations (`tests/frozen_kernel.py`,
 same bits) measured back to back; and how many golden-section refinements the numpy model
-runs per call (rim, edge). `--fixture` also replays the contact kernel's inputs recorded at
+runs per call (rim, edge), next to those of the trigger before issue 35 (a discrete local
+maximum within 50 um, `_reach_rule`; the bound that replaced it: contact.py's docstring).
+`--fixture` also replays the contact kernel's inputs recorded at
 the start of every 1 ms plant step of the test fixture's two 10 s runs (hole found, hole
 never found), the poses the simulator really meets.
 
@@ -70,10 +72,20 @@ def pressed(R: np.ndarray, xy: tuple[float, float], force: float = 30.0) -> list
     return [*xy, hi]
 
 
-def refinements(env: Environment, R, p, v, w) -> tuple[int, int]:
-    """Golden sections the numpy model runs at one pose: (rim, edge)."""
+def _reach_rule(f, bound):
+    """The refinement's trigger before issue 35 (a discrete local maximum within 50 um), for
+    comparison: the bound that replaced it refines more often, only where a bracket may touch."""
+    fm, fp = np.roll(f, 1), np.roll(f, -1)
+    return ((f >= fm) & (f > fp) & (f > -50e-6)).nonzero()[0].tolist()
+
+
+def refinements(env: Environment, R, p, v, w, old_rule: bool = False) -> tuple[int, int]:
+    """Golden sections the numpy model runs at one pose: (rim, edge); ``old_rule``: under the
+    trigger before issue 35 (`_reach_rule`)."""
     calls = {"rim": 0, "edge": 0}
-    golden = contact_module._golden
+    golden, candidates = contact_module._golden, contact_module._candidates
+    if old_rule:
+        contact_module._candidates = _reach_rule
 
     def counting(f, x0, f0, half):
         calls["rim" if "_rim_depth_at" in f.__code__.co_names else "edge"] += 1
@@ -83,7 +95,7 @@ def refinements(env: Environment, R, p, v, w) -> tuple[int, int]:
     try:
         _contact_load(env, R, p, v, w)
     finally:
-        contact_module._golden = golden
+        contact_module._golden, contact_module._candidates = golden, candidates
     return calls["rim"], calls["edge"]
 
 
@@ -174,10 +186,12 @@ def compiled(cases: dict, v: np.ndarray, w: np.ndarray, unit: float, n: int = 20
         ref = partial(_contact_load, ENV, R, p, v, w)
         t_wrap, t_ref = (min(timeit.repeat(f, number=2000, repeat=5)) / 2000 for f in (wrap, ref))
         g_rim, g_edge = refinements(ENV, R, p, v, w)
+        o_rim, o_edge = refinements(ENV, R, p, v, w, old_rule=True)
         print(
             f"  {name:44s} njit {t_new * 1e6:6.3f} us = {t_new / unit:5.2f} crba (before"
             f" {t_old * 1e6:6.3f} us, {t_old / t_new:4.2f}x)  wrapper {t_wrap * 1e6:5.2f} us"
-            f"  numpy {t_ref * 1e6:6.1f} us  ({points:.1f} points, golden {g_rim}+{g_edge})"
+            f"  numpy {t_ref * 1e6:6.1f} us  ({points:.1f} points, golden {g_rim}+{g_edge},"
+            f" 50 um rule {o_rim}+{o_edge})"
         )
 
 
@@ -213,7 +227,7 @@ def _record(arm: Arm, offset) -> tuple[Environment, np.ndarray]:
 
     def spy(start, dynamics, servo, rule, contact, out):
         _, v0 = start
-        _, _, J, p0, R0 = dynamics
+        J, p0, R0 = dynamics[2:5]
         result = real(start, dynamics, servo, rule, contact, out)
         twist = J @ v0
         rows.append(np.concatenate([np.ravel(R0), p0, twist, [result[1]]]))
@@ -249,12 +263,14 @@ def replay(unit: float) -> None:
         t_new, t_old = t_new / len(poses), t_old / len(poses)
         golden = np.array([refinements(env, r[:9].reshape(3, 3), r[9:12], r[12:15], r[15:18])
                            for r in poses[::10]])  # fmt: skip
+        old = np.array([refinements(env, r[:9].reshape(3, 3), r[9:12], r[12:15], r[15:18], True)
+                        for r in poses[::10]])  # fmt: skip
         points = _replay(consts, rim, edge, poses, False) / len(poses)
         print(
             f"  {label:28s} {len(poses):5d} poses: njit {t_new * 1e6:6.3f} us = "
             f"{t_new / unit:5.2f} crba (before {t_old * 1e6:6.3f} us, {t_old / t_new:4.2f}x)"
             f"  ({points:.1f} points, golden {golden[:, 0].mean():.2f}+{golden[:, 1].mean():.2f}"
-            " per call)"
+            f" per call; 50 um rule {old[:, 0].mean():.2f}+{old[:, 1].mean():.2f})"
         )
 
 

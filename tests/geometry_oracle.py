@@ -159,8 +159,8 @@ def _plate_constants(env: Environment) -> np.ndarray:
 
 def _compiled_depth(k, x, y, z):  # PlateSolid.depth of one point, the same formulas
     s2 = math.sqrt(2.0)
-    cx, cy, S, bottom, half, a, c, re, ar, az, br, bz = (k[0], k[1], k[2], k[3], k[4], k[5],
-                                                         k[6], k[7], k[8], k[9], k[10], k[11])  # fmt: skip
+    cx, cy, S, bottom, half, a, c, re = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]
+    ar, az, br, bz = k[8], k[9], k[10], k[11]
     x, y = x - cx, y - cy
     r = math.hypot(x, y)
     h1, h2, h3 = r - a, S - z, ((r - a) - (z - (S - c))) / s2

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from geometry_oracle import overlaps
+from geometry_oracle import fast_overlaps, overlaps
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
@@ -528,9 +528,32 @@ def _oracle_poses(rng, n_uniform: int, n_near: int):
         mid = 0.5 * (lo + hi)
         trial = pos[near].copy()
         trial[:, :2] *= mid[:, None]
-        over = overlaps(ENV, rots[near], trial, refine=0) > target
+        over = fast_overlaps(ENV, rots[near], trial, refine=0) > target
         hi, lo = np.where(over, mid, hi), np.where(over, lo, mid)
     pos[near, :2] *= hi[:, None]
+    return rots, pos
+
+
+def _onset_poses(rng, n: int, max_tilt: float = math.radians(10.0)):
+    """Tilts 0-10 deg in any direction, each peg lowered onto the plate until it barely touches
+    (overlaps of 0-30 um, the onset of contact): half with the axis up to 8 mm off the hole's
+    (bore, chamfer, the rounded corners), half anywhere out to the plate's edge (the tip disc
+    inside the plate square: |x|, |y| <= plate half-size - peg radius). The height comes from
+    five steps z += overlap - target on the oracle's coarse overlap: the overlap changes by at
+    most the height's change, so the steps never overshoot the target."""
+    lean, beta = rng.uniform(0, 2 * np.pi, n), rng.uniform(0, max_tilt, n)
+    spin = rng.uniform(0, 2 * np.pi, n)
+    rots = np.array([rz_(a) @ tilted(b) @ rz_(c) for a, b, c in zip(lean, beta, spin, strict=True)])
+    edge = ENV.hole.plate_half_size - ENV.peg.radius
+    half = n // 2
+    ang, off = rng.uniform(0, 2 * np.pi, half), rng.uniform(0, 8e-3, half)
+    xy = np.concatenate([np.column_stack([off * np.cos(ang), off * np.sin(ang)]),
+                         rng.uniform(-edge, edge, (n - half, 2))])  # fmt: skip
+    target = rng.uniform(0.0, 30e-6, n)
+    pos = np.column_stack([xy, S + ENV.peg.radius * np.sin(beta) + 1e-3])
+    for _ in range(5):
+        over = fast_overlaps(ENV, rots, pos, refine=0)
+        pos[:, 2] = np.maximum(pos[:, 2] + (over - target), S - 0.02)
     return rots, pos
 
 
@@ -546,24 +569,50 @@ def _blind_spots(rots, pos):
         st = contact(ENV, R, p, np.zeros(3), np.zeros(3))
         depth.append(st.depths.max() if st.in_contact else -1.0)
         force.append(st.normal_force_total)
-    return overlaps(ENV, rots, pos), np.array(depth), np.array(force)
+    return fast_overlaps(ENV, rots, pos), np.array(depth), np.array(force)
 
 
 def _assert_no_blind_spot(over, depth, force):
-    # no overlap of more than 1 um without a contact force
-    blind = (over > 1e-6) & (force == 0.0)
+    # no overlap of more than 0.1 um without a contact force (the oracle is a lower bound of
+    # the true overlap: a flagged pose is a real blind spot)
+    blind = (over > 1e-7) & (force == 0.0)
     assert not blind.any(), (over[blind].max(), np.flatnonzero(blind)[:5])
     # where the solids barely overlap the two depth measures agree to second order: the model's
-    # deepest point is never more than 1 um shallower than the true overlap
+    # deepest point is never more than 1 um shallower than the true overlap (measured: 1 nm
+    # over 8000 onset poses; the oracle's own sampling error is a fraction of a micrometre)
     shallow = (over > 0.0) & (over < 50e-6)
     assert np.all(depth[shallow] > over[shallow] - 1e-6), (over - depth)[shallow].max()
     return int(shallow.sum())
 
 
+def _old_reach_rule(f, bound):
+    """The refinement's trigger before issue 35: a discrete local maximum within 50 um."""
+    fm, fp = np.roll(f, 1), np.roll(f, -1)
+    return ((f >= fm) & (f > fp) & (f > -50e-6)).nonzero()[0].tolist()
+
+
+def test_fast_oracle_is_the_oracle():
+    """The compiled oracle takes the numpy oracle's grids and stages: the same overlaps."""
+    rots, pos = _onset_poses(np.random.default_rng(30), 40)
+    for refine in (0, 4):
+        a, b = fast_overlaps(ENV, rots, pos, refine), overlaps(ENV, rots, pos, refine)
+        # the same samples in the same order: equal up to the rounding of the rotation products
+        # (einsum against scalar sums; measured 3e-18 m), far below the 0.1 um criterion
+        assert np.abs(a - b).max() < 1e-12
+
+
 def test_no_blind_spot_at_the_onset_of_contact(monkeypatch):
     rots, pos = _oracle_poses(np.random.default_rng(31), 0, 250)
+    tr, tp = _onset_poses(np.random.default_rng(33), 400)
+    rots, pos = np.concatenate([rots, tr]), np.concatenate([pos, tp])
     over, depth, force = _blind_spots(rots, pos)
-    assert _assert_no_blind_spot(over, depth, force) > 120
+    assert _assert_no_blind_spot(over, depth, force) > 450
+    # the oracle sees the blind spots of the 50 um reach the bound replaced: tilted rims over
+    # the rounded top corner (measured: 605 of 8000 onset poses, up to 71 um deep)
+    with monkeypatch.context() as m:
+        m.setattr(contact_module, "_candidates", _old_reach_rule)
+        _, _, force_old = _blind_spots(tr, tp)
+    assert np.count_nonzero((over[250:] > 1e-6) & (force_old == 0.0)) >= 5
     # the oracle sees the gaps the refinement closes: fixed spheres alone miss micrometres
     monkeypatch.setattr(contact_module, "REFINE_GAIN", math.inf)
     _, depth0, force0 = _blind_spots(rots, pos)
@@ -573,9 +622,13 @@ def test_no_blind_spot_at_the_onset_of_contact(monkeypatch):
 
 
 @pytest.mark.slow
-def test_no_blind_spot_over_ten_thousand_poses():
-    rots, pos = _oracle_poses(np.random.default_rng(32), 6000, 4000)
+def test_no_blind_spot_over_twelve_thousand_poses():
+    """8000 onset poses at tilts 0-10 deg out to the plate's edge, 2000 at the onset in the
+    bore and on the chamfer (tilts 0-3 deg, tips 0-20 mm deep), 2000 at random depths there."""
+    rots, pos = _onset_poses(np.random.default_rng(34), 8000)
+    br, bp = _oracle_poses(np.random.default_rng(32), 2000, 2000)
+    rots, pos = np.concatenate([rots, br]), np.concatenate([pos, bp])
     assert len(pos) >= 10_000
     over, depth, force = _blind_spots(rots, pos)
-    assert _assert_no_blind_spot(over, depth, force) > 2000
-    assert np.count_nonzero(over > 50e-6) > 4000  # deep overlaps: always a contact force
+    assert _assert_no_blind_spot(over, depth, force) > 8000
+    assert np.count_nonzero(over > 50e-6) > 1000  # deep overlaps: always a contact force

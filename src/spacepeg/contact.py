@@ -28,11 +28,20 @@ Contacts, each a Hertz sphere-on-surface point contact F = K delta^1.5, K = (4/3
 
 Refinement (no blind spots between spheres): the penetration of a sphere, as a function of its
 angle on its circle (rim spheres on the tip circle, edge spheres on the entry-edge circle),
-has its maxima between the fixed spheres in general, up to ~18 um above the nearest sphere's
-on the chamfer with 24 rim spheres. Every sphere that is a discrete local maximum of that
-function (strictly above its next neighbour, at least its previous one) within `REFINE_REACH`
-of contact is moved, within +-1 sphere spacing, to the maximum found by `REFINE_STEPS`
-golden-section steps, when that is at least REFINE_GAIN (1 nm) deeper. The moved sphere keeps
+has its maxima between the fixed spheres in general: up to ~18 um above the nearest sphere's on
+the chamfer with 24 rim spheres, and hundreds of micrometres where a rim tilted by a few
+degrees crosses the rounded top corner (the depth peaks sharply there). Every sphere that is a
+discrete local maximum of that function (strictly above its next neighbour, at least its
+previous one) and whose bracket may touch is moved, within +-1 sphere spacing, to the maximum
+found by `REFINE_STEPS` golden-section steps, when that is at least REFINE_GAIN (1 nm) deeper.
+"May touch" is a guaranteed bound, not a reach: the depth is a 1-Lipschitz distance in the
+sphere centre's meridian plane, so along the circle |f'| <= sqrt(r'^2 + z'^2) <= L, with L
+from the tilt and the circle's offset from the hole axis (`_rim_slopes`, `_edge_slopes`), and
+between two spheres a step h apart f <= (f_a + f_b + L h) / 2 (`_interval_bounds`); a bracket
+whose bound on both intervals is <= 0 cannot touch and is skipped. The bound also keeps the
+force continuous: the refinement sets in only where the bound, hence the true maximum, is still
+below contact. A 50 um reach (`REFINE_REACH`, before issue 35) missed contacts up to 71 um deep
+at tilts above 1.1 deg (605 of 8000 onset poses, tests/test_contact.py). The moved sphere keeps
 its kind rules and filters. A flat peg (equal depths) is left as it is; where the maximum
 crosses the midpoint between two spheres, the moved sphere hands over to its neighbour (equal
 depths, mirrored positions). An earlier rule refined only where a parabola through the
@@ -41,9 +50,11 @@ side of its lowest sphere and a minimum between, the parabola saw none, and the 
 by 2.2 um when the refinement set in, making energy (tests/test_contact_events.py). At the
 maximum the depth's derivative along the circle is zero, so the moved sphere's force is still
 the gradient of its potential.
-tests/test_contact.py checks the model against an independent geometric oracle: no pose whose
-solids overlap by more than 1 um without a contact force, and no contact depth more than 1 um
-below the solids' true overlap.
+tests/test_contact.py checks the model against an independent geometric oracle over 12,000
+poses (tilts 0-10 deg, the tip disc anywhere on the plate): no pose whose solids overlap by
+more than 0.1 um without a contact force, and no contact depth more than 1 um below the solids'
+true overlap. Not modelled: a peg hanging over the plate's outer edge (sphere centres off the
+plate square are dropped).
 
 Stiffness: every contact point, rim or edge, has one Hertz constant K = (4/3) E* sqrt(rho),
 that of the tip fillet's sphere on a plane. Since the depth of a sphere is a distance (to a
@@ -87,7 +98,6 @@ __all__ = [
     "ALUMINIUM_6061",
     "KINDS",
     "REFINE_GAIN",
-    "REFINE_REACH",
     "REFINE_STEPS",
     "STEEL",
     "ContactState",
@@ -109,9 +119,6 @@ KINDS = ("rim-plane", "rim-chamfer", "rim-bore", "edge-side")
 """Contact kinds; a point's kind code indexes this tuple."""
 REFINE_GAIN = 1e-9
 """Least depth gain [m] for which a sphere is moved to the maximum of its circle's penetration."""
-REFINE_REACH = 50e-6
-"""A discrete local maximum of depth above -REFINE_REACH [m] (within 50 um of contact) is
-refined: more than any maximum between two spheres gains (18 um on the chamfer)."""
 REFINE_STEPS = 16
 """Golden-section steps of that refinement: bracket 2 spacings x 0.618^16 (~3e-4 rad)."""
 INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
@@ -624,9 +631,7 @@ def _rim_slopes(
     return np.where(flat, lz, np.sqrt(lr * lr + lz * lz))
 
 
-def _edge_slopes(
-    c: _Cache, p: np.ndarray, zt: np.ndarray, d: np.ndarray
-) -> np.ndarray:
+def _edge_slopes(c: _Cache, p: np.ndarray, zt: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Bound [m/rad] on |d depth / d psi| of an entry-edge sphere between spheres k and k + 1.
 
     The depth is side - d, d the centre's distance from the peg axis; along the edge circle
