@@ -89,11 +89,13 @@ def drop(
     model, data = arm.model, arm.model.createData()
     states = []
     contact = []
+    substeps = []
     impulse = np.zeros(6)  # about the world origin
     for k in range(60 if site != "chamfer" else 80):
         st = plant.step(command, k * 1e-3, 1e-3)
         states.append((st.q.copy(), st.v.copy()))
         contact.append(st.in_contact)
+        substeps.append(st.substeps)
         impulse += st.contact_impulse
         if len(contact) > 3 and contact[-3] and not any(contact[-2:]):
             break
@@ -125,6 +127,7 @@ def drop(
         "e_model": restitution_from_damping(env.damping, v_in),
         "gain": max(E_out, E_end) / E_in - 1.0,
         "first_step": int(first),
+        "substeps": float(np.mean([substeps[k] for k in touched])),  # per contact step
     }
 
 
@@ -139,7 +142,9 @@ def test_a_passive_drop_makes_no_energy_and_rebounds_as_the_closed_form(site, in
             where = f"{site}, {speed * 1e3:g} mm/s, touch at +{fraction} ms, {integrator}"
             assert r["first_step"] >= 7, where  # it did fly first
             assert r["gain"] <= GAIN_TOLERANCE, f"{where}: kinetic energy gained {r['gain']:.3g}"
-            assert r["e"] == pytest.approx(r["e_model"], rel=0.05), where
+            # within 1 % of the law (measured at the default sub-step bound: 0.32 % at 2 mm/s
+            # to 0.82 % at 50 mm/s, benchmarks/restitution_convergence.py)
+            assert r["e"] == pytest.approx(r["e_model"], rel=0.01), where
 
 
 def test_the_energy_error_shrinks_with_the_sub_step():
@@ -149,3 +154,23 @@ def test_the_energy_error_shrinks_with_the_sub_step():
         coarse = drop(site, 0.002, 0.81, "frozen")
         fine = drop(site, 0.002, 0.81, "frozen", substep_factor=0.005)
         assert abs(fine["gain"]) < 0.1 * GAIN_TOLERANCE < coarse["gain"], site
+
+
+FINE_FACTOR = 0.0025
+"""A sub-step bound omega h <= 0.0025 (30 times the default's sub-steps, up to the 256 cap):
+fine enough that the step's own energy error stays below the law's dissipation down to 1 mm/s
+(measured: e / e_law - 1 of 0.7-1.5e-4 at 1 mm/s, 2.3-2.7e-3 at 50 mm/s)."""
+
+
+@pytest.mark.parametrize("site", SITES)
+def test_a_fine_sub_step_resolves_the_law_s_dissipation(site):
+    """With omega h <= 0.0025 a drop never rebounds faster than it came, from 1 to 50 mm/s,
+    and its restitution is within 1 % of the law from 10 mm/s up (0.5 % at 1-5 mm/s). The
+    default bound (0.075) does not resolve it below about 30 mm/s: e up to 1.004 there, an
+    error of the semi-implicit step that shrinks only linearly with the sub-step
+    (benchmarks/restitution_convergence.py prints both, with the sub-steps each costs)."""
+    for speed in (0.001, 0.002, 0.005, 0.01, 0.03, 0.05):
+        r = drop(site, speed, 0.37, "frozen", substep_factor=FINE_FACTOR)
+        where = f"{site}, {speed * 1e3:g} mm/s"
+        assert r["e"] <= 1.0, f"{where}: e = {r['e']:.6f}"
+        assert r["e"] == pytest.approx(r["e_model"], rel=0.01 if speed >= 0.01 else 0.005), where
