@@ -21,7 +21,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from test_contact_events import drop  # noqa: E402
+from test_contact_events import drop
 
 SPEEDS = (0.001, 0.002, 0.005, 0.01, 0.03, 0.05)  # [m/s]
 
