@@ -652,15 +652,15 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("study", help="the paper's claims over many paired seeds, with CIs")
     p.add_argument("--seeds", type=_positive_int, default=200, metavar="N",
-                   help="seeds per arm (default 200)")  # fmt: skip
+                   help="seeds per study arm (default 200)")  # fmt: skip
     p.add_argument("--designs", type=_integer("designs", 2), default=30, metavar="N",
                    help="stiffness designs of the flexibility hypothesis (default 30)")  # fmt: skip
     p.add_argument("--offsets", type=_positive_int, default=20, metavar="N",
                    help="hole offsets per design (default 20)")  # fmt: skip
     p.add_argument("--epsilon-seeds", type=_positive_int, default=50, metavar="N",
-                   help="seeds of the sensitivity arms (default 50)")  # fmt: skip
+                   help="seeds of the sensitivity study arms (default 50)")  # fmt: skip
     p.add_argument("--plant-seeds", type=_integer("plant-seeds", 0), default=500, metavar="N",
-                   help="seeds of the flexible-joint and floating arms; 0: none "
+                   help="seeds of the flexible-joint and floating study arms; 0: none "
                    "(default 500)")  # fmt: skip
     _cluster_options(p)
     p.add_argument("--resume", action="store_true", help="skip the runs already in DIR")

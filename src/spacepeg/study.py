@@ -708,8 +708,8 @@ class StudyReport:
     def plant_arms_markdown(self) -> str:
         """The plant arms: the transition metrics, outcomes and the spacecraft's figures."""
         lines = [
-            "| arm | what runs | runs | sudden change [N] mean (median) | transition base force"
-            " [N] mean (median) | inserted | outcomes | bus attitude error [deg] median | "
+            "| study arm | what runs | runs | sudden change [N] mean (median) | transition base"
+            " force [N] mean (median) | inserted | outcomes | bus attitude error [deg] median | "
             "wheel torque [N m] median | wheel momentum [N m s] median | wheels saturated |",
             "|---|---|---|---|---|---|---|---|---|---|---|",
         ]
@@ -794,8 +794,8 @@ _TERM_LABEL = {
 
 
 _ARMS_HEAD = (
-    "| arm | what runs | runs | sudden change [N] mean (median) | transition base force [N] mean"
-    " (median) | whole-run contact peak [N] mean | inserted | ended as a detected jam |\n"
+    "| study arm | what runs | runs | sudden change [N] mean (median) | transition base force [N]"
+    " mean (median) | whole-run contact peak [N] mean | inserted | ended as a detected jam |\n"
     "|---|---|---|---|---|---|---|---|"
 )
 
@@ -874,7 +874,9 @@ def analyse(
     labels = set(frame["experiment"])
     missing = [a for a in ARMS if a not in labels]
     if missing:
-        raise ConfigurationError(f"the study's rows lack the arms {missing}; expected {list(ARMS)}")
+        raise ConfigurationError(
+            f"the study's rows lack the study arms {missing}; expected {list(ARMS)}"
+        )
     roles = transition_columns(frame)
     comparisons: dict = {}
     for i, (name, (treated, reference, _)) in enumerate(COMPARISONS.items()):
@@ -1390,12 +1392,13 @@ def _claims_document(reports: dict[str, StudyReport], run: dict | None) -> str:
     note = ""
     if run:
         note = (
-            f"\n\nFrom {run['runs']} runs ({seeds} seeds per arm and reading, "
+            f"\n\nFrom {run['runs']} runs ({seeds} seeds per study arm and reading, "
             f"{run.get('designs')} drawn designs"
             + (f" and {len(run['optima'])} optima" if run.get("optima") else "")
             + f" x {run.get('offsets')} offsets"
             + (
-                f", on rigid and flexible joints; the plant arms over {run['plant_seeds']} seeds"
+                f", on rigid and flexible joints; the plant study arms over {run['plant_seeds']}"
+                " seeds"
                 if run.get("plant_seeds")
                 else ""
             )
@@ -1588,7 +1591,7 @@ not the gain alone.
 
 def _landing_markdown(report: StudyReport) -> str:
     lines = [
-        "| arm | seeds | landing peak median [N] | 99.9th percentile [N] | largest [N] | "
+        "| study arm | seeds | landing peak median [N] | 99.9th percentile [N] | largest [N] | "
         "seeds above 100 N |",
         "|---|---|---|---|---|---|",
     ]
@@ -1621,7 +1624,7 @@ def _reading_section(reading: str, report: StudyReport, link: str) -> str:
 
 {report.claims_markdown()}
 
-### The arms
+### The study arms
 
 {_ARMS_HEAD}
 {arms}
@@ -1658,7 +1661,7 @@ def _predictors_section(report: StudyReport, reading: str, link: str) -> str:
     versus = ""
     if impact is not None and arm:
         versus = (
-            f"\nThe impact-aware arm (experiment 2 at that optimum, {arm.get('runs')} runs): "
+            f"\nThe impact-aware study arm (experiment 2 at that optimum, {arm.get('runs')} runs): "
             f"mean sudden change {_g(arm['transition']['mean'])} N against "
             f"{_g(ref['transition']['mean'])} N at the paper's optimum; paired difference "
             f"{_ci(impact.mean, impact.mean_ci)} N over {impact.n} seeds, reduction of the "
@@ -1695,11 +1698,11 @@ def _plant_section(report: StudyReport) -> str:
     if not report.plant_arms:
         return ""
     return f"""
-### The flexible-joint and floating arms
+### The flexible-joint and floating study arms
 
 The same experiments on elastic joints (the stiffness model's K_T in the plant) and on a
 free-floating bus with the plate on it, free and with reaction-wheel attitude control (the
-floating arms under the paper's reading only). Each is paired with its experiment on the rigid
+floating study arms under the paper's reading only). Each is paired with its experiment on the rigid
 fixed base over the seeds both ran; treated minus reference.
 
 {report.plant_arms_markdown()}
