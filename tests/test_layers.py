@@ -23,7 +23,7 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("analysis", {"stiffness", "critic", "task", "impact"}),
     ("plant and controllers", {"plant", "control", "optimize", "predictors"}),
     ("closed loop", {"simulate", "free_flight"}),
-    ("scenarios", {"scenarios"}),
+    ("scenarios", {"scenarios", "arms"}),
     ("set-up", {"experiment_setup"}),
     ("experiments", {"experiments"}),
     ("campaigns", {"campaign", "study"}),

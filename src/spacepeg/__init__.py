@@ -34,7 +34,7 @@ _LAZY = {
     "ArmGains": "arms",
     "TaskPlacement": "arms",
     "arm_gains": "arms",
-    "arm_identity": "arms",
+    "arm_identity": "model",
     "design_posture": "arms",
     "manipulability": "arms",
     "place_task": "arms",

@@ -356,7 +356,7 @@ def _indices(q0: ArrayLike, kc: ArrayLike, joints: str, arm: Arm | None = None) 
     key = tuple(float(x) for x in np.ravel(q0)), tuple(float(x) for x in np.ravel(kc))
     if arm is None:
         return _design_indices(*key, joints)
-    from .arms import arm_identity
+    from .model import arm_identity
 
     name = json.dumps(arm_identity(arm), sort_keys=True)
     _ARMS.setdefault(name, arm)
