@@ -497,11 +497,11 @@ def test_sliding_mode_parameters_reach_the_controller(results):
 def test_compiled_plant_gives_the_pinocchio_plants_experiment(n, monkeypatch):
     """The paper's experiments on the compiled dynamics (the default) and on Pinocchio's (the
     reference), seed 1: the same phases and hole-found time, and metrics within 1e-6 relative
-    (the step-halving tests allow 2 %), joint angles to 1e-9 rad.
+    (the step-halving tests allow 2 %), joint angles to 2e-9 rad.
 
     Tolerances: at least 10x the largest drift over the BLAS kernels (benchmarks/
-    kernel_spread.py: metrics 6.9e-8 relative, experiment 1 under Haswell; joint angles below
-    1e-10 rad)."""
+    kernel_spread.py: metrics 6.9e-8 relative, joint angles 2.0e-10 rad, both experiment 1
+    under Haswell)."""
     from functools import partial
 
     from spacepeg import experiment_setup
@@ -519,7 +519,7 @@ def test_compiled_plant_gives_the_pinocchio_plants_experiment(n, monkeypatch):
     for name in ("peak_contact_force", "peak_base_force", "transition_peak",
                  "transition_base_force", "peak_after_found"):  # fmt: skip
         assert_rel(name, getattr(fast.metrics, name), getattr(ref.metrics, name), 1e-6, 1e-9)
-    assert_close("q", fast.log.q, ref.log.q, 1e-9, scale=1.0)
+    assert_close("q", fast.log.q, ref.log.q, 2e-9, scale=1.0)
 
 
 def test_substep_factor_reaches_the_plant_and_is_checked():
