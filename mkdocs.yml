@@ -70,6 +70,8 @@ nav:
       - spacepeg.experiments: reference/experiments.md
       - spacepeg.experiment_setup: reference/experiment_setup.md
       - spacepeg.campaign: reference/campaign.md
+      - spacepeg.critic_fits: reference/critic_fits.md
+      - spacepeg.campaign_plots: reference/campaign_plots.md
       - spacepeg.study: reference/study.md
       - spacepeg.gym: reference/gym.md
       - spacepeg.floating: reference/floating.md

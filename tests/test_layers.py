@@ -23,10 +23,10 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("analysis", {"stiffness", "critic", "task", "impact"}),
     ("plant and controllers", {"plant", "control", "optimize", "predictors"}),
     ("closed loop", {"simulate", "free_flight"}),
-    ("scenarios", {"scenarios"}),
+    ("scenarios", {"scenarios", "arms"}),
     ("set-up", {"experiment_setup"}),
-    ("experiments", {"experiments"}),
-    ("campaigns", {"campaign", "study"}),
+    ("experiments", {"experiments", "critic_fits"}),
+    ("campaigns", {"campaign", "campaign_plots", "study"}),
     ("views", {"viz", "meshcat_server"}),
     ("interfaces", {"gym", "cli", "__main__", ""}),
 ]  # fmt: skip

@@ -182,3 +182,32 @@ def test_every_module_has_a_reference_page_and_every_page_is_in_the_nav():
     pages = {p.relative_to(docs).as_posix() for p in docs.rglob("*.md")}
     listed = set(re.findall(r":\s*([\w./-]+\.md)\s*$", nav, flags=re.M))
     assert pages == listed, (sorted(pages - listed), sorted(listed - pages))
+
+
+def test_every_part_variant_is_exported_from_the_top_level():
+    """Every variant of a plant part (base, joints, target, attitude, sub-step policy) that
+    `spacepeg.plant` exports is also `spacepeg.<name>` (records, the NamedTuples, excepted)."""
+    from spacepeg import plant
+
+    parts = {f"spacepeg.plant.{m}" for m in ("bases", "joints", "targets", "attitude", "substeps")}
+    variants = {
+        name
+        for name in plant.__all__
+        if isinstance(v := getattr(plant, name), type)
+        and v.__module__ in parts
+        and not issubclass(v, tuple)
+    }
+    assert {"FlexibleJoints", "BusTarget", "FreeBodyTarget", "RigidJoints"} <= variants
+    assert variants <= set(spacepeg.__all__), sorted(variants - set(spacepeg.__all__))
+    for name in variants:
+        assert getattr(spacepeg, name) is getattr(plant, name)
+
+
+def test_the_study_modules_are_short():
+    """The study is a package of modules a reader takes in one sitting: none over 600 lines."""
+    long = {
+        p.name: n
+        for p in (SRC / "study").glob("*.py")
+        if (n := len(p.read_text().splitlines())) > 600
+    }
+    assert not long, long

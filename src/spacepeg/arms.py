@@ -17,11 +17,9 @@ derives the same set-up for any serial `Arm` from the arm's own quantities, by o
 from __future__ import annotations
 
 import functools
-import hashlib
 import json
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -30,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import paper
 from .contact import Environment, HoleGeometry
 from .errors import ConfigurationError, UnreachablePoseError
-from .model import PAPER_URDF, Arm
+from .model import PAPER_URDF, Arm, arm_identity
 
 __all__ = [
     "AXIS_TOLERANCE",
@@ -56,60 +54,6 @@ AXIS_TOLERANCE = 1.0e-3
 tilts the peg by 0.02 mm over the 20 mm insertion, a tenth of the 0.2 mm clearance."""
 
 _DOWN = np.array([0.0, 0.0, -1.0])
-
-
-# --------------------------------------------------------------------------- identity
-def arm_identity(arm: Arm) -> dict[str, Any]:
-    """What makes `arm` the same arm, JSON-ready.
-
-    Keys: "name" (the model's), "urdf" (the URDF file's name), "urdf_sha256" (SHA-256 of
-    the URDF file's bytes; None for an arm not loaded from a file, which then has
-    "model_sha256", a digest of its joints' placements, limits and inertias),
-    "tool_frame" (the URDF frame the tool was named from),
-    "tool_offset" (the tool's placement in that frame as 12 numbers [m], rotation row-major
-    then translation; None without an offset) and "locked_joints".
-
-    Raises:
-        ConfigurationError: `arm` is not an `Arm`.
-    """
-    if not isinstance(arm, Arm):
-        raise ConfigurationError(f"arm = {arm!r}; expected a spacepeg Arm")
-    offset = getattr(arm, "tool_offset", None)
-    placement = None
-    if offset is not None:  # rotation row-major, then translation
-        placement = [*np.round(offset.rotation.ravel(), 15), *np.round(offset.translation, 15)]
-    out: dict[str, Any] = {
-        "name": str(arm.model.name),
-        "urdf": None if arm.urdf_path is None else arm.urdf_path.name,
-        "urdf_sha256": None,
-        "tool_frame": getattr(arm, "base_frame", arm.tool_frame),
-        "tool_offset": None if placement is None else [float(x) for x in placement],
-        "locked_joints": list(getattr(arm, "locked_joints", ())),
-    }
-    if arm.urdf_path is not None and arm.urdf_path.is_file():
-        out["urdf_sha256"] = _file_sha256(str(arm.urdf_path.resolve()))
-    else:
-        out["model_sha256"] = _model_sha256(arm)
-    return out
-
-
-@functools.lru_cache(maxsize=64)
-def _file_sha256(path: str) -> str:
-    with open(path, "rb") as f:
-        return hashlib.sha256(f.read()).hexdigest()
-
-
-def _model_sha256(arm: Arm) -> str:
-    """A digest of the model's joint placements, limits, inertias and tool placement."""
-    m, h = arm.model, hashlib.sha256()
-    for i in range(1, m.njoints):
-        h.update(np.ascontiguousarray(m.jointPlacements[i].homogeneous).tobytes())
-        inertia = m.inertias[i]
-        h.update(np.array([inertia.mass, *inertia.lever, *inertia.inertia.ravel()]).tobytes())
-    h.update(np.ascontiguousarray(m.lowerPositionLimit).tobytes())
-    h.update(np.ascontiguousarray(m.upperPositionLimit).tobytes())
-    h.update(np.ascontiguousarray(m.frames[arm.tool_id].placement.homogeneous).tobytes())
-    return h.hexdigest()
 
 
 @functools.cache

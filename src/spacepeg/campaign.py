@@ -11,6 +11,9 @@ arrive, a batch at a time, as Parquet part files of a dataset folder (``<out>.pa
 part is written to a hidden temporary file and renamed into place, and readers skip hidden
 files, so a campaign killed at any point leaves only whole rows behind, and ``resume=True``
 runs only the (experiment, seed) pairs that are missing.
+
+A row's controller terms and the critic's fits are computed by `critic_fits`; the campaign's
+figure is drawn by `campaign_plots` (both re-exported here).
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .campaign_plots import plot_campaign
+from .critic_fits import TERM_COLUMNS, controller_terms
 from .errors import ConfigurationError, SpacepegError
 from .experiment_setup import ExperimentSetup
 from .experiments import EXPERIMENTS, ExperimentMetrics
@@ -42,7 +47,6 @@ if TYPE_CHECKING:
     from distributed import Client, LocalCluster
 
     from .contact import Environment
-    from .experiments import ExperimentResult
     from .model import Arm
     from .optimize import StiffnessOptimum
 
@@ -292,28 +296,6 @@ def _schema() -> pa.Schema:
     )
 
 
-TERM_COLUMNS = (
-    "term_ks_rms",
-    "term_switch_rms",
-    "term_switch_rms_eps0.05",
-    "term_switch_rms_eps0.005",
-    "term_compensation_rms",
-    "critic_u_gain_s",
-    "critic_u_gain_d",
-    "critic_u_r2",
-    "critic_drift_gain_d",
-)
-"""Experiment 3's controller terms along the tool z-axis, NaN for the other controllers.
-
-RMS over the contact phases (settle, search, insertion) [N] of K s_z, eta tanh(s_z/epsilon)
-(at the run's epsilon and, on the same trajectory, at 0.05 and 0.005 m/s) and of the critic's
-compensation F_u = -u*. The least-squares fit u* = a + g_s s_z + g_d d_e over the critic's
-control steps: g_s [N s/m] (the damping F_u adds is -g_s), g_d [-] (the force feedback it adds
-on d_e is -g_d) and its R^2. critic_drift_gain_d [-]: the slope on d_n of the drift
-f = ds_n/dt_n - u_n - d_n the critic identifies, fitted on (1, s_n, d_n): about k_pf if d_e
-enters s_dot with the gain (1 + k_pf) while the critic's model gives it 1.
-"""
-
 INDEX_COLUMNS = (
     "effective_mass",
     "apparent_stiffness",
@@ -384,53 +366,6 @@ def _plant_columns(setup: ExperimentSetup) -> dict[str, str]:
         "target": setup.target_name,
         "attitude": "none" if setup.attitude_control is None else "wheels",
     }
-
-
-def _lstsq(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
-    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
-    resid = y - X @ coef
-    total = float(np.sum((y - y.mean()) ** 2))
-    return coef, (1.0 - float(resid @ resid) / total) if total > 0 else float("nan")
-
-
-def controller_terms(result: ExperimentResult, epsilon: float | None = None) -> dict[str, float]:
-    """`TERM_COLUMNS` of one `ExperimentResult` (NaN unless it is experiment 3)."""
-    from . import paper
-
-    out = dict.fromkeys(TERM_COLUMNS, float("nan"))
-    log = result.log
-    if result.n != 3 or "s_z" not in log.internals:
-        return out
-    smc = paper.SMC
-    eps = smc["epsilon"] if epsilon is None else epsilon
-    contact = log.phase_mask("settle", "search", "insertion")
-    s = np.asarray(log.internals["s_z"], float)[contact]
-    if s.size == 0:
-        return out
-
-    def rms(x: ArrayLike) -> float:
-        return float(np.sqrt(np.mean(np.square(x))))
-
-    out["term_ks_rms"] = rms(smc["K"] * s)
-    out["term_switch_rms"] = rms(smc["eta"] * np.tanh(s / eps))
-    out["term_switch_rms_eps0.05"] = rms(smc["eta"] * np.tanh(s / 0.05))
-    out["term_switch_rms_eps0.005"] = rms(smc["eta"] * np.tanh(s / 0.005))
-    critic = result.critic
-    if critic is None or len(critic.samples) < 4:
-        return out
-    out["term_compensation_rms"] = rms(np.asarray(log.internals["compensation_force"])[contact])
-    S = np.array(critic.samples, float)  # (s, u_prev, d_e, s_dot) per update
-    s_k, u_next, d_k = S[:-1, 0], S[1:, 1], S[:-1, 2]  # u* of step k is u_prev of step k + 1
-    X = np.column_stack([np.ones_like(s_k), s_k, d_k])
-    coef, r2 = _lstsq(X, u_next)
-    out["critic_u_gain_s"], out["critic_u_gain_d"], out["critic_u_r2"] = coef[1], coef[2], r2
-    p = critic.params
-    drift = (
-        S[:, 3] * critic.time_scale / p.s_scale - S[:, 1] / p.force_scale - S[:, 2] / p.force_scale
-    )
-    Xn = np.column_stack([np.ones(len(S)), S[:, 0] / p.s_scale, S[:, 2] / p.force_scale])
-    out["critic_drift_gain_d"] = float(_lstsq(Xn, drift)[0][2])
-    return out
 
 
 def _execute(spec: RunSpec) -> dict:
@@ -1138,27 +1073,6 @@ def run_campaign(
         specs, path, client=client, workers=workers, scheduler=scheduler, resume=resume,
         progress=progress, on_run=on_run,
     )  # fmt: skip
-
-
-def plot_campaign(result: CampaignResult, path: str | Path) -> Path:
-    """Box plots of the sudden change, the base force peak and the search RMS (PNG, atomic)."""
-    from ._io import atomic_savefig, new_figure
-
-    labels = result.experiments()
-    fig = new_figure((10, 3.4))
-    axes = fig.subplots(1, 3)
-    for ax, metric in zip(
-        axes, ("sudden_change", "peak_base_force", "force_rms_error_search"), strict=True
-    ):
-        data = [v[np.isfinite(v)] for v in (result.values(e, metric) for e in labels)]
-        ax.boxplot(data, tick_labels=[e.replace("-no-compensation", "\nno comp.") for e in labels])
-        label, unit = METRIC_VOCABULARY[metric]
-        quantity = {"N": "force", "s": "time", "m": "distance", "deg": "angle"}.get(unit, "")
-        ax.set(title=label, ylabel=f"{quantity} [{unit}]".strip(), xlabel="experiment")
-        ax.title.set_fontsize(9)
-    n = result.frame["seed"].nunique()
-    fig.suptitle(f"{n} seeded hole offset{'s' if n != 1 else ''} and model errors")
-    return atomic_savefig(fig, path)
 
 
 def default_workers() -> int:

@@ -899,7 +899,7 @@ def _optimum(
     task: Task,
 ) -> StiffnessOptimum:
     """The `StiffnessOptimum` of a swarm run from (q0, kc0), q0's tool pose `pose0` kept."""
-    from .arms import arm_identity
+    from .model import arm_identity
 
     at_start, _ = cost(q0[None, :], run.kc[None, :])
     posture_gain = float(run.value / at_start[0]) if at_start[0] != 0 else float("nan")
