@@ -658,3 +658,42 @@ def test_the_cli_says_nothing_was_written_when_interrupted_before_any_run(
     assert code == 130
     assert err == ["spacepeg: interrupted before any run finished; nothing was written"]
     assert not (tmp_path / "c" / "campaign.parquet").exists()
+
+
+def test_campaign_options_or_their_keyword_shorthands_run_the_same(tmp_path, monkeypatch):
+    """``options=CampaignOptions(...)`` and its fields as keywords reach the runs' loop alike
+    (`run_campaign`, `run_specs`); a shorthand beside the value replaces its field; a keyword
+    of neither is refused before any cluster is reached."""
+    from spacepeg import campaign
+    from spacepeg.campaign import CampaignOptions
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def record(c, todo, path, total, progress, batch, flush_seconds, on_run):
+        seen.append((c, [s.setup for s in todo], progress, on_run))
+        raise Stop
+
+    monkeypatch.setattr(campaign, "_run_todo", record)
+    client, on_run = object(), print
+    calls = [
+        lambda p: run_campaign([0], [1], path=p, options=CampaignOptions(client, progress=False,
+                                                                         on_run=on_run)),
+        lambda p: run_campaign([0], [1], path=p, client=client, progress=False, on_run=on_run),
+        lambda p: run_campaign([0], [1], path=p, options=CampaignOptions(client, on_run=on_run),
+                               progress=False),
+        lambda p: run_specs(campaign_specs([0], [1]), p, client=client, progress=False,
+                            on_run=on_run),
+    ]  # fmt: skip
+    for i, call in enumerate(calls):
+        with pytest.raises(Stop):
+            call(tmp_path / f"c{i}.parquet")
+    assert len(seen) == 4 and all(s[0] is client and s[3] is on_run for s in seen)
+    assert all(s[1:3] == seen[0][1:3] for s in seen) and seen[0][2] is False
+    with pytest.raises(ConfigurationError, match="'worker'"):
+        run_specs(campaign_specs([0], [1]), tmp_path / "x.parquet", worker=2)
+    with pytest.raises(ConfigurationError, match="options"):
+        run_campaign([0], [1], path=tmp_path / "y.parquet", options={"workers": 2})
+    assert not (tmp_path / "x.parquet").exists() and not (tmp_path / "y.parquet").exists()

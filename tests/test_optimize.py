@@ -17,6 +17,7 @@ from spacepeg.optimize import (
     LateralStiffnessPenalty,
     PSOSettings,
     StiffnessOptimum,
+    StiffnessProblem,
     gain_sensitivity,
     lateral_stiffness_penalty,
     null_space_projector,
@@ -330,6 +331,28 @@ def test_structure_gives_the_optimum_and_sensitivity_of_the_keywords(paper_arm):
     np.testing.assert_array_equal(a.elasticity, b.elasticity)
     with pytest.raises(ConfigurationError, match="together with torsional"):
         optimize_stiffness(paper_arm, paper.Q_INI1, structure=structure, torsional=1e4, **small)
+
+
+def test_a_stiffness_problem_or_its_keyword_shorthands_give_the_same_optimum(paper_arm):
+    """``problem=StiffnessProblem(...)`` and its fields as keywords: the same optimum, bit for
+    bit; a shorthand beside the value replaces its field; an unknown keyword is refused."""
+    small = {"pso": PSOSettings(n_particles=6, iterations=5), "seed": 3, "progress": False}
+    fields = {"reading": "axial", "kc_bounds": (1500.0, 4500.0), "kc0": 3000.0}
+    got = optimize_stiffness(paper_arm, paper.Q_INI1, StiffnessProblem(**fields), **small)
+    want = optimize_stiffness(paper_arm, paper.Q_INI1, **fields, **small)
+    mixed = optimize_stiffness(
+        paper_arm, paper.Q_INI1, StiffnessProblem(reading="axial"), kc_bounds=(1500.0, 4500.0),
+        kc0=3000.0, **small,
+    )  # fmt: skip
+    default = optimize_stiffness(paper_arm, paper.Q_INI1, **small)
+    assert got.flexibility != default.flexibility
+    for field in dataclasses.fields(StiffnessOptimum):
+        for other in (want, mixed):
+            np.testing.assert_array_equal(getattr(got, field.name), getattr(other, field.name))
+    with pytest.raises(ConfigurationError, match="'readings'"):
+        optimize_stiffness(paper_arm, paper.Q_INI1, readings="axial", **small)
+    with pytest.raises(ConfigurationError, match="problem"):
+        optimize_stiffness(paper_arm, paper.Q_INI1, {"reading": "axial"}, **small)
 
 
 # ------------------------------------------------------------------------------- bad input

@@ -211,3 +211,30 @@ def test_the_study_modules_are_short():
         if (n := len(p.read_text().splitlines())) > 600
     }
     assert not long, long
+
+
+def _wide_functions(limit: int = 10) -> list[str]:
+    """The "module:function (count)" of every function outside the compiled kernels with more than
+    `limit` parameters (self and cls left out; *args and **kwargs count one each)."""
+    wide = []
+    for path in sorted(SRC.rglob("*.py")):
+        module = path.relative_to(SRC).as_posix()
+        if "kernel" in module:  # the numba kernels take flat arrays by design
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                a = node.args
+                names = [x.arg for x in (*a.posonlyargs, *a.args, *a.kwonlyargs)]
+                count = len(names) - (names[:1] in (["self"], ["cls"]))
+                count += (a.vararg is not None) + (a.kwarg is not None)
+                if count > limit:
+                    wide.append(f"{module}:{node.name} ({count})")
+    return wide
+
+
+def test_no_function_outside_the_kernels_takes_more_than_ten_arguments():
+    """Wide signatures are grouped into named frozen values (`ExperimentSetup`,
+    `CampaignOptions`, `StudySize`, `StiffnessProblem`, `SubstepPolicy`) with keyword
+    shorthands for the old call forms."""
+    assert not _wide_functions(), _wide_functions()
+    assert _wide_functions(limit=8)  # the scan sees signatures: some take 9 or 10

@@ -122,6 +122,32 @@ def test_composed_plant_equals_its_preset(arm, env):
             np.testing.assert_array_equal(a, b)
 
 
+def test_the_presets_take_their_parts_as_values_or_as_keyword_shorthands(arm, env):
+    """`policy=` or its fields, `base=` or spacecraft/base_pose/attitude_control: the same
+    plant; a value and its own shorthand together, or a keyword of neither, is refused."""
+    policy = SubstepPolicy(substep_factor=0.05, min_substeps=8)
+    by_value = FixedBasePlant(arm, env, paper.Q_INI1, policy=policy)
+    by_keywords = FixedBasePlant(arm, env, paper.Q_INI1, substep_factor=0.05, min_substeps=8)
+    assert by_value.policy == by_keywords.policy == policy != SubstepPolicy()
+    # a field given beside the value replaces the value's
+    assert FixedBasePlant(arm, env, paper.Q_INI1, policy=policy, min_substeps=4).policy == (
+        dataclasses.replace(policy, min_substeps=4)
+    )
+    wheels = AttitudeControl()
+    floating = FreeFloatingPlant(arm, env, paper.Q_INI1, attitude_control=wheels, max_substeps=64)
+    assert floating.base.attitude is wheels and floating.policy.max_substeps == 64
+    base = FloatingBase(attitude=wheels)
+    assert FreeFloatingPlant(arm, env, paper.Q_INI1, base=base).base.attitude is wheels
+    with pytest.raises(ConfigurationError, match="together with attitude_control"):
+        FreeFloatingPlant(arm, env, paper.Q_INI1, base=FloatingBase(), attitude_control=wheels)
+    with pytest.raises(ConfigurationError, match="'substeps'"):
+        FixedBasePlant(arm, env, paper.Q_INI1, substeps=8)
+    with pytest.raises(ConfigurationError, match="policy"):
+        FixedBasePlant(arm, env, paper.Q_INI1, policy={"min_substeps": 8})
+    with pytest.raises(ConfigurationError, match="'pose'"):
+        FreeFloatingPlant(arm, env, paper.Q_INI1, pose=None)
+
+
 def test_one_part_value_sets_up_many_plants(arm, env):
     """A part given to a plant is copied: two plants of one FloatingBase do not share state."""
     base = FloatingBase()

@@ -399,3 +399,45 @@ def test_an_interrupted_study_leaves_no_empty_folder(tmp_path, monkeypatch):
         study.run_study(tmp_path / "s", seeds=1, designs=1, offsets=1, client=object(),
                         progress=False)  # fmt: skip
     assert not (tmp_path / "s").exists()
+
+
+def test_a_study_size_or_its_keyword_shorthands_make_the_same_runs(tmp_path, monkeypatch):
+    """``run_study(size=StudySize(...))`` and its fields as keywords plan the same runs on the
+    same options; a keyword of neither `StudySize` nor `CampaignOptions` is refused."""
+    from spacepeg.campaign import CampaignOptions
+    from spacepeg.study import StudySize, run, run_study
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def record(specs, path, *, options):
+        seen.append(([(s.label, s.setup) for s in specs], options))
+        raise Stop
+
+    monkeypatch.setattr(run, "run_specs", record)
+    client = object()
+    size = StudySize(seeds=2, designs=2, offsets=1, epsilon_seeds=1, plant_seeds=0)
+    calls = [
+        lambda p: run_study(p, size, options=CampaignOptions(client, progress=False),
+                            optima=OPTIMA),
+        lambda p: run_study(p, seeds=2, designs=2, offsets=1, epsilon_seeds=1, plant_seeds=0,
+                            client=client, progress=False, optima=OPTIMA),
+        lambda p: run_study(p, StudySize(seeds=5, designs=2, offsets=1, plant_seeds=0),
+                            seeds=2, epsilon_seeds=1, client=client, progress=False,
+                            optima=OPTIMA),
+    ]  # fmt: skip
+    for i, call in enumerate(calls):
+        with pytest.raises(Stop):
+            call(tmp_path / f"s{i}")
+    assert len(seen) == 3 and len(seen[0][0]) > 0
+    for specs, options in seen:
+        assert options == CampaignOptions(client, progress=False)
+        assert [label for label, _ in specs] == [label for label, _ in seen[0][0]]
+        assert all(a == b for (_, a), (_, b) in zip(specs, seen[0][0], strict=True))
+    with pytest.raises(ConfigurationError, match="'seed'"):
+        run_study(tmp_path / "t", seed=2, optima=OPTIMA)
+    with pytest.raises(ConfigurationError, match="size"):
+        run_study(tmp_path / "u", {"seeds": 2}, optima=OPTIMA)
+    assert not (tmp_path / "t").exists() and not (tmp_path / "u").exists()

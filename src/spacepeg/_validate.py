@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ConfigurationError
+
+_D = TypeVar("_D")
 
 
 def as_float_array(value: object, name: str) -> NDArray[np.float64]:
@@ -110,3 +114,27 @@ def check_seed(seed: object) -> int:
     if not ok:
         raise ConfigurationError(f"seed {seed!r} must be a non-negative integer")
     return int(seed)  # type: ignore[call-overload]
+
+
+def take_fields(value: _D, fields: dict[str, Any]) -> _D:
+    """`value` (a frozen dataclass) with those of the keyword shorthands `fields` that name one
+    of its fields replaced (`dataclasses.replace`, which checks them again); the names used
+    are removed from `fields`. The grouped value and its shorthands: ``f(options=o,
+    workers=2)`` is ``f(options=replace(o, workers=2))``."""
+    names = {f.name for f in dataclasses.fields(value)}  # type: ignore[arg-type]
+    mine = {k: fields.pop(k) for k in list(fields) if k in names}
+    return dataclasses.replace(value, **mine) if mine else value  # type: ignore[type-var]
+
+
+def no_other_keywords(
+    where: str, fields: dict[str, Any], *groups: type, extra: tuple[str, ...] = ()
+) -> None:
+    """ConfigurationError naming the keyword arguments of `where` left in `fields`: none of
+    them names a field of the `groups` (dataclasses) its shorthands stand for, or one of its
+    `extra` shorthands."""
+    if fields:
+        known = sorted([*(f.name for g in groups for f in dataclasses.fields(g)), *extra])
+        raise ConfigurationError(
+            f"{where}() got unknown keyword arguments {sorted(fields)}; expected those of its "
+            f"signature or the shorthands {', '.join(known)}"
+        )

@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._validate import no_other_keywords, take_fields
 from .campaign_plots import plot_campaign
 from .critic_fits import TERM_COLUMNS, controller_terms
 from .errors import ConfigurationError, SpacepegError
@@ -57,6 +58,7 @@ __all__ = [
     "NAMED_METRICS",
     "PROBE_TIMEOUT",
     "RESTITUTION_SPEED",
+    "CampaignOptions",
     "CampaignResult",
     "RunSpec",
     "campaign_specs",
@@ -638,6 +640,40 @@ def load_campaign(path: str | Path) -> CampaignResult:
 
 
 # --------------------------------------------------------------------------- dask
+@dataclass(frozen=True)
+class CampaignOptions:
+    """How a campaign's runs are executed: on which dask cluster, resuming or not, with what
+    feedback. `run_specs`, `run_campaign` and `study.run_study` take it as ``options=`` and
+    each field as a keyword shorthand (``workers=2`` is ``options=CampaignOptions(workers=2)``).
+
+    Attributes:
+        client: a `dask.distributed.Client` to use; None starts (and stops) a cluster.
+        workers: processes of the local cluster (None: one per CPU); the results do not
+            depend on it.
+        scheduler: the address of an existing scheduler instead, e.g. "tcp://10.0.0.5:8786"
+            (None: $SPACEPEG_SCHEDULER), reached within `CONNECT_TIMEOUT`.
+        resume: skip the (label, seed, transition) runs already in the dataset; their
+            parameter hashes must match the specs'.
+        progress: a tqdm bar counting finished runs.
+        on_run: called with each finished row (in this process), e.g. to stop early.
+    """
+
+    client: Client | None = None
+    workers: int | None = None
+    scheduler: str | None = None
+    resume: bool = False
+    progress: bool = True
+    on_run: Callable[[dict], None] | None = None
+
+    @classmethod
+    def of(cls, options: CampaignOptions | None, shorthands: dict[str, Any]) -> CampaignOptions:
+        """`options` (None: the defaults) with the `shorthands` that name its fields replaced
+        (removed from `shorthands`)."""
+        if options is not None and not isinstance(options, CampaignOptions):
+            raise ConfigurationError(f"options = {options!r}; expected a CampaignOptions or None")
+        return take_fields(cls() if options is None else options, shorthands)
+
+
 _QUIET_CHORES = {
     # the loop's health check (default every 20 ms): it only warns of a blocked loop
     "distributed.admin.tick.interval": "1s",
@@ -842,14 +878,10 @@ def run_specs(
     specs: Sequence[RunSpec],
     path: str | Path,
     *,
-    client: Client | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    resume: bool = False,
-    progress: bool = True,
+    options: CampaignOptions | None = None,
     batch: int = 8,
     flush_seconds: float = 10.0,
-    on_run: Callable[[dict], None] | None = None,
+    **shorthands: Any,
 ) -> CampaignResult:
     """Run `specs` on dask, streaming their rows into the Parquet dataset folder `path`.
 
@@ -857,15 +889,11 @@ def run_specs(
         specs: the runs; (label, seed) pairs must be unique.
         path: the dataset folder, created once the cluster is reached (a scheduler that does
             not answer leaves nothing behind). Without `resume` it must hold no runs yet.
-        client: a `dask.distributed.Client` to use; None starts (and stops) a cluster.
-        workers: processes of the local cluster (default: one per CPU).
-        scheduler: address of an existing scheduler instead (default: $SPACEPEG_SCHEDULER),
-            reached within `CONNECT_TIMEOUT`.
-        resume: skip the (label, seed, transition) runs already in `path`; their parameter
-            hashes must match the specs'.
-        progress: a tqdm bar counting finished runs.
+        options: the cluster, `resume`, `progress` and `on_run` (`CampaignOptions`; None:
+            its defaults, a local cluster of one process per CPU).
         batch: rows per Parquet part (a part is also written every `flush_seconds` [s]).
-        on_run: called with each finished row (in this process), e.g. to stop early.
+        **shorthands: fields of `CampaignOptions` (client, workers, scheduler, resume,
+            progress, on_run), replacing those of `options`.
 
     Returns:
         The whole dataset, read back from `path`.
@@ -875,6 +903,10 @@ def run_specs(
         KeyboardInterrupt: after writing every finished run (the rest are cancelled); a
             folder this call made is removed again if no run had finished.
     """
+    opts = CampaignOptions.of(options, shorthands)
+    no_other_keywords("run_specs", shorthands, CampaignOptions)
+    client, workers, scheduler = opts.client, opts.workers, opts.scheduler
+    resume, progress, on_run = opts.resume, opts.progress, opts.on_run
     if workers is not None and int(workers) < 1:
         raise ConfigurationError(f"workers = {workers} must be >= 1")
     if int(batch) < 1:
@@ -1039,14 +1071,10 @@ def run_campaign(
     *,
     path: str | Path = "campaign/campaign.parquet",
     ablation: bool = False,
-    client: Client | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    resume: bool = False,
     optimum: StiffnessOptimum | None = None,
     base: str = "fixed",
-    progress: bool = True,
-    on_run: Callable[[dict], None] | None = None,
+    options: CampaignOptions | None = None,
+    **shorthands: Any,
 ) -> CampaignResult:
     """Run the experiments for every seed on dask, streaming rows to a Parquet dataset.
 
@@ -1055,24 +1083,20 @@ def run_campaign(
         experiments: any of 1, 2, 3.
         path: the Parquet dataset folder the rows stream into.
         ablation: also run experiment 3 without compensation ("3-no-compensation").
-        client: a `dask.distributed.Client`; None starts a local cluster of `workers`
-            processes, or connects to `scheduler` / $SPACEPEG_SCHEDULER.
-        workers: local worker processes (default one per CPU). The results do not depend on it.
-        scheduler: an existing dask scheduler's address, e.g. "tcp://10.0.0.5:8786".
-        resume: skip the (experiment, seed) pairs already in `path`.
         optimum: posture and gains of experiments 2 and 3 (default: `paper_optimum()`).
         base: the base kind ("fixed").
-        progress: a tqdm bar over the finished runs.
-        on_run: called with each finished row.
+        options: the cluster, `resume`, `progress` and `on_run` (`CampaignOptions`; None:
+            a local cluster of one process per CPU, $SPACEPEG_SCHEDULER if set).
+        **shorthands: fields of `CampaignOptions` (client, workers, scheduler, resume,
+            progress, on_run), replacing those of `options`.
 
     Returns:
         The `CampaignResult` read back from `path`.
     """
+    opts = CampaignOptions.of(options, shorthands)
+    no_other_keywords("run_campaign", shorthands, CampaignOptions)
     specs = campaign_specs(seeds, experiments, ablation=ablation, optimum=optimum, base=base)
-    return run_specs(
-        specs, path, client=client, workers=workers, scheduler=scheduler, resume=resume,
-        progress=progress, on_run=on_run,
-    )  # fmt: skip
+    return run_specs(specs, path, options=opts)
 
 
 def default_workers() -> int:

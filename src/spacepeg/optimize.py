@@ -50,7 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _validate
 from ._io import atomic_savefig, new_figure
-from ._validate import as_vector, count, nonnegative_scalar
+from ._validate import as_vector, count, no_other_keywords, nonnegative_scalar, take_fields
 from .errors import ConfigurationError
 from .model import Arm
 from .stiffness import (
@@ -70,6 +70,7 @@ __all__ = [
     "Objective",
     "PSOSettings",
     "StiffnessOptimum",
+    "StiffnessProblem",
     "gain_sensitivity",
     "lateral_stiffness_penalty",
     "null_space_projector",
@@ -553,49 +554,75 @@ def _gain_bounds(kc_bounds: ArrayLike) -> tuple[float, float]:
 
 
 # ------------------------------------------------------------------------------- optimiser
+@dataclass(frozen=True, eq=False)
+class StiffnessProblem:
+    """What `optimize_stiffness` maximises, and within which bounds (Eqs. 20-24), apart from
+    the arm, its start posture and the compliance model. The defaults are the paper's
+    experiment 2. `optimize_stiffness` takes it as ``problem=`` and each field as a keyword
+    shorthand (``reading="axial"`` is ``problem=StiffnessProblem(reading="axial")``); it
+    checks the values.
+
+    Attributes:
+        kc_bounds: (lower, upper) gain bounds [N m/rad], 0 < lower <= upper (`paper.KC_BOUNDS`).
+        kc0: the reference gains [N m/rad], scalar or (n,); None: the upper bound on every
+            joint (the paper's K_C = 5000 E_7). They give `flexibility_initial`; particle 0
+            starts with them clipped to the bounds.
+        task: "pose" keeps the tool's position and orientation (6-D task, the paper's), or
+            "position" keeps its position only (3-D task, larger null space).
+        objective: None for the paper's index (||R|| of C_A along `axis`), or a callable
+            `Objective` returning (p,) values to maximise, e.g. `lateral_stiffness_penalty`.
+        axis: the task direction in the tool frame for ||R|| (default the tool z-axis).
+        reading: the reading of the index, "radius" (||R|| of Eq. 19 literally, the default)
+            or "axial" (e_z^T C_ff e_z, the paper's gloss); see `stiffness.task_flexibility`.
+    """
+
+    kc_bounds: tuple[float, float] = (1000.0, 5000.0)
+    kc0: ArrayLike | None = None
+    task: Task = "pose"
+    objective: Objective | None = None
+    axis: ArrayLike = (0.0, 0.0, 1.0)
+    reading: str = "radius"
+
+
+_STRUCTURE_KEYWORDS = ("torsional", "bending", "links")
+
+
+def _structure(structure: StructuralStiffness | None, shorthands: dict[str, Any]) -> Any:
+    """`StructuralStiffness.resolve` of `structure` and the shorthands ``torsional``,
+    ``bending`` and ``links`` (removed from `shorthands`)."""
+    given = {k: shorthands.pop(k) for k in _STRUCTURE_KEYWORDS if k in shorthands}
+    return StructuralStiffness.resolve(structure, **given)
+
+
 def optimize_stiffness(
     arm: Arm,
     q0: ArrayLike,
+    problem: StiffnessProblem | None = None,
     *,
-    kc_bounds: tuple[float, float] = (1000.0, 5000.0),
     pso: PSOSettings | None = None,
     seed: int = 0,
     progress: bool = True,
-    objective: Objective | None = None,
-    axis: ArrayLike = (0.0, 0.0, 1.0),
-    task: Task = "pose",
-    reading: str = "radius",
-    kc0: ArrayLike | None = None,
-    torsional: ArrayLike | None = None,
-    bending: ArrayLike | None = None,
-    links: Mapping[int, TubeSection] | None = None,
     structure: StructuralStiffness | None = None,
+    **shorthands: Any,
 ) -> StiffnessOptimum:
     """Maximise the task flexibility over posture and gains with a null-space PSO, Eqs. (20-24).
 
-    The defaults are the paper's experiment 2 (`PSOSettings.paper`, gain bounds
-    `paper.KC_BOUNDS`).
+    The defaults are the paper's experiment 2 (`PSOSettings.paper`, `StiffnessProblem()`:
+    gain bounds `paper.KC_BOUNDS`).
 
     Args:
         arm: the arm; its tool frame defines the task.
         q0: starting joint angles [rad], shape (n,), inside the joint limits; the tool pose at
             q0 is kept (to ~1e-12 m, rad) by every particle.
-        kc_bounds: (lower, upper) gain bounds [N m/rad], 0 < lower <= upper.
+        problem: the gain bounds and reference gains, the task kept, the index and its
+            reading (`StiffnessProblem`; None: its defaults, the paper's).
         pso: the swarm's settings; None for `PSOSettings()` (the paper's, Section 5.2).
         seed: seeds the run's own random generator (initial swarm and Eq. 22's lambda, eta).
         progress: show a tqdm progress bar.
-        objective: None for the paper's index (||R|| of C_A along `axis`), or a callable
-            `Objective` returning (p,) values to maximise, e.g. `lateral_stiffness_penalty`.
-        axis: the task direction in the tool frame for ||R|| (default the tool z-axis).
-        task: "pose" keeps the tool's position and orientation (6-D task, the paper's), or
-            "position" keeps its position only (3-D task, larger null space).
-        reading: the reading of the index, "radius" (||R|| of Eq. 19 literally, the default)
-            or "axial" (e_z^T C_ff e_z, the paper's gloss); see `stiffness.task_flexibility`.
-        kc0: the reference gains [N m/rad], scalar or (n,); default the upper bound on every
-            joint (the paper's K_C = 5000 E_7). They give `flexibility_initial`; particle 0 starts
-            with them clipped to the bounds.
-        torsional, bending, links: the compliance model (see `stiffness.compliance`).
-        structure: the compliance model as one value, in place of the three above.
+        structure: the compliance model (`stiffness.StructuralStiffness`; None: the default).
+        **shorthands: fields of `StiffnessProblem` (kc_bounds, kc0, task, objective, axis,
+            reading), replacing those of `problem`; and torsional, bending, links: the
+            compliance model (see `stiffness.compliance`) in place of `structure`.
 
     Returns:
         The best particle found, as a `StiffnessOptimum`.
@@ -603,9 +630,15 @@ def optimize_stiffness(
     Raises:
         ConfigurationError: a bad input (its message names the value), or q0 outside the limits.
     """
+    if problem is not None and not isinstance(problem, StiffnessProblem):
+        raise ConfigurationError(f"problem = {problem!r}; expected a StiffnessProblem or None")
+    structure = _structure(structure, shorthands)
+    p = take_fields(StiffnessProblem() if problem is None else problem, shorthands)
+    no_other_keywords("optimize_stiffness", shorthands, StiffnessProblem, StructuralStiffness)
+    task, reading, objective, kc0 = p.task, p.reading, p.objective, p.kc0
     n = arm.n
     q0 = arm.check_q(q0, "q0", limits=True)
-    gains = _gain_bounds(kc_bounds)
+    gains = _gain_bounds(p.kc_bounds)
     if pso is None:
         pso = PSOSettings()
     elif not isinstance(pso, PSOSettings):
@@ -615,15 +648,12 @@ def optimize_stiffness(
         raise ConfigurationError(
             f"reading = {reading!r} is unknown; expected one of {', '.join(FLEXIBILITY_READINGS)}"
         )
-    unit = _unit_axis(axis)
+    unit = _unit_axis(p.axis)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
         raise ConfigurationError(f"seed = {seed!r}; expected an integer")
     if objective is not None and not callable(objective):
         raise ConfigurationError(f"objective = {objective!r}; expected None or a callable")
     kc0 = _reference_gains(kc0, n, gains[1])
-    structure = StructuralStiffness.resolve(
-        structure, torsional=torsional, bending=bending, links=links
-    )
     cost = _SwarmCost(arm, unit, reading, objective, structure)
     pose0 = arm.tool_pose(q0)
     rng = np.random.default_rng(int(seed))
@@ -1048,10 +1078,8 @@ def plot_posture(
     *,
     axis: ArrayLike = (0.0, 0.0, 1.0),
     force: float | None = None,
-    torsional: ArrayLike | None = None,
-    bending: ArrayLike | None = None,
-    links: Mapping[int, TubeSection] | None = None,
     structure: StructuralStiffness | None = None,
+    **model: Any,
 ) -> Path:
     """Fig. 8(b): the arm before and after optimisation with its flexibility ellipsoids.
 
@@ -1069,15 +1097,15 @@ def plot_posture(
         axis: the task direction in the tool frame (default z).
         force: drawing scale of the 3-D ellipsoids [N]; default: the larger ellipsoid's long
             semi-axis is 15% of the arm's reach.
-        torsional, bending, links: the compliance model (see `stiffness.compliance`).
-        structure: the compliance model as one value, in place of the three above.
+        structure: the compliance model (`stiffness.StructuralStiffness`; None: the default).
+        **model: torsional, bending, links: the compliance model (see
+            `stiffness.compliance`) in place of `structure`.
 
     Returns:
         The path written.
     """
-    structure = StructuralStiffness.resolve(
-        structure, torsional=torsional, bending=bending, links=links
-    )
+    structure = _structure(structure, model)
+    no_other_keywords("plot_posture", model, StructuralStiffness)
     unit = _unit_axis(axis)
     postures = [arm.check_q(q_before, "q_before"), arm.check_q(q_after, "q_after")]
     blocks, totals, ells, tools = [], [], [], []

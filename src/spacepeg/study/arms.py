@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Iterable, Mapping
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -211,6 +211,27 @@ def _optimum(index: str, optima: Mapping[str, Any] | None) -> Any:
     if optima is not None and index in optima:
         return optima[index]
     return index_optimum(index)
+
+
+@dataclass(frozen=True)
+class StudySize:
+    """How many runs the study makes (`study.run_study`'s ``size=``; each field is also a
+    keyword shorthand there).
+
+    Attributes:
+        seeds: seeds per arm of `ARMS` (the claims ask >= 200).
+        designs: stiffness designs of the flexibility hypothesis (>= 30).
+        offsets: seeds (hole offsets) per design (>= 20).
+        epsilon_seeds: seeds of the `SENSITIVITY_ARMS` (None: `seeds`).
+        plant_seeds: seeds of the `PLANT_ARMS` (flexible joints, floating bus; None: `seeds`,
+            0: none, and no flexible-joint designs).
+    """
+
+    seeds: int = 200
+    designs: int = 30
+    offsets: int = 20
+    epsilon_seeds: int | None = 50
+    plant_seeds: int | None = 500
 
 
 FLEXIBLE_SUFFIX = "/flexible"

@@ -9,58 +9,59 @@ import platform
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from .._io import strict_json
-from ..campaign import compact, load_campaign, run_specs
+from .._validate import no_other_keywords, take_fields
+from ..campaign import CampaignOptions, compact, load_campaign, run_specs
+from ..errors import ConfigurationError
 from .analysis import analyse_readings
-from .arms import ARMS, PLANT_ARMS, study_specs
+from .arms import ARMS, PLANT_ARMS, StudySize, study_specs
 from .pages import _claims_document, results_markdown
 from .plots import plot_comparisons, plot_flexibility, plot_predictors
 from .report import StudyReport, _suffix
 from .run_info import _cpus, environment_versions, load_run_info, run_optima
 
-if TYPE_CHECKING:
-    from distributed import Client
-
 
 # --------------------------------------------------------------------------- the study
 def run_study(
     out: str | Path = "study",
+    size: StudySize | None = None,
     *,
-    seeds: int = 200,
-    designs: int = 30,
-    offsets: int = 20,
-    epsilon_seeds: int | None = 50,
-    plant_seeds: int | None = 500,
-    client: Client | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    resume: bool = False,
-    progress: bool = True,
+    options: CampaignOptions | None = None,
     resamples: int = 2000,
     command: str | None = None,
     optima: Mapping[str, Any] | None = None,
+    **shorthands: Any,
 ) -> StudyReport:
     """Run the study and write DIR/study.parquet, claims.md, study.json and the figures.
 
     Args:
         out: the output folder DIR.
-        seeds: seeds per arm (the issue asks >= 200). designs: stiffness designs of the
-            flexibility hypothesis (>= 30); offsets: seeds (hole offsets) per design (>= 20).
-        epsilon_seeds: seeds of the sensitivity arms (None: `seeds`).
-        plant_seeds: seeds of the `PLANT_ARMS` (flexible joints, floating bus; None:
-            `seeds`, 0: none, and no flexible-joint designs).
-        client, workers, scheduler, resume, progress: as `campaign.run_specs`. A resumed
-            study adds its wall time to the one study-run.json recorded before.
+        size: the seeds per arm, designs, offsets and the sensitivity and plant arms' seeds
+            (`StudySize`; None: its defaults, the study's).
+        options: the cluster, `resume` and `progress`, as `campaign.run_specs`'s
+            (`campaign.CampaignOptions`). A resumed study adds its wall time to the one
+            study-run.json recorded before.
         resamples: bootstrap resamples.
         command: the command line to record in study-run.json.
         optima: index -> the optimum to run at (``q`` [rad], ``kc`` [N m/rad]) instead of
             `scenarios.index_optimum`'s (seed 0), for each index of `scenarios.OPTIMA` given.
+        **shorthands: fields of `StudySize` (seeds, designs, offsets, epsilon_seeds,
+            plant_seeds) and of `campaign.CampaignOptions` (client, workers, scheduler,
+            resume, progress, on_run), replacing those of `size` and `options`:
+            ``run_study(seeds=4, workers=2)``.
     """
     from .._io import atomic_write_json
     from ..scenarios import OPTIMA, index_optimum
 
+    if size is not None and not isinstance(size, StudySize):
+        raise ConfigurationError(f"size = {size!r}; expected a StudySize or None")
+    size = take_fields(StudySize() if size is None else size, shorthands)
+    opts = CampaignOptions.of(options, shorthands)
+    no_other_keywords("run_study", shorthands, StudySize, CampaignOptions)
+    seeds, designs, offsets = size.seeds, size.designs, size.offsets
+    epsilon_seeds, plant_seeds, resume = size.epsilon_seeds, size.plant_seeds, opts.resume
     folder = Path(out)
     created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
@@ -71,8 +72,7 @@ def run_study(
         optima = {i: given[i] if i in given else index_optimum(i) for i in OPTIMA}
         specs = study_specs(seeds, designs=designs, offsets=offsets, epsilon_seeds=epsilon_seeds,
                             plant_seeds=plant_seeds, optima=optima)  # fmt: skip
-        result = run_specs(specs, folder / "study.parquet", client=client, workers=workers,
-                           scheduler=scheduler, resume=resume, progress=progress)  # fmt: skip
+        result = run_specs(specs, folder / "study.parquet", options=opts)
     except BaseException:
         if created and not any(folder.iterdir()):  # stopped before anything was written
             folder.rmdir()
