@@ -224,3 +224,68 @@ def test_a_setup_runs_the_numbers_of_the_keyword_form(n):
     moved = run_experiment(setup, seed=3)
     assert moved.seed == 3
     assert moved.metrics.as_json() == run_experiment(n, **{**fields, "seed": 3}).metrics.as_json()
+
+
+def test_one_registry_names_the_parts_everywhere():
+    """The set-up, the plant, the scenarios and the command line speak of the parts by the
+    registry's names, each the part class's own `name`."""
+    from spacepeg import plant, scenarios
+    from spacepeg.cli import _parser
+    from spacepeg.plant import REGISTRY
+
+    assert JOINTS == REGISTRY["joints"].names == plant.JOINT_MODELS == ("rigid", "flexible")
+    assert TARGETS == REGISTRY["target"].names == plant.TARGETS == ("world", "bus")
+    assert scenarios.BASES == REGISTRY["base"].names == plant.BASES == ("fixed", "floating")
+    for vocabulary in REGISTRY.values():
+        assert all(cls.name == name for name, cls in vocabulary.parts.items())
+        assert vocabulary.default == vocabulary.names[0] and set(vocabulary.help) == set(
+            vocabulary.names
+        )
+    simulate = next(
+        a for a in _parser()._subparsers._group_actions[0].choices["simulate"]._actions
+        if a.dest == "joints"
+    )  # fmt: skip
+    assert tuple(simulate.choices) == JOINTS
+    with pytest.raises(ConfigurationError, match=r"joints = 'elastic'; expected one of"):
+        REGISTRY["joints"].check("elastic")
+
+
+def test_a_setup_holds_a_joint_part_its_name_a_shorthand():
+    """``joints=FlexibleJoints()`` is ``joints="flexible"`` (the same set-up and params_hash);
+    a part with another K_T is a set-up of its own, written in one line, and its plant and
+    its campaign row's indices use that K_T."""
+    from spacepeg import campaign
+    from spacepeg.campaign import RunSpec, params_hash
+    from spacepeg.plant import FlexibleJoints, RigidJoints
+    from spacepeg.study import StudyArm
+
+    named, part = ExperimentSetup(2, joints="flexible"), ExperimentSetup(2, joints=FlexibleJoints())
+    assert part == named and part.joints == "flexible" and hash(part) == hash(named)
+    assert ExperimentSetup(2, joints=RigidJoints()) == ExperimentSetup(2)
+    assert params_hash(RunSpec("2", part)) == params_hash(RunSpec("2", named))
+    soft = FlexibleJoints(stiffness=2.0e4)
+    arm = StudyArm("experiment 2 on joints of K_T = 2e4 N m/rad", ExperimentSetup(2, joints=soft))
+    setup = dataclasses.replace(arm.setup, design=INI)
+    assert setup.joints is soft and setup.joints_name == "flexible" and setup != named
+    assert setup.changes()["joints"] == {
+        "name": "flexible", "stiffness": 2.0e4, "rotor_inertia": None, "damping": None
+    }  # fmt: skip
+    assert params_hash(RunSpec("2", setup)) != params_hash(
+        RunSpec("2", dataclasses.replace(named, design=INI))
+    )
+    assert pickle.loads(pickle.dumps(setup)) == setup
+    joints = build_assembly(setup).plant.joints
+    np.testing.assert_array_equal(joints.stiffness, np.full(7, 2.0e4))
+    assert campaign._plant_columns(setup)["joints"] == "flexible"
+    q, kc = (np.array(x) for x in INI)
+    softer = campaign._indices(q, kc, setup)["apparent_stiffness"]
+    default = campaign._indices(q, kc, dataclasses.replace(named, design=INI))
+    assert softer < default["apparent_stiffness"]  # softer springs, a softer closed loop
+
+    class ViscousJoints(RigidJoints):
+        pass
+
+    with pytest.raises(ConfigurationError, match="ViscousJoints"):
+        ExperimentSetup(2, joints=ViscousJoints())
+    with pytest.raises(ConfigurationError, match="stiffness"):
+        ExperimentSetup(2, joints=FlexibleJoints(stiffness=-1.0))

@@ -58,9 +58,9 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     ),
     "optimize": (
         "GainSensitivity", "LateralStiffnessPenalty", "PSOSettings", "StiffnessOptimum",
-        "StiffnessProblem",
-        "gain_sensitivity", "lateral_stiffness_penalty", "null_space_projector",
-        "optimize_stiffness", "plot_convergence", "plot_posture", "self_motion_postures",
+        "StiffnessProblem", "gain_sensitivity", "lateral_stiffness_penalty",
+        "null_space_projector", "optimize_stiffness", "plot_convergence", "plot_posture",
+        "self_motion_postures",
     ),
     "trajectory": (
         "SEARCH_HALF_SIDE", "SEARCH_RADIUS", "PathPlan", "Profile", "SpiralPlan", "approach_plan",
@@ -81,10 +81,11 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "sensor": ("ForceSensor",),
     "task": ("PHASES", "TRANSITIONS", "Supervisor", "TaskSettings"),
     "plant": (
-        "DYNAMICS", "INTEGRATORS", "MIN_SUBSTEPS", "AttitudeControl", "BaseSample", "BusTarget",
-        "ComposedPlant", "FixedBase", "FixedBasePlant", "FlexibleJoints", "FloatingBase",
-        "FreeBodyTarget", "FreeFloatingPlant", "Plant", "PlantState", "RigidJoints", "StepRecord",
-        "SubstepPolicy", "TargetBody", "WorldTarget", "record_steps",
+        "DYNAMICS", "INTEGRATORS", "MIN_SUBSTEPS", "REGISTRY", "AttitudeControl", "BaseSample",
+        "BusTarget", "ComposedPlant", "FixedBase", "FixedBasePlant", "FlexibleJoints",
+        "FloatingBase", "FreeBodyTarget", "FreeFloatingPlant", "Plant", "PlantState",
+        "RigidJoints", "StepRecord", "SubstepPolicy", "TargetBody", "Vocabulary", "WorldTarget",
+        "record_steps",
     ),
     "simulate": (
         "ClosedLoop", "RunEnd", "SimulationLog", "plan_in_base_frame", "simulate_assembly",
@@ -121,9 +122,8 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
         "PairedComparison", "StudyArm", "StudyReport", "StudySize", "analyse",
         "analyse_readings", "claims_by_reading_markdown", "flexibility_designs",
         "paired_comparison", "plot_comparisons", "plot_flexibility", "plot_predictors",
-        "rank_correlation",
-        "results_markdown", "run_optima", "run_study", "study_designs", "study_specs", "verdict",
-        "write_report",
+        "rank_correlation", "results_markdown", "run_optima", "run_study", "study_designs",
+        "study_specs", "verdict", "write_report",
     ),
     "viz": ("Viewer", "export_html", "show"),
 }

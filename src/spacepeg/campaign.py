@@ -333,18 +333,29 @@ def _arm() -> Arm:
     return Arm.paper()
 
 
-def _indices(q0: ArrayLike, kc: ArrayLike, joints: str, arm: Arm | None = None) -> dict[str, float]:
+def _indices(
+    q0: ArrayLike, kc: ArrayLike, setup: ExperimentSetup, arm: Arm | None = None
+) -> dict[str, float]:
     """The design's indices (`predictors.design_indices`: the flexibility under both readings
-    [m/N] and `INDEX_COLUMNS`) on the plant's joints, of `arm` (None: the paper's) (cached
-    per design: a campaign runs each design over many seeds)."""
+    [m/N] and `INDEX_COLUMNS`) on the set-up's joints (their K_T where a part gives one), of
+    `arm` (None: the paper's) (cached per design: a campaign runs each design over many
+    seeds)."""
     key = tuple(float(x) for x in np.ravel(q0)), tuple(float(x) for x in np.ravel(kc))
+    joints = setup.joints_name
+    given = {} if isinstance(setup.joints, str) else setup.joints.parameters()
+    stiffness = given.get("stiffness")
+    torsional = (
+        None
+        if stiffness is None
+        else tuple(np.broadcast_to(np.asarray(stiffness, float), (len(key[0]),)).tolist())
+    )
     if arm is None:
-        return _design_indices(*key, joints)
+        return _design_indices(*key, joints, None, torsional)
     from .arms import arm_identity
 
     name = json.dumps(arm_identity(arm), sort_keys=True)
     _ARMS.setdefault(name, arm)
-    return _design_indices(*key, joints, name)
+    return _design_indices(*key, joints, name, torsional)
 
 
 _ARMS: dict[str, Arm] = {}
@@ -353,18 +364,29 @@ _ARMS: dict[str, Arm] = {}
 
 @functools.lru_cache(maxsize=1024)
 def _design_indices(
-    q0: tuple[float, ...], kc: tuple[float, ...], joints: str, arm: str | None = None
+    q0: tuple[float, ...],
+    kc: tuple[float, ...],
+    joints: str,
+    arm: str | None = None,
+    torsional: tuple[float, ...] | None = None,
 ) -> dict[str, float]:
     from .predictors import design_indices
+    from .stiffness import DEFAULT_TORSIONAL
 
     model = _arm() if arm is None else _ARMS[arm]
-    return design_indices(model, np.asarray(q0, float), np.asarray(kc, float), joints=joints)
+    return design_indices(
+        model,
+        np.asarray(q0, float),
+        np.asarray(kc, float),
+        joints=joints,
+        torsional=DEFAULT_TORSIONAL if torsional is None else np.asarray(torsional, float),
+    )
 
 
 def _plant_columns(setup: ExperimentSetup) -> dict[str, str]:
     """`PLANT_COLUMNS` of a run's set-up."""
     return {
-        "joints": setup.joints,
+        "joints": setup.joints_name,
         "target": setup.target_name,
         "attitude": "none" if setup.attitude_control is None else "wheels",
     }
@@ -384,7 +406,7 @@ def _execute(spec: RunSpec) -> dict:
         metrics = asdict(r.metrics)
         offset = [float(x) for x in r.hole_offset]
         terms = controller_terms(r, p["epsilon"])
-        index = _indices(r.q0, r.kc, spec.setup.joints, spec.setup.arm)
+        index = _indices(r.q0, r.kc, spec.setup, spec.setup.arm)
     except SpacepegError as exc:  # a diverged run is a result too: NaN metrics and the reason
         error = f"{type(exc).__name__}: {exc}"
         kinds = {f.name: str(f.type) for f in fields(ExperimentMetrics)}
@@ -396,7 +418,7 @@ def _execute(spec: RunSpec) -> dict:
         offset += [0.0] * (3 - len(offset))
         terms = dict.fromkeys(TERM_COLUMNS, float("nan"))
         index = (
-            _indices(*spec.design, spec.setup.joints, spec.setup.arm)
+            _indices(*spec.design, spec.setup, spec.setup.arm)
             if spec.design is not None
             else dict.fromkeys(("flexibility_radius", "flexibility_axial", *INDEX_COLUMNS), np.nan)
         )

@@ -563,6 +563,7 @@ def _cluster_options(p: argparse.ArgumentParser) -> None:
 
 def _parser() -> argparse.ArgumentParser:
     from . import __version__
+    from .plant.registry import REGISTRY
 
     parser = _Parser(
         prog="spacepeg",
@@ -616,15 +617,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--optimum", default=None, metavar="FILE",
                    help="posture and gains of experiments 2, 3 from an optimum.json written "
                    "by 'spacepeg optimize --out' (default: optimise with the seed 0)")  # fmt: skip
-    p.add_argument("--base", choices=("fixed", "floating"), default="fixed",
+    p.add_argument("--base", choices=REGISTRY["base"].names, default="fixed",
                    help="fixed (the paper's, default) or floating (a free 500 kg bus)")  # fmt: skip
-    p.add_argument("--target", choices=("world", "bus"), default=None,
+    p.add_argument("--target", choices=REGISTRY["target"].names, default=None,
                    help="what carries the plate on a floating base: bus (the default there) or "
                    "world")  # fmt: skip
     p.add_argument("--attitude-control", action="store_true",
                    help="reaction-wheel attitude control of the floating bus "
                    "(default: a free bus)")  # fmt: skip
-    p.add_argument("--joints", choices=("rigid", "flexible"), default="rigid",
+    p.add_argument("--joints", choices=REGISTRY["joints"].names, default="rigid",
                    help="rigid (the paper's, default) or flexible (elastic joints: the "
                    "stiffness model's K_T, the servo on the motors)")  # fmt: skip
     p.add_argument("--out", default=None, metavar="DIR",

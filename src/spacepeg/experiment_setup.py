@@ -10,6 +10,7 @@ the study's arms and the command line are made of set-ups.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 from collections.abc import Callable, Hashable, Iterable
@@ -45,8 +46,16 @@ from .errors import ConfigurationError
 from .floating import SpacecraftBase
 from .model import Arm, perturbed_arm
 from .optimize import PSOSettings, StiffnessOptimum, optimize_stiffness
-from .plant import AttitudeControl, FixedBasePlant, FreeFloatingPlant, Plant, TargetBody
-from .scenarios import BASES, EXPERIMENTS, paper_arm, paper_optimum, resolve_hole_offset
+from .plant import (
+    REGISTRY,
+    AttitudeControl,
+    FixedBasePlant,
+    FreeFloatingPlant,
+    Plant,
+    RigidJoints,
+    TargetBody,
+)
+from .scenarios import EXPERIMENTS, paper_arm, paper_optimum, resolve_hole_offset
 from .sensor import ForceSensor
 from .servo import Controller
 from .stiffness import compliance
@@ -62,13 +71,13 @@ __all__ = [
     "placed_environment",
 ]
 
-JOINTS = ("rigid", "flexible")
-"""The arm's joints an experiment can run with: rigid (the paper's) or flexible (elastic
-joints with the servo on the motors, `plant.FlexibleJoints`)."""
+JOINTS = REGISTRY["joints"].names
+"""The arm's joints an experiment can run with, by name (`plant.REGISTRY`): rigid (the
+paper's) or flexible (elastic joints with the servo on the motors, `plant.FlexibleJoints`)."""
 
-TARGETS = ("world", "bus")
-"""What can carry the hole: the world (the plate fixed in it, under either base) or the bus
-(the plate on the arm's own spacecraft, a floating base only)."""
+TARGETS = REGISTRY["target"].names
+"""What can carry the hole, by name (`plant.REGISTRY`): the world (the plate fixed in it,
+under either base) or the bus (the plate on the arm's own spacecraft, a floating base only)."""
 
 DESIGN_SOURCES = {1: "q_ini1", 2: "optimum", 3: "optimum"}
 """Where each experiment's posture and gains come from when its set-up gives no `design`:
@@ -115,9 +124,11 @@ class ExperimentSetup:
             (`plant.FreeFloatingPlant`), `experiments.BASES`.
         spacecraft: the floating base's bus (`floating.SpacecraftBase`: mass [kg], inertia
             [kg m^2], COM [m]); None: `SpacecraftBase()`, 500 kg. Only with base="floating".
-        joints: the arm's joints, one of `JOINTS`: "rigid" (the paper's) or "flexible"
-            (`plant.FlexibleJoints()`: the stiffness model's joint torsion K_T in the plant,
-            the servo and the encoders on the motors).
+        joints: the arm's joints: a part, `plant.RigidJoints()` (the paper's) or
+            `plant.FlexibleJoints(stiffness=K_T [N m/rad], ...)` (elastic joints, the servo
+            and the encoders on the motors), or its name, one of `JOINTS` ("rigid",
+            "flexible": the part with its defaults, the stiffness model's K_T). A part with
+            its name's defaults is stored as the name (the same set-up and `params_hash`).
         target: what carries the hole, one of `TARGETS`: "world" (the plate fixed in the
             world), "bus" (the plate on the arm's own bus, `plant.BusTarget`; a floating base
             only) or a `plant.TargetBody` (the plate on a second free body: mass [kg], inertia
@@ -170,7 +181,7 @@ class ExperimentSetup:
     environment: Environment | None = None
     base: str = "fixed"
     spacecraft: SpacecraftBase | None = None
-    joints: str = "rigid"
+    joints: str | RigidJoints = "rigid"
     target: str | TargetBody | None = None
     attitude_control: AttitudeControl | None = None
     substep_factor: float | None = None
@@ -181,8 +192,7 @@ class ExperimentSetup:
     posture: ArrayLike | None = None
 
     def __post_init__(self) -> None:
-        if self.base not in BASES:
-            raise ConfigurationError(f"base = {self.base!r}; expected one of {BASES}")
+        REGISTRY["base"].check(self.base)
         if self.spacecraft is not None and self.base != "floating":
             raise ConfigurationError(
                 'a spacecraft is given but base = "fixed"; expected "floating"'
@@ -215,9 +225,9 @@ class ExperimentSetup:
                                    reach_margin=guards.reach_margin)  # fmt: skip
             if self.design is not None:
                 _check_design_pose(self.model_arm, self.design[0], placement.start)
-        _check_choice(self.joints, JOINTS, "joints")
+        _set(self, joints=_checked_joints(self.joints, self.model_arm))
         if self.target is not None and not isinstance(self.target, TargetBody):
-            _check_choice(self.target, TARGETS, "target")
+            REGISTRY["target"].check(self.target)
         if self.target_name in ("bus", "body") and self.base != "floating":
             raise ConfigurationError(
                 f'target = "{self.target_name}" needs base = "floating"; the base is fixed'
@@ -260,6 +270,13 @@ class ExperimentSetup:
         if self.arm is None:
             return paper.Q_INI1.copy()
         return design_posture(self.arm)
+
+    @property
+    def joints_name(self) -> str:
+        """The joints' name in `JOINTS` (a part's: its class's)."""
+        if isinstance(self.joints, str):
+            return self.joints
+        return cast(str, REGISTRY["joints"].name_of(self.joints))
 
     @property
     def target_name(self) -> str:
@@ -328,9 +345,23 @@ def _check_type(value: object, kind: type, name: str) -> None:
         raise ConfigurationError(f"{name} = {value!r}; expected {article} {kind.__name__}")
 
 
-def _check_choice(value: object, choices: tuple[str, ...], name: str) -> None:
-    if not isinstance(value, str) or value not in choices:
-        raise ConfigurationError(f"{name} = {value!r}; expected one of {choices}")
+def _checked_joints(joints: object, arm: Arm) -> str | RigidJoints:
+    """`joints` checked against `plant.REGISTRY`: a name as given; a registered part as its
+    name if it has that name's defaults, else itself, its values checked on `arm`'s joints."""
+    vocabulary = REGISTRY["joints"]
+    if isinstance(joints, str):
+        return vocabulary.check(joints)
+    name = vocabulary.name_of(joints)
+    if name is None:
+        kinds = ", ".join(c.__name__ for c in vocabulary.parts.values())
+        raise ConfigurationError(
+            f"joints = {joints!r}; expected one of {vocabulary.names} or a part of {kinds}"
+        )
+    if vocabulary.parameters(joints) == vocabulary.parameters(vocabulary.parts[name]()):
+        return name
+    part = cast(RigidJoints, joints)
+    copy.copy(part).attach(arm.n)  # checks its values per joint (ConfigurationError)
+    return part
 
 
 def _checked_hole(
@@ -430,6 +461,9 @@ def _plain(value: object) -> Any:
         return value
     if isinstance(value, Arm):
         return arm_identity(value)
+    if isinstance(value, RigidJoints):  # a registered joint part: its name and values
+        vocabulary = REGISTRY["joints"]
+        return {"name": vocabulary.name_of(value), **vocabulary.parameters(value)}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {
             f.name: _plain(getattr(value, f.name))

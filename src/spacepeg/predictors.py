@@ -45,6 +45,7 @@ from .control import task_damping
 from .errors import ConfigurationError
 from .impact import contact_stiffness, effective_mass, hertz_peak
 from .model import Arm
+from .plant.registry import REGISTRY
 from .stiffness import DEFAULT_TORSIONAL, Compliance, compliance, task_flexibility
 
 __all__ = [
@@ -160,8 +161,7 @@ def design_indices(
         k_pf: the impedance's force-feedback gain of Eq. (26) [-].
         torsional: the flexible plant's joint springs K_T [N m/rad], scalar or (n,).
     """
-    if joints not in ("rigid", "flexible"):
-        raise ConfigurationError(f"joints = {joints!r}; expected 'rigid' or 'flexible'")
+    REGISTRY["joints"].check(joints)
     q = arm.check_q(q0, "q0", limits=True)
     C = compliance(arm, q, kc)
     return _indices(arm, q, C, joints, environment or Environment.default(), k_pf, torsional)

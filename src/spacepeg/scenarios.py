@@ -19,6 +19,7 @@ from .contact import Environment
 from .errors import ConfigurationError
 from .model import Arm
 from .optimize import PSOSettings, StiffnessOptimum, optimize_stiffness
+from .plant.registry import REGISTRY
 from .predictors import IMPACT_OBJECTIVES
 from .task import TaskSettings
 from .trajectory import APPROACH_DURATION, spiral_search
@@ -43,8 +44,9 @@ EXPERIMENTS = {
     3: "sliding-mode impedance with zero-sum compensation at the optimum (Eqs. 27-44)",
 }
 
-BASES = ("fixed", "floating")
-"""The bases an experiment can run on: the paper's fixed one, or a free-floating bus."""
+BASES = REGISTRY["base"].names
+"""The bases an experiment can run on: the paper's fixed one, or a free-floating bus
+(`plant.REGISTRY`)."""
 
 
 def draw_hole_offset(seed: int, half_side: float = paper.X_DST_UNCERTAINTY) -> np.ndarray:

@@ -13,7 +13,8 @@ parts, one module each:
 * `plant.targets`: where the plate is (`WorldTarget`, `BusTarget`);
 * `plant.attitude`: the bus's reaction-wheel attitude control (`AttitudeControl`);
 * `plant.composed`: `ComposedPlant`, one plant from those parts;
-* `plant.presets`: `FixedBasePlant` (the paper's) and `FreeFloatingPlant`.
+* `plant.presets`: `FixedBasePlant` (the paper's) and `FreeFloatingPlant`;
+* `plant.registry`: the parts' names a set-up speaks of (`REGISTRY`).
 
 Divergence (NaN, inf, or kinetic energy above the policy's `energy_limit`) raises
 `SimulationDiverged` with the time and the state. docs/loop.md shows how a new part plugs in.
@@ -42,6 +43,7 @@ from .joints import (
     joint_model,
 )
 from .presets import FixedBasePlant, FreeFloatingPlant
+from .registry import REGISTRY, Vocabulary
 from .state import Plant, PlantState, StepRecord, StepwisePlant, record_steps
 from .substeps import MIN_SUBSTEPS, SubstepPolicy
 from .targets import (
@@ -60,6 +62,7 @@ __all__ = [
     "INTEGRATORS",
     "JOINT_MODELS",
     "MIN_SUBSTEPS",
+    "REGISTRY",
     "SENSED",
     "TARGETS",
     "AttitudeControl",
@@ -86,6 +89,7 @@ __all__ = [
     "SubstepPolicy",
     "TargetBody",
     "TargetSample",
+    "Vocabulary",
     "WheelColumns",
     "WheelSample",
     "WorldTarget",

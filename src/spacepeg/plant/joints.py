@@ -128,6 +128,11 @@ class RigidJoints:
     section: str | None = None
     extra = 0  # coordinates of its own
 
+    def parameters(self) -> dict[str, object]:
+        """The values it was made with, by argument name (what identifies it in a set-up):
+        none."""
+        return {}
+
     def attach(self, n: int, pad: int = 0) -> None:
         """Bind to an arm of n joints behind `pad` base coordinates (nothing to bind)."""
 
@@ -195,6 +200,11 @@ class FlexibleJoints(RigidJoints):
         damping: ArrayLike | None = None,
     ) -> None:
         self._given = (stiffness, rotor_inertia, damping)
+
+    def parameters(self) -> dict[str, object]:
+        """The values it was made with, by argument name (None: the default; what identifies
+        it in a set-up): stiffness [N m/rad], rotor_inertia [kg m^2], damping [N m s/rad]."""
+        return dict(zip(("stiffness", "rotor_inertia", "damping"), self._given, strict=True))
 
     def attach(self, n: int, pad: int = 0) -> None:
         """Bind to an arm of n joints behind `pad` base coordinates: the per-joint values,

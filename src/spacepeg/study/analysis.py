@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike
 
 from .. import paper
 from ..errors import ConfigurationError
+from ..plant.registry import REGISTRY
 from ..task import TRANSITIONS
 from .arms import (
     ARMS,
@@ -293,7 +294,7 @@ def _predictors(frame: pd.DataFrame, seed: int, resamples: int) -> dict:
     from ..predictors import INDICES
 
     out: dict = {}
-    for p, joints in enumerate(("rigid", "flexible")):
+    for p, joints in enumerate(REGISTRY["joints"].names):
         rows = _design_rows(frame, joints)
         present = [c for c in INDICES if c in rows.columns and rows[c].notna().any()]
         if rows.empty or not present:
