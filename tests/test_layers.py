@@ -25,8 +25,8 @@ LAYERS: list[tuple[str, set[str]]] = [
     ("closed loop", {"simulate", "free_flight"}),
     ("scenarios", {"scenarios", "arms"}),
     ("set-up", {"experiment_setup"}),
-    ("experiments", {"experiments"}),
-    ("campaigns", {"campaign", "study"}),
+    ("experiments", {"experiments", "critic_fits"}),
+    ("campaigns", {"campaign", "campaign_plots", "study"}),
     ("views", {"viz", "meshcat_server"}),
     ("interfaces", {"gym", "cli", "__main__", ""}),
 ]  # fmt: skip

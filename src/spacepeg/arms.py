@@ -56,7 +56,6 @@ tilts the peg by 0.02 mm over the 20 mm insertion, a tenth of the 0.2 mm clearan
 _DOWN = np.array([0.0, 0.0, -1.0])
 
 
-# --------------------------------------------------------------------------- identity
 @functools.cache
 def _paper_identity() -> str:
     return json.dumps(arm_identity(Arm.paper()), sort_keys=True)

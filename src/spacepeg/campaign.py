@@ -11,6 +11,9 @@ arrive, a batch at a time, as Parquet part files of a dataset folder (``<out>.pa
 part is written to a hidden temporary file and renamed into place, and readers skip hidden
 files, so a campaign killed at any point leaves only whole rows behind, and ``resume=True``
 runs only the (experiment, seed) pairs that are missing.
+
+A row's controller terms and the critic's fits are computed by `critic_fits`; the campaign's
+figure is drawn by `campaign_plots` (both re-exported here).
 """
 
 from __future__ import annotations
@@ -31,6 +34,9 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._validate import no_other_keywords, take_fields
+from .campaign_plots import plot_campaign
+from .critic_fits import TERM_COLUMNS, controller_terms
 from .errors import ConfigurationError, SpacepegError
 from .experiment_setup import ExperimentSetup
 from .experiments import EXPERIMENTS, ExperimentMetrics
@@ -42,7 +48,6 @@ if TYPE_CHECKING:
     from distributed import Client, LocalCluster
 
     from .contact import Environment
-    from .experiments import ExperimentResult
     from .model import Arm
     from .optimize import StiffnessOptimum
 
@@ -53,6 +58,7 @@ __all__ = [
     "NAMED_METRICS",
     "PROBE_TIMEOUT",
     "RESTITUTION_SPEED",
+    "CampaignOptions",
     "CampaignResult",
     "RunSpec",
     "campaign_specs",
@@ -292,28 +298,6 @@ def _schema() -> pa.Schema:
     )
 
 
-TERM_COLUMNS = (
-    "term_ks_rms",
-    "term_switch_rms",
-    "term_switch_rms_eps0.05",
-    "term_switch_rms_eps0.005",
-    "term_compensation_rms",
-    "critic_u_gain_s",
-    "critic_u_gain_d",
-    "critic_u_r2",
-    "critic_drift_gain_d",
-)
-"""Experiment 3's controller terms along the tool z-axis, NaN for the other controllers.
-
-RMS over the contact phases (settle, search, insertion) [N] of K s_z, eta tanh(s_z/epsilon)
-(at the run's epsilon and, on the same trajectory, at 0.05 and 0.005 m/s) and of the critic's
-compensation F_u = -u*. The least-squares fit u* = a + g_s s_z + g_d d_e over the critic's
-control steps: g_s [N s/m] (the damping F_u adds is -g_s), g_d [-] (the force feedback it adds
-on d_e is -g_d) and its R^2. critic_drift_gain_d [-]: the slope on d_n of the drift
-f = ds_n/dt_n - u_n - d_n the critic identifies, fitted on (1, s_n, d_n): about k_pf if d_e
-enters s_dot with the gain (1 + k_pf) while the critic's model gives it 1.
-"""
-
 INDEX_COLUMNS = (
     "effective_mass",
     "apparent_stiffness",
@@ -349,18 +333,29 @@ def _arm() -> Arm:
     return Arm.paper()
 
 
-def _indices(q0: ArrayLike, kc: ArrayLike, joints: str, arm: Arm | None = None) -> dict[str, float]:
+def _indices(
+    q0: ArrayLike, kc: ArrayLike, setup: ExperimentSetup, arm: Arm | None = None
+) -> dict[str, float]:
     """The design's indices (`predictors.design_indices`: the flexibility under both readings
-    [m/N] and `INDEX_COLUMNS`) on the plant's joints, of `arm` (None: the paper's) (cached
-    per design: a campaign runs each design over many seeds)."""
+    [m/N] and `INDEX_COLUMNS`) on the set-up's joints (their K_T where a part gives one), of
+    `arm` (None: the paper's) (cached per design: a campaign runs each design over many
+    seeds)."""
     key = tuple(float(x) for x in np.ravel(q0)), tuple(float(x) for x in np.ravel(kc))
+    joints = setup.joints_name
+    given = {} if isinstance(setup.joints, str) else setup.joints.parameters()
+    stiffness = given.get("stiffness")
+    torsional = (
+        None
+        if stiffness is None
+        else tuple(np.broadcast_to(np.asarray(stiffness, float), (len(key[0]),)).tolist())
+    )
     if arm is None:
-        return _design_indices(*key, joints)
+        return _design_indices(*key, joints, None, torsional)
     from .model import arm_identity
 
     name = json.dumps(arm_identity(arm), sort_keys=True)
     _ARMS.setdefault(name, arm)
-    return _design_indices(*key, joints, name)
+    return _design_indices(*key, joints, name, torsional)
 
 
 _ARMS: dict[str, Arm] = {}
@@ -369,68 +364,32 @@ _ARMS: dict[str, Arm] = {}
 
 @functools.lru_cache(maxsize=1024)
 def _design_indices(
-    q0: tuple[float, ...], kc: tuple[float, ...], joints: str, arm: str | None = None
+    q0: tuple[float, ...],
+    kc: tuple[float, ...],
+    joints: str,
+    arm: str | None = None,
+    torsional: tuple[float, ...] | None = None,
 ) -> dict[str, float]:
     from .predictors import design_indices
+    from .stiffness import DEFAULT_TORSIONAL
 
     model = _arm() if arm is None else _ARMS[arm]
-    return design_indices(model, np.asarray(q0, float), np.asarray(kc, float), joints=joints)
+    return design_indices(
+        model,
+        np.asarray(q0, float),
+        np.asarray(kc, float),
+        joints=joints,
+        torsional=DEFAULT_TORSIONAL if torsional is None else np.asarray(torsional, float),
+    )
 
 
 def _plant_columns(setup: ExperimentSetup) -> dict[str, str]:
     """`PLANT_COLUMNS` of a run's set-up."""
     return {
-        "joints": setup.joints,
+        "joints": setup.joints_name,
         "target": setup.target_name,
         "attitude": "none" if setup.attitude_control is None else "wheels",
     }
-
-
-def _lstsq(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
-    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
-    resid = y - X @ coef
-    total = float(np.sum((y - y.mean()) ** 2))
-    return coef, (1.0 - float(resid @ resid) / total) if total > 0 else float("nan")
-
-
-def controller_terms(result: ExperimentResult, epsilon: float | None = None) -> dict[str, float]:
-    """`TERM_COLUMNS` of one `ExperimentResult` (NaN unless it is experiment 3)."""
-    from . import paper
-
-    out = dict.fromkeys(TERM_COLUMNS, float("nan"))
-    log = result.log
-    if result.n != 3 or "s_z" not in log.internals:
-        return out
-    smc = paper.SMC
-    eps = smc["epsilon"] if epsilon is None else epsilon
-    contact = log.phase_mask("settle", "search", "insertion")
-    s = np.asarray(log.internals["s_z"], float)[contact]
-    if s.size == 0:
-        return out
-
-    def rms(x: ArrayLike) -> float:
-        return float(np.sqrt(np.mean(np.square(x))))
-
-    out["term_ks_rms"] = rms(smc["K"] * s)
-    out["term_switch_rms"] = rms(smc["eta"] * np.tanh(s / eps))
-    out["term_switch_rms_eps0.05"] = rms(smc["eta"] * np.tanh(s / 0.05))
-    out["term_switch_rms_eps0.005"] = rms(smc["eta"] * np.tanh(s / 0.005))
-    critic = result.critic
-    if critic is None or len(critic.samples) < 4:
-        return out
-    out["term_compensation_rms"] = rms(np.asarray(log.internals["compensation_force"])[contact])
-    S = np.array(critic.samples, float)  # (s, u_prev, d_e, s_dot) per update
-    s_k, u_next, d_k = S[:-1, 0], S[1:, 1], S[:-1, 2]  # u* of step k is u_prev of step k + 1
-    X = np.column_stack([np.ones_like(s_k), s_k, d_k])
-    coef, r2 = _lstsq(X, u_next)
-    out["critic_u_gain_s"], out["critic_u_gain_d"], out["critic_u_r2"] = coef[1], coef[2], r2
-    p = critic.params
-    drift = (
-        S[:, 3] * critic.time_scale / p.s_scale - S[:, 1] / p.force_scale - S[:, 2] / p.force_scale
-    )
-    Xn = np.column_stack([np.ones(len(S)), S[:, 0] / p.s_scale, S[:, 2] / p.force_scale])
-    out["critic_drift_gain_d"] = float(_lstsq(Xn, drift)[0][2])
-    return out
 
 
 def _execute(spec: RunSpec) -> dict:
@@ -447,7 +406,7 @@ def _execute(spec: RunSpec) -> dict:
         metrics = asdict(r.metrics)
         offset = [float(x) for x in r.hole_offset]
         terms = controller_terms(r, p["epsilon"])
-        index = _indices(r.q0, r.kc, spec.setup.joints, spec.setup.arm)
+        index = _indices(r.q0, r.kc, spec.setup, spec.setup.arm)
     except SpacepegError as exc:  # a diverged run is a result too: NaN metrics and the reason
         error = f"{type(exc).__name__}: {exc}"
         kinds = {f.name: str(f.type) for f in fields(ExperimentMetrics)}
@@ -459,7 +418,7 @@ def _execute(spec: RunSpec) -> dict:
         offset += [0.0] * (3 - len(offset))
         terms = dict.fromkeys(TERM_COLUMNS, float("nan"))
         index = (
-            _indices(*spec.design, spec.setup.joints, spec.setup.arm)
+            _indices(*spec.design, spec.setup, spec.setup.arm)
             if spec.design is not None
             else dict.fromkeys(("flexibility_radius", "flexibility_axial", *INDEX_COLUMNS), np.nan)
         )
@@ -703,6 +662,40 @@ def load_campaign(path: str | Path) -> CampaignResult:
 
 
 # --------------------------------------------------------------------------- dask
+@dataclass(frozen=True)
+class CampaignOptions:
+    """How a campaign's runs are executed: on which dask cluster, resuming or not, with what
+    feedback. `run_specs`, `run_campaign` and `study.run_study` take it as ``options=`` and
+    each field as a keyword shorthand (``workers=2`` is ``options=CampaignOptions(workers=2)``).
+
+    Attributes:
+        client: a `dask.distributed.Client` to use; None starts (and stops) a cluster.
+        workers: processes of the local cluster (None: one per CPU); the results do not
+            depend on it.
+        scheduler: the address of an existing scheduler instead, e.g. "tcp://10.0.0.5:8786"
+            (None: $SPACEPEG_SCHEDULER), reached within `CONNECT_TIMEOUT`.
+        resume: skip the (label, seed, transition) runs already in the dataset; their
+            parameter hashes must match the specs'.
+        progress: a tqdm bar counting finished runs.
+        on_run: called with each finished row (in this process), e.g. to stop early.
+    """
+
+    client: Client | None = None
+    workers: int | None = None
+    scheduler: str | None = None
+    resume: bool = False
+    progress: bool = True
+    on_run: Callable[[dict], None] | None = None
+
+    @classmethod
+    def of(cls, options: CampaignOptions | None, shorthands: dict[str, Any]) -> CampaignOptions:
+        """`options` (None: the defaults) with the `shorthands` that name its fields replaced
+        (removed from `shorthands`)."""
+        if options is not None and not isinstance(options, CampaignOptions):
+            raise ConfigurationError(f"options = {options!r}; expected a CampaignOptions or None")
+        return take_fields(cls() if options is None else options, shorthands)
+
+
 _QUIET_CHORES = {
     # the loop's health check (default every 20 ms): it only warns of a blocked loop
     "distributed.admin.tick.interval": "1s",
@@ -907,14 +900,10 @@ def run_specs(
     specs: Sequence[RunSpec],
     path: str | Path,
     *,
-    client: Client | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    resume: bool = False,
-    progress: bool = True,
+    options: CampaignOptions | None = None,
     batch: int = 8,
     flush_seconds: float = 10.0,
-    on_run: Callable[[dict], None] | None = None,
+    **shorthands: Any,
 ) -> CampaignResult:
     """Run `specs` on dask, streaming their rows into the Parquet dataset folder `path`.
 
@@ -922,15 +911,11 @@ def run_specs(
         specs: the runs; (label, seed) pairs must be unique.
         path: the dataset folder, created once the cluster is reached (a scheduler that does
             not answer leaves nothing behind). Without `resume` it must hold no runs yet.
-        client: a `dask.distributed.Client` to use; None starts (and stops) a cluster.
-        workers: processes of the local cluster (default: one per CPU).
-        scheduler: address of an existing scheduler instead (default: $SPACEPEG_SCHEDULER),
-            reached within `CONNECT_TIMEOUT`.
-        resume: skip the (label, seed, transition) runs already in `path`; their parameter
-            hashes must match the specs'.
-        progress: a tqdm bar counting finished runs.
+        options: the cluster, `resume`, `progress` and `on_run` (`CampaignOptions`; None:
+            its defaults, a local cluster of one process per CPU).
         batch: rows per Parquet part (a part is also written every `flush_seconds` [s]).
-        on_run: called with each finished row (in this process), e.g. to stop early.
+        **shorthands: fields of `CampaignOptions` (client, workers, scheduler, resume,
+            progress, on_run), replacing those of `options`.
 
     Returns:
         The whole dataset, read back from `path`.
@@ -940,6 +925,10 @@ def run_specs(
         KeyboardInterrupt: after writing every finished run (the rest are cancelled); a
             folder this call made is removed again if no run had finished.
     """
+    opts = CampaignOptions.of(options, shorthands)
+    no_other_keywords("run_specs", shorthands, CampaignOptions)
+    client, workers, scheduler = opts.client, opts.workers, opts.scheduler
+    resume, progress, on_run = opts.resume, opts.progress, opts.on_run
     if workers is not None and int(workers) < 1:
         raise ConfigurationError(f"workers = {workers} must be >= 1")
     if int(batch) < 1:
@@ -1104,14 +1093,10 @@ def run_campaign(
     *,
     path: str | Path = "campaign/campaign.parquet",
     ablation: bool = False,
-    client: Client | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    resume: bool = False,
     optimum: StiffnessOptimum | None = None,
     base: str = "fixed",
-    progress: bool = True,
-    on_run: Callable[[dict], None] | None = None,
+    options: CampaignOptions | None = None,
+    **shorthands: Any,
 ) -> CampaignResult:
     """Run the experiments for every seed on dask, streaming rows to a Parquet dataset.
 
@@ -1120,45 +1105,20 @@ def run_campaign(
         experiments: any of 1, 2, 3.
         path: the Parquet dataset folder the rows stream into.
         ablation: also run experiment 3 without compensation ("3-no-compensation").
-        client: a `dask.distributed.Client`; None starts a local cluster of `workers`
-            processes, or connects to `scheduler` / $SPACEPEG_SCHEDULER.
-        workers: local worker processes (default one per CPU). The results do not depend on it.
-        scheduler: an existing dask scheduler's address, e.g. "tcp://10.0.0.5:8786".
-        resume: skip the (experiment, seed) pairs already in `path`.
         optimum: posture and gains of experiments 2 and 3 (default: `paper_optimum()`).
         base: the base kind ("fixed").
-        progress: a tqdm bar over the finished runs.
-        on_run: called with each finished row.
+        options: the cluster, `resume`, `progress` and `on_run` (`CampaignOptions`; None:
+            a local cluster of one process per CPU, $SPACEPEG_SCHEDULER if set).
+        **shorthands: fields of `CampaignOptions` (client, workers, scheduler, resume,
+            progress, on_run), replacing those of `options`.
 
     Returns:
         The `CampaignResult` read back from `path`.
     """
+    opts = CampaignOptions.of(options, shorthands)
+    no_other_keywords("run_campaign", shorthands, CampaignOptions)
     specs = campaign_specs(seeds, experiments, ablation=ablation, optimum=optimum, base=base)
-    return run_specs(
-        specs, path, client=client, workers=workers, scheduler=scheduler, resume=resume,
-        progress=progress, on_run=on_run,
-    )  # fmt: skip
-
-
-def plot_campaign(result: CampaignResult, path: str | Path) -> Path:
-    """Box plots of the sudden change, the base force peak and the search RMS (PNG, atomic)."""
-    from ._io import atomic_savefig, new_figure
-
-    labels = result.experiments()
-    fig = new_figure((10, 3.4))
-    axes = fig.subplots(1, 3)
-    for ax, metric in zip(
-        axes, ("sudden_change", "peak_base_force", "force_rms_error_search"), strict=True
-    ):
-        data = [v[np.isfinite(v)] for v in (result.values(e, metric) for e in labels)]
-        ax.boxplot(data, tick_labels=[e.replace("-no-compensation", "\nno comp.") for e in labels])
-        label, unit = METRIC_VOCABULARY[metric]
-        quantity = {"N": "force", "s": "time", "m": "distance", "deg": "angle"}.get(unit, "")
-        ax.set(title=label, ylabel=f"{quantity} [{unit}]".strip(), xlabel="experiment")
-        ax.title.set_fontsize(9)
-    n = result.frame["seed"].nunique()
-    fig.suptitle(f"{n} seeded hole offset{'s' if n != 1 else ''} and model errors")
-    return atomic_savefig(fig, path)
+    return run_specs(specs, path, options=opts)
 
 
 def default_workers() -> int:

@@ -8,6 +8,9 @@ Jacobians and operational-space dynamics. Conventions:
   world -Z (`STANDARD_GRAVITY`), a (3,) vector [m/s^2] in world axes any other.
 * Tool wrenches ``f_tool`` are [force; torque] applied BY THE ENVIRONMENT ON THE TOOL, in world
   axes, the torque taken about the tool frame's origin.
+
+`arm_identity` says what makes an arm the same arm (its URDF's digest, tool frame and locked
+joints): set-ups, campaigns and optima carry it.
 """
 
 from __future__ import annotations
@@ -41,8 +44,8 @@ __all__ = [
     "PAPER_URDF",
     "STANDARD_GRAVITY",
     "Arm",
-    "arm_identity",
     "OperationalSpace",
+    "arm_identity",
     "chain_of",
     "example_robot_urdf",
     "gravity_vector",
@@ -752,7 +755,6 @@ def _serial_chain(model: pin.Model, tool_id: int, first: int) -> tuple | None:
             model.gravity.linear.copy())  # fmt: skip
 
 
-# ------------------------------------------------------------------------ identity
 def arm_identity(arm: Arm) -> dict[str, Any]:
     """What makes `arm` the same arm, JSON-ready.
 
