@@ -548,3 +548,35 @@ def test_halving_the_substep_factor_in_an_experiment():
                         ("peak_base_force", 0.02), ("transition_peak", 0.05)):  # fmt: skip
         a, b = getattr(default.metrics, name), getattr(finer.metrics, name)
         assert abs(b - a) < bound * abs(a), (name, a, b)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("base", ["fixed", "floating"])
+def test_the_inserted_peg_keeps_its_depth_while_f_d_is_released(base):
+    """Issue 32, 4: under the "hold" reading F_d is released once the peg is in. Following the
+    insertion's planned line (the default, as the committed study ran), the peg rises back out
+    by several mm within the run's last 0.5 s; with `TaskSettings(keep_inserted_depth=True)`
+    the reference holds the depth the tip reached: it ends within 2 mm below where it was at
+    "done" and never above it by more than 0.1 mm. Fixed and floating base (heights in the
+    frame of the plate, which rides on the bus)."""
+    from spacepeg.task import TaskSettings
+
+    def heights(r):
+        z = r.log.tool_position[:, 2]
+        if base == "floating":
+            bus = r.log.sections["base"]
+            z = np.einsum("kji,kj->ki", bus.rotation, r.log.tool_position - bus.position)[:, 2]
+        return z, int(np.flatnonzero(r.log.phase == "done")[0])
+
+    for n in (2, 3):
+        held = run_experiment(n, seed=0, hole_offset="paper", base=base,
+                              task=TaskSettings(keep_inserted_depth=True))  # fmt: skip
+        followed = run_experiment(n, seed=0, hole_offset="paper", base=base)
+        assert held.metrics.inserted and followed.metrics.inserted, n
+        z, done = heights(held)
+        assert z[done:].max() - z[done] < 1e-4, n
+        assert z[done] - z[-1] < 2e-3, n
+        z, done = heights(followed)
+        assert z[-1] - z[done] > 3e-3, n  # what the option mends: the peg rose back out
+        # before "done" the two runs are the same run
+        np.testing.assert_array_equal(held.log.q[:done], followed.log.q[:done])

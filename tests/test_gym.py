@@ -385,3 +385,24 @@ def test_bad_reset_options_and_weights_are_refused():
         env.reset(seed=-1)
     with pytest.raises(ConfigurationError, match="depth"):
         sg.RewardWeights(depth=-1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("base", ["fixed", "floating"])
+def test_an_inserted_episode_ends_at_the_depth_reached(base):
+    """Issue 32, 4: an episode that ends "inserted" reports the full depth at its end, on a fixed
+    and on a floating base. The depth is taken in the plate's frame (with the plate on the bus
+    it moves with the bus: measured in the world it read 8.3 mm), and with
+    `keep_inserted_depth` the supervisor keeps the depth reached while F_d is released."""
+    from spacepeg.task import TaskSettings
+
+    env = sg.PegInHoleEnv(3, base=base, hole_offset="paper",
+                          task=TaskSettings(keep_inserted_depth=True))  # fmt: skip
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape)
+    while True:
+        _, _, terminated, truncated, info = env.step(zero)
+        if terminated or truncated:
+            break
+    assert info["outcome"] == "inserted"
+    assert info["depth"] == pytest.approx(env._full_depth, abs=0.5e-3)

@@ -118,6 +118,12 @@ class TaskSettings:
             q_ini1).
         reach_margin: the reach guard: a plan beyond this fraction of the arm's reach ends
             the run "unreachable" [-]; None: `simulate.REACH_MARGIN` (0.95).
+        keep_inserted_depth: under "hold", once the peg is in, hold the reference at the
+            depth the tip reached while F_d is released. False (the default) follows the
+            insertion's planned line, which lags the F_d-driven tip: the peg rises 7-8 mm back
+            out within `simulate.RunEnd.AFTER_DONE` in experiments 2 and 3. Off by default only
+            until the committed study is rerun with it (it moves the rows' post-insertion
+            figures: docs/paper-deviations.md).
     """
 
     nominal_xy: np.ndarray = field(default_factory=lambda: paper.X_DST_POSITION[:2].copy())
@@ -148,6 +154,7 @@ class TaskSettings:
     # added later: a set-up's identity leaves them out at their default (`LATER`)
     manipulability_ratio: float | None = field(default=None, metadata=LATER)
     reach_margin: float | None = field(default=None, metadata=LATER)
+    keep_inserted_depth: bool = field(default=False, metadata=LATER)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "nominal_xy", as_vector(self.nominal_xy, "nominal_xy", 2))
@@ -249,6 +256,7 @@ class Supervisor:
         self.jam_times: list[float] = []
         self._stall: tuple[float, float] | None = None  # (t, z) where a stall began
         self._backoff_z = (0.0, 0.0)  # back-off from, to [m]
+        self._held: float | None = None  # inserted: the tip's height then, held [m]
 
     def _enter(self, phase: str, t: float) -> None:
         self.phase, self.t_phase = phase, t
@@ -344,6 +352,7 @@ class Supervisor:
             self.lateral += gain * (tool.translation[:2] - self.lateral)
             if z <= self.surface_z - self.depth + 0.5e-3:
                 self.inserted = True
+                self._held = z
                 self.t_done = t
                 self.phase = "done"
             else:
@@ -423,6 +432,11 @@ class Supervisor:
                 since = tau
             ramp = min(since / s.release_time, 1.0)
             force = self.force_at_found * (1.0 - ramp * ramp * (3.0 - 2.0 * ramp))
+            held = self._held is not None and s.keep_inserted_depth
+            if self.phase == "done" and held and s.transition == "hold":
+                # inserted: the reference holds the depth the tip reached while F_d is released
+                # (the plan's line, which may end above it, would pull the peg back out)
+                p[2], v, a = cast(float, self._held), _ZERO3, _ZERO3
             floor = self.tip[2] - s.windup_limit
             if self.phase == "insertion" and p[2] < floor:  # no wind-up below the stuck tip
                 p[2], v, a = floor, _ZERO3, _ZERO3
