@@ -15,7 +15,7 @@ from spacepeg import paper
 from spacepeg.contact import Environment, contact
 from spacepeg.errors import ConfigurationError, SimulationDiverged
 from spacepeg.model import Arm, perturbed_arm
-from spacepeg.plant import FixedBasePlant
+from spacepeg.plant import FixedBasePlant, SubstepPolicy
 from spacepeg.sensor import ForceSensor
 from spacepeg.servo import JointCommand
 from spacepeg.simulate import simulate_assembly
@@ -23,7 +23,8 @@ from spacepeg.stiffness import compliance
 from spacepeg.task import PHASES, TaskSettings
 
 NOMINAL = paper.X_DST_POSITION[:2]
-PLANT_DEFAULTS = inspect.signature(FixedBasePlant).parameters
+PLANT_DEFAULTS = {f.name: f for f in dataclasses.fields(SubstepPolicy)}
+"""The plant's integration settings and their defaults (`plant.SubstepPolicy`)."""
 
 
 @pytest.fixture(scope="module")
@@ -372,7 +373,7 @@ def test_a_plate_at_either_end_of_its_uncertainty_is_met_by_the_guarded_move(pla
 def test_frozen_integrator_matches_full_pinocchio_sub_steps(plant, fixture, reference_run):
     """Holding M, b, J over each 1 ms step (the default) reproduces the integrator that calls
     Pinocchio at every sub-step: same phases, tool path to a micrometre, same peaks."""
-    assert PLANT_DEFAULTS["integrator"].default == "frozen"
+    assert inspect.signature(FixedBasePlant).parameters["integrator"].default == "frozen"
     full = _run(plant, fixture(), (0.004, 0.002), integrator="full")
     fast = reference_run
     assert full.hole_found_time == fast.hole_found_time
