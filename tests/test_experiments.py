@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pinocchio as pin
@@ -445,6 +446,38 @@ def test_experiment_result_round_trip_npz(tmp_path):
         assert {"metrics", "parameters", "log.t", "log.contact_wrench"} <= set(z.files)
     _assert_same(load_experiment(path), saved)
     assert experiment_metrics(load_experiment(path).log).as_json() == saved.metrics.as_json()
+
+
+def test_a_saved_run_keeps_its_own_plate(tmp_path):
+    """A run whose plate is not the paper's placement (another arm's, another environment)
+    reads back with its own plate; a file written before runs stored theirs keeps loading,
+    on the paper's placement."""
+    from spacepeg.contact import HoleGeometry
+
+    base = _synthetic_result()
+    env = Environment(hole=HoleGeometry(center=(0.3125, -0.1172), surface_z=0.2468),
+                      friction=0.3, restitution=0.5)  # fmt: skip
+    log = dataclasses.replace(base.log, environment=env)
+    saved = dataclasses.replace(base, log=log, metrics=experiment_metrics(log))
+    path = saved.save(tmp_path / "own.npz")
+    loaded = load_experiment(path)
+    assert loaded.log.environment == env
+    assert loaded.log.environment.hole.center == (0.3125, -0.1172)
+    assert experiment_metrics(loaded.log).as_json() == saved.metrics.as_json()
+    # the same file as written before the environment was stored: the paper's placement
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    parameters = json.loads(str(arrays["parameters"]))
+    del parameters["environment"]
+    arrays["parameters"] = np.array(json.dumps(parameters))
+    np.savez_compressed(tmp_path / "old.npz", **arrays)
+    old = load_experiment(tmp_path / "old.npz")
+    hole = old.log.environment.hole
+    np.testing.assert_allclose(hole.center, paper.X_DST_POSITION[:2] + saved.hole_offset[:2])
+    assert hole.surface_z == Environment.default().hole.surface_z + saved.hole_offset[2]
+    # a run without an environment stays without one
+    bare = dataclasses.replace(base, log=dataclasses.replace(base.log, environment=None))
+    assert load_experiment(bare.save(tmp_path / "bare.npz")).log.environment is None
 
 
 def test_load_experiment_rejects_other_files(tmp_path):

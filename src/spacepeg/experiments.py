@@ -394,7 +394,9 @@ class ExperimentResult:
 
         * ``metrics``, ``parameters``: JSON text (0-d str arrays) of `ExperimentMetrics`
           (`ExperimentMetrics.as_json`, NaN as null) and of n, seed, compensation,
-          q0 [rad], kc [N m/rad], hole_offset [m];
+          q0 [rad], kc [N m/rad], hole_offset [m], scenario, base, transition and
+          environment (the log's `contact.Environment`, the plate where the run placed it:
+          every field, lengths [m], materials' E [Pa], as `_environment_json`);
         * ``log.<field>``: every array field of the `SimulationLog` (t [s], q [rad],
           v [rad/s], tool_position [m], tool_rotation, plan_position [m], contact_wrench and
           base_wrench [N; N m], phase, substeps), sampled at the measurement rate, (N, ...);
@@ -419,6 +421,9 @@ class ExperimentResult:
             "scenario": self.scenario,
             "base": self.base,
             "transition": self.transition,
+            "environment": None
+            if self.log.environment is None
+            else _environment_json(self.log.environment),
         }
         arrays: dict[str, np.ndarray] = {
             "metrics": np.array(json.dumps(self.metrics.as_json())),
@@ -435,7 +440,7 @@ class ExperimentResult:
                     if column.dtype.kind in "biuf":
                         arrays[f"log.internals.{key}"] = column
             elif value is None or isinstance(value, (bool, int, float, str, np.generic)):
-                # the environment is rebuilt from the hole offset on loading
+                # the environment is in the parameters
                 scalars[f.name] = value.item() if isinstance(value, np.generic) else value
         for key, column in self.log.section_arrays().items():  # e.g. log.base_twist
             arrays[f"log.{key}"] = column
@@ -445,11 +450,54 @@ class ExperimentResult:
         return atomic_write_bytes(path, buf.getvalue())
 
 
+def _environment_json(environment: Environment) -> dict[str, Any]:
+    """`environment`'s init fields as JSON-ready data (nested: peg, hole and their materials;
+    lengths [m], Young's moduli [Pa], speeds [m/s]); `_environment_from_json` reads it back
+    to an equal `Environment` (floats are written exactly)."""
+
+    def plain(value: object) -> Any:
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            return {
+                f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init
+            }
+        if isinstance(value, tuple | list):
+            return [plain(v) for v in value]
+        return value.item() if isinstance(value, np.generic) else value
+
+    return cast(dict[str, Any], plain(environment))
+
+
+def _environment_from_json(data: Mapping[str, Any]) -> Environment:
+    """The `Environment` of `_environment_json`'s data.
+
+    Raises:
+        ConfigurationError: `data` lacks a field or has one the environment does not know,
+            or a value the environment refuses.
+    """
+    from .contact import HoleGeometry, Material, PegGeometry
+
+    try:
+        fields = dict(data)
+        peg = dict(fields.pop("peg"))
+        hole = dict(fields.pop("hole"))
+        peg["material"] = Material(**peg["material"])
+        hole["material"] = Material(**hole["material"])
+        hole["center"] = tuple(float(x) for x in hole["center"])
+        return Environment(peg=PegGeometry(**peg), hole=HoleGeometry(**hole), **fields)
+    except (KeyError, TypeError) as exc:
+        raise ConfigurationError(
+            f"environment data {dict(data)!r}: {exc!r}; expected the fields of an Environment"
+            " as ExperimentResult.save writes them"
+        ) from None
+
+
 def load_experiment(path: str | Path) -> ExperimentResult:
     """Read an `ExperimentResult` written by `ExperimentResult.save`.
 
-    The log's environment is rebuilt from the hole offset (`Environment.default`, as
-    `run_experiment` builds it); ``critic`` is None.
+    The log's environment is the one the run had (the plate where it was placed: another
+    arm's, a set-up's own environment); a file written before runs stored it rebuilds it from
+    the hole offset on the paper's placement (`Environment.default` at x_dst, as the paper's
+    set-ups place it). ``critic`` is None.
 
     Raises:
         ConfigurationError: `path` is missing or not an experiment archive.
@@ -484,7 +532,11 @@ def load_experiment(path: str | Path) -> ExperimentResult:
             flat = {k.removeprefix("log."): v for k, v in data.items() if k.startswith("log.")}
             log_fields[f.name] = SimulationLog.sections_from(flat)
         elif f.name == "environment":
-            log_fields[f.name] = placed_environment(Environment.default(), offset)
+            if "environment" in parameters:
+                stored = parameters["environment"]
+                log_fields[f.name] = None if stored is None else _environment_from_json(stored)
+            else:  # written before runs stored their environment: the paper's placement
+                log_fields[f.name] = placed_environment(Environment.default(), offset)
         elif f.name in scalars:
             log_fields[f.name] = scalars[f.name]
         elif f"log.{f.name}" in data:
