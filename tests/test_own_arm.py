@@ -114,6 +114,22 @@ def test_an_optimum_saved_and_loaded_keeps_its_arm(tmp_path):
     assert old.arm is None and old.note == ""
 
 
+def test_an_arm_without_its_meshes_is_the_same_arm_and_light_to_ship():
+    import pickle
+
+    panda = _panda()
+    light = sp.without_geometry(panda)
+    assert panda.visual_model is not None  # example-robot-data's meshes were found
+    assert light.visual_model is None and light.collision_model is None
+    assert arm_identity(light) == arm_identity(panda)
+    q = design_posture(panda)
+    np.testing.assert_array_equal(light.tool_pose(q).homogeneous, panda.tool_pose(q).homogeneous)
+    np.testing.assert_array_equal(light.mass_matrix(q), panda.mass_matrix(q))
+    # measured: 255 MB with the meshes, 0.25 MB without
+    assert len(pickle.dumps(light)) < 1e6 < 100 * 1e6 < len(pickle.dumps(panda))
+    assert light.model is not panda.model and light.data is not panda.data  # nothing shared
+
+
 # --------------------------------------------------------------------------- the task
 def test_design_posture_points_the_tool_at_the_plate(own_arm):
     q = design_posture(own_arm)
@@ -231,6 +247,23 @@ def test_own_arm_inserts_in_every_experiment(name, base):
 
 
 @pytest.mark.slow
+def test_an_own_arm_run_reads_back_with_its_plate(tmp_path):
+    """Saved and loaded, a Panda run keeps the plate its task was placed on (not the paper's
+    x_dst): the loaded log's environment is the plant's, and its metrics recomputed from the
+    loaded log are the run's."""
+    from spacepeg.experiments import experiment_metrics, load_experiment
+
+    r = sp.run_experiment(2, arm=_panda(), seed=3)
+    loaded = load_experiment(r.save(tmp_path / "panda.npz"))
+    assert loaded.log.environment == r.log.environment
+    # the paper's placement would put the hole elsewhere: the fix is not a no-op here
+    assert np.linalg.norm(np.subtract(r.log.environment.hole.center,
+                                      paper.X_DST_POSITION[:2])) > 0.05  # fmt: skip
+    assert experiment_metrics(loaded.log).as_json() == r.metrics.as_json()
+    assert loaded.metrics.as_json() == r.metrics.as_json()
+
+
+@pytest.mark.slow
 def test_a_six_joint_arm_runs_experiment_2():
     r = sp.run_experiment(2, arm=_ur5(), hole_offset="paper")
     assert r.metrics.outcome == "inserted"
@@ -252,6 +285,10 @@ def test_the_command_line_takes_the_arm():
     for command in ("optimize", "campaign"):
         parsed = _parser().parse_args([command, "--urdf", urdf, "--tool", "panda_link8"])
         assert parsed.urdf == urdf and parsed.tool == "panda_link8"
+    # a campaign ships the arm to its workers without its meshes, as the same arm
+    shipped = _arm_fields(parsed, shipped=True)["arm"]
+    assert shipped.visual_model is None
+    assert arm_identity(shipped) == arm_identity(_arm_fields(parsed)["arm"])
     with pytest.raises(ConfigurationError, match="needs --tool FRAME"):
         _arm_fields(_parser().parse_args(["simulate", "--experiment", "1", "--urdf", urdf]))
     with pytest.raises(ConfigurationError, match="give it"):

@@ -38,6 +38,7 @@ _LAZY = {
     "design_posture": "arms",
     "manipulability": "arms",
     "place_task": "arms",
+    "without_geometry": "arms",
     "arm_optimum": "experiment_setup",
     "DEFAULT_BENDING": "stiffness",
     "DEFAULT_TORSIONAL": "stiffness",
@@ -430,6 +431,7 @@ __all__ = [
     "task_flexibility",
     "trapezoid_profile",
     "verdict",
+    "without_geometry",
     "write_report",
     "write_urdf",
 ]

@@ -44,6 +44,7 @@ __all__ = [
     "manipulability",
     "place_task",
     "self_motion_inertia",
+    "without_geometry",
 ]
 
 STROKE = float(paper.X_INI_POSITION[2] - HoleGeometry().surface_z)
@@ -136,6 +137,29 @@ def arm_name(arm: Arm | dict | None) -> str:
     extra = f", locked {', '.join(locked)}" if locked else ""
     label = identity.get("urdf") or identity.get("name")
     return f"{label!s} (tool {identity.get('tool_frame')}{extra}, {digest[:8]})"
+
+
+def without_geometry(arm: Arm) -> Arm:
+    """`arm` without its visual and collision meshes: the same arm (its `arm_identity`, model
+    and tool), light to ship to a campaign's workers.
+
+    An arm loaded with its meshes carries them into every pickle of every set-up it is in:
+    example-robot-data's Panda pickles to 255 MB, 250 MB of it the visual meshes, and a
+    worker took 8 s to unpickle each run's set-up. The runs never draw the arm; without the
+    meshes it pickles to about 0.25 MB. The model is copied, so the two arms share nothing
+    mutable.
+
+    Raises:
+        ConfigurationError: `arm` is not an `Arm`.
+    """
+    import copy
+
+    if not isinstance(arm, Arm):
+        raise ConfigurationError(f"arm = {arm!r}; expected a spacepeg Arm")
+    out = Arm(copy.deepcopy(arm.model), arm.tool_frame, dh=arm.dh, urdf_path=arm.urdf_path,
+              gravity=arm.model.gravity.linear)  # fmt: skip
+    out._built_from(arm.locked_joints, arm.tool_offset, getattr(arm, "base_frame", arm.tool_frame))
+    return out
 
 
 # --------------------------------------------------------------------------- kinematics

@@ -176,9 +176,14 @@ def _own_arm(args: argparse.Namespace) -> tuple[Any, tuple[float, ...] | None]:
     return arm, posture
 
 
-def _arm_fields(args: argparse.Namespace) -> dict[str, Any]:
-    """The set-up's arm and posture fields of --urdf/--posture (none given: none)."""
+def _arm_fields(args: argparse.Namespace, *, shipped: bool = False) -> dict[str, Any]:
+    """The set-up's arm and posture fields of --urdf/--posture (none given: none); `shipped`:
+    the arm without its meshes (`arms.without_geometry`), for set-ups sent to workers."""
+    from .arms import without_geometry
+
     arm, posture = _own_arm(args)
+    if shipped and arm is not None:
+        arm = without_geometry(arm)
     return {k: v for k, v in (("arm", arm), ("posture", posture)) if v is not None}
 
 
@@ -474,7 +479,8 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     try:
         # the scheduler is reached (or the clear error given) before anything is written
         with connect(args.workers, args.scheduler) as client:
-            specs = campaign_specs(seeds, ablation=args.ablation, **_arm_fields(args))
+            specs = campaign_specs(seeds, ablation=args.ablation,
+                                   **_arm_fields(args, shipped=True))  # fmt: skip
             result = run_specs(specs, dataset, client=client, resume=args.resume,
                                batch=args.batch)  # fmt: skip
     except KeyboardInterrupt:
