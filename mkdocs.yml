@@ -37,6 +37,8 @@ nav:
   - Home: index.md
   - Guide:
       - Your own arm: own-arm.md
+      - "The claims on the Panda": own-arm-study/own-arm-study.md
+      - "The claims on xarm7 (30 seeds)": own-arm-study-xarm7/own-arm-study.md
   - Theory:
       - How the paper's gaps were filled: paper-deviations.md
       - Stiffness (Section 2.2): stiffness.md
