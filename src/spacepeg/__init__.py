@@ -99,7 +99,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "scenarios": ("OPTIMA", "index_optimum"),
     "arms": (
         "ArmGains", "TaskPlacement", "arm_gains", "arm_identity", "design_posture",
-        "manipulability", "place_task",
+        "manipulability", "place_task", "without_geometry",
     ),
     "experiment_setup": (
         "DESIGN_SOURCES", "JOINTS", "TARGETS", "Assembly", "ExperimentSetup", "arm_optimum",
