@@ -10,15 +10,26 @@ import pytest
 from frozen_kernel import frozen_contact_load
 from numba import njit
 
-from spacepeg._plant_kernels import N_CONSTS, contact_load, contact_load_compiled, pack
+from spacepeg._plant_kernels import (
+    N_CONSTS,
+    contact_load,
+    contact_load_compiled,
+    contact_surfaces,
+    pack,
+)
 from spacepeg.contact import (
     KINDS,
+    SURFACES,
     Environment,
     HoleGeometry,
     PegGeometry,
     _contact_load,
+    _contact_surfaces,
     contact,
+    surface_mask,
+    surface_name,
 )
+from spacepeg.errors import ConfigurationError
 
 ENVS = {
     "centred": Environment.default(),
@@ -248,6 +259,43 @@ def test_kernel_matches_reference_over_random_poses(name, seed):
     for case in ("contact", "no contact", "two-point", "ins", "beyond plate edge", "below plate",
                  "handover"):  # fmt: skip
         assert seen[case] >= 5, (case, seen)
+
+
+@pytest.mark.parametrize("name", list(ENVS))
+def test_kernel_names_the_surfaces_as_the_numpy_model(name):
+    """The kernel's surfaces (classified by the branch of the eroded profile its centre is
+    nearest: bore line, entry-edge arc, top line, top corner arc, chamfer line) equal
+    `surface_mask` of `contact` (classified from each point's kind and normal angle) and the
+    full integrator's `_contact_surfaces`, over random poses; every surface and a two-point
+    wedge occur."""
+    env = ENVS[name]
+    rng = np.random.default_rng(21)
+    poses = Poses(env, rng)
+    consts, rim, edge = pack(env)
+    seen: Counter = Counter()
+    for i in range(1400):
+        R, p = getattr(poses, FAMILIES[i % len(FAMILIES)])()
+        v, w = poses.twist()
+        out = np.empty(6)
+        count, stiffness, damping, mask = contact_surfaces(consts, rim, edge, R, p, v, w, out)
+        assert (count, stiffness, damping) == contact_load(consts, rim, edge, R, p, v, w, out)
+        st = contact(env, R, p, v, w)
+        assert mask == surface_mask(st), (surface_name(mask), surface_name(surface_mask(st)))
+        assert mask == _contact_surfaces(env, R, p, v, w)[3]
+        assert (mask == 0) == (not st.in_contact)
+        for b, surface in enumerate(SURFACES):
+            seen[surface] += mask >> b & 1
+        seen["wedge"] += bin(mask).count("1") == 2
+    assert all(seen[s] >= 10 for s in (*SURFACES, "wedge")), seen
+
+
+def test_surface_names():
+    assert surface_name(0) == "none" and surface_name(1) == "face"
+    assert surface_name(8 | 16) == "entry edge + bore"
+    assert surface_name(np.int64(4)) == "chamfer"
+    for bad in (-1, 32, 1.0, True):
+        with pytest.raises(ConfigurationError, match="mask"):
+            surface_name(bad)
 
 
 def test_known_poses():

@@ -114,13 +114,14 @@ import math
 import numpy as np
 from numba import njit
 
-from .contact import INV_PHI, REFINE_GAIN, REFINE_STEPS, Environment
+from .contact import INV_PHI, REFINE_GAIN, REFINE_STEPS, SURFACES, Environment
 
 __all__ = [
     "N_CONSTS",
     "chain_dynamics",
     "contact_load",
     "contact_load_compiled",
+    "contact_surfaces",
     "floating_dynamics",
     "floating_period",
     "frozen_period",
@@ -178,6 +179,9 @@ _S2 = math.sqrt(2.0)
 _INV_S2 = 1.0 / _S2  # the chamfer face's normal components, as contact._FACE_NR / _FACE_NZ
 _MARGIN = 1e-9
 """Slack of the scalar skip bounds [m], far above their rounding (~1e-16 m)."""
+_FACE, _CORNER, _CHAMFER, _EDGE, _BORE = 1, 2, 4, 8, 16
+assert SURFACES == ("face", "corner", "chamfer", "entry edge", "bore")  # their bits, in order
+"""The bits of `contact.SURFACES` in a surfaces' bit set (`contact_surfaces`)."""
 _TABLED_STEPS = min(8, REFINE_STEPS)
 """Golden-section steps whose points `pack` tabulates per sphere (2^(k + 1) entries each)."""
 
@@ -591,6 +595,27 @@ def contact_load(
 ) -> tuple[int, float, float]:
     """Contact wrench, stiffness and friction damping of a tool pose and twist, nothing checked.
 
+    `contact_surfaces` without the surfaces: (count, stiffness, friction damping).
+    """
+    count, stiffness, damping, _ = contact_surfaces(consts, rim, edge, R, p, v, w, wrench_out)
+    return count, stiffness, damping
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def contact_surfaces(
+    consts: np.ndarray,
+    rim: np.ndarray,
+    edge: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    v: np.ndarray,
+    w: np.ndarray,
+    wrench_out: np.ndarray,
+) -> tuple[int, float, float, int]:
+    """`contact_load` and the surfaces its points are on: (count, stiffness, friction damping,
+    surfaces), surfaces a bit set of `contact.SURFACES` (bit i: SURFACES[i] holds a point;
+    `contact.surface_mask` is its numpy twin). Nothing checked.
+
     Args:
         consts, rim, edge: `pack(env)`.
         R: (3, 3) tool orientation in world; p: (3,) tool origin (tip centre) [m].
@@ -600,7 +625,8 @@ def contact_load(
 
     Returns:
         (number of contact points, stiffness sum(1.5 F_n / max(delta, 1e-12)) [N/m],
-        friction damping mu sum(F_n) / v_eps [N s/m]), as `contact._contact_load`.
+        friction damping mu sum(F_n) / v_eps [N s/m], the surfaces' bit set), the first three
+        as `contact._contact_load`.
     """
     for i in range(6):
         wrench_out[i] = 0.0
@@ -613,10 +639,10 @@ def contact_load(
     # the sharp-edged cylinder's lowest point bounds the peg from below
     low = pz + min(0.0, -peg_len * zz) - peg_r * sin_tilt
     if low >= consts[SURFACE_Z] + _MARGIN:
-        return 0, 0.0, 0.0
+        return 0, 0.0, 0.0, 0
     vx, vy, vz, wx, wy, wz = v[0], v[1], v[2], w[0], w[1], w[2]
     hc, mu, v_eps2 = consts[HC], consts[MU], consts[V_EPS2]
-    count = 0
+    count, surfaces = 0, 0
     # force (3), m_ij = sum arm_i force_j (6), stiffness, sum F_n: registers, summed in the
     # order of the points
     acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -694,6 +720,7 @@ def contact_load(
                 nx = ny = 0.0
                 nz = 1.0
                 stiff = stiff_top
+                surface = _FACE
             else:
                 dist = math.sqrt(nr * nr + nz * nz)
                 ins = nr > nz
@@ -702,16 +729,28 @@ def contact_load(
                 if ins:  # more than rho + r_e deep: push out along the nearest face
                     g0, g1, g2 = s - ub, -u, (s - u) / _S2
                     if g1 > g0 and g1 >= g2:  # argmax: the first of equal maxima
-                        nr, nz, dist = -1.0, 0.0, g1
+                        nr, nz, dist, surface = -1.0, 0.0, g1, _BORE
                     elif g2 > g0 and g2 > g1:
-                        nr, nz, dist = -_INV_S2, _INV_S2, g2
+                        nr, nz, dist, surface = -_INV_S2, _INV_S2, g2, _CHAMFER
                     else:
-                        nr, nz, dist = 0.0, 1.0, g0
+                        nr, nz, dist, surface = 0.0, 1.0, g0, _FACE
                     v2 = False
                 else:
                     nr, nz = nr / dist, nz / dist
                     bore = s <= 0.0
                     v2 = t2 <= 0.0 and not bore  # on the entry-edge arc
+                    # the profile's part nearest the centre: bore line, entry-edge arc, top
+                    # line, top corner arc or chamfer line (contact.surface_mask)
+                    if bore:
+                        surface = _BORE
+                    elif v2:
+                        surface = _EDGE
+                    elif u >= ub:
+                        surface = _FACE
+                    elif t2 >= l2:
+                        surface = _CORNER
+                    else:
+                        surface = _CHAMFER
                 q = nr / r
                 nx, ny = x * q, y * q  # radial part; z is nz
                 # the entry-edge arc beyond the fillet belongs to "edge-side"
@@ -732,6 +771,7 @@ def contact_load(
             acc = _add_point(acc, stiff, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy, wz,
                              hc, mu, v_eps2)  # fmt: skip
             count += 1
+            surfaces |= surface
     zc, side = consts[ZC], consts[SIDE]
     if low < zc + re + _MARGIN:  # the peg reaches down to the entry edge
         # distance of the edge circle's centre (cx, cy, zc) from the peg axis: e0; every edge
@@ -794,12 +834,13 @@ def contact_load(
                 acc = _add_point(acc, k_edge, depth, nx, ny, nz, ax, ay, az, vx, vy, vz, wx, wy,
                                  wz, hc, mu, v_eps2)  # fmt: skip
                 count += 1
+                surfaces |= _EDGE
     if count == 0:
-        return 0, 0.0, 0.0
+        return 0, 0.0, 0.0, 0
     wrench_out[0], wrench_out[1], wrench_out[2] = acc[0], acc[1], acc[2]
     # torque = sum arm x force: (m_yz - m_zy, m_zx - m_xz, m_xy - m_yx)
     wrench_out[3], wrench_out[4], wrench_out[5] = acc[6] - acc[8], acc[7] - acc[4], acc[3] - acc[5]
-    return count, acc[9], mu * acc[10] / consts[V_EPS]
+    return count, acc[9], mu * acc[10] / consts[V_EPS], surfaces
 
 
 def contact_load_compiled(
@@ -946,7 +987,7 @@ def _implicit_velocity(
 @njit(cache=True, nogil=True)
 def frozen_step(
     start: tuple, dynamics: tuple, servo: tuple, rule: tuple, contact: tuple, out: tuple
-) -> tuple[int, bool, float, float, float]:
+) -> tuple[int, bool, float, float, float, int]:
     """One measurement step of dt [s] from (q0, v0) with M, b, J frozen at its start.
 
     The arguments are plain tuples (a numba call with tuples costs a third of one with named
@@ -983,7 +1024,9 @@ def frozen_step(
         (sub-steps taken, touched: any sub-step in contact, the end state's contact rate
         k = max(k_normal, c_friction^2 / mass) [N/m] for the next step's sub-step count,
         the kinetic energy 1/2 v^T M v at the end [J], NaN if the state is not finite, the
-        largest contact force |f| of any sub-step [N]: the instant peak the 1 ms mean hides).
+        largest contact force |f| of any sub-step [N]: the instant peak the 1 ms mean hides,
+        the surfaces in contact at that sub-step: a bit set of `contact.SURFACES`, 0 without
+        contact (`contact_surfaces`)).
     """
     return _frozen_step(start, dynamics, servo, rule, contact, out, _step_work(start[0].size))
 
@@ -1005,7 +1048,7 @@ def _frozen_step(
     contact: tuple,
     out: tuple,
     work: tuple,
-) -> tuple[int, bool, float, float, float]:
+) -> tuple[int, bool, float, float, float, int]:
     """`frozen_step` in the work arrays of `_step_work` (no allocation)."""
     q0, v0 = start
     M, b, J, p0, R0, S = dynamics
@@ -1034,7 +1077,7 @@ def _frozen_step(
         for i in range(6):
             wrench_out[i] = 0.0
             impulse_out[i] = 0.0
-        k_max, touched, peak = 0.0, False, 0.0
+        k_max, touched, peak, kind = 0.0, False, 0.0, 0
         for s in range(n_sub + 1):
             for r in range(3):
                 acc_p, acc_r, acc_l, acc_a = p0[r], 0.0, 0.0, 0.0
@@ -1046,7 +1089,7 @@ def _frozen_step(
                     acc_a += J[r + 3, i] * v[i]
                 p[r], rot[r], lin[r], ang[r] = acc_p, acc_r, acc_l, acc_a
             _rotation(rot[0], rot[1], rot[2], R0, R)
-            points, k_c, c_f = contact_load(consts, rim, edge, R, p, lin, ang, w)
+            points, k_c, c_f, surfaces = contact_surfaces(consts, rim, edge, R, p, lin, ang, w)
             k_c = max(k_c, c_f * c_f / mass)  # friction's viscous rate, as a spring's
             k_max = max(k_max, k_c)
             if s == n_sub:
@@ -1056,7 +1099,7 @@ def _frozen_step(
                 break
             f2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
             if f2 > peak:
-                peak = f2
+                peak, kind = f2, surfaces
             t_s = elapsed + s * h
             for r in range(n):  # tau = tau_c + K_v t - K q - b (+ J^T w)
                 acc = tau_c[r] + Kv[r] * t_s - b[r]
@@ -1106,7 +1149,7 @@ def _frozen_step(
         if not (math.isfinite(q[i]) and math.isfinite(v[i])):
             energy = math.nan
     # k_c: the end state's contact rate, which sets the next step's first sub-step count
-    return n_sub, touched, k_c, energy, math.sqrt(peak)
+    return n_sub, touched, k_c, energy, math.sqrt(peak), kind
 
 
 @njit(cache=True, nogil=True)
@@ -1368,7 +1411,8 @@ def frozen_period(
         sensor: (limits, total, clipped) of `sensor.ForceSensor.buffers`: every step in contact
             adds its mean wrench in tool axes, clipped (`sense`).
         log: (q, v, tool_position, tool_rotation, contact_wrench, base_wrench, substeps,
-            in_contact, contact_impulse, contact_peak) arrays with one row per step
+            in_contact, contact_impulse, contact_peak, contact_surfaces) arrays with one row
+            per step
             (`plant.StepRecord.compiled`: by name).
         span: (t0, k0, steps).
         joints: elastic joints (`plant.joints.FlexibleJoints`): (B [kg m^2], K_T [N m/rad],
@@ -1410,7 +1454,7 @@ def frozen_period(
     for j in range(steps):
         k = k0 + j
         t = t0 + k * dt
-        n_sub, touched, k_c, energy, f_peak = _frozen_step(
+        n_sub, touched, k_c, energy, f_peak, kind = _frozen_step(
             (q, v), (M, b, J, p, R, no_springs), (K, D, tau_c, Kv, t - t_cmd),
             (dt, k_contact[0], factor, max_substeps, mass, floor), contact,
             (q1, v1, wrench, impulse),
@@ -1423,7 +1467,7 @@ def frozen_period(
         if not energy < energy_limit:  # NaN too
             return j + 1, energy
         _chain_dynamics(chain, q, v, a, dyn, chain_work)
-        _log_step(k, q, v, p, R, wrench, impulse, dh, n_sub, touched, f_peak, log)
+        _log_step(k, q, v, p, R, wrench, impulse, dh, n_sub, touched, (f_peak, kind), log)
         if touched:
             sense(R, wrench, limits, total, clipped)
     return steps, energy
@@ -1441,11 +1485,12 @@ def _log_step(
     dh: np.ndarray,
     n_sub: int,
     touched: bool,
-    f_peak: float,
+    peak: tuple,
     log: tuple,
 ) -> None:
-    """Row k of the log; the arm's wrench on its base about the world origin, f_tool - dh_O/dt."""
-    lq, lv, lp, lR, lw, lb, lsub, ltouch, limp, lpeak = log
+    """Row k of the log; the arm's wrench on its base about the world origin, f_tool - dh_O/dt.
+    peak: (the step's largest sub-step |f| [N], the surfaces at that sub-step)."""
+    lq, lv, lp, lR, lw, lb, lsub, ltouch, limp, lpeak, lkind = log
     fx, fy, fz = wrench[0], wrench[1], wrench[2]
     px, py, pz = p[0], p[1], p[2]
     lb[k, 0], lb[k, 1], lb[k, 2] = fx - dh[0], fy - dh[1], fz - dh[2]
@@ -1460,7 +1505,7 @@ def _log_step(
     lsub[k] = n_sub
     ltouch[k] = touched
     limp[k, :] = impulse
-    lpeak[k] = f_peak
+    lpeak[k], lkind[k] = peak
 
 
 @njit(cache=True, nogil=True)
@@ -1532,7 +1577,7 @@ def _elastic_period(
         for r in range(6):
             for c in range(n):
                 Ja[r, c] = J[r, c]
-        n_sub, touched, k_c, energy, f_peak = _frozen_step(
+        n_sub, touched, k_c, energy, f_peak, kind = _frozen_step(
             (x, u), (Ma, ba, Ja, p, R, S), (Ka, Da, tau_c, Kv, t - t_cmd),
             (dt, k_contact[0], factor, max_substeps, mass, floor), contact,
             (x1, u1, wrench, impulse),
@@ -1546,7 +1591,7 @@ def _elastic_period(
         if not energy < energy_limit:  # NaN too
             return j + 1, energy
         _chain_dynamics(chain, q, v, a, dyn, chain_work)
-        _log_step(k, q, v, p, R, wrench, impulse, dh, n_sub, touched, f_peak, log)
+        _log_step(k, q, v, p, R, wrench, impulse, dh, n_sub, touched, (f_peak, kind), log)
         log_angle[k, :] = q  # the links'; the encoders' (the motors') in the log's q, v
         log_rate[k, :] = v
         lq[k, :] = theta
@@ -1959,7 +2004,7 @@ def floating_period(
     h, com, bus_momentum, correction, H_out, m_total, internal, wheels = base
     R_att0, gains, w_torque, w_momentum, w_stored, w_start, w_saturated = wheels
     limits, total, clipped = sensor
-    lq, lv, lp, lR, lw, lb, lsub, ltouch, limp, lpeak = log
+    lq, lv, lp, lR, lw, lb, lsub, ltouch, limp, lpeak, lkind = log
     l_pos, l_rot, l_twist, l_corr, l_wt, l_wm, l_ws = base_log
     t0, k0, steps = span
     n = q.shape[0] - 7
@@ -2039,7 +2084,7 @@ def floating_period(
             Rc[:, :] = R_t
         for r in range(n):
             x0[6 + r] = q[7 + r]
-        n_sub, touched, k_c, energy, f_peak = _frozen_step(
+        n_sub, touched, k_c, energy, f_peak, kind = _frozen_step(
             (x0, v), (H, b, Jc, pc, Rc, no_springs), (K6, D6, tau_c, Kv, t - t_cmd),
             (dt, k_contact[0], factor, max_substeps, mass, floor), contact,
             (x1, u1, wrench, impulse),
@@ -2125,6 +2170,7 @@ def floating_period(
         ltouch[k] = touched
         limp[k, :] = i_world
         lpeak[k] = f_peak
+        lkind[k] = kind
         l_pos[k, :] = pb
         l_rot[k, :, :] = Rb
         l_twist[k, :] = v[:6]

@@ -100,6 +100,7 @@ __all__ = [
     "REFINE_GAIN",
     "REFINE_STEPS",
     "STEEL",
+    "SURFACES",
     "ContactState",
     "Environment",
     "HoleGeometry",
@@ -113,10 +114,21 @@ __all__ = [
     "hertz_stiffness",
     "hunt_crossley_force",
     "restitution_from_damping",
+    "surface_mask",
+    "surface_name",
 ]
 
 KINDS = ("rim-plane", "rim-chamfer", "rim-bore", "edge-side")
 """Contact kinds; a point's kind code indexes this tuple."""
+SURFACES = ("face", "corner", "chamfer", "entry edge", "bore")
+"""The hole's surfaces a contact point can be on, in the order of their bits in a surfaces' bit
+set (`surface_mask`, bit i for SURFACES[i]): the plate's flat top ("face"), the rounded top
+corner between top and chamfer ("corner"), the 45-degree chamfer line, the rounded entry edge
+between chamfer and bore, touched by the peg's side ("edge-side") or by its tip's fillet
+("entry edge" both), and the bore."""
+_SURFACE_TOLERANCE = 1e-9
+"""Relative slack of the chamfer's 45-degree normal in `surface_mask` [-] (its two components
+are rounded apart by ~1e-15)."""
 REFINE_GAIN = 1e-9
 """Least depth gain [m] for which a sphere is moved to the maximum of its circle's penetration."""
 REFINE_STEPS = 16
@@ -941,14 +953,74 @@ def contact_load(
     damping is the regularised friction's viscous coefficient below v_eps, mu sum(F_n) / v_eps
     [N s/m]. Without a contact point: (None, 0.0, 0.0).
     """
+    return _contact_surfaces(env, R, p, v, w)[:3]
+
+
+def _contact_surfaces(
+    env: Environment, R: np.ndarray, p: np.ndarray, v: np.ndarray, w: np.ndarray
+) -> tuple[np.ndarray | None, float, float, int]:
+    """`contact_load` and the surfaces its points are on (`surface_mask`'s bit set, 0 without
+    contact); the numpy twin of `_plant_kernels.contact_surfaces`."""
     found = _points(env, R, p)
     if found is None:
-        return None, 0.0, 0.0
-    pts, n, depth, stiff, _ = found
+        return None, 0.0, 0.0, 0
+    pts, n, depth, stiff, parts = found
     fn, _, wrench = _load(env, pts, n, depth, stiff, p, v, w)
     k = env._c.k
     stiffness = float(np.add.reduce(k.stiff * fn / np.maximum(depth, k.min_depth)))
-    return wrench, stiffness, float(env.friction * np.add.reduce(fn) / env.friction_velocity)
+    mask = _mask(_codes(env._c, parts), n)
+    return wrench, stiffness, float(env.friction * np.add.reduce(fn) / env.friction_velocity), mask
+
+
+def _mask(codes: np.ndarray, normals: np.ndarray) -> int:
+    """The surfaces' bit set of points of kind codes `codes` (KINDS) with unit `normals`."""
+    mask = 0
+    for code, (nx, ny, nz) in zip(codes.tolist(), normals.tolist(), strict=True):
+        if code == 0:
+            mask |= 1  # rim-plane: the face
+        elif code == 2:
+            mask |= 16  # rim-bore
+        elif code == 3:
+            mask |= 8  # edge-side: the entry edge
+        else:  # rim-chamfer: the corner arc, the chamfer line or the entry-edge arc
+            lateral = math.hypot(nx, ny)
+            if nz > lateral * (1.0 + _SURFACE_TOLERANCE):
+                mask |= 2  # steeper than 45 degrees up: the top corner's arc
+            elif nz < lateral * (1.0 - _SURFACE_TOLERANCE):
+                mask |= 8  # flatter: the entry edge's arc under the fillet
+            else:
+                mask |= 4  # the chamfer's 45-degree normal
+    return mask
+
+
+def surface_mask(state: ContactState) -> int:
+    """The hole's surfaces (`SURFACES`) the points of `state` are on, as a bit set (bit i:
+    SURFACES[i]); 0 without contact.
+
+    A "rim-plane" point is on the face, "rim-bore" on the bore, "edge-side" on the entry
+    edge; a "rim-chamfer" point by its normal's angle from the vertical: below 45 degrees on
+    the top corner's arc, 45 degrees on the chamfer line, above on the entry edge's arc (the
+    profile's normal turns monotonically from the top's to the bore's).
+    """
+    codes = np.array([KINDS.index(kind) for kind in state.kinds], dtype=int)
+    return _mask(codes, np.asarray(state.normals, float).reshape(-1, 3))
+
+
+def surface_name(mask: int) -> str:
+    """The words for a surfaces' bit set: "none" for 0, a surface's name (`SURFACES`), or the
+    names joined by " + " in the order of `SURFACES` (two of them: a two-point wedge, e.g.
+    "entry edge + bore").
+
+    Raises:
+        ConfigurationError: `mask` is not an integer in 0 ... 2^len(SURFACES) - 1.
+    """
+    if isinstance(mask, bool) or not isinstance(mask, int | np.integer):
+        raise ConfigurationError(f"mask = {mask!r}; expected an integer bit set of SURFACES")
+    m = int(mask)
+    if not 0 <= m < 1 << len(SURFACES):
+        raise ConfigurationError(f"mask = {m}; expected 0 ... {(1 << len(SURFACES)) - 1}")
+    names = [name for i, name in enumerate(SURFACES) if m >> i & 1]
+    return " + ".join(names) if names else "none"
 
 
 _contact_load = contact_load

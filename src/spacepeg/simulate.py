@@ -133,6 +133,10 @@ class SimulationLog:
             the world origin [N s; N m s], (N, 6).
         contact_peak: the largest contact force |f| of any integration sub-step of each step
             [N], (N,): the instant value beside `contact_wrench`'s 1 ms mean.
+        contact_surfaces: the hole's surfaces in contact at that sub-step of each step, a bit
+            set of `contact.SURFACES` (face, corner, chamfer, entry edge, bore; two bits: a
+            two-point wedge), (N,) int, 0 without contact; `contact.surface_name` names one.
+            None in a log written before it was recorded.
         sections: the plant's part sections by name (`plant.StepRecord.sections`), e.g.
             ``"base"``: a floating base's columns; flat as ``<section>_<field>``
             (`section_arrays`). The properties below read them.
@@ -162,6 +166,7 @@ class SimulationLog:
     contact_peak: np.ndarray | None = None
     sections: Mapping[str, tuple] = field(default_factory=dict)
     outcome: str = ""
+    contact_surfaces: np.ndarray | None = None
 
     @property
     def base_position(self) -> np.ndarray | None:
@@ -512,6 +517,7 @@ class ClosedLoop:
             contact_peak=rec.contact_peak,
             sections=dict(rec.sections),
             outcome=self.outcome,
+            contact_surfaces=rec.contact_surfaces,
         )
 
 

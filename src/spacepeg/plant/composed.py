@@ -313,7 +313,7 @@ class ComposedPlant:
             wrench, impulse = self._wrench, self._impulse
             # sub-steps from the stiffest contact met; a step that meets a stiffer contact than
             # its sub-steps resolve is taken again from its start with enough of them
-            n_sub, touched, k_contact, energy, peak = frozen_step(
+            n_sub, touched, k_contact, energy, peak, surfaces = frozen_step(
                 (xa, va), terms, held.servo(t), rule, self._packed, (x, v, wrench, impulse)
             )
             policy.check_energy(energy, t, x, v)
@@ -321,7 +321,7 @@ class ComposedPlant:
             q = base.retract(self.model, q_start, x, x0)
             wrench, impulse = base.to_world(self, wrench, impulse, dt)
         else:
-            q, v, wrench, impulse, n_sub, touched, k_contact, energy, peak = full_step(
+            q, v, wrench, impulse, n_sub, touched, k_contact, energy, peak, surfaces = full_step(
                 self, q_start, v_start, held.servo(t), rule
             )
             policy.check_energy(energy, t, q, v)
@@ -336,7 +336,7 @@ class ComposedPlant:
             sections = self._sections(sections, q_links, v_links)
         q_out, v_out = joints.sensed(q_links, v_links)
         return PlantState(q_out, v_out, base.tool(self), wrench.copy(), base_wrench, n_sub,
-                          touched, impulse.copy(), peak, sections)  # fmt: skip
+                          touched, impulse.copy(), peak, sections, surfaces)  # fmt: skip
 
     def tool_wrench_impulse(self, dt: float) -> np.ndarray:
         """The tool wrench's impulse over dt [s] about the world origin [N s; N m s], the tool
@@ -421,7 +421,8 @@ class ComposedPlant:
         return PlantState(q, v, tool, record.contact_wrench[last], record.base_wrench[last],
                           int(record.substeps[last]), bool(record.in_contact[last]),
                           record.contact_impulse[last],
-                          float(record.contact_peak[last]), sections)  # fmt: skip
+                          float(record.contact_peak[last]), sections,
+                          int(record.contact_surfaces[last]))  # fmt: skip
 
     def _floating_period(
         self,
@@ -465,7 +466,8 @@ class ComposedPlant:
         return PlantState(q_links, v_links, base.tool(self), record.contact_wrench[last],
                           record.base_wrench[last], int(record.substeps[last]),
                           bool(record.in_contact[last]), record.contact_impulse[last],
-                          float(record.contact_peak[last]), base.sections(self, v))  # fmt: skip
+                          float(record.contact_peak[last]), base.sections(self, v),
+                          int(record.contact_surfaces[last]))  # fmt: skip
 
     def _elastic(self, record: StepRecord) -> tuple:
         """The compiled period's elastic joints: (B, K_T, D_T, theta, theta', the links' log

@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._plant_kernels import redo_count, substep_count
-from ..contact import contact_load
+from ..contact import _contact_surfaces
 from ..model import Arm
 
 if TYPE_CHECKING:
@@ -126,7 +126,7 @@ def full_step(
     v0: np.ndarray,
     servo: tuple,
     rule: tuple,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, bool, float, float, float]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, bool, float, float, float, int]:
     """`_plant_kernels.frozen_step` with Pinocchio and the numpy contact model at every
     sub-step.
 
@@ -136,7 +136,8 @@ def full_step(
     and the servo terms its velocity coordinates; q advances by the base's `integrate` (on
     the manifold for a floating base). Returns (q, v, mean contact wrench, contact impulse
     about the world origin, sub-steps, touched, the end state's contact rate k [N/m], kinetic
-    energy [J], NaN if not finite, the largest sub-step contact force |f| [N]). Like the
+    energy [J], NaN if not finite, the largest sub-step contact force |f| [N], the surfaces
+    in contact at that sub-step: `contact.surface_mask`'s bit set, 0 without). Like the
     compiled step, a step whose sub-steps or end state meet a stiffer contact than its
     sub-steps resolve is taken again.
     """
@@ -153,12 +154,12 @@ def full_step(
         h = dt / n_sub
         hD, h2K = h * D, (h * h) * K
         w_sum, impulse = np.zeros(6), np.zeros(6)
-        k_max, touched, peak = 0.0, False, 0.0
+        k_max, touched, peak, kind = 0.0, False, 0.0, 0
         for i in range(n_sub + 1):
             pin.forwardKinematics(model, data, q, v)
             tool = pin.updateFramePlacement(model, data, tool_id)
             vel = pin.getFrameVelocity(model, data, tool_id, world)
-            w, k_contact, c_friction = contact_load(
+            w, k_contact, c_friction, surfaces = _contact_surfaces(
                 env, tool.rotation, tool.translation, vel.linear, vel.angular
             )
             # the regularised friction is a stiff viscous element, rate c/m: resolve it like a
@@ -172,7 +173,9 @@ def full_step(
             stiff = K[:, pad:] @ q[joints:] if pad else K @ q
             tau = tau_c + Kv * (elapsed + i * h) - stiff - b
             if w is not None:  # in contact
-                peak = max(peak, math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]))
+                f = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+                if f > peak:  # the compiled step's rule: the first sub-step of the largest |f|
+                    peak, kind = f, surfaces
                 w_sum += w
                 impulse += h * np.concatenate([w[:3], w[3:] + np.cross(tool.translation, w[:3])])
                 touched = True
@@ -193,4 +196,4 @@ def full_step(
     energy = 0.5 * v @ (M @ v)
     if not (np.isfinite(q).all() and np.isfinite(v).all()):
         energy = math.nan
-    return q, v, w_sum / n_sub, impulse, n_sub, touched, k_contact, energy, peak
+    return q, v, w_sum / n_sub, impulse, n_sub, touched, k_contact, energy, peak, kind

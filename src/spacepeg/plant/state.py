@@ -54,6 +54,8 @@ class PlantState(NamedTuple):
             hides.
         sections: the parts' own states by part name, e.g. ``"base"``: a floating base's
             `plant.bases.BaseSample`; empty for a plant whose parts keep none.
+        contact_surfaces: the hole's surfaces in contact at the sub-step of `contact_peak`, a
+            bit set of `contact.SURFACES` (`contact.surface_name` names it); 0 without contact.
     """
 
     q: np.ndarray
@@ -66,6 +68,7 @@ class PlantState(NamedTuple):
     contact_impulse: np.ndarray
     contact_peak: float = 0.0
     sections: Mapping[str, tuple] = NO_SECTIONS
+    contact_surfaces: int = 0
 
     @property
     def base(self) -> pin.SE3:
@@ -133,6 +136,8 @@ class StepRecord(NamedTuple):
         substeps: integration sub-steps, (N,) int; in_contact: (N,) bool.
         contact_impulse: world axes, about the world origin [N s; N m s], (N, 6).
         contact_peak: the largest contact force |f| of any sub-step of each step [N], (N,).
+        contact_surfaces: the surfaces in contact at that sub-step, bit sets of
+            `contact.SURFACES`, (N,) int (0: no contact).
         sections: per part name, that part's columns (a NamedTuple of (N, ...) arrays whose
             fields are named as the fields of its state section), e.g. ``"base"``:
             `plant.bases.BaseColumns`.
@@ -148,6 +153,7 @@ class StepRecord(NamedTuple):
     in_contact: np.ndarray
     contact_impulse: np.ndarray
     contact_peak: np.ndarray
+    contact_surfaces: np.ndarray
     sections: Mapping[str, tuple] = NO_SECTIONS
 
     @classmethod
@@ -157,14 +163,14 @@ class StepRecord(NamedTuple):
         z = np.zeros
         return cls(z((steps, n)), z((steps, n)), z((steps, 3)), z((steps, 3, 3)), z((steps, 6)),
                    z((steps, 6)), z(steps, dtype=int), z(steps, dtype=bool), z((steps, 6)),
-                   z(steps), dict(sections or {}))  # fmt: skip
+                   z(steps), z(steps, dtype=int), dict(sections or {}))  # fmt: skip
 
     def compiled(self) -> tuple:
         """The arm's columns in the order `_plant_kernels.frozen_period` writes them, taken by
         name (a new field or section cannot shift them)."""
         return (self.q, self.v, self.tool_position, self.tool_rotation, self.contact_wrench,
                 self.base_wrench, self.substeps, self.in_contact, self.contact_impulse,
-                self.contact_peak)  # fmt: skip
+                self.contact_peak, self.contact_surfaces)  # fmt: skip
 
     def rows(self, stop: int, start: int = 0) -> StepRecord:
         """Rows `start` ... `stop` - 1 (default: the first `stop`), sections included (views)."""
@@ -184,6 +190,7 @@ class StepRecord(NamedTuple):
         self.substeps[k], self.in_contact[k] = state.substeps, state.in_contact
         self.contact_impulse[k] = state.contact_impulse
         self.contact_peak[k] = state.contact_peak
+        self.contact_surfaces[k] = state.contact_surfaces
         for name, columns in self.sections.items():
             sample = state.sections[name]
             for field in columns._fields:  # type: ignore[attr-defined]
