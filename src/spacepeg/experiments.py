@@ -27,6 +27,8 @@ from . import paper
 from .contact import Environment
 from .critic import ZeroSumCritic
 from .errors import ConfigurationError
+from .impact import effective_mass
+from .model import Arm
 from .scenarios import (  # re-exported: the experiments' own names
     BASES,
     EXPERIMENTS,
@@ -49,6 +51,7 @@ if TYPE_CHECKING:
 __all__ = [
     "BASES",
     "EXPERIMENTS",
+    "IMPACT_STEPS",
     "METRICS",
     "PAPER_SEARCH_TIME",
     "SCENARIOS",
@@ -80,6 +83,10 @@ FIGURES = {1: (6, 7), 2: (9, 10), 3: (11, 12)}
 TRANSITION_WINDOW = 0.5
 """Length of the transition window after the hole is found [s] (docs/results.md)."""
 
+IMPACT_STEPS = 5
+"""The most 1 ms steps a first impact spans (`ExperimentMetrics`): a Hertz impact of the
+arm's 6-8 kg on one contact point lasts 1-3 ms."""
+
 
 class Metric(NamedTuple):
     """How one `ExperimentMetrics` field is named for a reader.
@@ -101,7 +108,7 @@ METRICS: dict[str, Metric] = {
     "hole_found_time": Metric("hole found at", "s"),
     "inserted": Metric("inserted", ""),
     "transition_peak": Metric(
-        f"transition contact peak (hole found to +{TRANSITION_WINDOW:g} s)", "N"
+        "transition contact peak (first impact after the hole is found)", "N"
     ),
     "transition_base_force": Metric(
         f"transition base force peak (hole found to +{TRANSITION_WINDOW:g} s)", "N"
@@ -117,11 +124,20 @@ METRICS: dict[str, Metric] = {
     "peak_base_rate": Metric("base angular rate peak", "deg/s"),
     "landing_peak": Metric("landing contact peak (first touch to search start)", "N"),
     "peak_contact_instant": Metric("contact peak, whole run, instant", "N"),
-    "transition_peak_instant": Metric("transition contact peak, instant", "N"),
+    "transition_peak_instant": Metric("transition contact peak (first impact), instant", "N"),
     "outcome": Metric("how the run ended", ""),
     "peak_wheel_torque": Metric("reaction wheel torque peak", "N m"),
     "peak_wheel_momentum": Metric("reaction wheel momentum peak", "N m s"),
     "wheel_saturated": Metric("a reaction wheel saturated", ""),
+    "transition_window_peak": Metric(
+        f"transition window contact peak (hole found to +{TRANSITION_WINDOW:g} s)", "N"
+    ),
+    "transition_window_peak_instant": Metric("transition window contact peak, instant", "N"),
+    "transition_event": Metric("surfaces of the first impact", ""),
+    "impact_normal_speed": Metric("first impact: normal speed before onset", "m/s"),
+    "impact_normal_mass": Metric("first impact: effective mass along the normal", "kg"),
+    "impact_normal_push": Metric("first impact: the loop's push along the normal", "N"),
+    "insertion_peak": Metric("contact peak after the first impact", "N"),
 }
 """The one vocabulary of the metrics: `ExperimentMetrics` field name -> label and unit.
 
@@ -217,13 +233,21 @@ class ExperimentMetrics:
     the last sample before the hole is found at which the tip was still on the plate (at most
     `found_depth` / 10 = 0.1 mm below the surface), and lasts TRANSITION_WINDOW.
 
+    The paper's event is the window's first impact: "the contact force becomes 0 N and then
+    abruptly reaches" its peak. Its onset is the first step in contact after a step without
+    (from the window's start to its end); the impact is that step and the next ones while the
+    1 ms mean still rises, at most `IMPACT_STEPS` steps. A window without an onset (no
+    contact, or the contact never lost) has no impact: its transition peak is 0 N, its event
+    "none".
+
     Attributes:
         peak_contact_force: largest |f| of the contact force over the run [N].
-        transition_peak: largest |f| in the transition window [N]; NaN if not found.
+        transition_peak: largest |f| of the window's first impact [N]; 0 without an impact;
+            NaN if not found.
         transition_base_force: largest |F| of the base force in the transition window [N].
         contact_loss: smallest |f| in the transition window [N].
-        sudden_change: transition_peak - F_d (F_d = 30 N), the paper's arithmetic
-            (114 - 30 = 84 N against 38 - 30 = 8 N is its 90 %) [N]; NaN if not found.
+        sudden_change: transition_peak - F_d (F_d = 30 N), the paper's arithmetic on its
+            event (114 - 30 = 84 N against 38 - 30 = 8 N is its 90 %) [N]; NaN if not found.
         peak_after_found: largest |f| at any time after the hole is found [N] (what
             `sudden_change` + F_d measured before the transition window); NaN if not found.
         peak_base_force: largest |F| of the force the arm exerts on its base [N].
@@ -243,13 +267,35 @@ class ExperimentMetrics:
         peak_contact_instant: largest |f| of any integration sub-step over the run [N]: the
             instant value beside `peak_contact_force`, the largest 1 ms mean (what the
             sensor averages).
-        transition_peak_instant: largest instant |f| in the transition window [N]; NaN if
-            the hole is not found.
+        transition_peak_instant: largest instant |f| (of any sub-step) of the first impact
+            [N]; 0 without an impact; NaN if the hole is not found.
         outcome: how the run ended (`simulate.OUTCOMES`): "inserted", "jammed", "search
             exhausted", "unreachable", "singular" (`simulate.ReachGuard`) or "time limit".
         peak_wheel_torque, peak_wheel_momentum: the bus's reaction wheels' largest torque
             [N m] and stored momentum [N m s] (any wheel); NaN without attitude control.
         wheel_saturated: a wheel's momentum capacity limited its torque at some step.
+        transition_window_peak, transition_window_peak_instant: the largest 1 ms mean and
+            instant |f| anywhere in the transition window [N] (what transition_peak and
+            transition_peak_instant measured before they became the first impact); NaN if
+            not found.
+        transition_event: the hole's surfaces in contact at the first impact's instant peak
+            (`contact.surface_name`: "face", "corner", "chamfer", "entry edge", "bore", or
+            two joined by " + ", a two-point wedge); "none" without an impact; "" if not found.
+        impact_normal_speed: the first impact's contact point's speed along the contact
+            normal into the plate, at the sample before onset [m/s]. The point and normal
+            are those of the largest normal force at the instant peak's sample
+            (`contact.contact` at the logged pose); NaN without an impact, or where the run's
+            arm is not known (`experiment_metrics` without `arm`) or the base floats.
+        impact_normal_mass: the effective mass along that normal at that point
+            (`impact.effective_mass`, the tool's rotation free) at the sample before onset
+            [kg]; NaN as impact_normal_speed.
+        impact_normal_push: the closed loop's mean push along the normal into the contact
+            over the impact's steps (servo and controller; `impact.event_peak`'s push), from
+            the log's momentum balance: (the contact's impulse along the normal -
+            impact_normal_mass x the point's change of normal velocity) / the impact's
+            duration [N]; NaN as impact_normal_speed.
+        insertion_peak: largest |f| after the first impact (from the step after it; without
+            an impact, from the window's start) to the run's end [N]; NaN if not found.
 
     Every other force metric is of the 1 ms means (the sensor's sample).
     """
@@ -276,6 +322,13 @@ class ExperimentMetrics:
     peak_wheel_torque: float = np.nan
     peak_wheel_momentum: float = np.nan
     wheel_saturated: bool = False
+    transition_window_peak: float = np.nan
+    transition_window_peak_instant: float = np.nan
+    transition_event: str = ""
+    impact_normal_speed: float = np.nan
+    impact_normal_mass: float = np.nan
+    impact_normal_push: float = np.nan
+    insertion_peak: float = np.nan
 
     def as_json(self) -> dict:
         """A JSON-ready dict (NaN becomes None)."""
@@ -310,8 +363,11 @@ class ExperimentMetrics:
                 data = json.loads(data)
             if not isinstance(data, Mapping):
                 raise TypeError(f"got {type(data).__name__}")
+            data = _older_meaning(data)
             values: dict[str, Any] = {}
             for f in dataclasses.fields(cls):
+                if f.name in _LATER_FIELDS and f.name not in data:  # written before it existed
+                    continue
                 v = data[f.name]
                 if f.type in ("bool", bool):
                     values[f.name] = bool(v)
@@ -345,6 +401,37 @@ class ExperimentMetrics:
             else:  # four significant digits: a base displacement of 0.01234 m keeps them
                 parts.append(f"{label} {text}{' ' + unit if unit else ''}")
         return ", ".join(parts)
+
+
+_LATER_FIELDS = (
+    "transition_window_peak",
+    "transition_window_peak_instant",
+    "transition_event",
+    "impact_normal_speed",
+    "impact_normal_mass",
+    "impact_normal_push",
+    "insertion_peak",
+)
+"""`ExperimentMetrics` fields added after metrics were first written (issue 35): metrics
+without them read them as NaN ("" for the event)."""
+
+EVENT_FIELDS = ("transition_peak", "transition_peak_instant", "sudden_change")
+"""The fields whose meaning became the first impact's: metrics written before
+`transition_window_peak` existed hold the window's maxima in them (`_older_meaning`)."""
+
+
+def _older_meaning(data: Mapping[str, Any]) -> Mapping[str, Any]:
+    """Metrics written before the transition peak became the first impact, read today: their
+    transition_peak and transition_peak_instant were the window's maxima (now
+    transition_window_peak, transition_window_peak_instant) and their sudden_change that
+    maximum - F_d, so the event's fields read NaN. Newer metrics pass unchanged."""
+    if "transition_window_peak" in data or "transition_peak" not in data:
+        return data
+    out = dict(data)
+    out["transition_window_peak"] = data["transition_peak"]
+    out["transition_window_peak_instant"] = data.get("transition_peak_instant")
+    out.update(dict.fromkeys(EVENT_FIELDS))
+    return out
 
 
 @dataclass(frozen=True)
@@ -510,15 +597,26 @@ def load_experiment(path: str | Path) -> ExperimentResult:
 
 
 def experiment_metrics(
-    log: SimulationLog, force: float = 30.0, window: float = TRANSITION_WINDOW
+    log: SimulationLog,
+    force: float = 30.0,
+    window: float = TRANSITION_WINDOW,
+    *,
+    arm: Arm | None = None,
 ) -> ExperimentMetrics:
-    """Table 3's metrics of one `SimulationLog` (F_d = `force` [N], transition `window` [s])."""
+    """Table 3's metrics of one `SimulationLog` (F_d = `force` [N], transition `window` [s]).
+
+    Args:
+        arm: the run's true arm on a fixed base (`run_experiment` passes the plant's): the
+            first impact's effective mass, normal speed and push need its dynamics; None
+            (or a floating base): those three are NaN.
+    """
     f = np.linalg.norm(log.contact_wrench[:, :3], axis=1)
     fb = np.linalg.norm(log.base_wrench[:, :3], axis=1)
     instant = np.asarray(log.contact_peak, float) if log.contact_peak is not None else f
     found = log.hole_found_time
     nan = float("nan")
     trans_peak = trans_base = loss = after_peak = trans_instant = nan
+    event: dict[str, Any] = {}
     if found is not None and len(f):
         after = log.t >= found
         after_peak = float(f[after].max()) if after.any() else nan
@@ -528,20 +626,22 @@ def experiment_metrics(
             trans_peak, trans_base = float(f[win].max()), float(fb[win].max())
             loss = float(f[win].min())
             trans_instant = float(instant[win].max())
+            event = _first_impact(log, f, instant, win, arm)
     search = log.phase == "search"
     rms = (
         float(np.sqrt(np.mean((log.contact_wrench[search, 2] - force) ** 2)))
         if search.any()
         else np.nan
     )
+    impact = event.get("transition_peak", nan)
     return ExperimentMetrics(
         peak_contact_force=float(f.max()) if len(f) else np.nan,
-        sudden_change=trans_peak - force,
+        sudden_change=impact - force,
         peak_base_force=float(fb.max()) if len(fb) else np.nan,
         force_rms_error_search=rms,
         hole_found_time=float(found) if found is not None else np.nan,
         inserted=bool(log.inserted),
-        transition_peak=trans_peak,
+        transition_peak=impact,
         transition_base_force=trans_base,
         contact_loss=loss,
         peak_after_found=after_peak,
@@ -550,10 +650,84 @@ def experiment_metrics(
         **_base_motion(log),
         landing_peak=_landing_peak(log, f),
         peak_contact_instant=float(instant.max()) if len(instant) else np.nan,
-        transition_peak_instant=trans_instant,
+        transition_peak_instant=event.get("transition_peak_instant", nan),
         outcome=log.outcome,
         **_wheels(log),
+        transition_window_peak=trans_peak,
+        transition_window_peak_instant=trans_instant,
+        transition_event=event.get("transition_event", ""),
+        impact_normal_speed=event.get("impact_normal_speed", nan),
+        impact_normal_mass=event.get("impact_normal_mass", nan),
+        impact_normal_push=event.get("impact_normal_push", nan),
+        insertion_peak=event.get("insertion_peak", nan),
     )
+
+
+def _first_impact(
+    log: SimulationLog, f: np.ndarray, instant: np.ndarray, win: np.ndarray, arm: Arm | None
+) -> dict[str, Any]:
+    """The window's first impact (`ExperimentMetrics`): its peaks [N], surfaces, the contact
+    point's normal speed [m/s], effective mass [kg] and push [N] before onset, and the peak
+    after it [N]. f, instant: the 1 ms means' and the sub-steps' largest |f|, (N,); win: the
+    window's samples, (N,) bool."""
+    from .contact import contact, surface_name
+
+    nan = float("nan")
+    touched = instant > 0.0
+    rows = np.flatnonzero(win)
+    first, last = int(rows[0]), int(rows[-1])
+    onsets = [k for k in range(max(first, 1), last + 1) if touched[k] and not touched[k - 1]]
+    if not onsets:  # no impact: the transition's contact (if any) is the insertion's
+        return {"transition_peak": 0.0, "transition_peak_instant": 0.0,
+                "transition_event": "none", "insertion_peak": float(f[first:].max())}  # fmt: skip
+    k0 = k1 = onsets[0]
+    while k1 + 1 < len(f) and k1 - k0 < IMPACT_STEPS - 1 and touched[k1 + 1] and f[k1 + 1] >= f[k1]:
+        k1 += 1
+    kp = k0 + int(np.argmax(instant[k0 : k1 + 1]))  # the instant peak's step
+    surfaces = log.contact_surfaces
+    out: dict[str, Any] = {
+        "transition_peak": float(f[k0 : k1 + 1].max()),
+        "transition_peak_instant": float(instant[kp]),
+        "transition_event": surface_name(int(surfaces[kp])) if surfaces is not None else "",
+        "insertion_peak": float(f[k1 + 1 :].max()) if k1 + 1 < len(f) else nan,
+    }
+    if arm is None or log.floating or log.environment is None or k0 < 2:
+        return out
+    q, v = log.q, log.v
+    joints = log.sections.get("joints")
+    if joints is not None:  # elastic joints: the links' angles and rates, not the motors'
+        q, v = joints.link_angle, joints.link_rate  # type: ignore[attr-defined]
+    # the point and normal of the largest normal force at the instant peak's sample
+    R, p = log.tool_rotation[kp], log.tool_position[kp]
+    state = contact(log.environment, R, p, np.zeros(3), np.zeros(3))
+    if not state.in_contact:
+        return out
+    j = int(np.argmax(state.normal_forces))
+    normal, local = state.normals[j], R.T @ (state.points[j] - p)  # world; tool frame [m]
+    dt = float(log.t[1] - log.t[0])
+
+    def point_velocity(k: int) -> np.ndarray:
+        twist = arm.jacobian(q[k], "local_world_aligned") @ v[k]
+        return twist[:3] + np.cross(twist[3:], log.tool_rotation[k] @ local)
+
+    before = k0 - 1  # the state at the onset step's start
+    mass = effective_mass(arm, q[before], normal, local)
+    u0 = float(point_velocity(before) @ normal)  # < 0: into the plate
+    out.update(impact_normal_speed=-u0, impact_normal_mass=mass)
+    if log.contact_impulse is not None:
+        # m du/dt = F_contact + F_loop along n: the loop's mean push into the plate over the
+        # impact's steps from the contact's impulse and the point's change of velocity
+        impulse = float(log.contact_impulse[k0 : k1 + 1, :3].sum(axis=0) @ normal)
+        du = float(point_velocity(k1) @ normal) - u0
+        out["impact_normal_push"] = (impulse - mass * du) / ((k1 - k0 + 1) * dt)
+    return out
+
+
+def _true_arm(plant: Any) -> Arm | None:
+    """The plant's true arm on a fixed base (its dynamics, gravity included), else None."""
+    base = getattr(plant, "base", None)
+    arm = getattr(base, "arm", None)
+    return arm if isinstance(arm, Arm) and not getattr(plant, "floating", True) else None
 
 
 def _wheels(log: SimulationLog) -> dict[str, Any]:
@@ -650,7 +824,7 @@ def run_experiment(
         contact_wrench=log.contact_wrench,
         base_wrench=log.base_wrench,
         phase=log.phase,
-        metrics=experiment_metrics(log),
+        metrics=experiment_metrics(log, arm=_true_arm(a.plant)),
         q0=a.q0,
         kc=a.kc,
         hole_offset=a.offset,

@@ -13,6 +13,10 @@ space; Walker's impact measures; Yoshida's virtual mass on a free-floating base)
   the contact law of `spacepeg.contact`, F = K delta^1.5 (elastic, closed form
   F_peak = K^(2/5) (5/4 m v^2)^(3/5), an upper bound), optionally with its Hunt-Crossley
   damping.
+* `event_peak`: the per-run model of a measured impact (`experiments.ExperimentMetrics`'
+  impact_normal_mass, impact_normal_speed, impact_normal_push): Hertz along the actual
+  contact normal with the effective mass at the contact point, the point's normal speed
+  before onset and the closed loop's push along the normal held over the impact.
 
 Conventions as in `spacepeg.model` and `spacepeg.floating`: SI units, world axes; a point on
 the tool is given in the tool frame [m].
@@ -36,6 +40,7 @@ from .model import Arm
 __all__ = [
     "contact_stiffness",
     "effective_mass",
+    "event_peak",
     "hertz_peak",
     "impact_peak",
 ]
@@ -195,6 +200,64 @@ def impact_peak(
     k = count(contacts, "contacts", 1) * contact_stiffness(environment)
     m = effective_mass(arm, q, direction, point, locked=locked)
     return hertz_peak(m, v, k, damping=environment.damping if damping else 0.0)
+
+
+def event_peak(
+    mass: float, speed: float, push: float = 0.0, stiffness: float | None = None
+) -> float:
+    """The peak [N] of an impact along the contact normal with the closed loop pushing: one
+    Hertz point F = K x^1.5 struck by the effective mass m at normal speed v while a constant
+    force P (the push of arm and controller along the normal into the contact) acts.
+
+    m x'' = P - K x^1.5 from x = 0, x' = v: at the largest penetration x_m the energy gives
+    (2/5) K x_m^2.5 = m v^2 / 2 + P x_m (one root x_m > 0: the left side minus the right is
+    convex in x and negative at 0), and the peak is K x_m^1.5. P = 0 is `hertz_peak`'s
+    elastic closed form; v = 0 is the suddenly applied load's 2.5 P. Elastic: the contact's
+    damping lowers the peak by about 0.6 alpha v relative (0.2 % at 13 mm/s, `hertz_peak`).
+
+    Args:
+        mass: the effective mass along the normal at the contact point [kg] > 0
+            (`effective_mass`); inf gives inf.
+        speed: the contact point's normal speed before onset [m/s] >= 0 (approaching).
+        push: the force along the normal into the contact over the impact [N] (negative:
+            pulling away); the loop's, e.g. the effective mass times the point's normal
+            acceleration before onset.
+        stiffness: K [N/m^1.5] > 0; None: `contact_stiffness` of `Environment.default()`.
+
+    Returns:
+        The peak [N]; 0 where nothing reaches the contact (v = 0 and P <= 0).
+
+    Raises:
+        ConfigurationError: a mass not > 0, a negative or non-finite speed, a non-finite
+            push or a bad stiffness.
+    """
+    v = nonnegative_scalar(speed, "speed [m/s]")
+    P = float(push)
+    if not math.isfinite(P):
+        raise ConfigurationError(f"push = {push!r} N; expected a finite force")
+    K = (
+        contact_stiffness(Environment.default())
+        if stiffness is None
+        else positive_scalar(stiffness, "stiffness [N/m^1.5]")
+    )
+    if isinstance(mass, int | float | np.floating) and mass == math.inf:
+        return math.inf
+    m = positive_scalar(mass, "mass [kg]")
+    energy = 0.5 * m * v * v
+    if energy == 0.0 and P <= 0.0:
+        return 0.0
+    if P == 0.0:
+        return K**0.4 * (2.5 * energy) ** 0.6
+
+    def gap(x: float) -> float:  # stored elastic energy minus the work in
+        return 0.4 * K * x**2.5 - P * x - energy
+
+    hi = max((2.5 * max(P, 0.0) / K) ** (2.0 / 3.0), (2.5 * energy / K) ** 0.4, 1e-300)
+    while gap(hi) <= 0.0:
+        hi *= 2.0
+    lo = 0.0 if energy > 0.0 else hi * 1e-12  # v = 0: the root x = 0 left out
+    x = brentq(gap, lo, hi, xtol=1e-18, rtol=4 * np.finfo(float).eps)
+    return K * x**1.5
 
 
 # --------------------------------------------------------------------------- helpers
