@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 
 from .errors import ConfigurationError, SpacepegError
 from .experiment_setup import ExperimentSetup
-from .experiments import EXPERIMENTS, ExperimentMetrics
+from .experiments import EVENT_FIELDS, EXPERIMENTS, ExperimentMetrics
 from .experiments import METRICS as METRIC_VOCABULARY
 
 if TYPE_CHECKING:
@@ -513,7 +513,7 @@ def _read_table(path: Path, *, strict: bool = True) -> pa.Table:
         return schema.empty_table()
     tables = []
     for part in parts:
-        table = pq.read_table(part)
+        table = _older_meanings(pq.read_table(part))
         if not table.schema.equals(schema, check_metadata=False):
             extra = set(table.schema.names) - set(schema.names)
             missing = set(schema.names) - set(table.schema.names)
@@ -529,6 +529,28 @@ def _read_table(path: Path, *, strict: bool = True) -> pa.Table:
             table = pa.Table.from_arrays(columns, schema=schema)
         tables.append(table)
     return pa.concat_tables(tables)
+
+
+def _older_meanings(table: pa.Table) -> pa.Table:
+    """A part written before the transition peak became the first impact, read today
+    (`experiments.EVENT_FIELDS`): its transition_peak and transition_peak_instant, the
+    window's maxima, become transition_window_peak and transition_window_peak_instant, and the
+    event's columns (sudden_change too: it was the window's maximum - F_d) read null. A part
+    written since passes unchanged."""
+    import pyarrow as pa
+
+    names = table.schema.names
+    if "transition_window_peak" in names or "transition_peak" not in names:
+        return table
+    for old, new in (("transition_peak", "transition_window_peak"),
+                     ("transition_peak_instant", "transition_window_peak_instant")):  # fmt: skip
+        if old in names:
+            table = table.append_column(new, table[old])
+    for name in EVENT_FIELDS:
+        if name in names:
+            i = table.schema.get_field_index(name)
+            table = table.set_column(i, name, pa.nulls(len(table), pa.float64()))
+    return table
 
 
 def _filled(field: pa.Field, rows: int) -> pa.Array:

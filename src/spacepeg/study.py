@@ -379,6 +379,22 @@ def transition_columns(frame: pd.DataFrame) -> dict[str, str]:
     }
 
 
+def window_reading(frame: pd.DataFrame) -> pd.DataFrame:
+    """The study's rows as its analysis reads them for now: the transition peak, its instant
+    value and the sudden change of the transition window's maxima (transition_window_peak,
+    transition_window_peak_instant, transition_window_peak - F_d), not of the first impact
+    (`experiments.ExperimentMetrics`). The committed rows were computed before the first
+    impact was measured (their event columns read NaN, `campaign.load_campaign`); the
+    paper's event awaits the study's rerun. A copy; rows without the window columns pass."""
+    if "transition_window_peak" not in frame.columns:
+        return frame
+    frame = frame.copy()
+    frame["transition_peak"] = frame["transition_window_peak"]
+    frame["transition_peak_instant"] = frame["transition_window_peak_instant"]
+    frame["sudden_change"] = frame["transition_window_peak"] - FORCE_DESIRED
+    return frame
+
+
 def _transition_peak(frame: pd.DataFrame, label: str) -> np.ndarray:
     rows = frame[frame["experiment"] == label].sort_values("seed")
     if "transition_peak" in rows.columns:
@@ -868,7 +884,7 @@ def analyse(
     """
     if transition not in TRANSITIONS:
         raise ConfigurationError(f"transition = {transition!r}; expected one of {TRANSITIONS}")
-    frame = result.to_frame()
+    frame = window_reading(result.to_frame())
     if "transition" in frame.columns:
         frame = frame[frame["transition"] == transition]
     labels = set(frame["experiment"])
@@ -1008,9 +1024,9 @@ def _flexibility(frame: pd.DataFrame, seed: int, resamples: int) -> dict:
 
 
 PREDICTED = {
-    "transition_peak": "transition peak [N]",
-    "transition_peak_instant": "instant transition peak [N]",
-    "sudden_change": "sudden change [N]",
+    "transition_peak": "transition window peak [N]",
+    "transition_peak_instant": "instant transition window peak [N]",
+    "sudden_change": "sudden change (window) [N]",
     "transition_base_force": "transition base force [N]",
 }
 """The measured quantities each index is ranked against (per design: the mean over its hole
@@ -1542,10 +1558,31 @@ is one treatment of the study (an experiment, a design or a plant), not a manipu
 
 - **Transition window**: from the change of contact state (the last sample before the hole is
   found with the tip on the plate, at most 0.1 mm below its measured surface) for 0.5 s.
-- **transition peak**: the largest contact force |f| in the window, of the sensor's 1 ms
-  means; **sudden change** = transition peak - F_d (F_d = 30 N), the paper's arithmetic;
-  **transition_peak_instant**: the largest |f| of any integration sub-step in the window (what
+- **transition peak** (`transition_peak`): the paper's event, the window's first impact
+  after the hole is found ("the contact force becomes 0 N and then abruptly reaches" its
+  peak): the largest 1 ms mean |f| from the first step in contact after a step without (the
+  onset) over the next steps while the mean still rises, at most 5 ms; 0 N without an
+  impact. **sudden change** = transition peak - F_d (F_d = 30 N), the paper's arithmetic;
+  **transition_peak_instant**: the impact's largest |f| of any integration sub-step (what
   the 1 ms mean hides).
+- **transition_window_peak** / **transition_window_peak_instant**: the largest 1 ms mean /
+  instant |f| anywhere in the window: what "transition peak" measured before it became the
+  first impact.
+- **transition_event**: the hole's surfaces in contact at the impact's instant peak, from the
+  plant's log (each 1 ms step carries the surfaces of its largest sub-step force): face,
+  corner (the rounded top corner), chamfer, entry edge, bore, or two of them joined by "+"
+  (a two-point wedge); "none" without an impact.
+- **impact_normal_speed**, **impact_normal_mass**, **impact_normal_push**: the impact's
+  contact point's speed along the contact normal before onset, the arm's effective mass
+  along that normal at that point, and the loop's mean push along it over the impact (from
+  the log's momentum balance): the inputs of the per-run model `spacepeg.impact.event_peak`.
+- **insertion_peak**: the largest 1 ms mean |f| after the first impact, to the run's end.
+- **This page's study figures are of the window**: the committed rows were computed before
+  the first impact was measured, so their event columns are empty, and every claim,
+  comparison and predictor below ranks the window's peak (their "transition peak" and
+  "sudden change" are transition_window_peak and transition_window_peak - F_d). The paper's
+  event metric awaits the study's rerun; Table 3 in the paper's scenario (below) is of the
+  first impact.
 - **peak_contact_force** / **peak_contact_instant**: the same over the whole run.
 - **landing_peak**: the largest 1 ms mean |f| from the first touch of the plate until the
   search starts: the guarded landing and the ramp of F_d.
