@@ -1820,9 +1820,37 @@ not positive).
 Experiment 3 without the zero-sum compensation: transition contact peak
 {_cell(ablation["transition_peak"])} N, transition base force peak
 {_cell(ablation["transition_base_force"])} N.
+{_events_paragraph(doc)}
 
 {base_force_paragraph(doc)}
 """
+
+
+def _events_paragraph(doc: dict) -> str:
+    """Which event each experiment's transition peak is in the paper's scenario: the first
+    impact's surfaces and peaks beside the window's maximum (reproduce.json's metrics)."""
+    ablation = doc["ablation"]["3_without_compensation"]
+    runs = {**doc["experiments"], "3 without compensation": ablation}
+    if not all("transition_window_peak" in m for m in runs.values()):
+        return ""
+    parts = []
+    for key, m in runs.items():
+        event = m["transition_event"]
+        impact = (
+            "no impact (the contact is never lost in the window, or never made)"
+            if event == "none"
+            else f"first impact on the {event}, {_cell(m['transition_peak'])} N "
+            f"({_cell(m['transition_peak_instant'])} N instant)"
+        )
+        parts.append(
+            f"{key}: {impact}; the window's largest {_cell(m['transition_window_peak'])} N"
+            f" ({_cell(m['transition_window_peak_instant'])} N instant)"
+        )
+    return (
+        "\n**The events** (the transition peak is the window's first impact, the peak after a"
+        " step without contact; docs/paper-deviations.md compares them with the paper's"
+        " account): " + "; ".join(parts) + ".\n"
+    )
 
 
 def _window_section(folder: Path, link: str) -> str:
@@ -1924,14 +1952,27 @@ def summary_markdown(reports: dict[str, StudyReport], folder: Path) -> str:
         t = doc["table3"]
         ours = ", ".join(_cell(t[k]["transition_base_force"]) for k in ("1", "2", "3"))
         theirs = ", ".join(f"{t[k]['paper_transition_base_force']:.0f}" for k in ("1", "2", "3"))
-        peak1 = t["1"]["transition_peak"]
+        # the seeds' figures are of the window (`window_reading`): the scenario's too
+        one = doc["experiments"]["1"]
+        peak1 = one.get("transition_window_peak", t["1"]["transition_peak"])
+        impact = ""
+        if "transition_window_peak" in one:
+            impact = (
+                f"; its first impact, the paper's event, {_cell(one['transition_peak'])} N"
+                f" on the {one['transition_event']}"
+            )
+        side = (
+            "above the 100 N range as the paper says"
+            if peak1 > paper.SENSOR_RANGE
+            else ("below the 100 N range")
+        )
         seeded = "; ".join(
             f"{r}: {reports[r].claims[0].ours}" for r in reports if reports[r].claims
         )
         lines.append(
-            f"- **Experiment 1's contact peak** is {_cell(peak1)} N in the paper's scenario (the"
-            f" paper: {t['1']['paper_transition_peak']:.0f} N), above the 100 N range as the"
-            " paper says, but over the seeded hole offsets its mean is below the range"
+            f"- **Experiment 1's contact peak** in the transition window is {_cell(peak1)} N in"
+            f" the paper's scenario (the paper: {t['1']['paper_transition_peak']:.0f} N{impact}),"
+            f" {side}, but over the seeded hole offsets its mean is below the range"
             f" ({seeded}). Both are measured: the scenario is one hole offset, the seeds are"
             " the whole ±5 mm square, and how hard the peg meets the hole's edge depends on"
             " where the hole is. The claim holds for that offset, not as a rule."
