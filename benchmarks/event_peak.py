@@ -15,7 +15,7 @@ impact, `ExperimentMetrics.impact_normal_push`), so the model with the push deco
 measured peak into the Hertz impact and the loop's share; Hertz alone predicts from the state
 before onset only.
 
-Run: PYTHONPATH=src python benchmarks/event_peak.py [--seeds 200] [--workers 2] [--json FILE]
+Run: PYTHONPATH=src python benchmarks/event_peak.py [--seeds 300] [--workers 2] [--json FILE]
 """
 
 from __future__ import annotations
@@ -55,17 +55,23 @@ def stats(measured: np.ndarray, predicted: np.ndarray) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=200, help="seeds per experiment")
+    parser.add_argument("--seeds", type=int, default=300, help="seeds per experiment")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--json", help="also write the runs' metrics to this file")
+    parser.add_argument("--load", help="analyse the runs of a file written by --json instead")
     args = parser.parse_args()
     from spacepeg.contact import Environment
     from spacepeg.impact import contact_stiffness, event_peak
 
-    jobs = [(n, s) for s in range(args.seeds) for n in (1, 2, 3)]
     start = time.perf_counter()
-    with ProcessPoolExecutor(args.workers) as pool:
-        rows = list(pool.map(one, jobs, chunksize=4))
+    if args.load:
+        with open(args.load, encoding="utf-8") as fh:
+            rows = json.load(fh)
+        args.seeds = 1 + max(r["seed"] for r in rows)
+    else:
+        jobs = [(n, s) for s in range(args.seeds) for n in (1, 2, 3)]
+        with ProcessPoolExecutor(args.workers) as pool:
+            rows = list(pool.map(one, jobs, chunksize=4))
     wall = time.perf_counter() - start
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
@@ -74,8 +80,9 @@ def main() -> None:
     hits = [r for r in rows if r["transition_event"] not in ("none", "")
             and np.isfinite(r["impact_normal_mass"])]  # fmt: skip
     readings = sorted({r["transition"] for r in rows})
+    source = f"read from {args.load}" if args.load else f"in {wall:.0f} s on {args.workers} workers"
     print(f"{len(rows)} runs (experiments 1-3 x seeds 0-{args.seeds - 1}, reading {readings}) "
-          f"in {wall:.0f} s on {args.workers} workers; {len(hits)} with a first impact, "
+          f"{source}; {len(hits)} with a first impact, "
           f"{sum(r['transition_event'] == 'none' for r in rows)} without")  # fmt: skip
     for n in (1, 2, 3):
         mine = [r for r in rows if r["n"] == n]
@@ -84,12 +91,17 @@ def main() -> None:
             kinds[r["transition_event"]] = kinds.get(r["transition_event"], 0) + 1
         print(f"  experiment {n}: " + ", ".join(f"{k} {c}" for k, c in sorted(kinds.items())))
 
+    receding = sum(r["impact_normal_speed"] < 0 for r in hits)
+    print(f"  {receding} of the {len(hits)} impacts' points recede along the normal before onset"
+          " (the model takes their speed as 0)")  # fmt: skip
+
     def columns(group: list[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         measured = np.array([r["transition_peak_instant"] for r in group])
-        model = np.array([event_peak(r["impact_normal_mass"], r["impact_normal_speed"],
-                                     r["impact_normal_push"], K) for r in group])  # fmt: skip
-        hertz = np.array([event_peak(r["impact_normal_mass"], r["impact_normal_speed"], 0.0, K)
-                          for r in group])  # fmt: skip
+        speed = [max(r["impact_normal_speed"], 0.0) for r in group]
+        model = np.array([event_peak(r["impact_normal_mass"], v, r["impact_normal_push"], K)
+                          for r, v in zip(group, speed, strict=True)])  # fmt: skip
+        hertz = np.array([event_peak(r["impact_normal_mass"], v, 0.0, K)
+                          for r, v in zip(group, speed, strict=True)])  # fmt: skip
         return measured, model, hertz
 
     groups = {"all": hits}

@@ -69,13 +69,69 @@ def test_metrics_follow_their_definitions(results):
     top = r.log.environment.hole.surface_z
     start = r.t[(r.t < m.hole_found_time) & (r.log.tool_position[:, 2] >= top - 1e-4)][-1]
     win = (r.t >= start) & (r.t <= start + TRANSITION_WINDOW)
-    assert m.transition_peak == pytest.approx(f[win].max())
+    assert m.transition_window_peak == pytest.approx(f[win].max())
+    assert m.transition_window_peak_instant == pytest.approx(r.log.contact_peak[win].max())
     assert m.contact_loss == pytest.approx(f[win].min())
     assert m.transition_base_force == pytest.approx(fb[win].max())
     assert m.sudden_change == pytest.approx(m.transition_peak - 30.0)
+    assert 0.0 <= m.transition_peak <= m.transition_window_peak
     assert m.peak_base_force == pytest.approx(fb.max())
     assert not m.jammed and m.jam_retries == 0
     assert experiment_metrics(r.log).as_json() == m.as_json()
+
+
+@pytest.mark.slow
+def test_the_first_impact_follows_its_definition():
+    """Experiment 1, seed 5: the peg loses contact in the window and strikes the chamfer.
+    The impact found by walking the log's contact intervals, its surfaces from the log, and the
+    normal speed against a finite difference of the contact point's logged positions."""
+    from spacepeg.contact import contact, surface_name
+
+    r = run_experiment(1, seed=5)
+    m, log = r.metrics, r.log
+    f = np.linalg.norm(log.contact_wrench[:, :3], axis=1)
+    top = log.environment.hole.surface_z
+    start = r.t[(r.t < m.hole_found_time) & (log.tool_position[:, 2] >= top - 1e-4)][-1]
+    win = np.flatnonzero((r.t >= start) & (r.t <= start + TRANSITION_WINDOW))
+    free = np.flatnonzero(log.contact_peak[win] == 0.0)
+    assert free.size  # the contact is lost in the window
+    onset = win[free[0]] + np.flatnonzero(log.contact_peak[win[free[0]] :] > 0.0)[0]
+    end = onset
+    while end - onset < 4 and f[end + 1] >= f[end] and log.contact_peak[end + 1] > 0:
+        end += 1
+    assert m.transition_peak == f[onset : end + 1].max() and m.transition_peak > 30.0
+    peak = onset + int(np.argmax(log.contact_peak[onset : end + 1]))
+    assert m.transition_peak_instant == log.contact_peak[peak]
+    assert m.transition_event == surface_name(int(log.contact_surfaces[peak])) == "chamfer"
+    assert m.insertion_peak == f[end + 1 :].max()
+    # the point's normal speed from its logged positions (the tool's pose), a central difference
+    R, p = log.tool_rotation[peak], log.tool_position[peak]
+    st = contact(log.environment, R, p, np.zeros(3), np.zeros(3))
+    j = int(np.argmax(st.normal_forces))
+    local = R.T @ (st.points[j] - p)
+    x = [log.tool_position[k] + log.tool_rotation[k] @ local for k in (onset - 3, onset - 1)]
+    speed = -float((x[1] - x[0]) @ st.normals[j]) / (r.t[onset - 1] - r.t[onset - 3])
+    # the speed changes over the 2 ms by the push's acceleration (~25 N / 6 kg x 1 ms)
+    assert m.impact_normal_speed == pytest.approx(speed, rel=0.01, abs=2e-5)
+    assert 5.5 < m.impact_normal_mass < 8.2  # between the tool's lateral and axial masses
+    assert np.isfinite(m.impact_normal_push)
+
+
+def test_older_metrics_read_the_window_as_the_window():
+    """Metrics written before the first impact was measured: their transition_peak was the
+    window's maximum; it reads as transition_window_peak, the event's fields as NaN."""
+    old = ExperimentMetrics(1.0, 5.0, 2.0, 0.1, 7.0, True, transition_peak=35.0,
+                            transition_peak_instant=40.0).as_json()  # fmt: skip
+    for key in ("transition_window_peak", "transition_window_peak_instant", "transition_event",
+                "impact_normal_speed", "impact_normal_mass", "impact_normal_push",
+                "insertion_peak"):  # fmt: skip
+        del old[key]
+    m = ExperimentMetrics.from_json(old)
+    assert (m.transition_window_peak, m.transition_window_peak_instant) == (35.0, 40.0)
+    assert np.isnan(m.transition_peak) and np.isnan(m.sudden_change)
+    assert np.isnan(m.transition_peak_instant) and m.transition_event == ""
+    new = ExperimentMetrics(1.0, 5.0, 2.0, 0.1, 7.0, True, transition_peak=35.0)
+    assert ExperimentMetrics.from_json(new.as_json()).as_json() == new.as_json()
 
 
 def test_hole_offsets_are_uniform_in_the_square():

@@ -16,7 +16,13 @@ from spacepeg import paper
 from spacepeg.contact import Environment
 from spacepeg.errors import ConfigurationError
 from spacepeg.floating import FloatingArm, SpacecraftBase
-from spacepeg.impact import contact_stiffness, effective_mass, hertz_peak, impact_peak
+from spacepeg.impact import (
+    contact_stiffness,
+    effective_mass,
+    event_peak,
+    hertz_peak,
+    impact_peak,
+)
 from spacepeg.model import Arm
 
 RIM = np.array([0.019, 0.0, -0.001])
@@ -329,3 +335,55 @@ def test_bad_inputs_raise_configuration_errors(paper_arm, farm):
         hertz_peak(8.0, 0.01, 1e9, damping=-1.0)
     with pytest.raises(ConfigurationError, match="stiffness"):
         hertz_peak(8.0, 0.01, 0.0)
+
+
+def _integrated_push_peak(m: float, v: float, K: float, push: float) -> float:
+    """The largest K x^1.5 of m x'' = P - K x^1.5 from x = 0, x' = v, by DOP853: stopped at
+    the largest penetration (x' = 0 falling)."""
+
+    def rhs(_t, y):
+        return [y[1], (push - K * max(y[0], 0.0) ** 1.5) / m]
+
+    def turned(_t, y):
+        return y[1]
+
+    turned.terminal, turned.direction = True, -1
+    x_scale = max((1.25 * m * v * v / K) ** 0.4, (2.5 * abs(push) / K) ** (2 / 3))
+    scale = x_scale / max(v, math.sqrt(abs(push) * x_scale / m))
+    sol = solve_ivp(rhs, (0, 50 * scale), [0.0, v], method="DOP853", rtol=1e-12, atol=1e-18,
+                    events=turned)  # fmt: skip
+    return float(K * sol.y_events[0][0][0] ** 1.5)
+
+
+@pytest.mark.parametrize(
+    ("mass", "speed", "push"),
+    [(6.4, 0.006, 21.0), (7.1, 0.0015, 5.7), (7.5, 0.0097, 2.9), (6.9, 0.004, -3.0),
+     (6.9, 0.0, 12.0)],
+)  # fmt: skip
+def test_event_peak_is_the_integrated_pushed_impact(mass, speed, push):
+    """event_peak against the integrated impact of a mass on one Hertz point under a constant
+    push (the runs' range: 0-10 mm/s, -3 to 25 N); the elastic closed form without the push,
+    and the suddenly applied load's 2.5 P without a speed."""
+    K = contact_stiffness(Environment.default())
+    got = event_peak(mass, speed, push, K)
+    assert got == pytest.approx(_integrated_push_peak(mass, speed, K, push), rel=1e-7)
+    if speed > 0:
+        assert event_peak(mass, speed, 0.0, K) == pytest.approx(hertz_peak(mass, speed, K),
+                                                                rel=1e-13)  # fmt: skip
+        assert (got > hertz_peak(mass, speed, K)) == (push > 0)
+    else:
+        assert got == pytest.approx(2.5 * push, rel=1e-12)
+    assert event_peak(mass, speed, push) == pytest.approx(got, rel=1e-14)  # the default K
+
+
+def test_event_peak_refuses_bad_input():
+    assert event_peak(7.0, 0.0, -5.0) == 0.0  # nothing reaches the contact
+    assert event_peak(math.inf, 0.01, 1.0) == math.inf
+    for kwargs, match in (
+        ({"mass": 0.0, "speed": 0.01}, "mass"),
+        ({"mass": 7.0, "speed": -0.01}, "speed"),
+        ({"mass": 7.0, "speed": 0.01, "push": math.nan}, "push"),
+        ({"mass": 7.0, "speed": 0.01, "stiffness": -1.0}, "stiffness"),
+    ):
+        with pytest.raises(ConfigurationError, match=match):
+            event_peak(**kwargs)

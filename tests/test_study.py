@@ -400,3 +400,33 @@ def test_an_interrupted_study_leaves_no_empty_folder(tmp_path, monkeypatch):
         study.run_study(tmp_path / "s", seeds=1, designs=1, offsets=1, client=object(),
                         progress=False)  # fmt: skip
     assert not (tmp_path / "s").exists()
+
+
+def test_committed_rows_read_their_window_peak_under_its_new_name():
+    """The committed rows were computed when transition_peak was the window's maximum: they
+    read as transition_window_peak, and the first impact's columns (sudden_change, the window's
+    maximum - F_d then, too) as NaN; the study's analysis reads the window back
+    (`window_reading`), so its figures stay those of the stored columns."""
+    from pathlib import Path
+
+    import pyarrow.parquet as pq
+
+    from spacepeg.campaign import load_campaign
+    from spacepeg.study import window_reading
+
+    folder = Path(__file__).resolve().parents[1] / "docs" / "study" / "study.parquet"
+    raw = pq.read_table(sorted(folder.glob("*.parquet"))[0]).to_pandas()
+    assert "transition_window_peak" not in raw.columns
+    keys = ["experiment", "seed", "transition"]
+    raw = raw.drop_duplicates(keys).sort_values(keys, kind="stable").reset_index(drop=True)
+    frame = load_campaign(folder).to_frame()
+    assert len(frame) == len(raw)
+    np.testing.assert_array_equal(frame["transition_window_peak"], raw["transition_peak"])
+    np.testing.assert_array_equal(frame["transition_window_peak_instant"],
+                                  raw["transition_peak_instant"])  # fmt: skip
+    for name in ("transition_peak", "transition_peak_instant", "sudden_change",
+                 "impact_normal_speed", "insertion_peak", "transition_event"):  # fmt: skip
+        assert frame[name].isna().all(), name
+    read = window_reading(frame)
+    np.testing.assert_array_equal(read["transition_peak"], raw["transition_peak"])
+    np.testing.assert_array_equal(read["sudden_change"], raw["sudden_change"])

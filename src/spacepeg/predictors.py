@@ -24,7 +24,15 @@ study's section "What predicts the transition peak" ranks against the measured p
   modes of (K_m, M_x) carry B_x's damping ratio each, so the response is a sum of
   critically damped modes; its peak is found on a fine time grid.
 * ``predicted_peak`` [N]: the Hertz first peak (`impact.hertz_peak`, elastic closed form) of
-  the effective mass striking one contact point of the environment at the approach speed.
+  the effective mass striking one contact point of the environment at the approach speed: a
+  head-on axial impact that the runs do not show (the transition's first impact strikes the
+  chamfer, the entry edge or the bore along their normals, at a few mm/s). It is kept as it
+  was, not redefined on the per-run model `impact.event_peak`: it is a design index known
+  before any run, and the index the study's impact-aware design minimised
+  (`scenarios.index_optimum("predicted_peak")`), so redefining it would move that design and
+  the committed study's figures. `impact.event_peak` takes the impact's measured normal,
+  effective mass, normal speed and the loop's push (`experiments.ExperimentMetrics`), which
+  exist only after a run (benchmarks/event_peak.py ranks it against the measured peaks).
 
 These are models, not fits: no index is tuned to the measured peaks. `IMPACT_OBJECTIVES` are
 the two impact measures as `optimize.Objective` callables for the impact-aware design.
