@@ -22,6 +22,7 @@ from spacepeg.experiments import (
     hole_offset_range,
     load_experiment,
     metric_header,
+    paper_arm,
     paper_hole_offset,
     run_experiment,
     table3,
@@ -109,11 +110,29 @@ def test_the_first_impact_follows_its_definition():
     st = contact(log.environment, R, p, np.zeros(3), np.zeros(3))
     j = int(np.argmax(st.normal_forces))
     local = R.T @ (st.points[j] - p)
-    x = [log.tool_position[k] + log.tool_rotation[k] @ local for k in (onset - 3, onset - 1)]
-    speed = -float((x[1] - x[0]) @ st.normals[j]) / (r.t[onset - 1] - r.t[onset - 3])
-    # the speed changes over the 2 ms by the push's acceleration (~25 N / 6 kg x 1 ms)
-    assert m.impact_normal_speed == pytest.approx(speed, rel=0.01, abs=2e-5)
-    assert 5.5 < m.impact_normal_mass < 8.2  # between the tool's lateral and axial masses
+    assert not log.contact_peak[onset - 2 : onset].any()  # in free flight before onset
+    n, dt = st.normals[j], r.t[1] - r.t[0]
+
+    def normal_velocity(k):  # the point's, from the joint state by the arm's Jacobian
+        twist = paper_arm().jacobian(log.q[k], "local_world_aligned") @ log.v[k]
+        return float((twist[:3] + np.cross(twist[3:], log.tool_rotation[k] @ local)) @ n)
+
+    u1, u2 = normal_velocity(onset - 1), normal_velocity(onset - 2)
+    assert m.impact_normal_speed == -u1
+    # against the point's logged positions: over the last free step it moved by the mean of
+    # its two end velocities plus half a sub-step h of their change (semi-implicit Euler
+    # advances each sub-step with its end velocity); the velocity changes by ~40 % per ms
+    # here (the push accelerates the point), so the test resolves the sample it is taken at
+    x = [float((log.tool_position[k] + log.tool_rotation[k] @ local) @ n) for k in
+         (onset - 2, onset - 1)]  # fmt: skip
+    h = dt / log.substeps[onset - 1]
+    moved = dt * 0.5 * (u1 + u2) + 0.5 * h * (u1 - u2)
+    assert x[1] - x[0] == pytest.approx(moved, rel=0.01)
+    # the effective mass at the sample before onset, along that normal at that point
+    from spacepeg.impact import effective_mass
+
+    mass = effective_mass(paper_arm(), log.q[onset - 1], st.normals[j], local)
+    assert m.impact_normal_mass == pytest.approx(mass, rel=1e-12)
     assert np.isfinite(m.impact_normal_push)
 
 

@@ -107,9 +107,7 @@ METRICS: dict[str, Metric] = {
     "force_rms_error_search": Metric("contact force RMS error in search", "N"),
     "hole_found_time": Metric("hole found at", "s"),
     "inserted": Metric("inserted", ""),
-    "transition_peak": Metric(
-        "transition contact peak (first impact after the hole is found)", "N"
-    ),
+    "transition_peak": Metric("transition contact peak (first impact)", "N"),
     "transition_base_force": Metric(
         f"transition base force peak (hole found to +{TRANSITION_WINDOW:g} s)", "N"
     ),

@@ -385,8 +385,10 @@ def window_reading(frame: pd.DataFrame) -> pd.DataFrame:
     transition_window_peak_instant, transition_window_peak - F_d), not of the first impact
     (`experiments.ExperimentMetrics`). The committed rows were computed before the first
     impact was measured (their event columns read NaN, `campaign.load_campaign`); the
-    paper's event awaits the study's rerun. A copy; rows without the window columns pass."""
-    if "transition_window_peak" not in frame.columns:
+    paper's event awaits the study's rerun. A copy; rows without a window peak (no such
+    column, or none defined) pass as they are."""
+    window = frame.get("transition_window_peak")
+    if window is None or not np.isfinite(window.to_numpy(float)).any():
         return frame
     frame = frame.copy()
     frame["transition_peak"] = frame["transition_window_peak"]
