@@ -20,6 +20,7 @@ import pytest
 from spacepeg.campaign import (
     CAMPAIGN_COLUMNS,
     METRIC_COLUMNS,
+    NAMED_METRICS,
     RunSpec,
     _Row,
     _write_part,
@@ -334,8 +335,10 @@ def test_the_short_table_has_the_chosen_metrics_only():
         == "| experiment | runs | inserted [share] | sudden change (transition peak - F_d) [N] |"
     )
     assert "| 1 | 2 | 100% | 1.50 ± 0.71 (1.50) |" in short
-    # every metric but the named ones (the outcome: counts, on request)
-    assert result.markdown().splitlines()[0].count("|") == len(METRIC_COLUMNS) - 1 + 3
+    # every metric but the named ones (the outcome, the transition's event: counts, on request)
+    named = len(NAMED_METRICS)
+    assert named == 2
+    assert result.markdown().splitlines()[0].count("|") == len(METRIC_COLUMNS) - named + 3
     with pytest.raises(ConfigurationError, match=r"metrics \['peak'\] are unknown"):
         result.markdown(["peak"])
 

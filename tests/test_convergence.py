@@ -14,6 +14,8 @@ of a pulse shorter than the step also depends on where in the step the pulse fal
 of microseconds splits it differently between two samples. In the fixture's run the 1 ms
 peak moved from 126 to 105 N between 16 and 128 sub-steps while the instant peak stayed at
 166 N within 0.2 %; it is asserted only for experiments 1-3 (where it agreed within 3 %).
+These are the window's figures (`transition_window_peak`, what `transition_peak` was before
+it became the first impact); the first impact is checked beside them (`_same_impact`).
 """
 
 from __future__ import annotations
@@ -31,11 +33,26 @@ from spacepeg.simulate import simulate_assembly
 from spacepeg.stiffness import compliance
 
 FINE = 64  # sub-steps per 1 ms step of the reference
-TOLERANCE = 0.04  # relative, on each transition figure (measured: at most 2.8 %)
+TOLERANCE = 0.04  # relative, on each transition window figure (measured: at most 2.8 %)
+IMPACT_TOLERANCE = 0.08
+"""Relative, on the first impact's instant peak (`transition_peak_instant`): measured 5.3 %
+(experiment 1's chamfer impact, 97.8 N against the reference's 103.3 N) and 6.1 % (the
+fixture's); slow impacts with the loop pushing converge less than the window's strike."""
 
 
 def _relative(a: float, b: float) -> float:
     return abs(a - b) / abs(b)
+
+
+def _same_impact(default, fine) -> None:
+    """The first impact: the same surfaces, its instant peak within IMPACT_TOLERANCE (both 0
+    N without an impact)."""
+    assert default.transition_event == fine.transition_event
+    a, b = default.transition_peak_instant, fine.transition_peak_instant
+    if b == 0.0:
+        assert a == 0.0
+    else:
+        assert _relative(a, b) < IMPACT_TOLERANCE, ("transition_peak_instant", a, b)
 
 
 @pytest.mark.slow
@@ -45,9 +62,11 @@ def test_the_experiments_agree_with_a_fine_reference(n):
     fine = run_experiment(n, hole_offset="paper", min_substeps=FINE).metrics
     assert default.inserted and fine.inserted
     assert default.hole_found_time == pytest.approx(fine.hole_found_time, abs=0.02)
-    for name in ("transition_peak", "transition_base_force", "transition_peak_instant"):
+    for name in ("transition_window_peak", "transition_base_force",
+                 "transition_window_peak_instant"):  # fmt: skip
         a, b = getattr(default, name), getattr(fine, name)
         assert _relative(a, b) < TOLERANCE, (n, name, a, b)
+    _same_impact(default, fine)
 
 
 @pytest.mark.slow
@@ -67,8 +86,9 @@ def test_the_fixture_agrees_with_a_fine_reference():
         impulses.append(float(np.linalg.norm(log.contact_impulse[window, :3].sum(axis=0))))
     default, fine = metrics
     assert default.hole_found_time == pytest.approx(fine.hole_found_time, abs=0.02)
-    for name in ("transition_peak_instant", "peak_contact_instant", "landing_peak"):
+    for name in ("transition_window_peak_instant", "peak_contact_instant", "landing_peak"):
         a, b = getattr(default, name), getattr(fine, name)
         assert _relative(a, b) < TOLERANCE, (name, a, b)
+    _same_impact(default, fine)
     a, b = impulses
     assert _relative(a, b) < TOLERANCE, ("transition impulse", a, b)
