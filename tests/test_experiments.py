@@ -78,7 +78,7 @@ def test_metrics_follow_their_definitions(results):
     assert 0.0 <= m.transition_peak <= m.transition_window_peak
     assert m.peak_base_force == pytest.approx(fb.max())
     assert not m.jammed and m.jam_retries == 0
-    assert experiment_metrics(r.log).as_json() == m.as_json()
+    assert experiment_metrics(r.log, arm=paper_arm()).as_json() == m.as_json()
 
 
 @pytest.mark.slow
@@ -519,7 +519,8 @@ def test_experiment_result_round_trip_npz(tmp_path):
     with np.load(path, allow_pickle=False) as z:  # a plain npz: numpy opens it, no pickle
         assert {"metrics", "parameters", "log.t", "log.contact_wrench"} <= set(z.files)
     _assert_same(load_experiment(path), saved)
-    assert experiment_metrics(load_experiment(path).log).as_json() == saved.metrics.as_json()
+    loaded = load_experiment(path).log
+    assert experiment_metrics(loaded, arm=paper_arm()).as_json() == saved.metrics.as_json()
 
 
 def test_load_experiment_rejects_other_files(tmp_path):

@@ -27,7 +27,7 @@ from spacepeg.errors import (  # noqa: E402
     SimulationDiverged,
     SpacepegError,
 )
-from spacepeg.experiments import experiment_metrics, run_experiment  # noqa: E402
+from spacepeg.experiments import experiment_metrics, paper_arm, run_experiment  # noqa: E402
 from spacepeg.simulate import ClosedLoop, SimulationLog  # noqa: E402
 from spacepeg.task import PHASES, TaskSettings  # noqa: E402
 
@@ -164,7 +164,7 @@ def test_the_zero_action_is_run_experiment_bit_for_bit():
     _, _, terminated, truncated, infos = _episode(env, lambda k: np.zeros(4), SEED)
     ref = run_experiment(3, seed=SEED)
     log = env.log()
-    assert _same_bits(experiment_metrics(log), ref.metrics)
+    assert _same_bits(experiment_metrics(log, arm=paper_arm()), ref.metrics)
     _assert_same_log(log, ref.log)
     assert ref.metrics.inserted and "search" in log.phase
     assert terminated[-1] and not truncated[-1] and infos[-1]["outcome"] == "inserted"
@@ -182,7 +182,7 @@ def test_the_zero_action_is_run_experiment_in_every_experiment_and_on_a_floating
     env = sg.PegInHoleEnv(experiment, base=base)
     _episode(env, lambda k: np.zeros(4), SEED)
     ref = run_experiment(experiment, seed=SEED, base=base)
-    assert _same_bits(experiment_metrics(env.log()), ref.metrics)
+    assert _same_bits(experiment_metrics(env.log(), arm=paper_arm()), ref.metrics)
     _assert_same_log(env.log(), ref.log)
 
 
