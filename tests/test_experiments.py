@@ -23,6 +23,7 @@ from spacepeg.experiments import (
     hole_offset_range,
     load_experiment,
     metric_header,
+    paper_arm,
     paper_hole_offset,
     run_experiment,
     table3,
@@ -70,13 +71,87 @@ def test_metrics_follow_their_definitions(results):
     top = r.log.environment.hole.surface_z
     start = r.t[(r.t < m.hole_found_time) & (r.log.tool_position[:, 2] >= top - 1e-4)][-1]
     win = (r.t >= start) & (r.t <= start + TRANSITION_WINDOW)
-    assert m.transition_peak == pytest.approx(f[win].max())
+    assert m.transition_window_peak == pytest.approx(f[win].max())
+    assert m.transition_window_peak_instant == pytest.approx(r.log.contact_peak[win].max())
     assert m.contact_loss == pytest.approx(f[win].min())
     assert m.transition_base_force == pytest.approx(fb[win].max())
     assert m.sudden_change == pytest.approx(m.transition_peak - 30.0)
+    assert 0.0 <= m.transition_peak <= m.transition_window_peak
     assert m.peak_base_force == pytest.approx(fb.max())
     assert not m.jammed and m.jam_retries == 0
-    assert experiment_metrics(r.log).as_json() == m.as_json()
+    assert experiment_metrics(r.log, arm=paper_arm()).as_json() == m.as_json()
+
+
+@pytest.mark.slow
+def test_the_first_impact_follows_its_definition():
+    """Experiment 1, seed 5: the peg loses contact in the window and strikes the chamfer.
+    The impact found by walking the log's contact intervals, its surfaces from the log, and the
+    normal speed against a finite difference of the contact point's logged positions."""
+    from spacepeg.contact import contact, surface_name
+
+    r = run_experiment(1, seed=5)
+    m, log = r.metrics, r.log
+    f = np.linalg.norm(log.contact_wrench[:, :3], axis=1)
+    top = log.environment.hole.surface_z
+    start = r.t[(r.t < m.hole_found_time) & (log.tool_position[:, 2] >= top - 1e-4)][-1]
+    win = np.flatnonzero((r.t >= start) & (r.t <= start + TRANSITION_WINDOW))
+    free = np.flatnonzero(log.contact_peak[win] == 0.0)
+    assert free.size  # the contact is lost in the window
+    onset = win[free[0]] + np.flatnonzero(log.contact_peak[win[free[0]] :] > 0.0)[0]
+    end = onset
+    while end - onset < 4 and f[end + 1] >= f[end] and log.contact_peak[end + 1] > 0:
+        end += 1
+    assert m.transition_peak == f[onset : end + 1].max() and m.transition_peak > 30.0
+    peak = onset + int(np.argmax(log.contact_peak[onset : end + 1]))
+    assert m.transition_peak_instant == log.contact_peak[peak]
+    assert m.transition_event == surface_name(int(log.contact_surfaces[peak])) == "chamfer"
+    assert m.insertion_peak == f[end + 1 :].max()
+    # the point's normal speed from its logged positions (the tool's pose), a central difference
+    R, p = log.tool_rotation[peak], log.tool_position[peak]
+    st = contact(log.environment, R, p, np.zeros(3), np.zeros(3))
+    j = int(np.argmax(st.normal_forces))
+    local = R.T @ (st.points[j] - p)
+    assert not log.contact_peak[onset - 2 : onset].any()  # in free flight before onset
+    n, dt = st.normals[j], r.t[1] - r.t[0]
+
+    def normal_velocity(k):  # the point's, from the joint state by the arm's Jacobian
+        twist = paper_arm().jacobian(log.q[k], "local_world_aligned") @ log.v[k]
+        return float((twist[:3] + np.cross(twist[3:], log.tool_rotation[k] @ local)) @ n)
+
+    u1, u2 = normal_velocity(onset - 1), normal_velocity(onset - 2)
+    assert m.impact_normal_speed == -u1
+    # against the point's logged positions: over the last free step it moved by the mean of
+    # its two end velocities plus half a sub-step h of their change (semi-implicit Euler
+    # advances each sub-step with its end velocity); the velocity changes by ~40 % per ms
+    # here (the push accelerates the point), so the test resolves the sample it is taken at
+    x = [float((log.tool_position[k] + log.tool_rotation[k] @ local) @ n) for k in
+         (onset - 2, onset - 1)]  # fmt: skip
+    h = dt / log.substeps[onset - 1]
+    moved = dt * 0.5 * (u1 + u2) + 0.5 * h * (u1 - u2)
+    assert x[1] - x[0] == pytest.approx(moved, rel=0.01)
+    # the effective mass at the sample before onset, along that normal at that point
+    from spacepeg.impact import effective_mass
+
+    mass = effective_mass(paper_arm(), log.q[onset - 1], st.normals[j], local)
+    assert m.impact_normal_mass == pytest.approx(mass, rel=1e-12)
+    assert np.isfinite(m.impact_normal_push)
+
+
+def test_older_metrics_read_the_window_as_the_window():
+    """Metrics written before the first impact was measured: their transition_peak was the
+    window's maximum; it reads as transition_window_peak, the event's fields as NaN."""
+    old = ExperimentMetrics(1.0, 5.0, 2.0, 0.1, 7.0, True, transition_peak=35.0,
+                            transition_peak_instant=40.0).as_json()  # fmt: skip
+    for key in ("transition_window_peak", "transition_window_peak_instant", "transition_event",
+                "impact_normal_speed", "impact_normal_mass", "impact_normal_push",
+                "insertion_peak"):  # fmt: skip
+        del old[key]
+    m = ExperimentMetrics.from_json(old)
+    assert (m.transition_window_peak, m.transition_window_peak_instant) == (35.0, 40.0)
+    assert np.isnan(m.transition_peak) and np.isnan(m.sudden_change)
+    assert np.isnan(m.transition_peak_instant) and m.transition_event == ""
+    new = ExperimentMetrics(1.0, 5.0, 2.0, 0.1, 7.0, True, transition_peak=35.0)
+    assert ExperimentMetrics.from_json(new.as_json()).as_json() == new.as_json()
 
 
 def test_hole_offsets_are_uniform_in_the_square():
@@ -445,7 +520,8 @@ def test_experiment_result_round_trip_npz(tmp_path):
     with np.load(path, allow_pickle=False) as z:  # a plain npz: numpy opens it, no pickle
         assert {"metrics", "parameters", "log.t", "log.contact_wrench"} <= set(z.files)
     _assert_same(load_experiment(path), saved)
-    assert experiment_metrics(load_experiment(path).log).as_json() == saved.metrics.as_json()
+    loaded = load_experiment(path).log
+    assert experiment_metrics(loaded, arm=paper_arm()).as_json() == saved.metrics.as_json()
 
 
 def test_a_saved_run_keeps_its_own_plate(tmp_path):

@@ -68,9 +68,9 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
         "trapezoid_profile",
     ),
     "contact": (
-        "REFINE_GAIN", "REFINE_STEPS", "ContactState", "Environment",
+        "REFINE_GAIN", "REFINE_STEPS", "SURFACES", "ContactState", "Environment",
         "HoleGeometry", "Material", "PegGeometry", "contact_load", "hertz_penetration",
-        "hertz_stiffness", "hunt_crossley_force",
+        "hertz_stiffness", "hunt_crossley_force", "surface_mask", "surface_name",
     ),
     "servo": ("Controller", "JointCommand", "Observation", "Reference", "pose_error"),
     "control": (
@@ -94,7 +94,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "free_flight": (
         "FloatingLog", "JointInterpolation", "paper_approach", "simulate_free_floating",
     ),
-    "impact": ("contact_stiffness", "effective_mass", "hertz_peak", "impact_peak"),
+    "impact": ("contact_stiffness", "effective_mass", "event_peak", "hertz_peak", "impact_peak"),
     "predictors": ("IMPACT_OBJECTIVES", "INDICES", "approach_speed", "design_indices"),
     "scenarios": ("OPTIMA", "index_optimum"),
     "arms": (
@@ -106,7 +106,8 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
         "build_assembly", "placed_environment",
     ),
     "experiments": (
-        "BASES", "EXPERIMENTS", "METRICS", "SCENARIOS", "SUMMARY_METRICS", "TRANSITION_WINDOW",
+        "BASES", "EXPERIMENTS", "IMPACT_STEPS", "METRICS", "SCENARIOS", "SUMMARY_METRICS",
+        "TRANSITION_WINDOW",
         "ExperimentMetrics", "ExperimentResult", "Table3", "draw_hole_offset",
         "experiment_metrics", "format_metric", "hole_offset_range", "load_experiment",
         "metric_header", "metrics_table", "paper_arm", "paper_hole_offset", "paper_optimum",
@@ -123,7 +124,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
         "analyse_readings", "claims_by_reading_markdown", "flexibility_designs",
         "paired_comparison", "plot_comparisons", "plot_flexibility", "plot_predictors",
         "rank_correlation", "results_markdown", "run_optima", "run_study", "study_designs",
-        "study_specs", "verdict", "write_report",
+        "study_specs", "verdict", "window_reading", "write_report",
     ),
     "viz": ("Viewer", "export_html", "show"),
 }

@@ -21,7 +21,7 @@ comparison is paired. One module per step, in the order a study runs:
 the committed data.
 """
 
-from .analysis import analyse, analyse_readings, transition_columns
+from .analysis import analyse, analyse_readings, transition_columns, window_reading
 from .arms import (
     ARMS,
     COMPARISONS,
@@ -80,5 +80,6 @@ __all__ = [
     "study_specs",
     "transition_columns",
     "verdict",
+    "window_reading",
     "write_report",
 ]

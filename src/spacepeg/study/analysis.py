@@ -128,6 +128,24 @@ _OPTIMUM_LABEL = {
 }
 
 
+def window_reading(frame: pd.DataFrame) -> pd.DataFrame:
+    """The study's rows as its analysis reads them for now: the transition peak, its instant
+    value and the sudden change of the transition window's maxima (transition_window_peak,
+    transition_window_peak_instant, transition_window_peak - F_d), not of the first impact
+    (`experiments.ExperimentMetrics`). The committed rows were computed before the first
+    impact was measured (their event columns read NaN, `campaign.load_campaign`); the
+    paper's event awaits the study's rerun. A copy; rows without a window peak (no such
+    column, or none defined) pass as they are."""
+    window = frame.get("transition_window_peak")
+    if window is None or not np.isfinite(window.to_numpy(float)).any():
+        return frame
+    frame = frame.copy()
+    frame["transition_peak"] = frame["transition_window_peak"]
+    frame["transition_peak_instant"] = frame["transition_window_peak_instant"]
+    frame["sudden_change"] = frame["transition_window_peak"] - FORCE_DESIRED
+    return frame
+
+
 def analyse(
     result: CampaignResult,
     *,
@@ -149,7 +167,7 @@ def analyse(
     """
     if transition not in TRANSITIONS:
         raise ConfigurationError(f"transition = {transition!r}; expected one of {TRANSITIONS}")
-    frame = result.to_frame()
+    frame = window_reading(result.to_frame())
     if "transition" in frame.columns:
         frame = frame[frame["transition"] == transition]
     labels = set(frame["experiment"])

@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import paper
 from ..campaign import load_campaign
 from .analysis import analyse_readings
 from .arms import ARMS, SENSITIVITY_ARMS
-from .report import READING_LABEL, StudyReport, _ci, _g, _pct, _suffix
-from .run_info import STUDY_PACKAGES, load_run_info, run_optima
+from .report import READING_LABEL, StudyReport, _cell, _ci, _g, _pct, _suffix
+from .run_info import load_run_info, run_optima
 from .statistics import VERDICT_RULE
+from .summary import base_force_paragraph, reproducibility_markdown, summary_markdown
 
 _ARMS_HEAD = (
     "| study arm | what runs | runs | sudden change [N] mean (median) | transition base force [N]"
@@ -131,10 +131,31 @@ is one treatment of the study (an experiment, a design or a plant), not a manipu
 
 - **Transition window**: from the change of contact state (the last sample before the hole is
   found with the tip on the plate, at most 0.1 mm below its measured surface) for 0.5 s.
-- **transition peak**: the largest contact force |f| in the window, of the sensor's 1 ms
-  means; **sudden change** = transition peak - F_d (F_d = 30 N), the paper's arithmetic;
-  **transition_peak_instant**: the largest |f| of any integration sub-step in the window (what
+- **transition peak** (`transition_peak`): the paper's event, the window's first impact
+  after the hole is found ("the contact force becomes 0 N and then abruptly reaches" its
+  peak): the largest 1 ms mean |f| from the first step in contact after a step without (the
+  onset) over the next steps while the mean still rises, at most 5 ms; 0 N without an
+  impact. **sudden change** = transition peak - F_d (F_d = 30 N), the paper's arithmetic;
+  **transition_peak_instant**: the impact's largest |f| of any integration sub-step (what
   the 1 ms mean hides).
+- **transition_window_peak** / **transition_window_peak_instant**: the largest 1 ms mean /
+  instant |f| anywhere in the window: what "transition peak" measured before it became the
+  first impact.
+- **transition_event**: the hole's surfaces in contact at the impact's instant peak, from the
+  plant's log (each 1 ms step carries the surfaces of its largest sub-step force): face,
+  corner (the rounded top corner), chamfer, entry edge, bore, or two of them joined by "+"
+  (a two-point wedge); "none" without an impact.
+- **impact_normal_speed**, **impact_normal_mass**, **impact_normal_push**: the impact's
+  contact point's speed along the contact normal before onset, the arm's effective mass
+  along that normal at that point, and the loop's mean push along it over the impact (from
+  the log's momentum balance): the inputs of the per-run model `spacepeg.impact.event_peak`.
+- **insertion_peak**: the largest 1 ms mean |f| after the first impact, to the run's end.
+- **This page's study figures are of the window**: the committed rows were computed before
+  the first impact was measured, so their event columns are empty, and every claim,
+  comparison and predictor below ranks the window's peak (their "transition peak" and
+  "sudden change" are transition_window_peak and transition_window_peak - F_d). The paper's
+  event metric awaits the study's rerun; Table 3 in the paper's scenario (below) is of the
+  first impact.
 - **peak_contact_force** / **peak_contact_instant**: the same over the whole run.
 - **landing_peak**: the largest 1 ms mean |f| from the first touch of the plate until the
   search starts: the guarded landing and the ramp of F_d.
@@ -300,10 +321,6 @@ fixed base over the seeds both ran; treated minus reference.
 """
 
 
-def _cell(value: object, digits: int = 1) -> str:
-    return "n/a" if value is None else f"{float(value):.{digits}f}"  # type: ignore[arg-type]
-
-
 def _share(value: object) -> str:
     return "/" if value is None else f"{100 * float(value):.0f}%"  # type: ignore[arg-type]
 
@@ -372,9 +389,37 @@ not positive).
 Experiment 3 without the zero-sum compensation: transition contact peak
 {_cell(ablation["transition_peak"])} N, transition base force peak
 {_cell(ablation["transition_base_force"])} N.
+{_events_paragraph(doc)}
 
 {base_force_paragraph(doc)}
 """
+
+
+def _events_paragraph(doc: dict) -> str:
+    """Which event each experiment's transition peak is in the paper's scenario: the first
+    impact's surfaces and peaks beside the window's maximum (reproduce.json's metrics)."""
+    ablation = doc["ablation"]["3_without_compensation"]
+    runs = {**doc["experiments"], "3 without compensation": ablation}
+    if not all("transition_window_peak" in m for m in runs.values()):
+        return ""
+    parts = []
+    for key, m in runs.items():
+        event = m["transition_event"]
+        impact = (
+            "no impact (the contact is never lost in the window, or never made)"
+            if event == "none"
+            else f"first impact on the {event}, {_cell(m['transition_peak'])} N "
+            f"({_cell(m['transition_peak_instant'])} N instant)"
+        )
+        parts.append(
+            f"{key}: {impact}; the window's largest {_cell(m['transition_window_peak'])} N"
+            f" ({_cell(m['transition_window_peak_instant'])} N instant)"
+        )
+    return (
+        "\n**The events** (the transition peak is the window's first impact, the peak after a"
+        " step without contact; docs/paper-deviations.md compares them with the paper's"
+        " account): " + "; ".join(parts) + ".\n"
+    )
 
 
 def _window_section(folder: Path, link: str) -> str:
@@ -439,118 +484,4 @@ contact peak [N] per experiment.
 
 {verdict}
 """
-    )
-
-
-# ------------------------------------------------------------------ the page's words
-_VERDICT_WORDS = (
-    ("reproduces", "reproduce{s}"),
-    ("same direction, smaller", "hold{s} in direction but smaller than the paper's figure"),
-    ("not shown", "{is} not shown (the interval holds 0)"),
-    ("contradicted", "{is} contradicted"),
-)
-
-
-def summary_markdown(reports: dict[str, StudyReport], folder: Path) -> str:
-    """The page's opening summary in words, from the claims' verdicts under each reading and
-    Table 3 of DIR/reproduce.json (when present): which claims reproduce, under which
-    reading, with the main numbers."""
-    lines = []
-    for reading, report in reports.items():
-        claims = report.claims
-        parts = []
-        for verdict, words in _VERDICT_WORDS:
-            these = [c for c in claims if c.verdict == verdict]
-            if not these:
-                continue
-            one = len(these) == 1
-            said = words.format(s="s" if one else "", **{"is": "is" if one else "are"})
-            named = "".join(f"\n    - {c.claim}: {c.ours}" for c in these)
-            parts.append(f"\n  - {len(these)} {said}:{named}")
-        lines.append(
-            f"- **Under {READING_LABEL[reading]}**, of the {len(claims)} claims" + "".join(parts)
-        )
-    path = folder / "reproduce.json"
-    if path.is_file():
-        doc = json.loads(path.read_text())
-        t = doc["table3"]
-        ours = ", ".join(_cell(t[k]["transition_base_force"]) for k in ("1", "2", "3"))
-        theirs = ", ".join(f"{t[k]['paper_transition_base_force']:.0f}" for k in ("1", "2", "3"))
-        peak1 = t["1"]["transition_peak"]
-        seeded = "; ".join(
-            f"{r}: {reports[r].claims[0].ours}" for r in reports if reports[r].claims
-        )
-        lines.append(
-            f"- **Experiment 1's contact peak** is {_cell(peak1)} N in the paper's scenario (the"
-            f" paper: {t['1']['paper_transition_peak']:.0f} N), above the 100 N range as the"
-            " paper says, but over the seeded hole offsets its mean is below the range"
-            f" ({seeded}). Both are measured: the scenario is one hole offset, the seeds are"
-            " the whole ±5 mm square, and how hard the peg meets the hole's edge depends on"
-            " where the hole is. The claim holds for that offset, not as a rule."
-        )
-        lines.append(
-            f"- **The base force** in orbit is {ours} N in the paper's scenario against the"
-            f" paper's {theirs} N: the paper's figures fit the weight of arm, peg and base plus"
-            " the contact force (next to Table 3 below), which an arm in orbit does not carry."
-        )
-    lines.append(
-        "- **Reproducibility**: these numbers are bit-exact on one machine for any number of"
-        " workers, and agree to about 1e-8 relative across machines (the last section)."
-    )
-    return "\n".join(lines)
-
-
-def reproducibility_markdown(run: dict | None) -> str:
-    """What is bit-exact and what holds across machines, with the versions the rows came
-    from (study-run.json's "versions")."""
-    versions = (run or {}).get("versions") or {}
-    pinned = ", ".join(f"{k} {v}" for k, v in versions.items() if k in STUDY_PACKAGES)
-    env = (
-        f" They were computed with Python {versions.get('python')}, {pinned}, BLAS kernel "
-        f"{versions.get('blas_kernel')} ({versions.get('versions_note', 'study-run.json')})."
-        if versions
-        else ""
-    )
-    return f"""## Reproducibility
-
-- **Bit-exact**: on one machine (the same packages and the same BLAS kernel), a seed gives the
-  same numbers in one process, on any number of dask workers, local or remote, and after a
-  resumed run (`tests/test_campaign.py`); a Gymnasium episode is the same for the same seed
-  and actions.
-- **Across machines**: OpenBLAS picks a kernel for the CPU (`OPENBLAS_CORETYPE` names it), and
-  each kernel rounds differently. Rerun under seven kernels, the committed rows' metrics drift
-  by 7.4e-9 relative at most, and the compiled and reference paths by up to 2e-6 of the base
-  wrench's scale at contact onsets (`benchmarks/kernel_spread.py`); the tests hold each
-  comparison to about ten times its measured drift, under the machine's kernel and under
-  Prescott (`.ci/run`). Long contact-rich runs with the plate fixed in the world and a free bus
-  are chaotic (a 1e-15 rad change in q0 parts two runs after 0.3 s of search): there only the
-  window before that is compared.
-- **The same versions**: `pip install -e . -c constraints/study.txt` installs the versions
-  these rows were verified under.{env}
-"""
-
-
-def base_force_paragraph(doc: dict) -> str:
-    """Why the paper's base forces are hundreds of newtons and ours tens, next to Table 3 (the
-    measurement is in paper-deviations.md, "The paper's base force and gravity")."""
-    t = doc["table3"]
-    from ..model import STANDARD_GRAVITY, Arm
-
-    # arm + peg + base link under the toolbox's 1 g [N]
-    weight = (Arm.paper().total_mass + paper.BASE_MASS) * abs(STANDARD_GRAVITY[2])
-    gaps = ", ".join(
-        f"{t[k]['paper_transition_base_force'] - t[k]['paper_transition_peak']:.0f}"
-        for k in ("1", "2", "3")
-    )
-    return (
-        "**The base force.** Ours is the arm's force on its base in orbit: the contact force"
-        " passed on through the arm's inertia, tens of newtons. The paper's base forces exceed"
-        f" its contact peaks by {gaps} N (experiments 1, 2, 3); for experiments 2 and 3 that is"
-        f" within 1.5 % of the weight of arm, peg and base link under 1 g, {weight:.1f} N: what"
-        " a Robotics-Toolbox `rne` with its default gravity returns when it is handed the"
-        " sensed contact wrench as `fext` (read as the load on the environment, so the two add"
-        "). Experiment 1's 1086 N is not explained by it. Run under 1 g"
-        " (`run_experiment(n, gravity=True)`), our base force sits at the weight (453-465 N),"
-        " but the press unloads the base instead of adding to it: [paper-deviations.md]"
-        "(paper-deviations.md#the-papers-base-force-and-gravity)."
     )

@@ -268,9 +268,9 @@ def _ci(x: float | None, ci: tuple[float, float], *, pct: bool = False, digits: 
 
 
 PREDICTED = {
-    "transition_peak": "transition peak [N]",
-    "transition_peak_instant": "instant transition peak [N]",
-    "sudden_change": "sudden change [N]",
+    "transition_peak": "transition window peak [N]",
+    "transition_peak_instant": "instant transition window peak [N]",
+    "sudden_change": "sudden change (window) [N]",
     "transition_base_force": "transition base force [N]",
 }
 """The measured quantities each index is ranked against (per design: the mean over its hole
@@ -290,3 +290,8 @@ READING_LABEL = {
 def _suffix(reading: str) -> str:
     """The figures' file-name suffix of a reading: none for the paper's."""
     return "" if reading == "hold" else f"-{reading}"
+
+
+def _cell(value: object, digits: int = 1) -> str:
+    """A figure of a table cell, or "n/a"."""
+    return "n/a" if value is None else f"{float(value):.{digits}f}"  # type: ignore[arg-type]
