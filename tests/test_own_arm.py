@@ -293,3 +293,19 @@ def test_the_command_line_takes_the_arm():
         _arm_fields(_parser().parse_args(["simulate", "--experiment", "1", "--urdf", urdf]))
     with pytest.raises(ConfigurationError, match="give it"):
         _arm_fields(_parser().parse_args(["simulate", "--experiment", "1", "--tool", "x"]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("experiment", [2, 3])
+def test_panda_inserts_the_seeds_whose_peg_rested_on_the_chamfer(experiment):
+    # seeds 0, 4 and 9 (holes 1.3-2.4 mm off x_dst) ended "time limit" before the resumed
+    # guarded move kept its press: the peg met the chamfer, the touch held it at the tip and
+    # the chamfer lifted it off, a 0.7 s cycle of touch and lost contact until 25 s
+    panda = _panda()
+    q = design_posture(panda)
+    optimum = sp.arm_optimum(panda, q)
+    for seed in (0, 4, 9):
+        setup = sp.ExperimentSetup(experiment, arm=panda, posture=q, optimum=optimum, seed=seed)
+        r = sp.run_experiment(setup)
+        assert r.metrics.outcome == "inserted", (seed, r.metrics.outcome)
+        assert r.metrics.landing_peak < 100.0

@@ -11,7 +11,12 @@ A `Supervisor` turns measurements (time, tool pose, sensed force) into the contr
   advances only while the peg is on the plate and runs back while it is not, so a peg that
   bounces off is never pushed by a growing force, and one off the plate for
   `lost_contact_time` resumes the guarded move; the measured tip height at the (latest) first
-  contact is the plate surface from then on;
+  contact is the plate surface from then on. The first touch holds at the measured tip (a
+  landing's rebound is not thrown back); a resumed guarded move's touch holds where it has
+  crept to, keeping the press it felt: a soft arm (Panda at its optimum: about 1.5 N per mm of
+  creep) whose peg met the hole's chamfer, held at the tip, lost that press, the chamfer
+  lifted the peg off and the guarded move resumed, a touch-and-lose cycle in which F_d never
+  ramped (docs/own-arm.md);
 * "search": a spiral in the plate plane around the nominal hole position;
 * "insertion": the hole is found when the tip is `found_depth` below the measured surface.
   ``transition="hold"`` (the paper's reading, Section 5.2: the contact force "is maintained at
@@ -249,6 +254,9 @@ class Supervisor:
         self._pressed = 0.0  # the settle phase's time in contact after touch_persist [s]
         self._t_last = 0.0
         self._last_on = 0.0  # the last update at which the peg was on the plate [s]
+        # the guarded move was resumed after a lost contact: its next touch keeps the press
+        # it felt (holds the crept reference), see `update`
+        self._resumed = False
         self.force_at_found = 0.0
         self.tip = start.translation.copy()  # the measured tip at the last update [m]
         self.jammed = False
@@ -304,13 +312,16 @@ class Supervisor:
         elif self.phase == "settle" and self.t_touch is None and pressing:
             # the guarded move felt the plate: hold at the measured tip, not where the plan
             # has crept to (a control period below the plate: its spring would throw the
-            # rebounding peg back at the plate faster than it landed)
-            self.hold = np.array([*self.reference(t).pose.translation[:2], z])
+            # rebounding peg back at the plate faster than it landed). A guarded move resumed
+            # after a lost contact holds where it has crept to instead (`_resumed`)
+            crept = self.reference(t).pose.translation
+            self.hold = crept.copy() if self._resumed else np.array([*crept[:2], z])
             self._touch(t, z)
         elif self.phase == "settle" and self.t_touch is not None and self._off_too_long(t):
             # off the plate for lost_contact_time: creep down again from where the plan holds
             self.hold = self.reference(t).pose.translation.copy()
             self.t_touch = None
+            self._resumed = True
             self._enter("settle", t)
         elif self.phase == "settle" and self.t_touch is not None:
             persisted = self._since is not None and t - self._since >= s.touch_persist
