@@ -99,11 +99,15 @@ def reproducibility_markdown(run: dict | None) -> str:
   resumed run (`tests/test_campaign.py`); a Gymnasium episode is the same for the same seed
   and actions.
 - **Across machines**: OpenBLAS picks a kernel for the CPU (`OPENBLAS_CORETYPE` names it), and
-  each kernel rounds differently. Rerun under seven kernels, the committed rows' metrics drift
-  by 7.4e-9 relative at most, and the compiled and reference paths by up to 2e-6 of the base
-  wrench's scale at contact onsets (`benchmarks/kernel_spread.py`); the tests hold each
-  comparison to about ten times its measured drift, under the machine's kernel and under
-  Prescott (`.ci/run`). Long contact-rich runs with the plate fixed in the world and a free bus
+  each kernel rounds differently. Rerun under seven kernels, the seeded sample of committed
+  rows that `tests/test_study.py` checks drifts by 7.4e-9 relative at most, and the compiled
+  and reference paths by up to 2e-6 of the base wrench's scale at contact onsets
+  (`benchmarks/kernel_spread.py`); the tests hold each comparison to about ten times its
+  measured drift, under the machine's kernel and under Prescott (`.ci/run`). Some rows are
+  more sensitive: over 150 random committed rows rerun on one machine, 144 reproduce to 1e-7
+  and 6 (4 %, whole-run and window peaks decided at a contact event) differ by up to 1.4e-5
+  relative, and such a row moves by up to 2e-5 between kernels; far below the study's
+  intervals. Long contact-rich runs with the plate fixed in the world and a free bus
   are chaotic (a 1e-15 rad change in q0 parts two runs after 0.3 s of search): there only the
   window before that is compared.
 - **The same versions**: `pip install -e . -c constraints/study.txt` installs the versions
