@@ -253,13 +253,15 @@ def test_an_own_arm_run_reads_back_with_its_plate(tmp_path):
     loaded log are the run's."""
     from spacepeg.experiments import experiment_metrics, load_experiment
 
-    r = sp.run_experiment(2, arm=_panda(), seed=3)
+    arm = _panda()
+    r = sp.run_experiment(2, arm=arm, seed=3)
     loaded = load_experiment(r.save(tmp_path / "panda.npz"))
     assert loaded.log.environment == r.log.environment
     # the paper's placement would put the hole elsewhere: the fix is not a no-op here
     assert np.linalg.norm(np.subtract(r.log.environment.hole.center,
                                       paper.X_DST_POSITION[:2])) > 0.05  # fmt: skip
-    assert experiment_metrics(loaded.log).as_json() == r.metrics.as_json()
+    # the first impact's mass, speed and push need the run's arm (experiment_metrics(arm=))
+    assert experiment_metrics(loaded.log, arm=arm).as_json() == r.metrics.as_json()
     assert loaded.metrics.as_json() == r.metrics.as_json()
 
 
