@@ -35,13 +35,13 @@ TESTS = ("-m", "paths")
 
 
 def blas_kernel(env: dict[str, str]) -> str:
-    """The kernel numpy's OpenBLAS runs under `env`, as threadpoolctl reads it."""
+    """The kernel numpy's OpenBLAS runs under `env` (`study.environment_versions`)."""
     code = (
-        "import threadpoolctl, numpy; print(','.join(sorted({i.get('architecture') or '?' for i"
-        " in threadpoolctl.threadpool_info() if i['internal_api'] == 'openblas'})))"
+        "from spacepeg.study import environment_versions; "
+        "print(environment_versions()['blas_kernel'])"
     )
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    return out.stdout.strip() or "unknown (threadpoolctl missing)"
+    return out.stdout.strip() or "unknown"
 
 
 def measure(kernel: str, tests: list[str]) -> dict[str, float]:
